@@ -48,8 +48,9 @@ def progress_bar(description: str, total: int | None, quiet: bool = False) -> It
         yield lambda n=1: prog.advance(task, n)
 
 
-def track(items: Iterable[T], description: str, total: int | None = None,
-          quiet: bool = False) -> Iterator[T]:
+def track(
+    items: Iterable[T], description: str, total: int | None = None, quiet: bool = False
+) -> Iterator[T]:
     """Iterate over ``items`` with a progress bar (none when ``quiet``)."""
     if total is None:
         try:
