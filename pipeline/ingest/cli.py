@@ -1,0 +1,52 @@
+"""``eer ingest PATH... [--out DIR]``: bench logs to run tables and runs.csv."""
+
+from __future__ import annotations
+
+import sys
+
+from pipeline.ingest.batch import ingest
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument(
+        "paths", nargs="+", metavar="PATH", help="MCAP or CSV files, or folders of them"
+    )
+    parser.add_argument("--out", default="data/runs", help="output folder (default data/runs)")
+    parser.add_argument(
+        "--salvage", action="store_true", help="keep what can be read of a truncated MCAP file"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: the number of cores)"
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (default $EER_SCHEDULER; none: local)",
+    )
+
+
+def run(args) -> int:
+    _runs, results = ingest(
+        args.paths,
+        args.out,
+        salvage=args.salvage,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        quiet=args.quiet,
+    )
+    failed = 0
+    for res in results:
+        if res.error:
+            failed += 1
+            print(res.error, file=sys.stderr)
+        elif "duplicate_of" in res.row:
+            print(f"{res.path}: same run as {res.row['duplicate_of']} (skipped)", file=sys.stderr)
+        elif not args.quiet:
+            row = res.row
+            for note in filter(None, [row.get("gap_details"), row.get("warnings")]):
+                for part in note.split("; "):
+                    print(f"{res.path}: warning: {part}", file=sys.stderr)
+    if not args.quiet:
+        ok = len(results) - failed
+        print(f"ingest: {ok} run(s) read, {failed} failed -> {args.out}/runs.csv", file=sys.stderr)
+    return 1 if failed else 0
