@@ -1,0 +1,258 @@
+"""Energy balance of one run, cycle by cycle: nominal values from the measured table.
+
+Reads the run table (``docs/contracts.md``) and its cycles, returns per cycle
+the tank pressure at the cycle's end, the cumulative ``E_rec``, ``E_stored``,
+``E_W`` and efficiency, and the sums the uncertainty propagation needs.
+No I/O, no printing: defects are returned as notes.
+
+Choices (see ``docs/energy.md``):
+
+- The tank pressure at an instant is the mean of the valid samples in the
+  ``TANK_WINDOW_S`` before it (the tank is closed there: the piston rests
+  retracted, the check valve is shut). ``p_t0`` is the mean over the idle
+  time before cycle 1.
+- ``E_W`` integrates the supply air power from the start of cycle 1 over the
+  valid samples only (left rectangle rule on the 1 kHz clock). Samples lost
+  to a logger gap are not interpolated into ``E_W``; their time is reported
+  (``E_W_missing_s``) and their energy is estimated separately
+  (``E_W_gap_J``, power interpolated across the gap) for the uncertainty.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from pipeline.energy import formulas as f
+
+#: width of the averaging window for the tank pressure at a cycle's end [s]
+TANK_WINDOW_S = 0.02
+#: if that window has no valid sample, look this far back (the controller's dwell) [s]
+TANK_FALLBACK_S = 0.15
+#: minimum piston position for a Val1 release to count as "setting reached mid-stroke" [m]
+SETTING_RELEASE_MIN_X_M = 0.005
+
+#: channels the energies need, and what each is needed for
+ENERGY_CHANNELS = {
+    "p_t": "E_rec and E_stored",
+    "p_s": "E_W and efficiency",
+    "q_supply": "E_W and efficiency",
+}
+
+
+@dataclass
+class Balance:
+    """Nominal energy balance of one run.
+
+    Attributes
+    ----------
+    cycles : DataFrame
+        One row per cycle: the cycle columns plus ``p_t_end`` [Pa abs] (window
+        mean), ``n_p_t_end`` (samples averaged), ``E_rec_J``, ``E_stored_J``,
+        ``E_W_J`` (cumulative at the cycle's end) [J], ``dE_W_J`` (this cycle
+        alone) [J], ``E_W_missing_s`` [s], ``E_W_gap_J`` [J], ``efficiency`` [-],
+        and the sensitivity sums ``s_ps``, ``s_pamb`` [J/Pa], ``a2`` [J^2 s^2/kg^2],
+        ``b2`` [J^2/Pa^2] of each cycle's ``dE_W_J``.
+    p_t0 : float
+        Tank pressure at the run's start, absolute [Pa].
+    n_p_t0 : int
+        Samples averaged for ``p_t0``.
+    notes : list of str
+        What is missing or doubtful, one sentence each.
+    """
+
+    cycles: pd.DataFrame
+    p_t0: float
+    n_p_t0: int
+    notes: list[str] = field(default_factory=list)
+
+
+def channel(data: pd.DataFrame, name: str) -> np.ndarray:
+    """Column ``name`` as a float array, all NaN when the table lacks it."""
+    if name in data.columns:
+        return data[name].to_numpy(dtype=float)
+    return np.full(len(data), np.nan)
+
+
+def window_mean(t, y, t_end, window=TANK_WINDOW_S, fallback=TANK_FALLBACK_S):
+    """Mean of the valid samples of ``y`` in ``(t_end - window, t_end]``.
+
+    If none is valid there, the last ``window``-worth of valid samples within
+    ``fallback`` before ``t_end`` is used.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s].
+    y : ndarray
+        Signal, NaN where missing [any unit].
+    t_end : float
+        End of the window [s].
+    window, fallback : float
+        Window width and fall-back search width [s].
+
+    Returns
+    -------
+    mean : float
+        NaN when no valid sample is found [unit of y].
+    n : int
+        Number of samples averaged.
+    """
+    tol = 1e-9
+    sel = (t > t_end - window - tol) & (t <= t_end + tol) & np.isfinite(y)
+    if not sel.any():
+        near = np.flatnonzero((t > t_end - fallback - tol) & (t <= t_end + tol) & np.isfinite(y))
+        n_want = max(1, round(window / np.median(np.diff(t)))) if t.size > 1 else 1
+        if near.size == 0:
+            return float("nan"), 0
+        sel = near[-n_want:]
+    vals = y[sel]
+    return float(np.mean(vals)), int(vals.size)
+
+
+def start_pressure(t, p_t, t_first):
+    """Tank pressure at the run's start: mean of the valid samples before ``t_first``.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s].
+    p_t : ndarray
+        Tank pressure, absolute [Pa].
+    t_first : float
+        Start of cycle 1 [s].
+
+    Returns
+    -------
+    mean : float
+        Absolute [Pa]; NaN when nothing valid precedes ``t_first``.
+    n : int
+        Samples averaged.
+    """
+    sel = (t < t_first) & np.isfinite(p_t)
+    if not sel.any():
+        return window_mean(t, p_t, t_first)
+    return float(np.mean(p_t[sel])), int(sel.sum())
+
+
+def setting_cycle(data: pd.DataFrame, cycles: pd.DataFrame) -> float:
+    """First cycle whose recovery retraction released Val1 before the piston was home.
+
+    That release is the controller's "tank reached its setting" (or its stall
+    watchdog): the paper's "number of working cycles" to reach the setting.
+
+    Returns
+    -------
+    float
+        Cycle number, NaN when no such release happened.
+    """
+    if not {"val1", "val2", "x", "t"} <= set(data.columns) or cycles.empty:
+        return float("nan")
+    t = data["t"].to_numpy(dtype=float)
+    v1 = data["val1"].to_numpy(dtype=bool)
+    v2 = data["val2"].to_numpy(dtype=bool)
+    x = data["x"].to_numpy(dtype=float)
+    off = np.flatnonzero(v1[:-1] & ~v1[1:]) + 1  # first sample with val1 off again
+    for row in cycles.itertuples(index=False):
+        inside = off[(t[off] > row.t_start) & (t[off] <= row.t_end) & ~v2[off]]
+        if inside.size and np.nanmax(x[inside]) > SETTING_RELEASE_MIN_X_M:
+            return float(row.cycle)
+    return float("nan")
+
+
+def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) -> Balance:
+    """Nominal energy balance of a run, per cycle, cumulative from the start of cycle 1.
+
+    Parameters
+    ----------
+    data : DataFrame
+        Run table (``t`` [s], ``p_t``, ``p_s`` [Pa abs], ``q_supply`` [kg/s], ...).
+    cycles : DataFrame
+        ``pipeline.cycles.find_cycles(data)``.
+    p_amb : float
+        Ambient pressure, absolute [Pa].
+    t_amb : float
+        Ambient temperature [K].
+    v_t : float
+        Tank volume [m^3].
+
+    Returns
+    -------
+    Balance
+    """
+    notes: list[str] = []
+    t = channel(data, "t")
+    out = cycles.copy().reset_index(drop=True)
+    nan = np.full(len(out), np.nan)
+    for col in ("p_t_end", "E_rec_J", "E_stored_J", "dE_W_J", "E_W_missing_s", "E_W_gap_J"):
+        out[col] = nan.copy()
+    for col in ("s_ps", "s_pamb", "a2", "b2"):
+        out[col] = nan.copy()
+    out["n_p_t_end"] = 0
+    if out.empty:
+        out["E_W_J"] = nan
+        out["efficiency"] = nan
+        return Balance(out, float("nan"), 0, ["no cycles found"])
+
+    present = {}
+    for name, need in ENERGY_CHANNELS.items():
+        y = channel(data, name)
+        present[name] = bool(np.isfinite(y).any())
+        if not present[name]:
+            why = "no such column" if name not in data.columns else "no valid sample"
+            notes.append(f"channel {name} missing ({why}): {need} are NaN")
+
+    # tank side: E_rec, E_stored
+    p_t = channel(data, "p_t")
+    t_first = float(out["t_start"].iloc[0])
+    p_t0, n0 = start_pressure(t, p_t, t_first) if present["p_t"] else (float("nan"), 0)
+    if present["p_t"] and not np.isfinite(p_t0):
+        notes.append("no valid tank pressure before cycle 1: p_t0 and E_rec are NaN")
+    for i, t_end in enumerate(out["t_end"].to_numpy(dtype=float)):
+        if present["p_t"]:
+            p_end, n_end = window_mean(t, p_t, t_end)
+            if not np.isfinite(p_end):
+                notes.append(f"cycle {out.at[i, 'cycle']}: no valid tank pressure near its end")
+            out.at[i, "p_t_end"] = p_end
+            out.at[i, "n_p_t_end"] = n_end
+    out["E_rec_J"] = f.recovered_energy(out["p_t_end"].to_numpy(), p_t0, v_t, p_amb)
+    out["E_stored_J"] = f.stored_energy(out["p_t_end"].to_numpy(), p_t0, v_t, p_amb)
+
+    # supply side: E_W
+    if present["p_s"] and present["q_supply"]:
+        _supply_sums(out, t, channel(data, "q_supply"), channel(data, "p_s"), p_amb, t_amb)
+        missing = float(out["E_W_missing_s"].sum())
+        if missing > 0:
+            notes.append(
+                f"supply flow/pressure missing for {missing:.3f} s inside the cycles: E_W counts "
+                f"valid samples only (about {float(out['E_W_gap_J'].sum()):.1f} J not counted, "
+                "added to E_W_u)"
+            )
+    out["E_W_J"] = out["dE_W_J"].cumsum(skipna=False)
+    out["efficiency"] = f.efficiency(out["E_rec_J"].to_numpy(), out["E_W_J"].to_numpy())
+    return Balance(out, p_t0, n0, notes)
+
+
+def _supply_sums(out, t, q, p_s, p_amb, t_amb):
+    """Fill each cycle's ``dE_W_J``, gap figures and sensitivity sums in ``out``."""
+    rt = f.R_AIR * t_amb
+    dt = f.sample_durations(t)
+    power = f.air_power(q, p_s, p_amb, t_amb)
+    valid = np.isfinite(power)
+    # estimate of the air power inside gaps, for the uncertainty only
+    power_fill = np.interp(t, t[valid], power[valid]) if valid.any() else np.full_like(t, np.nan)
+    for i, (ta, tb) in enumerate(out[["t_start", "t_end"]].to_numpy(dtype=float)):
+        inside = (t >= ta) & (t < tb)
+        ok = inside & valid
+        gap = inside & ~valid
+        if not ok.any():
+            continue  # whole cycle lost: stays NaN
+        w = dt[ok]
+        out.at[i, "dE_W_J"], out.at[i, "E_W_missing_s"] = f.window_integral(t, power, ta, tb)
+        out.at[i, "E_W_gap_J"] = float(np.sum(power_fill[gap] * dt[gap]))
+        out.at[i, "s_ps"] = rt * float(np.sum(q[ok] / p_s[ok] * w))
+        out.at[i, "s_pamb"] = rt * float(np.sum(q[ok] * (1.0 / p_s[ok] - 1.0 / p_amb) * w))
+        out.at[i, "a2"] = rt**2 * float(np.sum((np.log(p_s[ok] / p_amb) * w) ** 2))
+        out.at[i, "b2"] = rt**2 * float(np.sum((q[ok] / p_s[ok] * w) ** 2))
