@@ -1,0 +1,121 @@
+"""Valve control of the model: the bench controller's settings, or a replayed schedule."""
+
+from __future__ import annotations
+
+from dataclasses import astuple, dataclass
+
+import numpy as np
+
+from pipeline.errors import ModelError
+from pipeline.model.layout import K_NAMES
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Thresholds of the bench controller (sample-campaign/README.md) [SI].
+
+    Attributes
+    ----------
+    idle_s : float
+        Idle logging before the first extension [s].
+    x_extended_m : float
+        Position that counts as extended [m].
+    dwell_s : float
+        Dwell at either end [s].
+    wait_fraction : float
+        After the dwell, wait for the driving chamber to reach this fraction
+        of the supply setting (gauge) ...
+    wait_timeout_s : float
+        ... or this long since the end position was reached [s].
+    val1_margin_pa : float
+        Val1 opens on a retraction if p_s - p_t > p_b + this margin [Pa].
+    lowpass_tau_s : float
+        Time constant of the first-order low-pass on p_s and p_t [s].
+    watchdog_start_s, watchdog_window_s, watchdog_min_travel_m : float
+        Recovery watchdog: after ``watchdog_start_s`` of the stroke, fire when
+        the piston moved less than ``watchdog_min_travel_m`` in the last
+        ``watchdog_window_s`` [s, s, m] ...
+    watchdog_max_stroke_s : float
+        ... or when the stroke has lasted this long [s]. Latched.
+    x_retracted_m : float
+        Position that counts as retracted [m].
+    max_cycles : int
+        Most cycles of a recovery run.
+    conventional_cycles : int
+        Cycles of a run with ``recovery=False``.
+    extra_cycles : int
+        Cycles run after the one in which the setting was reached.
+    tail_s : float
+        Logging after all valves went off [s].
+    tick_s : float
+        Controller and logging period [s].
+    max_duration_s : float
+        Safety limit of a predicted run [s].
+    """
+
+    idle_s: float = 0.4
+    x_extended_m: float = 0.1995
+    dwell_s: float = 0.15
+    wait_fraction: float = 0.9
+    wait_timeout_s: float = 0.5
+    val1_margin_pa: float = 5000.0
+    lowpass_tau_s: float = 0.01
+    watchdog_start_s: float = 0.6
+    watchdog_window_s: float = 0.4
+    watchdog_min_travel_m: float = 0.002
+    watchdog_max_stroke_s: float = 2.2
+    x_retracted_m: float = 0.0005
+    max_cycles: int = 10
+    conventional_cycles: int = 4
+    extra_cycles: int = 1
+    tail_s: float = 0.2
+    tick_s: float = 0.001
+    max_duration_s: float = 60.0
+
+    def vector(self) -> np.ndarray:
+        """The kernel's controller vector (layout.K_NAMES)."""
+        k = np.array(astuple(self), dtype=np.float64)
+        assert k.shape[0] == len(K_NAMES)
+        return k
+
+
+@dataclass(frozen=True)
+class ValveSchedule:
+    """Logged valve events of a run, replayed by the model (REPLAY mode).
+
+    Attributes
+    ----------
+    t : ndarray
+        Event times [s], increasing; the first is the state at the start.
+    states : ndarray
+        (n_events, 3) float array, val1, val2, val3 after each event (1.0 energised).
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+
+    @classmethod
+    def from_table(cls, data) -> ValveSchedule:
+        """Events of a run table (columns t, val1, val2, val3): the first row and every change."""
+        try:
+            t = np.asarray(data["t"], dtype=np.float64)
+            v = np.column_stack(
+                [
+                    np.asarray(data[c], dtype=bool).astype(np.float64)
+                    for c in ("val1", "val2", "val3")
+                ]
+            )
+        except KeyError as exc:
+            raise ModelError(f"valve schedule: run table lacks column {exc}") from exc
+        if t.size == 0:
+            raise ModelError("valve schedule: the run table is empty")
+        if np.any(np.diff(t) <= 0):
+            raise ModelError("valve schedule: times are not increasing")
+        change = np.ones(t.size, dtype=bool)
+        change[1:] = np.any(v[1:] != v[:-1], axis=1)
+        return cls(t[change].copy(), np.ascontiguousarray(v[change]))
+
+    @property
+    def t_end(self) -> float:
+        """Time of the last event [s]."""
+        return float(self.t[-1])

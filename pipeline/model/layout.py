@@ -1,0 +1,248 @@
+"""Index layout shared by the compiled kernel and the Python wrappers.
+
+The compiled model takes three flat float64 arrays: the parameter vector ``P``
+(order of :data:`PARAM_NAMES`), the operating-point vector ``G`` and the
+controller vector ``K``; the state vector ``y`` and the output rows follow the
+orders below. The integer constants are module globals, which numba freezes
+into the compiled code.
+"""
+
+from __future__ import annotations
+
+#: Parameter vector order (every name of a ParameterSet, see params.py).
+PARAM_NAMES = (
+    "R",
+    "kappa",
+    "h_a",
+    "h_b",
+    "h_t",
+    "h_e",
+    "h_s",
+    "f_s",
+    "f_c",
+    "beta",
+    "mu",
+    "u_s",
+    "delta",
+    "u_e",
+    "u_tanh",
+    "flow_model",
+    "isothermal",
+    "r_lam",
+    "A_reg",
+    "A_sa",
+    "A_sb",
+    "A_ae",
+    "A_ea",
+    "A_et",
+    "A_eo",
+    "A_bo",
+    "C_reg",
+    "C_sa",
+    "C_sb",
+    "C_ae",
+    "C_ea",
+    "C_et",
+    "C_eo",
+    "C_bo",
+    "b_reg",
+    "b_sa",
+    "b_sb",
+    "b_ae",
+    "b_ea",
+    "b_et",
+    "b_eo",
+    "b_bo",
+    "p_crack",
+    "V0_a",
+    "V0_b",
+    "V_e",
+    "V_s",
+    "S_e",
+    "S_s",
+    "k_St",
+    "d_v1",
+    "d_v2",
+    "d_v3",
+    "dp_reg",
+)
+_P = {name: i for i, name in enumerate(PARAM_NAMES)}
+I_R = _P["R"]
+I_KAPPA = _P["kappa"]
+I_H_A = _P["h_a"]
+I_H_B = _P["h_b"]
+I_H_T = _P["h_t"]
+I_H_E = _P["h_e"]
+I_H_S = _P["h_s"]
+I_F_S = _P["f_s"]
+I_F_C = _P["f_c"]
+I_BETA = _P["beta"]
+I_MU = _P["mu"]
+I_U_S = _P["u_s"]
+I_DELTA = _P["delta"]
+I_U_E = _P["u_e"]
+I_U_TANH = _P["u_tanh"]
+I_FLOW_MODEL = _P["flow_model"]
+I_ISOTHERMAL = _P["isothermal"]
+I_R_LAM = _P["r_lam"]
+#: first index of the nozzle areas, the ISO conductances and critical ratios;
+#: paths in the order reg, sa, sb, ae, ea, et, eo, bo.
+I_A0 = _P["A_reg"]
+I_C0 = _P["C_reg"]
+I_B0 = _P["b_reg"]
+PATH_REG, PATH_SA, PATH_SB, PATH_AE, PATH_EA, PATH_ET, PATH_EO, PATH_BO = range(8)
+PATH_NAMES = ("reg", "sa", "sb", "ae", "ea", "et", "eo", "bo")
+I_P_CRACK = _P["p_crack"]
+I_V0_A = _P["V0_a"]
+I_V0_B = _P["V0_b"]
+I_V_E = _P["V_e"]
+I_V_S = _P["V_s"]
+I_S_E = _P["S_e"]
+I_S_S = _P["S_s"]
+I_K_ST = _P["k_St"]
+I_D_V1 = _P["d_v1"]
+I_D_V2 = _P["d_v2"]
+I_D_V3 = _P["d_v3"]
+I_DP_REG = _P["dp_reg"]
+N_PARAMS = len(PARAM_NAMES)
+
+#: Operating-point vector G.
+G_NAMES = (
+    "p_set",  # regulator setting, absolute [Pa]
+    "p_crit",  # critical pressure p_b, a gauge difference [Pa]
+    "V_t",  # tank volume [m^3]
+    "M",  # moving mass [kg]
+    "p_amb",  # ambient pressure [Pa]
+    "T_amb",  # ambient temperature [K]
+    "A_a",  # piston area, cap side [m^2]
+    "A_b",  # annulus area, rod side [m^2]
+    "A_r",  # rod area [m^2]
+    "L",  # stroke [m]
+    "D",  # bore [m]
+    "recovery",  # 1.0 recovery run, 0.0 conventional
+)
+G_P_SET, G_P_CRIT, G_V_T, G_M, G_P_AMB, G_T_AMB, G_A_A, G_A_B, G_A_R, G_L, G_D, G_RECOVERY = range(
+    12
+)
+N_G = len(G_NAMES)
+
+#: Controller vector K (ControllerSettings, in this order).
+K_NAMES = (
+    "idle_s",
+    "x_extended_m",
+    "dwell_s",
+    "wait_fraction",
+    "wait_timeout_s",
+    "val1_margin_pa",
+    "lowpass_tau_s",
+    "watchdog_start_s",
+    "watchdog_window_s",
+    "watchdog_min_travel_m",
+    "watchdog_max_stroke_s",
+    "x_retracted_m",
+    "max_cycles",
+    "conventional_cycles",
+    "extra_cycles",
+    "tail_s",
+    "tick_s",
+    "max_duration_s",
+)
+(
+    K_IDLE,
+    K_X_EXT,
+    K_DWELL,
+    K_WAIT_FRAC,
+    K_WAIT_TIMEOUT,
+    K_VAL1_MARGIN,
+    K_LOWPASS_TAU,
+    K_WD_START,
+    K_WD_WINDOW,
+    K_WD_TRAVEL,
+    K_WD_MAX_STROKE,
+    K_X_RET,
+    K_MAX_CYCLES,
+    K_CONV_CYCLES,
+    K_EXTRA_CYCLES,
+    K_TAIL,
+    K_TICK,
+    K_MAX_DURATION,
+) = range(18)
+N_K = len(K_NAMES)
+
+#: State vector y: mechanics, five gas volumes (p [Pa abs], T [K]), then
+#: running integrals used for the mass and energy bookkeeping.
+STATE_NAMES = (
+    "x",  # piston position [m]
+    "v",  # piston velocity [m/s]
+    "p_a",
+    "T_a",
+    "p_b",
+    "T_b",
+    "p_t",
+    "T_t",
+    "p_e",  # exhaust line between Val2 and Val1 / check valve
+    "T_e",
+    "p_s",  # supply line after the regulator
+    "T_s",
+    "m_supply",  # integral of the regulator mass flow [kg]
+    "m_vent",  # integral of the mass flow to ambient [kg]
+    "H_supply",  # integral of the enthalpy flow from the regulator [J]
+    "H_vent",  # integral of the enthalpy flow to ambient [J]
+    "Q_wall",  # integral of the wall heat flow into the gas [J]
+    "W_gas",  # integral of the work done by the gas on the piston [J]
+    "E_fric",  # integral of the friction dissipation [J]
+    "m_tank_in",  # integral of the check-valve mass flow into the tank [kg]
+)
+(
+    Y_X,
+    Y_V,
+    Y_PA,
+    Y_TA,
+    Y_PB,
+    Y_TB,
+    Y_PT,
+    Y_TT,
+    Y_PE,
+    Y_TE,
+    Y_PS,
+    Y_TS,
+    Y_MSUP,
+    Y_MVENT,
+    Y_HSUP,
+    Y_HVENT,
+    Y_QWALL,
+    Y_WGAS,
+    Y_EFRIC,
+    Y_MTANK,
+) = range(20)
+N_STATE = len(STATE_NAMES)
+#: the states the step-size control acts on (the integrals follow along)
+N_CONTROLLED = 12
+
+#: Output row: the run-table columns after ``t``.
+SIGNAL_NAMES = (
+    "p_a",
+    "p_b",
+    "p_t",
+    "p_s",
+    "x",
+    "force",
+    "q_supply",
+    "q_tank",
+    "val1",
+    "val2",
+    "val3",
+)
+N_SIGNALS = len(SIGNAL_NAMES)
+
+#: Kernel status codes.
+STATUS_OK = 0
+STATUS_MAX_DURATION = 1
+STATUS_STEP_UNDERFLOW = 2
+STATUS_NONFINITE = 3
+STATUS_TEXT = {
+    STATUS_OK: "ok",
+    STATUS_MAX_DURATION: "the controlled run did not end within max_duration_s",
+    STATUS_STEP_UNDERFLOW: "step size underflow (solver stalled)",
+    STATUS_NONFINITE: "non-finite state",
+}

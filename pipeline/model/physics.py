@@ -1,0 +1,443 @@
+"""Physics of the EER rig as small pure functions, compiled with numba.
+
+Every function here is ``@njit(cache=True)`` and also callable as plain
+Python through ``.py_func`` (see :mod:`pipeline.model.baseline`, which builds
+an all-Python copy of this module for the solve_ivp baseline), so there is one
+physics. Equations and their deviations from Yu et al. 2021 are in
+``docs/model.md``; the equation numbers below are the paper's.
+
+Units: SI, absolute pressures [Pa], temperatures [K], mass flows [kg/s].
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from pipeline.model.layout import (
+    G_A_A,
+    G_A_B,
+    G_A_R,
+    G_D,
+    G_L,
+    G_M,
+    G_P_AMB,
+    G_P_SET,
+    G_T_AMB,
+    G_V_T,
+    I_A0,
+    I_B0,
+    I_BETA,
+    I_C0,
+    I_DELTA,
+    I_DP_REG,
+    I_F_C,
+    I_F_S,
+    I_FLOW_MODEL,
+    I_H_A,
+    I_H_B,
+    I_H_E,
+    I_H_S,
+    I_H_T,
+    I_ISOTHERMAL,
+    I_K_ST,
+    I_KAPPA,
+    I_MU,
+    I_P_CRACK,
+    I_R,
+    I_R_LAM,
+    I_S_E,
+    I_S_S,
+    I_U_E,
+    I_U_S,
+    I_U_TANH,
+    I_V0_A,
+    I_V0_B,
+    I_V_E,
+    I_V_S,
+    PATH_AE,
+    PATH_BO,
+    PATH_EA,
+    PATH_EO,
+    PATH_ET,
+    PATH_REG,
+    PATH_SA,
+    PATH_SB,
+    Y_EFRIC,
+    Y_HSUP,
+    Y_HVENT,
+    Y_MSUP,
+    Y_MTANK,
+    Y_MVENT,
+    Y_PA,
+    Y_PB,
+    Y_PE,
+    Y_PS,
+    Y_PT,
+    Y_QWALL,
+    Y_TA,
+    Y_TB,
+    Y_TE,
+    Y_TS,
+    Y_TT,
+    Y_V,
+    Y_WGAS,
+    Y_X,
+)
+
+#: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778).
+RHO0 = 1.185
+T0 = 293.15
+
+#: aux vector written by :func:`rhs` (outputs of the sensors and flows)
+AUX_Q_SUPPLY = 0  # regulator -> supply line [kg/s]
+AUX_Q_TANK = 1  # check valve -> tank [kg/s]
+AUX_FORCE = 2  # force sensor [N]
+AUX_F_PNEU = 3  # pneumatic force on the piston [N]
+AUX_F_FRIC = 4  # friction force [N]
+AUX_ACC = 5  # piston acceleration [m/s^2]
+N_AUX = 6
+
+
+@njit(cache=True)
+def critical_ratio(kappa):
+    """Critical pressure ratio of an ideal nozzle, (2/(kappa+1))^(kappa/(kappa-1)) [-]."""
+    return (2.0 / (kappa + 1.0)) ** (kappa / (kappa - 1.0))
+
+
+@njit(cache=True)
+def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
+    """Mass flow through an ideal nozzle, Eq. 1 with its square root restored.
+
+    Parameters
+    ----------
+    p_h, p_l : float
+        Upstream and downstream pressure, absolute [Pa]; requires ``p_h >= p_l``.
+    t_h : float
+        Upstream temperature [K].
+    area : float
+        Effective area A_e [m^2].
+    kappa, r_gas : float
+        Ratio of specific heats [-] and gas constant [J/(kg K)].
+    r_lam : float
+        Pressure ratio above which the flow is taken linear in (1 - p_l/p_h)
+        (laminar regularisation, keeps dq/dp finite at equal pressures) [-].
+
+    Returns
+    -------
+    float
+        Mass flow from the high to the low side [kg/s] (>= 0).
+    """
+    if p_h <= 0.0 or area <= 0.0:
+        return 0.0
+    r = p_l / p_h
+    if r >= 1.0:
+        return 0.0
+    b = critical_ratio(kappa)
+    d = (2.0 / (kappa + 1.0)) ** (1.0 / (kappa - 1.0)) * math.sqrt(
+        2.0 * kappa / (r_gas * (kappa + 1.0))
+    )
+    scale = area * p_h / math.sqrt(t_h)
+    if r <= b:
+        return scale * d
+    bb = math.sqrt(2.0 * kappa / (r_gas * (kappa - 1.0)))
+    if r > r_lam and r_lam > b:
+        f = r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa)
+        return scale * bb * math.sqrt(max(f, 0.0)) * (1.0 - r) / (1.0 - r_lam)
+    f = r ** (2.0 / kappa) - r ** ((kappa + 1.0) / kappa)
+    return scale * bb * math.sqrt(max(f, 0.0))
+
+
+@njit(cache=True)
+def iso6358_flow(p_h, t_h, p_l, conductance, b, r_lam):
+    """Mass flow by ISO 6358 (sonic conductance C, critical ratio b).
+
+    q = C rho0 p_h sqrt(T0/T_h) for p_l/p_h <= b, times
+    sqrt(1 - ((r - b)/(1 - b))^2) above it; linear in (1 - r) above ``r_lam``.
+
+    Parameters
+    ----------
+    p_h, p_l : float
+        Upstream and downstream pressure, absolute [Pa]; ``p_h >= p_l``.
+    t_h : float
+        Upstream temperature [K].
+    conductance : float
+        Sonic conductance C [m^3/(s Pa)] (1 dm^3/(s bar) = 1e-8 m^3/(s Pa)).
+    b : float
+        Critical pressure ratio [-], 0 <= b < 1.
+    r_lam : float
+        Laminar regularisation ratio [-] (see :func:`nozzle_flow`).
+
+    Returns
+    -------
+    float
+        Mass flow [kg/s] (>= 0).
+    """
+    if p_h <= 0.0 or conductance <= 0.0:
+        return 0.0
+    r = p_l / p_h
+    if r >= 1.0:
+        return 0.0
+    scale = conductance * RHO0 * p_h * math.sqrt(T0 / t_h)
+    if r <= b:
+        return scale
+    if r > r_lam and r_lam > b:
+        s = (r_lam - b) / (1.0 - b)
+        return scale * math.sqrt(max(1.0 - s * s, 0.0)) * (1.0 - r) / (1.0 - r_lam)
+    s = (r - b) / (1.0 - b)
+    return scale * math.sqrt(max(1.0 - s * s, 0.0))
+
+
+@njit(cache=True)
+def path_flow(p1, t1, p2, t2, path, P):
+    """Signed mass flow from side 1 to side 2 through one flow path.
+
+    Parameters
+    ----------
+    p1, p2 : float
+        Pressures on both sides, absolute [Pa].
+    t1, t2 : float
+        Temperatures on both sides [K]; the upstream one is used.
+    path : int
+        Path index (layout.PATH_*), selects A_e / C / b of that path.
+    P : ndarray
+        Parameter vector (layout.PARAM_NAMES order).
+
+    Returns
+    -------
+    float
+        Mass flow 1 -> 2 [kg/s], negative when the air flows 2 -> 1.
+    """
+    iso = P[I_FLOW_MODEL] > 0.5
+    if p1 >= p2:
+        if iso:
+            return iso6358_flow(p1, t1, p2, P[I_C0 + path], P[I_B0 + path], P[I_R_LAM])
+        return nozzle_flow(p1, t1, p2, P[I_A0 + path], P[I_KAPPA], P[I_R], P[I_R_LAM])
+    if iso:
+        return -iso6358_flow(p2, t2, p1, P[I_C0 + path], P[I_B0 + path], P[I_R_LAM])
+    return -nozzle_flow(p2, t2, p1, P[I_A0 + path], P[I_KAPPA], P[I_R], P[I_R_LAM])
+
+
+@njit(cache=True)
+def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
+    """Friction force of the cylinder, Eq. 10 made continuous and smooth [N].
+
+    Below the critical velocity ``u_e``: Stribeck curve
+    f_c + (f_s - f_c) exp(-(|u|/u_s)^delta) + beta |u|; above it the curve goes
+    on with slope ``mu`` (continuous at u_e). The sign function is replaced by
+    tanh(u/u_tanh).
+
+    Parameters
+    ----------
+    u : float
+        Piston velocity [m/s].
+    f_s, f_c : float
+        Static (break-away) and Coulomb friction [N].
+    beta, mu : float
+        Viscous coefficients below and above u_e [N s/m].
+    u_s, u_e, u_tanh : float
+        Stribeck, critical and smoothing velocities [m/s].
+    delta : float
+        Stribeck exponent [-].
+
+    Returns
+    -------
+    float
+        Friction force, same sign as ``u`` [N].
+    """
+    au = abs(u)
+    if au <= u_e:
+        mag = f_c + (f_s - f_c) * math.exp(-((au / u_s) ** delta)) + beta * au
+    else:
+        mag = f_c + (f_s - f_c) * math.exp(-((u_e / u_s) ** delta)) + beta * u_e + mu * (au - u_e)
+    return mag * math.tanh(u / u_tanh)
+
+
+@njit(cache=True)
+def gas_rates(p, temp, vol, dvol, dm, dh, heat, r_gas, kappa, isothermal):
+    """Pressure and temperature rates of a gas volume (Eqs. 4-8, 11).
+
+    Energy balance of an open volume of ideal gas, U = c_v p V / R:
+    dU/dt = H_in - c_p T q_out + Q - p dV/dt; with the state equation (Eq. 8).
+
+    Parameters
+    ----------
+    p : float
+        Pressure, absolute [Pa].
+    temp : float
+        Temperature [K].
+    vol, dvol : float
+        Volume [m^3] and its rate [m^3/s].
+    dm : float
+        Net mass flow into the volume [kg/s].
+    dh : float
+        Net enthalpy flow into the volume [W]: c_p T_upstream for every
+        inflow, minus c_p T for every outflow.
+    heat : float
+        Wall heat flow into the gas, h S (T_amb - T) [W].
+    r_gas, kappa : float
+        Gas constant [J/(kg K)] and ratio of specific heats [-].
+    isothermal : bool
+        If true, T is held (dT/dt = 0) and dp/dt = (R T dm - p dV)/V.
+
+    Returns
+    -------
+    (float, float)
+        dp/dt [Pa/s], dT/dt [K/s].
+    """
+    if isothermal:
+        return (r_gas * temp * dm - p * dvol) / vol, 0.0
+    c_v = r_gas / (kappa - 1.0)
+    du = dh + heat - p * dvol
+    dp = ((r_gas / c_v) * du - p * dvol) / vol
+    mass = p * vol / (r_gas * temp)
+    dtemp = temp * (dp / p + dvol / vol - dm / mass)
+    return dp, dtemp
+
+
+@njit(cache=True)
+def chamber_volumes(x, P, G):
+    """Volumes of chambers a and b with their dead volumes [m^3]."""
+    return P[I_V0_A] + G[G_A_A] * x, P[I_V0_B] + G[G_A_B] * (G[G_L] - x)
+
+
+@njit(cache=True)
+def tank_wall_area(v_t, k_st):
+    """Inner wall area of the tank, S_t = k_St V_t^(2/3) [m^2]."""
+    return k_st * v_t ** (2.0 / 3.0)
+
+
+@njit(cache=True)
+def rhs(y, valves, P, G, dy, aux):
+    """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
+
+    Parameters
+    ----------
+    y : ndarray
+        State (layout.STATE_NAMES order) [SI].
+    valves : ndarray
+        Physical valve states val1, val2, val3 (1.0 energised, 0.0 not).
+    P, G : ndarray
+        Parameter and operating-point vectors.
+    dy : ndarray
+        Output: state derivative.
+    aux : ndarray
+        Output: q_supply, q_tank [kg/s], force, F_pneu, F_fric [N], acceleration [m/s^2].
+    """
+    r_gas = P[I_R]
+    kappa = P[I_KAPPA]
+    c_p = kappa * r_gas / (kappa - 1.0)
+    iso = P[I_ISOTHERMAL] > 0.5
+    p_amb = G[G_P_AMB]
+    t_amb = G[G_T_AMB]
+    a_a = G[G_A_A]
+    a_b = G[G_A_B]
+    length = G[G_L]
+    bore = G[G_D]
+
+    x = y[Y_X]
+    v = y[Y_V]
+    pa, ta = y[Y_PA], y[Y_TA]
+    pb, tb = y[Y_PB], y[Y_TB]
+    pt, tt = y[Y_PT], y[Y_TT]
+    pe, te = y[Y_PE], y[Y_TE]
+    ps, ts = y[Y_PS], y[Y_TS]
+
+    # regulator -> supply line (relieving regulator: flow is signed)
+    p_reg = G[G_P_SET] + P[I_DP_REG]
+    q_reg = path_flow(p_reg, t_amb, ps, ts, PATH_REG, P)
+    h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
+
+    # Val2: supply line -> a, else a -> exhaust line through the one-way restrictor
+    q_sa = 0.0
+    q_ae = 0.0
+    if valves[1] > 0.5:
+        q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P)
+    elif pa >= pe:
+        q_ae = path_flow(pa, ta, pe, te, PATH_AE, P)  # metered out
+    else:
+        q_ae = path_flow(pa, ta, pe, te, PATH_EA, P)  # free flow back into a
+    h_sa = c_p * (ts if q_sa > 0.0 else ta) * q_sa
+    h_ae = c_p * (ta if q_ae > 0.0 else te) * q_ae
+
+    # Val3: supply line -> b, else b -> ambient
+    q_sb = 0.0
+    q_bo = 0.0
+    if valves[2] > 0.5:
+        q_sb = path_flow(ps, ts, pb, tb, PATH_SB, P)
+    else:
+        q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P)
+    h_sb = c_p * (ts if q_sb > 0.0 else tb) * q_sb
+    h_bo = c_p * (tb if q_bo > 0.0 else t_amb) * q_bo
+
+    # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
+    q_et = 0.0
+    q_eo = 0.0
+    if valves[0] > 0.5:
+        p_up = pe - P[I_P_CRACK]
+        if p_up > pt:
+            q_et = path_flow(p_up, te, pt, tt, PATH_ET, P)
+    else:
+        q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P)
+    h_et = c_p * te * q_et
+    h_eo = c_p * (te if q_eo > 0.0 else t_amb) * q_eo
+
+    # volumes, wall areas, heat flows
+    va, vb = chamber_volumes(x, P, G)
+    dva = a_a * v
+    dvb = -a_b * v
+    v_t = G[G_V_T]
+    s_a = 2.0 * a_a + math.pi * bore * (va / a_a)
+    s_b = 2.0 * a_b + math.pi * bore * (vb / a_b)
+    s_t = tank_wall_area(v_t, P[I_K_ST])
+    q_wa = P[I_H_A] * s_a * (t_amb - ta)
+    q_wb = P[I_H_B] * s_b * (t_amb - tb)
+    q_wt = P[I_H_T] * s_t * (t_amb - tt)
+    q_we = P[I_H_E] * P[I_S_E] * (t_amb - te)
+    q_ws = P[I_H_S] * P[I_S_S] * (t_amb - ts)
+
+    dy[Y_PA], dy[Y_TA] = gas_rates(
+        pa, ta, va, dva, q_sa - q_ae, h_sa - h_ae, q_wa, r_gas, kappa, iso
+    )
+    dy[Y_PB], dy[Y_TB] = gas_rates(
+        pb, tb, vb, dvb, q_sb - q_bo, h_sb - h_bo, q_wb, r_gas, kappa, iso
+    )
+    dy[Y_PT], dy[Y_TT] = gas_rates(pt, tt, v_t, 0.0, q_et, h_et, q_wt, r_gas, kappa, iso)
+    dy[Y_PE], dy[Y_TE] = gas_rates(
+        pe, te, P[I_V_E], 0.0, q_ae - q_et - q_eo, h_ae - h_et - h_eo, q_we, r_gas, kappa, iso
+    )
+    dy[Y_PS], dy[Y_TS] = gas_rates(
+        ps, ts, P[I_V_S], 0.0, q_reg - q_sa - q_sb, h_reg - h_sa - h_sb, q_ws, r_gas, kappa, iso
+    )
+
+    # piston, Eq. 9, with end stops that hold while the net force pushes into them
+    f_pneu = pa * a_a - pb * a_b - p_amb * G[G_A_R]
+    f_fric = friction(
+        v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
+    )
+    acc = (f_pneu - f_fric) / G[G_M]
+    if x >= length and v >= 0.0 and acc > 0.0:
+        acc = 0.0
+    elif x <= 0.0 and v <= 0.0 and acc < 0.0:
+        acc = 0.0
+    dy[Y_X] = v
+    dy[Y_V] = acc
+
+    # bookkeeping integrals
+    dy[Y_MSUP] = q_reg
+    dy[Y_MVENT] = q_bo + q_eo
+    dy[Y_HSUP] = h_reg
+    dy[Y_HVENT] = h_bo + h_eo
+    dy[Y_QWALL] = q_wa + q_wb + q_wt + q_we + q_ws
+    dy[Y_WGAS] = (pa * a_a - pb * a_b) * v
+    dy[Y_EFRIC] = f_fric * v
+    dy[Y_MTANK] = q_et
+
+    aux[AUX_Q_SUPPLY] = q_reg
+    aux[AUX_Q_TANK] = q_et
+    # the force sensor carries what the rod transmits to the load: M a plus the stop reaction
+    aux[AUX_FORCE] = f_pneu - f_fric
+    aux[AUX_F_PNEU] = f_pneu
+    aux[AUX_F_FRIC] = f_fric
+    aux[AUX_ACC] = acc

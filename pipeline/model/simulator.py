@@ -1,0 +1,262 @@
+"""Build-once, run-many front end of the compiled model, and ``simulate``."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import ModelError, ParameterError
+from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.layout import (
+    PARAM_NAMES,
+    SIGNAL_NAMES,
+    STATE_NAMES,
+    STATUS_OK,
+    STATUS_TEXT,
+)
+from pipeline.model.operating import OperatingPoint
+from pipeline.model.params import ParameterSet
+from pipeline.model.solver import run_kernel
+
+#: default solver tolerances: relative, and absolute times the state scale
+#: (0.2 m, 1 m/s, 1e5 Pa, 300 K), see docs/model.md
+RTOL = 1e-6
+ATOL = 1e-6
+RUN_COLUMNS = ("t", *SIGNAL_NAMES)
+_PARAM_INDEX = {n: i for i, n in enumerate(PARAM_NAMES)}
+
+
+@dataclass
+class Result:
+    """Raw result of one kernel call.
+
+    Attributes
+    ----------
+    t : ndarray
+        Output times [s].
+    signals : ndarray
+        (n_t, 11) in ``SIGNAL_NAMES`` order [SI].
+    states : ndarray or None
+        (n_t, 20) in ``STATE_NAMES`` order, if recorded.
+    status : int
+        0 ok, else see layout.STATUS_TEXT.
+    stats : ndarray
+        Accepted steps, rejected steps, right-hand-side calls.
+    """
+
+    t: np.ndarray
+    signals: np.ndarray
+    states: np.ndarray | None
+    status: int
+    stats: np.ndarray
+
+    def frame(self):
+        """The run table (docs/contracts.md) as a pandas DataFrame."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.signals, columns=list(SIGNAL_NAMES))
+        for c in ("val1", "val2", "val3"):
+            df[c] = df[c].to_numpy() > 0.5
+        df.insert(0, "t", self.t)
+        return df
+
+    def state_frame(self):
+        """The full state (incl. temperatures and bookkeeping integrals) as a DataFrame."""
+        import pandas as pd
+
+        if self.states is None:
+            raise ModelError("states were not recorded (record_states=False)")
+        df = pd.DataFrame(self.states, columns=list(STATE_NAMES))
+        df.insert(0, "t", self.t)
+        return df
+
+
+class Simulator:
+    """The rig model prepared for many evaluations (the calibration fast path).
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        Settings and geometry of the run.
+    params : ParameterSet, optional
+        Base values (default ``yu2021-table1``); :meth:`run` overrides some.
+    valves : ValveSchedule, optional
+        Replay these valve events (REPLAY); None runs the bench controller (PREDICT).
+    t : array_like, optional
+        Output (= controller tick) times [s], increasing. Default: 1 kHz from 0,
+        up to the schedule's last event + 0.2 s (REPLAY) or ``max_duration_s``
+        (PREDICT, trimmed to where the controlled run ends).
+    names : iterable of str, optional
+        Parameters a vector passed to :meth:`run` holds, in order (default: all).
+    cycles : int, optional
+        PREDICT: run exactly this many cycles instead of the bench's stop rules.
+    controller : ControllerSettings, optional
+        Bench controller thresholds.
+    rtol, atol : float
+        Solver tolerances (``atol`` is scaled per state, see ``RTOL``).
+    record_states : bool
+        Keep the full state at every output time.
+    """
+
+    def __init__(
+        self,
+        op: OperatingPoint,
+        params: ParameterSet | None = None,
+        *,
+        valves: ValveSchedule | None = None,
+        t=None,
+        names: Iterable[str] | None = None,
+        cycles: int | None = None,
+        controller: ControllerSettings | None = None,
+        rtol: float = RTOL,
+        atol: float = ATOL,
+        record_states: bool = False,
+    ):
+        self.op = op
+        self.params = params if params is not None else ParameterSet.named()
+        self.controller = controller or ControllerSettings()
+        self.valves = valves
+        self.param_names = tuple(PARAM_NAMES if names is None else names)
+        unknown = [n for n in self.param_names if n not in _PARAM_INDEX]
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter names {unknown}; valid: {', '.join(PARAM_NAMES)}"
+            )
+        self._index = np.array([_PARAM_INDEX[n] for n in self.param_names], dtype=np.int64)
+        self._base = self.params.vector()
+        self._g = op.vector()
+        self._k = self.controller.vector()
+        dt = self.controller.tick_s
+        if t is None:
+            t_end = (
+                valves.t_end + self.controller.tail_s
+                if valves is not None
+                else self.controller.max_duration_s
+            )
+            n = round(t_end / dt) + 1
+            t = np.arange(n) * dt
+        t = np.ascontiguousarray(np.asarray(t, dtype=np.float64))
+        if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+            raise ModelError("simulation times t must be finite and increasing (at least 2)")
+        self.t = t
+        self.mode = 0 if valves is None else 1
+        if valves is not None:
+            self._st, self._sv = np.ascontiguousarray(valves.t), np.ascontiguousarray(valves.states)
+        else:
+            self._st, self._sv = np.zeros(0), np.zeros((0, 3))
+        self.cycles = int(cycles or 0)
+        self.rtol = float(rtol)
+        self.atol = float(atol)
+        self.record_states = bool(record_states)
+        self.signal_names = SIGNAL_NAMES
+
+    def parameter_vector(self, values=None) -> np.ndarray:
+        """The kernel's full parameter vector with ``values`` applied (vector or dict)."""
+        p = self._base.copy()
+        if values is None:
+            return p
+        if isinstance(values, Mapping):
+            for n, v in values.items():
+                if n not in _PARAM_INDEX:
+                    raise ParameterError(f"unknown parameter {n!r}")
+                p[_PARAM_INDEX[n]] = float(v)
+            return p
+        vec = np.asarray(values, dtype=np.float64)
+        if vec.shape != (len(self.param_names),):
+            raise ParameterError(
+                f"parameter vector of length {vec.size}, expected {len(self.param_names)} ({self.param_names})"
+            )
+        p[self._index] = vec
+        return p
+
+    def run_result(self, values=None) -> Result:
+        """Run once and return a :class:`Result` (signals, optional states, status)."""
+        p = self.parameter_vector(values)
+        out, states, n_used, status, stats = run_kernel(
+            p,
+            self._g,
+            self._k,
+            self.t,
+            self.mode,
+            self._st,
+            self._sv,
+            self.cycles,
+            self.rtol,
+            self.atol,
+            1e-5,
+            self.record_states,
+        )
+        return Result(
+            self.t[:n_used], out, states if self.record_states else None, int(status), stats
+        )
+
+    def run(self, values=None) -> np.ndarray:
+        """Run once; returns the (n_t, 11) signal array (``signal_names`` order) [SI].
+
+        ``values`` is a vector in ``param_names`` order or a ``{name: value}``
+        dict; unlisted parameters keep the base set's values. On a solver
+        failure the rows from the failure on are NaN (REPLAY keeps the shape).
+        """
+        res = self.run_result(values)
+        if self.mode == 1 and res.signals.shape[0] < self.t.size:
+            full = np.full((self.t.size, len(SIGNAL_NAMES)), np.nan)
+            full[: res.signals.shape[0]] = res.signals
+            full[res.signals.shape[0] - 1 :] = np.nan
+            return full
+        return res.signals
+
+
+def simulate(
+    op: OperatingPoint,
+    params: ParameterSet | None = None,
+    *,
+    valves: ValveSchedule | None = None,
+    cycles: int | None = None,
+    controller: ControllerSettings | None = None,
+    t=None,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+):
+    """Simulate one run of the rig; returns the run table (docs/contracts.md).
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        Settings and geometry.
+    params : ParameterSet, optional
+        Default ``yu2021-table1``.
+    valves : ValveSchedule, optional
+        Replay logged valve events; None lets the bench controller run.
+    cycles : int, optional
+        Predict exactly this many cycles (default: the bench's stop rules).
+    controller : ControllerSettings, optional
+        Bench controller thresholds.
+    t : array_like, optional
+        Output times [s] (default 1 kHz).
+    rtol, atol : float
+        Solver tolerances.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns t, p_a, p_b, p_t, p_s [Pa abs], x [m], force [N],
+        q_supply, q_tank [kg/s], val1, val2, val3 [bool].
+
+    Raises
+    ------
+    ModelError
+        The solver stalled, or a predicted run did not end within
+        ``controller.max_duration_s``.
+    """
+    sim = Simulator(
+        op, params, valves=valves, t=t, cycles=cycles, controller=controller, rtol=rtol, atol=atol
+    )
+    res = sim.run_result()
+    if res.status != STATUS_OK:
+        raise ModelError(
+            f"simulation of {op} with {sim.params.name!r} failed at t = {res.t[-1]:.3f} s: "
+            f"{STATUS_TEXT[res.status]}"
+        )
+    return res.frame()

@@ -1,0 +1,479 @@
+"""Compiled integration of the rig model: Dormand-Prince 5(4) inside each controller tick.
+
+The bench is a 1 kHz loop acting on sampled signals, so the valves are constant
+between tick boundaries (apart from the valve delays, which split a tick at the
+delayed switching instant). :func:`run_kernel` integrates tick by tick with an
+adaptive embedded Runge-Kutta step (RMS error norm like scipy's RK45), locates
+the end-stop impacts by shortening the step, and evaluates the controller (or
+the replayed valve schedule) and the sensor outputs at every tick boundary.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pipeline.model.layout import (
+    G_L,
+    G_P_AMB,
+    G_P_CRIT,
+    G_P_SET,
+    G_RECOVERY,
+    G_T_AMB,
+    I_D_V1,
+    I_D_V2,
+    I_D_V3,
+    K_CONV_CYCLES,
+    K_DWELL,
+    K_EXTRA_CYCLES,
+    K_IDLE,
+    K_LOWPASS_TAU,
+    K_MAX_CYCLES,
+    K_TAIL,
+    K_TICK,
+    K_VAL1_MARGIN,
+    K_WAIT_FRAC,
+    K_WAIT_TIMEOUT,
+    K_WD_MAX_STROKE,
+    K_WD_START,
+    K_WD_TRAVEL,
+    K_WD_WINDOW,
+    K_X_EXT,
+    K_X_RET,
+    N_CONTROLLED,
+    N_SIGNALS,
+    N_STATE,
+    STATUS_MAX_DURATION,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_STEP_UNDERFLOW,
+    Y_PA,
+    Y_PB,
+    Y_PE,
+    Y_PS,
+    Y_PT,
+    Y_TA,
+    Y_TB,
+    Y_TE,
+    Y_TS,
+    Y_TT,
+    Y_V,
+    Y_X,
+)
+from pipeline.model.physics import AUX_FORCE, AUX_Q_SUPPLY, AUX_Q_TANK, N_AUX, rhs
+
+# Dormand-Prince 5(4) tableau
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = (
+    9017.0 / 3168.0,
+    -355.0 / 33.0,
+    46732.0 / 5247.0,
+    49.0 / 176.0,
+    -5103.0 / 18656.0,
+)
+B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+# error coefficients: b (5th order) minus b* (4th order)
+E1 = 71.0 / 57600.0
+E3 = -71.0 / 16695.0
+E4 = 71.0 / 1920.0
+E5 = -17253.0 / 339200.0
+E6 = 22.0 / 525.0
+E7 = -1.0 / 40.0
+
+#: controller phases
+PH_IDLE, PH_EXTEND, PH_EXT_DWELL, PH_RETRACT, PH_RET_DWELL, PH_STOP = range(6)
+
+#: smallest step [s] before the solver reports a stall
+H_MIN = 1e-12
+#: overshoot of an end stop accepted without shortening the step further [m]
+X_STOP_TOL = 1e-9
+
+
+@njit(cache=True)
+def state_scale(G):
+    """Per-state scale that multiplies ``atol`` (m, m/s, Pa, K)."""
+    s = np.ones(N_STATE)
+    s[Y_X] = G[G_L]
+    s[Y_V] = 1.0
+    for i in (Y_PA, Y_PB, Y_PT, Y_PE, Y_PS):
+        s[i] = 1.0e5
+    for i in (Y_TA, Y_TB, Y_TT, Y_TE, Y_TS):
+        s[i] = 300.0
+    return s
+
+
+@njit(cache=True)
+def initial_state(G, val3_on):
+    """Start of a run: piston retracted, tank and chamber a at ambient, b at supply if Val3 is on."""
+    y = np.zeros(N_STATE)
+    p_amb = G[G_P_AMB]
+    t_amb = G[G_T_AMB]
+    y[Y_X] = 0.0
+    y[Y_V] = 0.0
+    y[Y_PA] = p_amb
+    y[Y_PB] = G[G_P_SET] if val3_on else p_amb
+    y[Y_PT] = p_amb
+    y[Y_PE] = p_amb
+    y[Y_PS] = G[G_P_SET]
+    for i in (Y_TA, Y_TB, Y_TT, Y_TE, Y_TS):
+        y[i] = t_amb
+    return y
+
+
+@njit(cache=True)
+def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
+    """One Dormand-Prince step from ``y`` with derivative ``k1``; ``ynew`` gets the 5th order
+    solution, ``ks[6]`` its derivative (FSAL); returns the error vector in ks[7]."""
+    n = y.shape[0]
+    k2 = ks[1]
+    k3 = ks[2]
+    k4 = ks[3]
+    k5 = ks[4]
+    k6 = ks[5]
+    k7 = ks[6]
+    err = ks[7]
+    for i in range(n):
+        ytmp[i] = y[i] + h * A21 * k1[i]
+    rhs(ytmp, valves, P, G, k2, aux)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
+    rhs(ytmp, valves, P, G, k3, aux)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
+    rhs(ytmp, valves, P, G, k4, aux)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
+    rhs(ytmp, valves, P, G, k5, aux)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+    rhs(ytmp, valves, P, G, k6, aux)
+    for i in range(n):
+        ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
+    rhs(ynew, valves, P, G, k7, aux)
+    for i in range(n):
+        err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+
+
+@njit(cache=True)
+def _error_norm(y, ynew, err, rtol, atol_vec):
+    acc = 0.0
+    for i in range(N_CONTROLLED):
+        sc = atol_vec[i] + rtol * max(abs(y[i]), abs(ynew[i]))
+        e = err[i] / sc
+        acc += e * e
+    return math.sqrt(acc / N_CONTROLLED)
+
+
+@njit(cache=True)
+def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
+    """Integrate ``y`` in place from t0 to t1 with constant valves.
+
+    ``h`` is the proposed step [s]; returns (next proposed step, status).
+    ``work`` is a (11, n_state) scratch array; ``stats`` counts accepted,
+    rejected steps and right-hand-side calls.
+    """
+    length = G[G_L]
+    k1 = work[0]
+    ks = work[1:9]
+    ytmp = work[9]
+    ynew = work[10]
+    aux = np.empty(N_AUX)
+    rhs(y, valves, P, G, k1, aux)
+    stats[2] += 1
+    t = t0
+    n = y.shape[0]
+    while t < t1:
+        if h < H_MIN:
+            return h, STATUS_STEP_UNDERFLOW
+        last = False
+        h_prop = h
+        if t + h >= t1 - 1e-12:
+            h = t1 - t
+            last = True
+        _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
+        stats[2] += 6
+        err = _error_norm(y, ynew, ks[7], rtol, atol_vec)
+        if not (err <= 1.0):
+            if not math.isfinite(err):
+                h *= 0.1
+            else:
+                h *= max(0.2, 0.9 * err**-0.2)
+            stats[1] += 1
+            continue
+        # end stops: shorten the step onto the impact, then stop the piston (inelastic)
+        xn = ynew[Y_X]
+        hit = 0
+        if xn > length + X_STOP_TOL and ynew[Y_V] > 0.0 and y[Y_X] < length - X_STOP_TOL:
+            frac = (length - y[Y_X]) / (xn - y[Y_X])
+            h = h * max(min(frac, 0.999), 1e-3)
+            stats[1] += 1
+            continue
+        if xn < -X_STOP_TOL and ynew[Y_V] < 0.0 and y[Y_X] > X_STOP_TOL:
+            frac = y[Y_X] / (y[Y_X] - xn)
+            h = h * max(min(frac, 0.999), 1e-3)
+            stats[1] += 1
+            continue
+        if xn >= length - X_STOP_TOL and ynew[Y_V] > 0.0:
+            hit = 1
+        elif xn <= X_STOP_TOL and ynew[Y_V] < 0.0:
+            hit = -1
+        t = t1 if last else t + h
+        for i in range(n):
+            y[i] = ynew[i]
+        stats[0] += 1
+        if hit != 0:
+            y[Y_X] = length if hit > 0 else 0.0
+            y[Y_V] = 0.0
+            rhs(y, valves, P, G, k1, aux)
+            stats[2] += 1
+        else:
+            for i in range(n):
+                k1[i] = ks[6][i]
+        if y[Y_X] > length:
+            y[Y_X] = length
+        elif y[Y_X] < 0.0:
+            y[Y_X] = 0.0
+        for i in range(N_CONTROLLED):
+            if not math.isfinite(y[i]):
+                return h, STATUS_NONFINITE
+        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
+        if not last:
+            h *= fac
+        else:
+            h = max(h_prop, h * fac)  # a step cut at the boundary keeps its proposal
+    return h, STATUS_OK
+
+
+@njit(cache=True)
+def run_kernel(P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states):
+    """Simulate the rig on the tick grid ``tk``.
+
+    Parameters
+    ----------
+    P, G, K : ndarray
+        Parameter, operating-point and controller vectors (layout.py).
+    tk : ndarray
+        Tick boundaries = output times [s], increasing.
+    mode : int
+        0 PREDICT (the bench controller runs), 1 REPLAY (``sched_t``/``sched_v``).
+    sched_t : ndarray
+        Replay: times of the valve events [s].
+    sched_v : ndarray
+        Replay: (n_events, 3) valve states after each event (1.0 energised).
+    n_cycles : int
+        PREDICT: run exactly this many cycles; 0 applies the bench's stop rules.
+    rtol, atol : float
+        Relative tolerance and absolute tolerance (times the state scale).
+    h0 : float
+        First trial step [s].
+    record_states : bool
+        Also return the full state at every tick (else a 1-row array).
+
+    Returns
+    -------
+    out : ndarray
+        (n_used, 11) signals in layout.SIGNAL_NAMES order.
+    states : ndarray
+        (n_used, n_state) states, if ``record_states``.
+    n_used : int
+        Rows filled (PREDICT ends after the bench's tail).
+    status : int
+        layout.STATUS_*.
+    stats : ndarray
+        accepted steps, rejected steps, rhs calls.
+    """
+    n_t = tk.shape[0]
+    out = np.full((n_t, N_SIGNALS), np.nan)
+    states = np.full((n_t if record_states else 1, N_STATE), np.nan)
+    stats = np.zeros(3, dtype=np.int64)
+    work = np.zeros((11, N_STATE))
+    aux = np.empty(N_AUX)
+    dytmp = np.empty(N_STATE)
+    atol_vec = atol * state_scale(G)
+
+    p_amb = G[G_P_AMB]
+    setting = G[G_P_SET] - p_amb  # gauge [Pa]
+    p_crit = G[G_P_CRIT]
+    recovery = G[G_RECOVERY] > 0.5
+    delays = np.array([P[I_D_V1], P[I_D_V2], P[I_D_V3]])
+
+    # commands and physical valve states
+    cmd = np.zeros(3)
+    if mode == 1:
+        if sched_t.shape[0] > 0:
+            for j in range(3):
+                cmd[j] = sched_v[0, j]
+    else:
+        cmd[2] = 1.0
+    phys = cmd.copy()
+    pend_t = np.full(3, np.inf)
+    pend_v = np.zeros(3)
+    y = initial_state(G, phys[2] > 0.5)
+
+    # controller memory
+    phase = PH_IDLE
+    cycle = 0
+    t_mark = 0.0  # time x reached the end position
+    t_stroke = 0.0  # start of the retraction
+    t_stop = 0.0
+    latched = False
+    reached = -1
+    lp_ps = 0.0
+    lp_pt = 0.0
+    tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
+    n_win = int(round(K[K_WD_WINDOW] / tick))  # noqa: RUF046 (numba typing)
+    x_hist = np.zeros(max(n_win, 1) + 1)
+    i_ev = 0
+    h = h0
+    status = STATUS_OK
+    n_used = n_t
+    for k in range(n_t):
+        t = tk[k]
+        # sensors at the tick boundary
+        rhs(y, phys, P, G, dytmp, aux)
+        out[k, 0] = y[Y_PA]
+        out[k, 1] = y[Y_PB]
+        out[k, 2] = y[Y_PT]
+        out[k, 3] = y[Y_PS]
+        out[k, 4] = y[Y_X]
+        out[k, 5] = aux[AUX_FORCE]
+        out[k, 6] = aux[AUX_Q_SUPPLY]
+        out[k, 7] = aux[AUX_Q_TANK]
+        if record_states:
+            for i in range(N_STATE):
+                states[k, i] = y[i]
+
+        # valve commands for the coming tick
+        if mode == 1:
+            while i_ev < sched_t.shape[0] and sched_t[i_ev] <= t + 1e-9:
+                for j in range(3):
+                    cmd[j] = sched_v[i_ev, j]
+                i_ev += 1
+        else:
+            x = y[Y_X]
+            pa_g = y[Y_PA] - p_amb
+            pb_g = y[Y_PB] - p_amb
+            if k == 0:
+                lp_ps = y[Y_PS] - p_amb
+                lp_pt = y[Y_PT] - p_amb
+            else:
+                dt = t - tk[k - 1]
+                alpha = 1.0 - math.exp(-dt / K[K_LOWPASS_TAU])
+                lp_ps += alpha * (y[Y_PS] - p_amb - lp_ps)
+                lp_pt += alpha * (y[Y_PT] - p_amb - lp_pt)
+            x_old = x_hist[k % (n_win + 1)]
+            x_hist[k % (n_win + 1)] = x
+            if phase == PH_IDLE:
+                if t >= K[K_IDLE] - 1e-9:
+                    phase = PH_EXTEND
+                    cycle = 1
+                    cmd[0], cmd[1], cmd[2] = 0.0, 1.0, 0.0
+            elif phase == PH_EXTEND:
+                if x >= K[K_X_EXT]:
+                    phase = PH_EXT_DWELL
+                    t_mark = t
+            if phase == PH_EXT_DWELL:
+                waited = t - t_mark
+                if waited >= K[K_DWELL] - 1e-9 and (
+                    pa_g >= K[K_WAIT_FRAC] * setting or waited >= K[K_WAIT_TIMEOUT] - 1e-9
+                ):
+                    phase = PH_RETRACT
+                    t_stroke = t
+                    cmd[1], cmd[2] = 0.0, 1.0
+                    cmd[0] = 0.0
+                    if recovery and not latched:
+                        if lp_ps - lp_pt > p_crit + K[K_VAL1_MARGIN]:
+                            cmd[0] = 1.0
+                        elif reached < 0:
+                            reached = cycle - 1  # tank already at its setting
+            elif phase == PH_RETRACT:
+                if cmd[0] > 0.5:
+                    dur = t - t_stroke
+                    if lp_ps - lp_pt <= p_crit:
+                        cmd[0] = 0.0
+                        if reached < 0:
+                            reached = cycle
+                    elif (
+                        dur >= K[K_WD_START] - 1e-9
+                        and k >= n_win
+                        and abs(x_old - x) < K[K_WD_TRAVEL]
+                    ) or dur >= K[K_WD_MAX_STROKE] - 1e-9:
+                        cmd[0] = 0.0
+                        latched = True
+                        if reached < 0:
+                            reached = cycle
+                if x <= K[K_X_RET]:
+                    phase = PH_RET_DWELL
+                    t_mark = t
+            elif phase == PH_RET_DWELL:
+                waited = t - t_mark
+                if waited >= K[K_DWELL] - 1e-9 and (
+                    pb_g >= K[K_WAIT_FRAC] * setting or waited >= K[K_WAIT_TIMEOUT] - 1e-9
+                ):
+                    if n_cycles > 0:
+                        stop = cycle >= n_cycles
+                    elif not recovery:
+                        stop = cycle >= K[K_CONV_CYCLES]
+                    else:
+                        stop = (reached >= 0 and cycle >= reached + K[K_EXTRA_CYCLES]) or (
+                            cycle >= K[K_MAX_CYCLES]
+                        )
+                    if stop:
+                        phase = PH_STOP
+                        t_stop = t
+                        cmd[0], cmd[1], cmd[2] = 0.0, 0.0, 0.0
+                    else:
+                        phase = PH_EXTEND
+                        cycle += 1
+                        cmd[0], cmd[1], cmd[2] = 0.0, 1.0, 0.0
+            elif phase == PH_STOP:
+                if t >= t_stop + K[K_TAIL] - 1e-9:
+                    n_used = k + 1
+                    for j in range(3):
+                        out[k, 8 + j] = cmd[j]
+                    break
+        for j in range(3):
+            out[k, 8 + j] = cmd[j]
+            if cmd[j] != (pend_v[j] if pend_t[j] < np.inf else phys[j]):
+                pend_v[j] = cmd[j]
+                pend_t[j] = t + delays[j]
+                # a switch within 1 ns of a tick boundary falls on the boundary
+                for kk in range(k, min(k + 1 + int(delays[j] / tick) + 1, n_t)):
+                    if abs(pend_t[j] - tk[kk]) < 1e-9:
+                        pend_t[j] = tk[kk]
+        if k == n_t - 1:
+            if mode == 0 and phase != PH_STOP:
+                status = STATUS_MAX_DURATION
+            break
+
+        # integrate to the next tick, split at delayed valve switches
+        t_end = tk[k + 1]
+        tc = t
+        while True:
+            for j in range(3):
+                if pend_t[j] <= tc + 1e-12:
+                    phys[j] = pend_v[j]
+                    pend_t[j] = np.inf
+            t_next = t_end
+            for j in range(3):
+                if pend_t[j] < t_next:
+                    t_next = pend_t[j]
+            if t_next > tc:
+                h, st = integrate_interval(
+                    y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, stats
+                )
+                if st != STATUS_OK:
+                    status = st
+                    break
+            tc = t_next
+            if tc >= t_end:
+                break
+        if status != STATUS_OK:
+            n_used = k + 1
+            break
+    return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
