@@ -1,0 +1,138 @@
+"""Validation reports: one self-contained HTML page and an A4 PDF from the same template.
+
+``build_report`` reads the stored results of the other steps
+(:mod:`pipeline.report.inputs`), builds every section
+(:mod:`pipeline.report.sections`) and writes ``index.html`` and ``report.pdf``
+(:mod:`pipeline.report.render`). Missing inputs become notes in the report.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pipeline.report.inputs import ReportInputs, load_inputs
+
+__all__ = ["ReportInputs", "build_context", "build_report", "load_inputs"]
+
+
+def _w3c_date(date: str) -> str | None:
+    """An ISO 8601 date as WeasyPrint's W3C date for the PDF, or None."""
+    import datetime as dt
+
+    try:
+        parsed = dt.datetime.fromisoformat(date)
+    except (TypeError, ValueError):
+        return None
+    if parsed.tzinfo is None:
+        parsed = parsed.replace(tzinfo=dt.UTC)
+    return parsed.isoformat(timespec="seconds")
+
+
+def default_docs_dir() -> Path | None:
+    """The project's ``docs/`` folder when running from a source checkout, else None."""
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    return docs if docs.is_dir() else None
+
+
+def build_context(
+    inputs: ReportInputs,
+    *,
+    out_dir: str | Path | None = None,
+    sim_dir: str | Path | None = None,
+    simulate: bool = True,
+    docs_dir: str | Path | None = None,
+    workers: int | None = None,
+    quiet: bool = True,
+) -> dict:
+    """Build the template context of a report.
+
+    Parameters
+    ----------
+    inputs : ReportInputs
+        The stored results (see :func:`load_inputs`).
+    out_dir : str or Path, optional
+        Where the report goes (links to ``docs/`` are made relative to it).
+    sim_dir : str or Path, optional
+        Stored simulated traces; default ``sim/`` beside ``metrics.csv``.
+    simulate : bool
+        Simulate runs without stored traces from ``params.json``
+        (:mod:`pipeline.report.simulation`).
+    docs_dir : str or Path, optional
+        The project's documentation folder; default :func:`default_docs_dir`.
+    workers : int, optional
+        Processes for the per-run sections (default: the number of cores).
+    quiet : bool
+        No progress bar.
+    """
+    from pipeline import __version__
+    from pipeline.parallel import map_runs
+    from pipeline.report import sections as sec
+
+    metas = sec.run_metas(inputs)
+    op = sec.operating_points(inputs, metas)
+    split = sec.splits(inputs)
+    sim_dir = Path(sim_dir) if sim_dir else inputs.metrics_path.parent / "sim"
+    summary = sec.summary_section(inputs, metas, op, __version__)
+    op_rows = {r["run_id"]: r for r in op.to_dict("records")}
+    tasks = [
+        (inputs, rid, op_rows[rid], metas.get(rid, {}), split.get(rid), sim_dir, simulate)
+        for rid in op_rows
+    ]
+    runs = map_runs(
+        sec.run_section_task, tasks, workers=workers, description="report: runs", quiet=quiet
+    )
+    docs = Path(docs_dir) if docs_dir else default_docs_dir()
+    campaign = summary["items"][0][1].split(":")[0]
+    return {
+        "title": f"EER validation report: {campaign}",
+        "subtitle": f"{len(runs)} runs, recorded {summary['items'][2][1]}; eer-pipeline "
+        f"{__version__}",
+        "version": __version__,
+        "report_date_w3c": _w3c_date(summary["report_date"]),
+        "summary": summary,
+        "has_params": inputs.params is not None,
+        "has_metrics": inputs.metrics is not None,
+        "parameters": sec.parameters_section(inputs),
+        "energy": sec.energy_section(inputs, op),
+        "validation": sec.validation_section(inputs, op),
+        "runs": runs,
+        "methods": sec.methods_section(docs, Path(out_dir) if out_dir else None),
+    }
+
+
+def build_report(
+    out_dir: str | Path = "reports",
+    *,
+    runs_dir: str | Path = "data/runs",
+    energy_dir: str | Path = "data/energy",
+    params_path: str | Path = "data/fit/params.json",
+    metrics_path: str | Path = "data/validate/metrics.csv",
+    sim_dir: str | Path | None = None,
+    simulate: bool = True,
+    docs_dir: str | Path | None = None,
+    workers: int | None = None,
+    quiet: bool = True,
+) -> tuple[Path, Path]:
+    """Read the stored results and write ``out_dir/index.html`` and ``out_dir/report.pdf``.
+
+    Parameters are the folders and files of the other steps' outputs; see
+    :func:`load_inputs` and :func:`build_context`.
+
+    Returns
+    -------
+    (Path, Path)
+        The HTML and PDF files written.
+    """
+    from pipeline.report.render import write_report
+
+    inputs = load_inputs(runs_dir, energy_dir, params_path, metrics_path)
+    context = build_context(
+        inputs,
+        out_dir=out_dir,
+        sim_dir=sim_dir,
+        simulate=simulate,
+        docs_dir=docs_dir,
+        workers=workers,
+        quiet=quiet,
+    )
+    return write_report(context, out_dir)

@@ -1,0 +1,83 @@
+"""``eer report``: the HTML and PDF validation report from the stored results."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``eer report``."""
+    parser.add_argument(
+        "--runs",
+        default="data/runs",
+        metavar="DIR",
+        help="run tables and runs.csv of `eer ingest` (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--energy",
+        default="data/energy",
+        metavar="DIR",
+        help="output folder of `eer energy` (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--params",
+        default="data/fit/params.json",
+        metavar="FILE",
+        help="fitted parameters of `eer fit` (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--metrics",
+        default="data/validate/metrics.csv",
+        metavar="FILE",
+        help="validation metrics of `eer validate` (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--sim",
+        default=None,
+        metavar="DIR",
+        help="stored simulated traces (default: sim/ beside --metrics)",
+    )
+    parser.add_argument(
+        "--no-simulate",
+        dest="simulate",
+        action="store_false",
+        help="do not simulate runs that have no stored traces (measured signals only)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes for the per-run sections (default: the number of cores)",
+    )
+    parser.add_argument(
+        "--out",
+        default="reports",
+        metavar="DIR",
+        help="folder for index.html and report.pdf (default: %(default)s)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the report; return 0 (missing inputs are notes in the report, not errors)."""
+    from pipeline.report import build_report
+
+    start = time.perf_counter()
+    html, pdf = build_report(
+        args.out,
+        runs_dir=args.runs,
+        energy_dir=args.energy,
+        params_path=args.params,
+        metrics_path=args.metrics,
+        sim_dir=args.sim,
+        simulate=args.simulate,
+        workers=args.workers,
+        quiet=args.quiet,
+    )
+    if not args.quiet:
+        print(
+            f"eer report: wrote {html} and {pdf} in {time.perf_counter() - start:.1f} s",
+            file=sys.stderr,
+        )
+    return 0

@@ -1,0 +1,915 @@
+"""Build the template's context, section by section, from the stored results.
+
+Each ``*_section`` function takes the :class:`~pipeline.report.inputs.ReportInputs`
+(plus what earlier sections found) and returns a plain dict for the Jinja2
+template: tables of formatted cells, figures as data URIs and notes. A missing
+input gives a note in its section, never an exception.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pipeline.errors import EERError
+from pipeline.report import figures as fg
+from pipeline.report.inputs import ReportInputs
+from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
+from pipeline.report.traces import MODES, read_measured, read_run_meta, read_simulated
+from pipeline.sensors import PRESSURE, PRESSURE_COLUMNS
+
+#: Signals with validation metrics (``nrmse_<signal>`` in metrics.csv).
+METRIC_SIGNALS = ("x", "p_a", "p_b", "p_t")
+#: A pressure sample within this distance of the sensor's full scale counts as
+#: saturated [Pa] (0.2 % of the 1 MPa range: well inside the 1 % accuracy, so a
+#: reading there is the sensor's end stop rather than a real value).
+SATURATION_MARGIN_PA = 2.0e3
+#: Factor columns of the campaign's factorial.
+FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l")
+
+
+def anchor(run_id: str) -> str:
+    """HTML id of a run's section (letters, digits, ``_`` and ``-`` only)."""
+    return "run-" + re.sub(r"[^A-Za-z0-9_-]", "-", run_id)
+
+
+def _records(frame: pd.DataFrame | None, run_id: str) -> list[dict]:
+    if frame is None:
+        return []
+    return frame[frame["run_id"] == run_id].to_dict("records")
+
+
+def _truthy(value) -> bool:
+    if isinstance(value, str):
+        return value.strip().lower() in ("true", "1", "yes")
+    return bool(value) if not _nan(value) else False
+
+
+def _nan(value) -> bool:
+    try:
+        return bool(pd.isna(value))
+    except (TypeError, ValueError):
+        return False
+
+
+# --------------------------------------------------------------------------- campaign
+
+
+def operating_points(inputs: ReportInputs, metas: dict[str, dict]) -> pd.DataFrame:
+    """Return ``run_id`` with the factorial's factors and ``recovery``, one row per run.
+
+    From ``runs.csv``, else ``energy_runs.csv``, else the run files' metadata.
+    """
+    cols = [*FACTORS, "load_mass_kg", "recovery"]
+    rows = []
+    for run_id in inputs.run_ids():
+        row = {"run_id": run_id}
+        sources = [
+            *_records(inputs.runs, run_id),
+            *_records(inputs.energy_runs, run_id),
+            metas.get(run_id, {}),
+        ]
+        for col in cols:
+            for src in sources:
+                if col in src and not _nan(src[col]) and src[col] != "":
+                    row[col] = src[col]
+                    break
+        rows.append(row)
+    op = pd.DataFrame(rows, columns=["run_id", *cols])
+    for col in cols[:-1]:
+        op[col] = pd.to_numeric(op[col], errors="coerce")
+    op["recovery"] = op["recovery"].map(lambda v: _truthy(v) if not _nan(v) else True)
+    return op
+
+
+def run_metas(inputs: ReportInputs) -> dict[str, dict]:
+    """``eer.run`` metadata of every stored run file (footers only), by run id."""
+    metas = {}
+    for path in sorted(inputs.runs_dir.glob("*.parquet")):
+        try:
+            meta, ingest = read_run_meta(path)
+        except (OSError, ValueError):
+            continue
+        meta = dict(meta)
+        meta["_ingest"] = ingest
+        metas[str(meta.get("run_id") or path.stem)] = meta
+    return metas
+
+
+def splits(inputs: ReportInputs) -> dict[str, str]:
+    """``fit`` or ``holdout`` per run id (metrics.csv first, then params.json)."""
+    out: dict[str, str] = {}
+    fit_runs, holdout_runs = _params_runs(inputs.params)
+    for r in fit_runs:
+        out[r] = "fit"
+    for r in holdout_runs:
+        out[r] = "holdout"
+    if inputs.metrics is not None and "split" in inputs.metrics:
+        for r, s in zip(inputs.metrics["run_id"], inputs.metrics["split"], strict=True):
+            if isinstance(s, str):
+                out[r] = s
+    return out
+
+
+def _params_runs(params: dict | None) -> tuple[list[str], list[str]]:
+    """Runs used by the fit and runs held out, from ``params.json`` (either may be empty)."""
+    if not params:
+        return [], []
+    runs = params.get("runs")
+    holdout = params.get("holdout") or []
+    fit: list = []
+    if isinstance(runs, dict):
+        fit = runs.get("fit") or runs.get("used") or runs.get("run_ids") or []
+        holdout = runs.get("holdout") or holdout
+    elif isinstance(runs, list):
+        fit = runs
+    if isinstance(holdout, dict):
+        holdout = holdout.get("run_ids") or holdout.get("runs") or []
+    return (
+        [str(r.get("run_id", r)) if isinstance(r, dict) else str(r) for r in fit],
+        [str(r) for r in holdout] if isinstance(holdout, list) else [],
+    )
+
+
+def _levels(values) -> str:
+    vals = sorted({float(v) for v in values if is_number(v)})
+    return ", ".join(f"{v:g}" for v in vals) or MISSING
+
+
+def _date_range(metas: dict[str, dict]) -> tuple[str, str]:
+    dates = sorted(str(m["date"]) for m in metas.values() if m.get("date"))
+    if not dates:
+        return MISSING, MISSING
+    first, last = dates[0][:10], dates[-1][:10]
+    return (first if first == last else f"{first} to {last}"), dates[-1]
+
+
+# --------------------------------------------------------------------------- summary
+
+
+def failed_runs(inputs: ReportInputs) -> Table:
+    """Runs that failed to read, to fit or to validate, with the reason."""
+    table = Table(["run", "step", "reason"])
+    if inputs.runs is not None:
+        for row in inputs.runs.to_dict("records"):
+            status = str(row.get("status", "ok") or "ok").strip().lower()
+            error = row.get("error")
+            if status not in ("ok", "nan", "") or (isinstance(error, str) and error.strip()):
+                table.add(
+                    [row["run_id"], "ingest", text(error) if not _nan(error) else status], "failed"
+                )
+    params = inputs.params or {}
+    failed = (
+        params.get("failed_runs")
+        or params.get("failed")
+        or (params.get("fit") or {}).get("failed_runs")
+        or []
+    )
+    if isinstance(failed, dict):
+        failed = [{"run_id": k, "reason": v} for k, v in failed.items()]
+    for item in failed if isinstance(failed, list) else []:
+        if isinstance(item, dict):
+            table.add(
+                [
+                    str(item.get("run_id", MISSING)),
+                    "fit",
+                    str(item.get("reason") or item.get("error") or MISSING),
+                ],
+                "failed",
+            )
+        else:
+            table.add([str(item), "fit", MISSING], "failed")
+    if params.get("fit") and not _truthy(params["fit"].get("success", True)):
+        table.add(
+            ["(all)", "fit", str(params["fit"].get("message", "fit did not succeed"))], "failed"
+        )
+    if inputs.metrics is not None:
+        m = inputs.metrics
+        for col in ("error", "status"):
+            if col not in m:
+                continue
+            for row in m.to_dict("records"):
+                val = row.get(col)
+                if isinstance(val, str) and val.strip() and val.strip().lower() != "ok":
+                    table.add([row["run_id"], f"validate ({row.get('mode', '?')})", val], "failed")
+    return table
+
+
+def nrmse_summary(metrics: pd.DataFrame | None) -> Table | None:
+    """Median and mean NRMSE [%] per signal, mode and split; timing and cycle counts."""
+    if metrics is None:
+        return None
+    cols = [c for c in (f"nrmse_{s}" for s in METRIC_SIGNALS) if c in metrics]
+    cyc = [c for c in (f"nrmse_cyc_{s}" for s in METRIC_SIGNALS) if c in metrics]
+    table = Table(
+        [
+            "mode",
+            "split",
+            "runs",
+            "statistic",
+            *[c.replace("nrmse_", "") for c in cols],
+            *[c.replace("nrmse_cyc_", "cyc ") for c in cyc],
+            "|t3 err| [%]",
+            "cycles right",
+        ]
+    )
+    m = metrics.copy()
+    if "split" not in m:
+        m["split"] = "all"
+    for (mode, split), g in m.groupby(["mode", "split"], sort=True):
+        t3 = g["t_3cycles_err_pct"].abs() if "t_3cycles_err_pct" in g else None
+        right = MISSING
+        if {"cycles_to_setting_sim", "cycles_to_setting_exp"} <= set(g.columns):
+            ok = g[["cycles_to_setting_sim", "cycles_to_setting_exp"]].dropna()
+            right = f"{int((ok.iloc[:, 0] == ok.iloc[:, 1]).sum())} of {len(ok)}"
+        for stat in ("median", "mean"):
+            agg = getattr(g[cols + cyc], stat)() if cols + cyc else pd.Series(dtype=float)
+            table.add(
+                [
+                    mode,
+                    split,
+                    str(len(g)),
+                    stat,
+                    *[num(agg[c], ".2f", 100.0) for c in cols + cyc],
+                    num(getattr(t3, stat)(), ".2f") if t3 is not None else MISSING,
+                    right if stat == "median" else "",
+                ]
+            )
+    return table
+
+
+def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version: str) -> dict:
+    """Campaign, rig, software, dates, what was fitted on what, headline numbers."""
+    from pipeline import __version__
+
+    dates, last = _date_range(metas)
+    sources = []
+    if inputs.runs is not None and "source" in inputs.runs:
+        sources = [str(s) for s in inputs.runs["source"].dropna()]
+    folders = sorted({Path(s).parent.name or "." for s in sources})
+    rigs = sorted({str(m.get("rig")) for m in metas.values() if m.get("rig")})
+    params = inputs.params or {}
+    items = [
+        (
+            "Campaign",
+            f"{', '.join(folders) or inputs.runs_dir.name}: {len(op)} runs, supply "
+            f"{_levels(op['supply_pressure_bar'])} bar × critical "
+            f"{_levels(op['critical_pressure_bar'])} bar × tank "
+            f"{_levels(op['tank_volume_l'])} L, load {_levels(op['load_mass_kg'])} kg",
+        ),
+        ("Rig", ", ".join(rigs) or MISSING),
+        ("Recorded", dates),
+        (
+            "Software",
+            f"eer-pipeline {version or __version__}"
+            + (
+                f" (fit with {params['software_version']})"
+                if params.get("software_version")
+                else ""
+            ),
+        ),
+    ]
+    fit_runs, holdout_runs = _params_runs(inputs.params)
+    split = splits(inputs)
+    n_fit = len(fit_runs) or sum(1 for s in split.values() if s == "fit")
+    n_hold = len(holdout_runs) or sum(1 for s in split.values() if s == "holdout")
+    if inputs.params is not None:
+        items.append(
+            (
+                "Fitted",
+                f"{len(_free(params))} parameters ({', '.join(_free(params))}) "
+                f"on {n_fit} runs; {n_hold} runs held out for validation",
+            )
+        )
+    else:
+        items.append(("Fitted", "no fit available"))
+    headline = []
+    er = inputs.energy_runs
+    if er is not None and len(er):
+        rec = er[er["run_id"].isin(op.loc[op["recovery"], "run_id"])] if len(op) else er
+        eff = rec["efficiency"].dropna()
+        if len(eff):
+            headline.append(
+                (
+                    "Efficiency (recovery runs)",
+                    f"{eff.min() * 100:.1f} % to {eff.max() * 100:.1f} % over "
+                    f"{len(eff)} runs (paper: 23 % to 28.7 %)",
+                )
+            )
+    fit = params.get("fit") or {}
+    if fit:
+        parts = [
+            f"{k} {num(fit[k], '.4g')}"
+            for k in ("redchi", "chisqr", "aic", "bic", "nfev")
+            if k in fit
+        ]
+        parts.append(
+            "success"
+            if _truthy(fit.get("success"))
+            else f"NOT successful: {fit.get('message', '')}"
+        )
+        headline.append(("Fit quality", ", ".join(parts)))
+    return {
+        "items": items,
+        "headline": headline,
+        "nrmse": nrmse_summary(inputs.metrics),
+        "failed": failed_runs(inputs),
+        "report_date": last,
+        "notes": inputs.notes["summary"],
+    }
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+def _free(params: dict) -> list[str]:
+    return [
+        k
+        for k, v in (params.get("parameters") or {}).items()
+        if isinstance(v, dict) and v.get("vary", True) and v.get("stderr") is not None
+    ]
+
+
+def correlation_matrix(params: dict) -> tuple[list[str], np.ndarray] | None:
+    """Names and correlation matrix from ``params.json`` (several layouts accepted)."""
+    corr = params.get("correlation")
+    if not corr:
+        return None
+    if isinstance(corr, dict) and "names" in corr and "matrix" in corr:
+        names = [str(n) for n in corr["names"]]
+        m = np.array(
+            [[np.nan if v is None else v for v in row] for row in corr["matrix"]], dtype=float
+        )
+        return names, m
+    if isinstance(corr, dict):
+        names = list(corr)
+        for row in corr.values():
+            if isinstance(row, dict):
+                names += [k for k in row if k not in names]
+        m = np.full((len(names), len(names)), np.nan)
+        for i, a in enumerate(names):
+            m[i, i] = 1.0
+            for b, v in (corr.get(a) or {}).items():
+                if is_number(v):
+                    j = names.index(b)
+                    m[i, j] = m[j, i] = float(v)
+        return names, m
+    return None
+
+
+def _flag_entries(params: dict) -> list[str]:
+    """Human-readable identifiability flags from ``params.json``."""
+    flags = params.get("flags")
+    out = []
+    if isinstance(flags, dict):
+        for key, val in flags.items():
+            if isinstance(val, list | tuple):
+                for v in val:
+                    out.append(f"{key}: {_flag_text(v)}")
+            elif val not in (None, False, ""):
+                out.append(f"{key}: {_flag_text(val)}")
+    elif isinstance(flags, list):
+        out = [_flag_text(v) for v in flags]
+    return out
+
+
+def _flag_text(v) -> str:
+    if isinstance(v, dict):
+        return ", ".join(
+            f"{k} {text(x) if not isinstance(x, list) else ' / '.join(map(str, x))}"
+            for k, x in v.items()
+        )
+    if isinstance(v, list | tuple):
+        return " / ".join(map(str, v))
+    return str(v)
+
+
+def parameters_section(inputs: ReportInputs) -> dict:
+    """Fitted values, standard errors, units, bound hits, flags, correlation heat map."""
+    params = inputs.params
+    if params is None:
+        return {"notes": inputs.notes["parameters"]}
+    flags = _flag_entries(params)
+    flagged = {
+        name
+        for name in params["parameters"]
+        if any(re.search(rf"\b{re.escape(name)}\b", f) for f in flags)
+    }
+    table = Table(
+        [
+            "parameter",
+            "value",
+            "stderr",
+            "rel. stderr",
+            "unit",
+            "stderr method",
+            "bound",
+            "free",
+            "flag",
+        ]
+    )
+    for name, p in params["parameters"].items():
+        if not isinstance(p, dict):
+            continue
+        value, err = p.get("value"), p.get("stderr")
+        rel = (
+            abs(float(err) / float(value))
+            if is_number(err) and is_number(value) and float(value) != 0
+            else None
+        )
+        bound = p.get("at_bound")
+        table.add(
+            [
+                name,
+                num(value, ".4g"),
+                num(err, ".3g"),
+                num(rel, ".1f", 100.0) + (" %" if rel is not None else ""),
+                str(p.get("unit") or ""),
+                str(p.get("stderr_method") or MISSING),
+                MISSING
+                if bound in (None, False, "")
+                else ("at bound" if bound is True else str(bound)),
+                text(bool(p.get("vary", False))),
+                "poorly identified" if name in flagged else "",
+            ],
+            "flagged" if name in flagged else ("bound" if bound not in (None, False, "") else ""),
+        )
+    fit = params.get("fit") or {}
+    stats = Table(["statistic", "value"])
+    for k, v in fit.items():
+        if not isinstance(v, dict | list):
+            stats.add([str(k), text(v)])
+    corr = correlation_matrix(params)
+    corr_uri = None
+    if corr is not None and len(corr[0]) >= 2:
+        corr_uri = fg.png_data_uri(fg.plot_correlation(*corr).figure)
+    notes = list(inputs.notes["parameters"])
+    if corr is None:
+        notes.append("params.json has no correlation matrix.")
+    return {
+        "table": table,
+        "stats": stats,
+        "flags": flags,
+        "corr_uri": corr_uri,
+        "name": params.get("name", ""),
+        "notes": notes,
+    }
+
+
+# --------------------------------------------------------------------------- energy
+
+
+def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
+    """Per-run energy table, the paper's tables beside ours, Fig. 11 and Fig. 6 plots."""
+    notes = list(inputs.notes["energy"])
+    out: dict = {"notes": notes}
+    er = inputs.energy_runs
+    if er is not None:
+        table = Table(
+            [
+                "run",
+                "p_s [bar]",
+                "p_b [bar]",
+                "V_t [L]",
+                "recovery",
+                "cycles",
+                "t 3 cycles [s]",
+                "cycles to setting",
+                "p_t end [bar g]",
+                "E_rec [J]",
+                "E_stored [J]",
+                "E_W [J]",
+                "η [%]",
+            ]
+        )
+        for r in er.to_dict("records"):
+            table.add(
+                [
+                    r["run_id"],
+                    num(r.get("supply_pressure_bar"), "g"),
+                    num(r.get("critical_pressure_bar"), "g"),
+                    num(r.get("tank_volume_l"), "g"),
+                    text(_truthy(r.get("recovery", True))),
+                    num(r.get("n_cycles"), ".0f"),
+                    num(r.get("t_3cycles_s"), ".3f"),
+                    num(r.get("cycles_to_setting"), ".0f"),
+                    num(r.get("p_t_end_bar"), ".2f"),
+                    num_u(r.get("E_rec_J"), r.get("E_rec_J_u"), ".0f"),
+                    num_u(r.get("E_stored_J"), r.get("E_stored_J_u"), ".0f"),
+                    num_u(r.get("E_W_J"), r.get("E_W_J_u"), ".0f"),
+                    num_u(r.get("efficiency"), r.get("efficiency_u"), ".1f", 100.0),
+                ]
+            )
+        out["runs"] = table
+        out["fig11"] = _fig11(er, op)
+    if inputs.paper_tables is not None:
+        out["paper"] = frame_table(inputs.paper_tables)
+    if inputs.energy_cycles is not None:
+        out["tank"] = _tank_figure(inputs.energy_cycles, op)
+    return out
+
+
+def _fig11(er: pd.DataFrame, op: pd.DataFrame) -> str | None:
+    merged = er.drop(columns=[c for c in (*FACTORS, "recovery") if c in er], errors="ignore")
+    merged = merged.merge(op[["run_id", *FACTORS, "recovery"]], on="run_id", how="left")
+    merged = merged[merged["recovery"]]
+    merged = merged.dropna(subset=["critical_pressure_bar", "supply_pressure_bar"])
+    if merged.empty:
+        return None
+    volumes = sorted(merged["tank_volume_l"].dropna().unique())
+    fig, axes = fg.new_figure(
+        len(volumes), 2, width=6.8, height=1.9 * len(volumes) + 0.6, sharex=True, squeeze=False
+    )
+    for i, vt in enumerate(volumes):
+        g = merged[merged["tank_volume_l"] == vt]
+        if "E_rec_J" in g:
+            fg.plot_energy_vs_critical(g, "E_rec_J", "E_rec [J]", ax=axes[i, 0])
+        fg.plot_energy_vs_critical(g, "efficiency", "η [%]", scale=100.0, ax=axes[i, 1])
+        for ax in axes[i]:
+            ax.set_title(f"V_t = {vt:g} L", fontsize=8)
+            if i < len(volumes) - 1:
+                ax.set_xlabel("")
+            if i:
+                ax.get_legend().remove()
+    fig.tight_layout()
+    return fg.png_data_uri(fig)
+
+
+def _tank_figure(cycles: pd.DataFrame, op: pd.DataFrame) -> str | None:
+    c = cycles.drop(columns=[col for col in FACTORS if col in cycles])
+    c = c.merge(op[["run_id", *FACTORS, "recovery"]], on="run_id", how="left")
+    c = c[c["recovery"]]
+    if c.empty:
+        return None
+    supplies = sorted(c["supply_pressure_bar"].dropna().unique()) or [None]
+    fig, axes = fg.new_figure(1, len(supplies), width=6.8, height=2.7, sharey=True, squeeze=False)
+    for ax, ps in zip(axes[0], supplies, strict=True):
+        g = c if ps is None else c[c["supply_pressure_bar"] == ps]
+        fg.plot_tank_pressure_cycles(g, ax=ax, title=f"p_s = {ps:g} bar" if ps else "")
+        if ax is not axes[0, 0]:
+            ax.set_ylabel("")
+    axes[0, 0].legend(frameon=False, fontsize=7, title="V_t", title_fontsize=7)
+    axes[0, -1].text(
+        0.98,
+        0.02,
+        "line style: p_b 0.5 (—), 1.0 (--), 1.5 (···) bar",
+        transform=axes[0, -1].transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=6,
+    )
+    fig.tight_layout()
+    return fg.png_data_uri(fig)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def factorial_grid(op: pd.DataFrame, values: pd.Series, split: dict[str, str]):
+    """Arrange per-run values over the factorial: rows ``p_s / p_b``, columns ``V_t``.
+
+    Returns
+    -------
+    (DataFrame, DataFrame)
+        Values and a holdout mask of the same shape.
+    """
+    o = op.dropna(subset=list(FACTORS))
+    rows = sorted(
+        {(a, b) for a, b in zip(o["supply_pressure_bar"], o["critical_pressure_bar"], strict=True)}
+    )
+    cols = sorted(o["tank_volume_l"].unique())
+    index = [f"{a:g} / {b:g}" for a, b in rows]
+    grid = pd.DataFrame(np.nan, index=index, columns=[f"{c:g}" for c in cols])
+    mask = pd.DataFrame(False, index=index, columns=grid.columns)
+    for r in o.to_dict("records"):
+        i = rows.index((r["supply_pressure_bar"], r["critical_pressure_bar"]))
+        j = cols.index(r["tank_volume_l"])
+        if r["run_id"] in values.index:
+            grid.iat[i, j] = values[r["run_id"]]
+        mask.iat[i, j] = split.get(r["run_id"]) == "holdout"
+    return grid, mask
+
+
+def _heatmap_figure(
+    metrics: pd.DataFrame, op: pd.DataFrame, split: dict, mode: str, prefix: str
+) -> str | None:
+    m = metrics[metrics["mode"] == mode].drop_duplicates("run_id").set_index("run_id")
+    cols = [s for s in METRIC_SIGNALS if f"{prefix}{s}" in m]
+    if m.empty or not cols or op.dropna(subset=list(FACTORS)).empty:
+        return None
+    grids = [factorial_grid(op, m[f"{prefix}{s}"] * 100.0, split) for s in cols]
+    finite = np.concatenate([g.to_numpy(float).ravel() for g, _ in grids])
+    finite = finite[np.isfinite(finite)]
+    vmax = float(np.percentile(finite, 95)) if finite.size else 1.0
+    fig, axes = fg.new_figure(1, len(cols), width=6.8, height=3.6, sharey=True, squeeze=False)
+    image = None
+    for ax, s, (grid, mask) in zip(axes[0], cols, grids, strict=True):
+        ax, image = fg.plot_factorial_heatmap(grid, mask, vmax=vmax, title=s, ax=ax)
+        ax.set_xlabel("V_t [L]")
+    axes[0, 0].set_ylabel("p_s / p_b [bar]")
+    fig.colorbar(image, ax=list(axes[0]), shrink=0.9, label="NRMSE [%]", extend="max")
+    return fg.png_data_uri(fig)
+
+
+def validation_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
+    """NRMSE heat maps over the factorial; predicted vs measured timing and cycle counts."""
+    notes = list(inputs.notes["validation"])
+    m = inputs.metrics
+    if m is None:
+        return {"notes": notes}
+    split = splits(inputs)
+    if "split" not in m:
+        m = m.assign(split=m["run_id"].map(split).fillna("fit"))
+        notes.append("metrics.csv has no split column; runs not in params.json count as fit.")
+    heatmaps = []
+    for mode in MODES:
+        for prefix, what in (("nrmse_", "pointwise"), ("nrmse_cyc_", "cycle-aligned")):
+            uri = _heatmap_figure(m, op, split, mode, prefix)
+            if uri:
+                heatmaps.append(
+                    {
+                        "uri": uri,
+                        "caption": f"NRMSE per run and signal, {mode} mode, "
+                        f"{what}, over supply / critical pressure (rows) and tank volume "
+                        f"(columns); held-out runs outlined in red.",
+                    }
+                )
+    if not heatmaps:
+        notes.append("No NRMSE columns, or no operating points, to draw the heat maps.")
+    return {"heatmaps": heatmaps, "timing": _timing_figure(inputs, m), "notes": notes}
+
+
+def _timing_figure(inputs: ReportInputs, m: pd.DataFrame) -> str | None:
+    panels = []
+    er = inputs.energy_runs
+    if "t_3cycles_err_pct" in m and er is not None and "t_3cycles_s" in er:
+        t = m.merge(er[["run_id", "t_3cycles_s"]], on="run_id", how="left")
+        t["t_sim"] = t["t_3cycles_s"] * (1.0 + t["t_3cycles_err_pct"] / 100.0)
+        panels.append(
+            (
+                t.dropna(subset=["t_3cycles_s", "t_sim"]),
+                "t_3cycles_s",
+                "t_sim",
+                "time for 3 cycles [s]",
+                0.0,
+            )
+        )
+    if {"cycles_to_setting_sim", "cycles_to_setting_exp"} <= set(m.columns):
+        panels.append(
+            (
+                m.dropna(subset=["cycles_to_setting_sim", "cycles_to_setting_exp"]),
+                "cycles_to_setting_exp",
+                "cycles_to_setting_sim",
+                "cycles to setting [-]",
+                0.12,
+            )
+        )
+    panels = [p for p in panels if len(p[0])]
+    if not panels:
+        return None
+    fig, axes = fg.new_figure(1, len(panels), width=3.4 * len(panels), height=3.1, squeeze=False)
+    for ax, (frame, meas, pred, label, jitter) in zip(axes[0], panels, strict=True):
+        fg.plot_predicted_vs_measured(frame, meas, pred, label, ax=ax, jitter=jitter)
+    fig.tight_layout()
+    return fg.png_data_uri(fig)
+
+
+# --------------------------------------------------------------------------- runs
+
+
+def quality_notes(data: pd.DataFrame | None, meta: dict, runs_row: dict) -> list[str]:
+    """Data-quality notes of a run: gaps, dropped samples, saturated sensors, warnings.
+
+    Parameters
+    ----------
+    data : DataFrame or None
+        Measured run table (pressures absolute [Pa]).
+    meta : dict
+        ``eer.run`` metadata, with the ``eer.ingest`` record under ``_ingest``.
+    runs_row : dict
+        The run's row of ``runs.csv`` (may be empty).
+    """
+    notes = []
+    ingest = meta.get("_ingest") or {}
+    gaps = ingest.get("gaps") or []
+    for g in gaps[:12]:
+        if isinstance(g, dict):
+            notes.append(
+                f"gap in {g.get('channel', '?')}: {num(g.get('t_start'), '.3f')} s to "
+                f"{num(g.get('t_end'), '.3f')} s ({g.get('n_missing', '?')} samples)"
+            )
+        else:
+            notes.append(f"gap: {g}")
+    if len(gaps) > 12:
+        notes.append(f"… and {len(gaps) - 12} more gaps")
+    for w in ingest.get("warnings") or []:
+        notes.append(f"warning: {w}")
+    if not ingest:
+        for key in ("gaps", "warnings"):
+            val = runs_row.get(key)
+            if isinstance(val, str) and val.strip() and val.strip() not in ("0", "[]"):
+                notes.append(f"{key}: {val}")
+    if data is not None:
+        p_amb = float(meta.get("ambient_pressure_pa") or 101325.0)
+        for col in (*PRESSURE_COLUMNS, "x", "force", "q_supply", "q_tank"):
+            if col not in data:
+                continue
+            values = data[col].to_numpy(float)
+            n_nan = int(np.isnan(values).sum())
+            if n_nan and not gaps:
+                notes.append(f"{col}: {n_nan} missing samples")
+            if col in PRESSURE_COLUMNS:
+                top = p_amb + PRESSURE.high - SATURATION_MARGIN_PA
+                n_sat = int((values >= top).sum())
+                if n_sat:
+                    notes.append(
+                        f"{col}: {n_sat} samples at the sensor's full scale "
+                        f"({PRESSURE.high / 1e5:g} bar g), saturated"
+                    )
+    return notes
+
+
+def _metrics_table(rows: list[dict]) -> Table | None:
+    if not rows:
+        return None
+    table = Table(
+        [
+            "mode",
+            "split",
+            *[f"{s} [%]" for s in METRIC_SIGNALS],
+            *[f"cyc {s} [%]" for s in METRIC_SIGNALS],
+            "t3 err [%]",
+            "cycles sim/exp",
+            "p_t end err [bar]",
+            "η exp/sim [%]",
+        ]
+    )
+    for r in sorted(rows, key=lambda r: MODES.index(r["mode"]) if r["mode"] in MODES else 9):
+        table.add(
+            [
+                str(r["mode"]),
+                str(r.get("split", MISSING)),
+                *[num(r.get(f"nrmse_{s}"), ".2f", 100.0) for s in METRIC_SIGNALS],
+                *[num(r.get(f"nrmse_cyc_{s}"), ".2f", 100.0) for s in METRIC_SIGNALS],
+                num(r.get("t_3cycles_err_pct"), "+.2f"),
+                f"{num(r.get('cycles_to_setting_sim'), '.0f')} / "
+                f"{num(r.get('cycles_to_setting_exp'), '.0f')}",
+                num(r.get("p_t_end_err_bar"), "+.3f"),
+                f"{num(r.get('efficiency_exp'), '.1f', 100.0)} / "
+                f"{num(r.get('efficiency_sim'), '.1f', 100.0)}",
+            ]
+        )
+    return table
+
+
+def run_section(
+    inputs: ReportInputs,
+    run_id: str,
+    op_row: dict,
+    meta: dict,
+    split: str | None,
+    sim_dir: Path,
+    simulate: bool = False,
+) -> dict:
+    """One run: operating point, traces vs simulation with residuals, metrics, data quality.
+
+    Parameters
+    ----------
+    inputs : ReportInputs
+        The stored results.
+    run_id : str
+        The run.
+    op_row : dict
+        Its operating point (see :func:`operating_points`).
+    meta : dict
+        Its ``eer.run`` metadata (with ``_ingest``).
+    split : str or None
+        ``fit``, ``holdout`` or None.
+    sim_dir : Path
+        Folder of stored simulated traces.
+    simulate : bool
+        When no trace is stored and ``params.json`` exists, simulate the run
+        (:mod:`pipeline.report.simulation`).
+    """
+    runs_row = (_records(inputs.runs, run_id) or [{}])[0]
+    notes: list[str] = []
+    status = str(runs_row.get("status", "ok") or "ok")
+    error = runs_row.get("error")
+    path = inputs.runs_dir / f"{run_id}.parquet"
+    measured = None
+    if path.is_file():
+        try:
+            measured = read_measured(path, run_id)
+        except (OSError, ValueError) as exc:
+            notes.append(f"run table not readable: {path}: {exc}")
+    elif status.lower() == "ok" and not isinstance(error, str):
+        notes.append(f"no run table: {path} does not exist")
+    if isinstance(error, str) and error.strip():
+        notes.append(f"ingest: {error}")
+    simulated = read_simulated(sim_dir, run_id) if measured is not None else {}
+    if measured is not None and not simulated:
+        if simulate and inputs.params is not None:
+            from pipeline.report.simulation import simulate_traces
+
+            try:
+                simulated, errors = simulate_traces(path, inputs.params_path)
+            except EERError as exc:
+                simulated, errors = {}, [f"simulation not possible: {exc}"]
+            notes.extend(errors)
+            if simulated:
+                notes.append(
+                    "simulated traces computed by the report from params.json "
+                    "(eer validate stored none)"
+                )
+        else:
+            notes.append("no simulated traces for this run; measured signals only")
+    fig_uri = None
+    if measured is not None:
+        axes = fg.plot_run_traces(measured.data, simulated, measured.ambient_pressure_pa)
+        fig_uri = fg.png_data_uri(axes.flat[0].figure)
+    er = (_records(inputs.energy_runs, run_id) or [{}])[0]
+    eff = num_u(er.get("efficiency"), er.get("efficiency_u"), ".1f", 100.0)
+    facts = [
+        ("supply", f"{num(op_row.get('supply_pressure_bar'), 'g')} bar"),
+        ("critical", f"{num(op_row.get('critical_pressure_bar'), 'g')} bar"),
+        ("tank", f"{num(op_row.get('tank_volume_l'), 'g')} L"),
+        ("load", f"{num(op_row.get('load_mass_kg'), 'g')} kg"),
+        ("recovery", text(bool(op_row.get("recovery", True)))),
+        ("split", split or MISSING),
+        ("date", str(meta.get("date") or runs_row.get("date") or MISSING)),
+        ("cycles", num(er.get("n_cycles", runs_row.get("n_cycles")), ".0f")),
+        ("η", eff + " %" if eff != MISSING else eff),
+    ]
+    if meta.get("notes"):
+        facts.append(("notes", str(meta["notes"])))
+    mrows = _records(inputs.metrics, run_id)
+    headline = ""
+    replay = [r for r in mrows if r.get("mode") == "replay"]
+    if replay:
+        headline = "replay NRMSE " + ", ".join(
+            f"{s} {num(replay[0].get(f'nrmse_{s}'), '.2f', 100.0)} %" for s in METRIC_SIGNALS
+        )
+    return {
+        "run_id": run_id,
+        "anchor": anchor(run_id),
+        "failed": measured is None,
+        "facts": facts,
+        "fig_uri": fig_uri,
+        "metrics": _metrics_table(mrows),
+        "quality": quality_notes(measured.data if measured else None, meta, runs_row),
+        "notes": notes,
+        "headline": headline,
+        "source": str(
+            runs_row.get("source") or (measured.ingest.get("source") if measured else "") or ""
+        ),
+    }
+
+
+def run_section_task(task: tuple) -> dict:
+    """:func:`run_section` of one argument tuple (picklable, for ``pipeline.parallel``)."""
+    return run_section(*task)
+
+
+# --------------------------------------------------------------------------- methods
+
+
+def methods_section(docs_dir: Path | None, out_dir: Path | None) -> dict:
+    """Links to the project's docs (relative to the report), with their titles."""
+    docs = []
+    if docs_dir is not None and docs_dir.is_dir():
+        for path in sorted(docs_dir.glob("*.md")):
+            title = path.stem
+            for line in path.read_text(encoding="utf-8").splitlines():
+                if line.startswith("# "):
+                    title = line[2:].strip()
+                    break
+            href = path.name
+            if out_dir is not None:
+                href = Path(_relpath(path, out_dir)).as_posix()
+            docs.append({"name": f"docs/{path.name}", "title": title, "href": href})
+    return {"docs": docs}
+
+
+def _relpath(path: Path, start: Path) -> str:
+    return os.path.relpath(path.resolve(), start.resolve())
+
+
+__all__ = [
+    "anchor",
+    "energy_section",
+    "factorial_grid",
+    "failed_runs",
+    "methods_section",
+    "operating_points",
+    "parameters_section",
+    "quality_notes",
+    "run_metas",
+    "run_section",
+    "run_section_task",
+    "summary_section",
+    "validation_section",
+]
