@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import struct
 import zlib
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -37,12 +38,25 @@ TOPICS = {
 
 
 class _Channel:
-    __slots__ = ("encoding", "id", "metadata", "payloads", "times", "topic")
+    """One channel's raw messages: times, and payloads joined per chunk (compact)."""
+
+    __slots__ = ("encoding", "id", "metadata", "parts", "pending", "times", "topic")
 
     def __init__(self, cid: int, topic: str, encoding: str, metadata: dict):
         self.id, self.topic, self.encoding, self.metadata = cid, topic, encoding, dict(metadata)
-        self.times: list[int] = []
-        self.payloads: list[bytes] = []
+        self.times = array("q")
+        self.pending: list = []  # payload views of the chunk being parsed
+        self.parts: list[tuple[bytes, int]] = []  # (comma-joined payloads, count)
+
+    def flush(self) -> None:
+        """Join the pending payloads into one part, releasing the chunk's buffer."""
+        if self.pending:
+            self.parts.append((b",".join(self.pending), len(self.pending)))
+            self.pending = []
+
+    @property
+    def n_messages(self) -> int:
+        return len(self.times)
 
 
 def _decompress(chunk) -> bytes:
@@ -69,7 +83,6 @@ def _decompress(chunk) -> bytes:
 
 def _parse_chunk(data: bytes, channels: dict[int, _Channel], schemas: dict) -> int:
     """Slice the message records out of one decompressed chunk; return the count."""
-    from mcap.data_stream import ReadDataStream
     from mcap.records import Channel, Schema
 
     off, end, count = 0, len(data), 0
@@ -89,15 +102,15 @@ def _parse_chunk(data: bytes, channels: dict[int, _Channel], schemas: dict) -> i
             if ch is None:
                 raise ValueError(f"message on channel id {cid} before that channel is defined")
             ch.times.append(log_time)
-            ch.payloads.append(view[body + 22 : off])
+            ch.pending.append(view[body + 22 : off])
             count += 1
         elif op == _OP_CHANNEL:
-            rec = Channel.read(ReadDataStream(io.BytesIO(data[body:off])))
+            rec = _record(Channel, view[body:off])
             channels.setdefault(
                 rec.id, _Channel(rec.id, rec.topic, rec.message_encoding, rec.metadata)
             )
         elif op == _OP_SCHEMA:
-            rec = Schema.read(ReadDataStream(io.BytesIO(data[body:off])))
+            rec = _record(Schema, view[body:off])
             schemas[rec.id] = rec
     return count
 
@@ -118,7 +131,10 @@ class _Chunk:
 def _record(cls, body: memoryview):
     from mcap.data_stream import ReadDataStream
 
-    return cls.read(ReadDataStream(io.BytesIO(body)))
+    try:
+        return cls.read(ReadDataStream(io.BytesIO(body)))
+    except Exception as exc:  # EndOfFile, struct and Unicode errors: a damaged record
+        raise ValueError(f"damaged {cls.__name__} record ({type(exc).__name__})") from None
 
 
 def _walk(raw: bytes):
@@ -149,7 +165,12 @@ def _walk(raw: bytes):
             break
         body = view[body_start:next_off]
         if op == 0x06:  # chunk
-            n_msgs += _parse_chunk(_decompress(_Chunk(body)), channels, schemas)
+            try:
+                n_msgs += _parse_chunk(_decompress(_Chunk(body)), channels, schemas)
+                for ch in channels.values():
+                    ch.flush()
+            except Exception as exc:  # zstd/lz4/struct/mcap errors: all mean a bad chunk
+                raise ValueError(f"corrupted chunk at byte {off}: {exc}") from None
         elif op == 0x0C:  # metadata
             rec = _record(Metadata, body)
             metadata[rec.name] = dict(rec.metadata)
@@ -164,7 +185,8 @@ def _walk(raw: bytes):
             if ch is None:
                 raise ValueError(f"message on channel id {cid} before its channel")
             ch.times.append(log_time)
-            ch.payloads.append(body[22:])
+            ch.pending.append(body[22:])
+            ch.flush()
             n_msgs += 1
         elif op == 0x0F:  # data end: CRC of everything before it
             crc = int.from_bytes(body[0:4], "little")
@@ -182,36 +204,38 @@ def _walk(raw: bytes):
 
 
 def _decode(path: Path, ch: _Channel, fields: tuple[str, ...], kind: type) -> dict:
-    """Decode all payloads of one channel in one orjson call; check field types."""
-    n = len(ch.payloads)
-    try:
-        records = orjson.loads(b"[" + b",".join(ch.payloads) + b"]")
-    except orjson.JSONDecodeError:
-        for i, p in enumerate(ch.payloads):
-            try:
-                orjson.loads(p)
-            except orjson.JSONDecodeError:
-                raise InputError(path, f"{ch.topic}: message {i} is not valid JSON") from None
-        raise InputError(path, f"{ch.topic}: messages are not valid JSON") from None
-    if n and set(map(type, records)) != {dict}:
-        i = next(i for i, r in enumerate(records) if type(r) is not dict)
-        raise InputError(path, f"{ch.topic}: message {i} is not a JSON object")
-    out = {}
+    """Decode a channel's payloads, one orjson call per chunk; check the field types."""
     allowed = {bool} if kind is bool else {int, float}
-    for f in fields:
-        values = [r.get(f) for r in records]
-        types = set(map(type, values))
-        if not types <= allowed:
-            i = next(i for i, v in enumerate(values) if type(v) not in allowed)
-            bad = records[i].get(f, "<missing>")
-            what = "missing" if f not in records[i] else f"{type(bad).__name__} {bad!r}"
+    dtype = bool if kind is bool else float
+    pieces: dict[str, list[np.ndarray]] = {f: [] for f in fields}
+    base = 0
+    for part, count in ch.parts:
+        try:
+            records = orjson.loads(b"[" + part + b"]")
+        except orjson.JSONDecodeError:
+            records = None
+        if records is None or len(records) != count:
             raise InputError(
                 path,
-                f"{ch.topic}: field '{f}' of message {i} is {what}, expected "
-                f"{'a boolean' if kind is bool else 'a number'}",
+                f"{ch.topic}: a message in messages {base} to {base + count - 1} is not valid JSON",
             )
-        out[f] = np.array(values, dtype=bool if kind is bool else float)
-    return out
+        if set(map(type, records)) != {dict}:
+            i = next(i for i, r in enumerate(records) if type(r) is not dict)
+            raise InputError(path, f"{ch.topic}: message {base + i} is not a JSON object")
+        for f in fields:
+            values = [r.get(f) for r in records]
+            if not set(map(type, values)) <= allowed:
+                i = next(i for i, v in enumerate(values) if type(v) not in allowed)
+                bad = records[i].get(f)
+                what = "missing" if f not in records[i] else f"{type(bad).__name__} {bad!r}"
+                raise InputError(
+                    path,
+                    f"{ch.topic}: field '{f}' of message {base + i} is {what}, expected "
+                    f"{'a boolean' if kind is bool else 'a number'}",
+                )
+            pieces[f].append(np.array(values, dtype=dtype))
+        base += count
+    return {f: np.concatenate(p) if p else np.array([], dtype=dtype) for f, p in pieces.items()}
 
 
 def _times(path: Path, ch: _Channel) -> np.ndarray:
@@ -258,8 +282,8 @@ def read_mcap(path: str | Path, salvage: bool = False) -> Run:
         raise InputError(path, f"corrupt MCAP: {exc}") from None
     warnings: list[str] = []
     if truncation is not None:
-        read_to = max((max(c.times) for c in channels.values() if c.times), default=None)
-        start = min((min(c.times) for c in channels.values() if c.times), default=None)
+        read_to = max((max(c.times) for c in channels.values() if len(c.times)), default=None)
+        start = min((min(c.times) for c in channels.values() if len(c.times)), default=None)
         span = f"{(read_to - start) * 1e-9:.3f} s" if read_to is not None else "0 s"
         what = (
             f"truncated MCAP ({len(raw)} bytes; {truncation}): "
@@ -285,7 +309,7 @@ def _build(path: Path, channels: dict[int, _Channel], metadata: dict, warnings: 
         by_topic[ch.topic] = ch
     for topic, (_schema, _fields, required) in TOPICS.items():
         ch = by_topic.get(topic)
-        if ch is None or not ch.times:
+        if ch is None or not len(ch.times):
             state = "missing" if ch is None else "empty (no messages)"
             if required:
                 raise InputError(path, f"channel {topic} is {state}")
@@ -317,14 +341,14 @@ def _build(path: Path, channels: dict[int, _Channel], metadata: dict, warnings: 
             {"x": _decode(path, ch, ("x",), float)["x"] * scale},
         )
         ch = by_topic.get("/bench/force")
-        if ch is not None and ch.times:
+        if ch is not None and len(ch.times):
             scale = units.force_to_n(ch.metadata.get("unit"))
             decoded["force"] = (
                 _times(path, ch),
                 {"force": _decode(path, ch, ("force",), float)["force"] * scale},
             )
         ch = by_topic.get("/bench/flow")
-        if ch is not None and ch.times:
+        if ch is not None and len(ch.times):
             scale = units.flow_to_kg_s(ch.metadata.get("unit"), ch.metadata.get("reference"))
             v = _decode(path, ch, ("supply", "to_tank"), float)
             decoded["flow"] = (

@@ -95,7 +95,7 @@ def write_run_mcap(
     ]
     times = t0_ns + np.rint(data["t"].to_numpy() * 1e9).astype(np.int64)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        writer = Writer(fh, compression=comp)
+        writer = Writer(fh, compression=comp, enable_data_crcs=True)
         writer.start(profile="", library="eer-pipeline")
         ids = {}
         for topic in topics:
