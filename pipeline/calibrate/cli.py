@@ -1,0 +1,66 @@
+"""``eer fit``: calibrate the model's rig parameters on a campaign."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+DEFAULT_OUT = "data/fit/params.json"
+DEFAULT_RUNS = "data/runs"
+DEFAULT_CONFIG = "params.yaml"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``eer fit``."""
+    parser.add_argument("--runs", default=DEFAULT_RUNS, help="folder of ingested runs")
+    parser.add_argument(
+        "--config",
+        default=None,
+        help=f"params.yaml with a fit: section (default: ./{DEFAULT_CONFIG} if present)",
+    )
+    parser.add_argument("--out", default=DEFAULT_OUT, help="parameter file to write")
+    parser.add_argument(
+        "--holdout",
+        default=None,
+        help="runs kept out of the fit: 'default' (fixed split, see docs/calibration.md), "
+        "'none', or comma-separated run ids (default: from the config)",
+    )
+    parser.add_argument("--workers", type=int, default=None, help="worker processes")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the multi-start")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
+    from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
+    from pipeline.calibrate.fitting import fit_campaign
+    from pipeline.calibrate.holdout import select_holdout
+    from pipeline.calibrate.params_file import write_params
+    from pipeline.calibrate.runs_io import load_runs
+
+    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
+    if args.seed is not None:
+        overrides["multistart"] = {"seed": args.seed}
+    cfg = load_fit_config(config, overrides)
+    quiet = bool(getattr(args, "quiet", False))
+
+    def log(msg: str) -> None:
+        if not quiet:
+            print(f"eer fit: {msg}", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    runs = load_runs(args.runs, quiet=quiet)
+    spec = args.holdout if args.holdout is not None else cfg.holdout
+    holdout = select_holdout([r.meta for r in runs], spec)
+    log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
+    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log)
+    write_params(args.out, result, cfg)
+    log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
+    if not quiet:
+        for name, v, se, m in zip(
+            result.names, result.values, result.unc.stderr, result.unc.stderr_method, strict=True
+        ):
+            print(f"  {name:>12s} = {v:.6g} +- {se:.3g} ({m})", file=sys.stderr)
+        for f in result.flags:
+            print(f"  poorly identified: {f}", file=sys.stderr)
+    return 0

@@ -1,0 +1,61 @@
+# Defaults of the `fit:` section of params.yaml (eer fit). A params.yaml in the
+# project only needs the keys it changes; everything else comes from here.
+fit:
+  # Parameter set the fit starts from (a named set or a JSON/YAML file).
+  start_set: yu2021-table1
+  # Free parameters: start value (null = the start set's value), bounds, scale.
+  # `log: true` samples the multi-start in log space (positive parameters spanning decades).
+  # Names missing from the model's parameter set are an error that lists the valid ones.
+  free:
+    h_a: {min: 1.0, max: 300.0, log: true}
+    h_b: {min: 1.0, max: 300.0, log: true}
+    h_t: {min: 1.0, max: 200.0, log: true}
+    f_s: {min: 10.0, max: 500.0}
+    f_c: {min: 5.0, max: 400.0}
+    beta: {min: 0.0, max: 2000.0}
+    A_reg: {min: 5.0e-6, max: 5.0e-4, log: true}
+    A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
+    A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
+    A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
+    A_et: {min: 1.0e-6, max: 3.0e-4, log: true}
+    A_bo: {min: 1.0e-6, max: 3.0e-4, log: true}
+    V_e: {min: 5.0e-6, max: 5.0e-4, log: true}
+    d_v2: {min: 0.0, max: 0.05}
+    d_v3: {min: 0.0, max: 0.05}
+  # Residual signals and their scale [SI]: `sensor` = the accuracy in pipeline/sensors.py
+  # (paper section 4: pressure 1 % of 1 MPa = 10 kPa, displacement 5 um, force 1.5 N).
+  signals:
+    x: {sigma: sensor, weight: 1.0}
+    p_a: {sigma: sensor, weight: 1.0}
+    p_b: {sigma: sensor, weight: 1.0}
+    p_t: {sigma: sensor, weight: 1.0}
+  # Model discrepancy: after the global stage each signal's scale becomes
+  # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
+  # others (the sensor accuracy stays the floor). `none` keeps the sensor accuracy.
+  discrepancy: rms
+  # Residuals on every `decimate`-th sample of the 1 kHz base (the model still ticks at
+  # 1 kHz; uncertainty counts the autocorrelation of the decimated residuals).
+  decimate: 5
+  # Model solver tolerances during the fit.
+  solver: {rtol: 1.0e-7, atol: 1.0e-9}
+  # Finite differences: relative step per parameter (step = rel_step * max(|value|, abs_floor)).
+  fd: {rel_step: 1.0e-3, abs_floor: 1.0e-12, check: true, check_factor: 4.0, check_tol: 0.2}
+  # Global stage: seeded Sobol starts screened on a subset of runs, then short
+  # local fits from the best few; the best one starts the final local fit.
+  multistart:
+    n_starts: 16
+    n_local: 3
+    local_max_nfev: 12
+    screen_runs: 8
+    screen_decimate: 20
+    screen_cycles: 2
+    seed: 20210218
+  local: {max_nfev: 60, ftol: 1.0e-8, xtol: 1.0e-8, gtol: 1.0e-8}
+  # Uncertainty: autocorrelation-based effective sample size (always), plus a
+  # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
+  uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000}
+  # Poor identification: relative stderr above this, or |corr| above corr_max.
+  flags: {rel_stderr_max: 0.5, corr_max: 0.95}
+  # Held-out runs: `default` (the fixed split below), `none`, or a list of run ids.
+  holdout: default
+  workers: 2

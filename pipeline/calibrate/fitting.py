@@ -1,0 +1,461 @@
+"""The joint fit of shared rig parameters to a campaign (lmfit ``Minimizer``).
+
+Stages:
+
+1. global: seeded Sobol starts inside the bounds (log-spaced where configured) plus
+   the start set itself, screened on a spread subset of runs at coarse decimation;
+   short local least-squares fits from the best few; the best of those wins, so one
+   bad start does not decide the result;
+2. discrepancy: each signal's residual scale becomes sqrt(accuracy^2 + rms^2) at the
+   global optimum (optional);
+3. Jacobian check: forward differences at two step sizes must agree (otherwise the
+   step is raised, then the check is reported as failed);
+4. local: lmfit ``least_squares`` (trust-region reflective, bounds) on every fit run,
+   with a Jacobian of explicit forward differences, evaluated in parallel;
+5. uncertainty and identifiability (``pipeline.calibrate.uncertainty``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import lmfit
+import numpy as np
+from scipy.stats import qmc
+
+from pipeline.calibrate import adapter, uncertainty
+from pipeline.calibrate.config import FitConfig
+from pipeline.calibrate.problem import Evaluator, Residuals, RunFitData, prepare_run
+from pipeline.errors import FitError, ModelError, ParameterError
+
+
+@dataclass
+class FitResult:
+    """Outcome of ``fit_campaign``; ``success`` False never reaches a params file as success."""
+
+    names: list[str]
+    values: np.ndarray
+    start: np.ndarray
+    params: object  # fitted ParameterSet
+    base: object  # start ParameterSet
+    unc: uncertainty.Uncertainty | None
+    flags: list[dict]
+    stats: dict
+    runs_fit: list[str]
+    runs_holdout: list[str]
+    scales: dict[str, float]
+    jacobian_check: dict
+    multistart: list[dict]
+    at_bound: list[bool]
+    timings: dict = field(default_factory=dict)
+    success: bool = True
+    message: str = ""
+
+    @property
+    def writable(self) -> bool:
+        """Converged, or stopped at the evaluation limit with that explicitly allowed."""
+        return self.success or self.stats.get("status") == "stopped-at-nfev-limit"
+
+
+def _sobol_starts(cfg: FitConfig, n: int, seed: int) -> np.ndarray:
+    if n <= 0:
+        return np.empty((0, len(cfg.free)))
+    d = len(cfg.free)
+    sampler = qmc.Sobol(d, scramble=True, seed=seed)
+    u = sampler.random(1 << max(0, int(np.ceil(np.log2(n)))))[:n]
+    out = np.empty_like(u)
+    for i, p in enumerate(cfg.free):
+        if p.log and p.min > 0:
+            out[:, i] = np.exp(np.log(p.min) + u[:, i] * (np.log(p.max) - np.log(p.min)))
+        else:
+            out[:, i] = p.min + u[:, i] * (p.max - p.min)
+    return out
+
+
+def _spread_subset(items: list[RunFitData], k: int) -> list[int]:
+    """``k`` runs spread over the operating points (sorted by ps, pb, vt, every n-th)."""
+    if k <= 0 or k >= len(items):
+        return list(range(len(items)))
+    order = sorted(
+        range(len(items)),
+        key=lambda i: (
+            float(items[i].meta.supply_pressure_bar),
+            float(items[i].meta.critical_pressure_bar),
+            float(items[i].meta.tank_volume_l),
+        ),
+    )
+    picks = np.linspace(0, len(order) - 1, k).round().astype(int)
+    return sorted({order[i] for i in picks})
+
+
+class _Objective:
+    """Residual and forward-difference Jacobian for lmfit, over a set of runs."""
+
+    def __init__(self, evaluator: Evaluator, resid: Residuals, runs, names, steps, lower, upper):
+        self.ev = evaluator
+        self.resid = resid
+        self.runs = list(runs)
+        self.names = list(names)
+        self.steps = np.asarray(steps, dtype=float)
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.nfev = 0
+        self.n_fail = 0
+        self.last_error = ""
+        self._cache: dict[bytes, np.ndarray] = {}
+        self._n_ref = None
+
+    def _vec(self, params) -> np.ndarray:
+        return np.array([params[n].value for n in self.names], dtype=float)
+
+    def _eval_many(self, vectors) -> list[np.ndarray | None]:
+        sims = self.ev.simulate(vectors, self.runs)
+        out = []
+        for s in sims:
+            try:
+                out.append(self.resid.vector(s, self.runs))
+            except ModelError as exc:
+                self.last_error = str(exc)
+                out.append(None)
+        return out
+
+    def residual_at(self, v: np.ndarray) -> np.ndarray | None:
+        """Residual vector at free values ``v`` (cached), None when the model failed."""
+        key = np.asarray(v, dtype=float).tobytes()
+        if key not in self._cache:
+            self._cache.clear()
+            self._cache[key] = self._eval_many([v])[0]
+        return self._cache[key]
+
+    def __call__(self, params):
+        self.nfev += 1
+        r = self.residual_at(self._vec(params))
+        if r is None:
+            # keep the optimiser away from parameter regions where the model fails
+            self.n_fail += 1
+            n = self._n_ref or 1
+            return np.full(n, 1e3)
+        self._n_ref = r.size
+        return r
+
+    def jacobian_at(self, v: np.ndarray, steps: np.ndarray | None = None) -> np.ndarray:
+        """Forward differences (backward at an upper bound), all columns in parallel."""
+        steps = self.steps if steps is None else steps
+        v = np.asarray(v, dtype=float)
+        pts, hs = [], []
+        for i in range(v.size):
+            h = steps[i]
+            if v[i] + h > self.upper[i]:
+                h = -h
+            w = v.copy()
+            w[i] += h
+            pts.append(w)
+            hs.append(h)
+        base = self.residual_at(v)
+        res = self._eval_many(pts)
+        if base is None or any(r is None for r in res):
+            raise ModelError(f"model failed while differentiating: {self.last_error}")
+        return np.column_stack([(r - base) / h for r, h in zip(res, hs, strict=True)])
+
+    def jac(self, params):
+        """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free]."""
+        try:
+            return self.jacobian_at(self._vec(params))
+        except ModelError:
+            n = self._n_ref or 1
+            return np.zeros((n, len(self.names)))
+
+
+def _minimize(obj: _Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
+    params = lmfit.Parameters()
+    for p, v in zip(cfg.free, start, strict=True):
+        params.add(p.name, value=float(np.clip(v, p.min, p.max)), min=p.min, max=p.max)
+    mini = lmfit.Minimizer(obj, params)
+    loc = cfg.local
+    return mini.least_squares(
+        jac=obj.jac,
+        max_nfev=int(max_nfev),
+        ftol=float(loc.get("ftol", 1e-8)),
+        xtol=float(loc.get("xtol", 1e-8)),
+        gtol=float(loc.get("gtol", 1e-8)),
+        x_scale="jac",
+    )
+
+
+def _steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
+    rel = float(cfg.fd.get("rel_step", 1e-3))
+    floor = float(cfg.fd.get("abs_floor", 1e-12))
+    spans = np.array([p.max - p.min for p in cfg.free])
+    h = rel * np.maximum(np.abs(v), floor)
+    return np.where(h > 0, h, rel * spans)
+
+
+def check_jacobian(obj: _Objective, v: np.ndarray, factor: float, tol: float) -> dict:
+    """Compare forward-difference Jacobians at steps h and factor*h, column by column.
+
+    A column whose relative difference exceeds ``tol`` is noise (solver noise larger
+    than the parameter's effect) or strongly nonlinear; its step is raised by
+    ``factor`` and the check repeated once. Returns the report (also stored in
+    params.json).
+    """
+    h = obj.steps.copy()
+    j1 = obj.jacobian_at(v, h)
+    j2 = obj.jacobian_at(v, h * factor)
+    report = {"steps": h.tolist(), "factor": factor, "tol": tol}
+
+    def rel_diff(a, b):
+        na = np.linalg.norm(a, axis=0)
+        nb = np.linalg.norm(b, axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.linalg.norm(a - b, axis=0) / np.maximum(np.maximum(na, nb), 1e-300)
+
+    d = rel_diff(j1, j2)
+    report["rel_diff"] = dict(zip(obj.names, map(float, d), strict=True))
+    report["zero_columns"] = [
+        n for n, c in zip(obj.names, np.linalg.norm(j1, axis=0), strict=True) if c == 0
+    ]
+    bad = d > tol
+    if np.any(bad):
+        h2 = np.where(bad, h * factor, h)
+        j3 = obj.jacobian_at(v, h2 * factor)
+        d2 = rel_diff(j2, j3)
+        report["raised"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
+        report["rel_diff_after"] = dict(zip(obj.names, map(float, d2), strict=True))
+        obj.steps = h2
+        bad = bad & (d2 > tol)
+    report["noisy"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
+    report["ok"] = not np.any(bad) and not report["zero_columns"]
+    report["steps_used"] = obj.steps.tolist()
+    return report
+
+
+def fit_campaign(
+    runs,
+    cfg: FitConfig,
+    holdout: list[str] | None = None,
+    quiet: bool = True,
+    log=None,
+) -> FitResult:
+    """Fit the free parameters of ``cfg`` jointly to ``runs`` (``Run`` objects).
+
+    Parameters
+    ----------
+    runs : list of Run
+        The campaign (ingested runs).
+    cfg : FitConfig
+        Fit configuration.
+    holdout : list of str or None
+        Run ids kept out of the fit (recorded in the result).
+    quiet : bool
+        No progress output.
+    log : callable or None
+        ``log(str)`` for progress messages.
+
+    Raises
+    ------
+    FitError
+        No run to fit, the model fails at the start, or the fit does not converge.
+    ParameterError
+        A free parameter is not a parameter of the model.
+    """
+    say = log or (lambda s: None)
+    t0 = time.perf_counter()
+    holdout = list(holdout or [])
+    fit_runs = [r for r in runs if r.meta.run_id not in holdout]
+    if not fit_runs:
+        raise FitError("no run left to fit (all held out or none given)")
+    base = adapter.load_parameter_set(cfg.start_set)
+    known = adapter.parameter_names(base)
+    unknown = [n for n in cfg.names if n not in known]
+    if unknown:
+        raise ParameterError(
+            f"fit.free: {', '.join(unknown)} not parameters of the model "
+            f"(valid: {', '.join(known)})"
+        )
+    base_vals = adapter.parameter_values(base)
+    start = np.array(
+        [p.value if p.value is not None else base_vals[p.name] for p in cfg.free], dtype=float
+    )
+    lower = np.array([p.min for p in cfg.free])
+    upper = np.array([p.max for p in cfg.free])
+    start = np.clip(start, lower, upper)
+    sig_names = [s.name for s in cfg.signals]
+    sigma = [s.sigma for s in cfg.signals]
+    weight = [s.weight for s in cfg.signals]
+    ms = cfg.multistart
+    timings = {}
+
+    # ---- data, once --------------------------------------------------------------------
+    items = [prepare_run(r, tuple(sig_names), cfg.decimate) for r in fit_runs]
+    screen = _spread_subset(items, int(ms.get("screen_runs", 8)))
+    screen_items = [
+        prepare_run(
+            fit_runs[i],
+            tuple(sig_names),
+            int(ms.get("screen_decimate", cfg.decimate)),
+            int(ms.get("screen_cycles", 0)) or None,
+        )
+        for i in screen
+    ]
+    timings["prepare_s"] = time.perf_counter() - t0
+    solver = dict(cfg.solver)
+    multistart_log: list[dict] = []
+
+    # ---- global stage ------------------------------------------------------------------
+    t1 = time.perf_counter()
+    with Evaluator(screen_items, base, cfg.names, solver, cfg.workers) as ev:
+        res_s = Residuals(screen_items, sig_names, sigma, weight)
+        obj_s = _Objective(
+            ev, res_s, range(len(screen_items)), cfg.names, _steps(cfg, start), lower, upper
+        )
+        r0 = obj_s.residual_at(start)
+        if r0 is None:
+            raise FitError(f"model fails at the start values: {obj_s.last_error}")
+        # scale signals by the discrepancy at the start so the screen is not decided by x
+        if cfg.discrepancy == "rms":
+            sims0 = ev.simulate([start])[0]
+            rms0 = res_s.rms_by_signal(sims0)
+            res_s.scale = np.sqrt(res_s.sigma**2 + rms0**2)
+            obj_s._cache.clear()
+        n_starts = int(ms.get("n_starts", 0))
+        cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
+        costs = []
+        for v, r in zip(cands, obj_s._eval_many(list(cands)), strict=True):
+            c = float(r @ r) if r is not None else np.inf
+            costs.append(c)
+            multistart_log.append({"start": v.tolist(), "screen_cost": c})
+        say(f"global: screened {len(cands)} starts on {len(screen_items)} runs")
+        best = np.argsort(costs)[: max(1, int(ms.get("n_local", 1)))]
+        local_best, local_cost = start, np.inf
+        for i in best:
+            if not np.isfinite(costs[i]):
+                continue
+            obj_s.steps = _steps(cfg, cands[i])
+            out = _minimize(obj_s, cfg, cands[i], int(ms.get("local_max_nfev", 10)))
+            v = np.array([out.params[n].value for n in cfg.names])
+            r = obj_s.residual_at(v)
+            c = float(r @ r) if r is not None else np.inf
+            multistart_log[i].update(local_value=v.tolist(), local_cost=c)
+            say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
+            if c < local_cost:
+                local_best, local_cost = v, c
+    timings["global_s"] = time.perf_counter() - t1
+
+    # ---- final local fit on every fit run ----------------------------------------------
+    t2 = time.perf_counter()
+    with Evaluator(items, base, cfg.names, solver, cfg.workers) as ev:
+        res = Residuals(items, sig_names, sigma, weight)
+        obj = _Objective(
+            ev, res, range(len(items)), cfg.names, _steps(cfg, local_best), lower, upper
+        )
+        if cfg.discrepancy == "rms":
+            sims = ev.simulate([local_best])[0]
+            if any(isinstance(s, str) for s in sims):
+                raise FitError(f"model fails at the global optimum: {sims}")
+            rms = res.rms_by_signal(sims)
+            res.scale = np.sqrt(res.sigma**2 + rms**2)
+        jcheck = {"ok": None}
+        if cfg.fd.get("check", True):
+            jcheck = check_jacobian(
+                obj,
+                local_best,
+                float(cfg.fd.get("check_factor", 4.0)),
+                float(cfg.fd.get("check_tol", 0.2)),
+            )
+            say(f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'} {jcheck['rel_diff']}")
+        out = _minimize(obj, cfg, local_best, int(cfg.local.get("max_nfev", 50)))
+        values = np.array([out.params[n].value for n in cfg.names])
+        r = obj.residual_at(values)
+        if r is None:
+            raise FitError(f"model fails at the fitted values: {obj.last_error}")
+        jac = obj.jacobian_at(values)
+        series, snames, run_of = res.layout()
+        timings["local_s"] = time.perf_counter() - t2
+        unc = uncertainty.estimate(
+            jac,
+            r,
+            series,
+            snames,
+            run_of,
+            n_bootstrap=int(cfg.uncertainty.get("bootstrap", 0)),
+            seed=int(cfg.uncertainty.get("seed", 0)),
+            max_lag=cfg.uncertainty.get("max_lag"),
+        )
+        rms_fit = res.rms_by_signal(ev_sims(obj, values))
+        n_sim = ev.n_sim
+    span = upper - lower
+    at_bound = [
+        bool(abs(v - lo) <= 1e-6 * s or abs(hi - v) <= 1e-6 * s)
+        for v, lo, hi, s in zip(values, lower, upper, span, strict=True)
+    ]
+    flags = uncertainty.identifiability_flags(
+        cfg.names,
+        values,
+        unc.stderr,
+        unc.correlation,
+        float(cfg.flags.get("rel_stderr_max", 0.5)),
+        float(cfg.flags.get("corr_max", 0.95)),
+        at_bound,
+    )
+    n = r.size
+    p = len(values)
+    chisqr = float(r @ r)
+    stats = {
+        "chisqr": chisqr,
+        "redchi": chisqr / max(n - p, 1),
+        "aic": float(n * np.log(chisqr / n) + 2 * p),
+        "bic": float(n * np.log(chisqr / n) + np.log(n) * p),
+        "ndata": int(n),
+        "n_effective": float(unc.n_effective),
+        "nvarys": int(p),
+        "nfev": int(out.nfev),
+        "n_simulations": int(n_sim),
+        "n_model_failures": int(obj.n_fail),
+        "success": bool(out.success),
+        "message": str(out.message),
+        "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
+        "decimate": cfg.decimate,
+        "residual_rms": dict(zip(sig_names, map(float, rms_fit), strict=True)),
+    }
+    timings["total_s"] = time.perf_counter() - t0
+    fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, values), strict=True)))
+    finite = bool(np.all(np.isfinite(values)) and np.isfinite(chisqr))
+    success = bool(out.success) and finite
+    message = str(out.message)
+    status = "success" if success else "failed"
+    if not success and finite and "function evaluations" in message:
+        # stopped by the evaluation budget: usable only if the config says so, and marked
+        if bool(cfg.local.get("accept_nfev_limit", False)):
+            status = "stopped-at-nfev-limit"
+        else:
+            raise FitError(
+                f"fit did not converge within local.max_nfev = {out.nfev} evaluations: {message}"
+            )
+    elif not success:
+        raise FitError(f"fit did not converge: {message} (nfev {out.nfev})")
+    stats["status"] = status
+    return FitResult(
+        names=cfg.names,
+        values=values,
+        start=start,
+        params=fitted,
+        base=base,
+        unc=unc,
+        flags=flags,
+        stats=stats,
+        runs_fit=[it.run_id for it in items],
+        runs_holdout=holdout,
+        scales=dict(zip(sig_names, map(float, res.scale), strict=True)),
+        jacobian_check=jcheck,
+        multistart=multistart_log,
+        at_bound=at_bound,
+        timings=timings,
+        success=success,
+        message=message,
+    )
+
+
+def ev_sims(obj: _Objective, values: np.ndarray):
+    """Raw simulated signals of the objective's runs at ``values`` (evaluator must be open)."""
+    return obj.ev.simulate([values], obj.runs)[0]

@@ -1,0 +1,120 @@
+"""``params.json``: the fitted parameter set with its uncertainty and the fit's record.
+
+The file is a model parameter set (``schema``, ``name``, ``parameters``; loadable by
+``ParameterSet.load``) with more keys, see docs/contracts.md and docs/calibration.md.
+Only a successful fit is written; a failed one raises ``FitError`` before anything
+reaches the disk.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline import __version__
+from pipeline.atomic import write_text
+from pipeline.calibrate import adapter
+from pipeline.errors import FitError
+
+STATUS_OK = "success"
+#: a fit stopped by ``local.max_nfev`` with ``local.accept_nfev_limit: true``: written,
+#: marked, ``success`` false; ``eer validate`` accepts it with a warning
+STATUS_NFEV = "stopped-at-nfev-limit"
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe copy: numpy scalars to Python, NaN/inf to None."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    return x
+
+
+def params_document(result, cfg) -> dict[str, Any]:
+    """Build the params.json structure from a ``FitResult`` and its ``FitConfig``."""
+    if not getattr(result, "writable", result.success):
+        raise FitError(f"refusing to write a parameter file for a failed fit: {result.message}")
+    doc = adapter.parameter_set_dict(result.params)
+    doc["name"] = "eer-fit"
+    unc = result.unc
+    params = doc.setdefault("parameters", {})
+    free = {p.name: p for p in cfg.free}
+    for name, entry in params.items():
+        if name not in free:
+            entry["vary"] = False
+            entry.setdefault("stderr", None)
+            continue
+        i = result.names.index(name)
+        entry.update(
+            value=float(result.values[i]),
+            vary=True,
+            min=free[name].min,
+            max=free[name].max,
+            start=float(result.start[i]),
+            stderr=unc.stderr[i],
+            stderr_method=unc.stderr_method[i],
+            stderr_naive=unc.stderr_naive[i],
+            stderr_ess=unc.stderr_ess[i],
+            stderr_bootstrap=None if unc.stderr_bootstrap is None else unc.stderr_bootstrap[i],
+            at_bound=bool(result.at_bound[i]),
+            provenance=f"eer fit {__version__} on {len(result.runs_fit)} runs",
+        )
+    doc["fit"] = {
+        **result.stats,
+        "status": result.stats.get("status", STATUS_OK),
+        "free": result.names,
+        "signal_scale": result.scales,
+        "tau_median": float(np.median(list(unc.tau.values()))) if unc.tau else None,
+        "autocorr_time": unc.tau,
+        "stderr_note": (
+            "stderr = max(acf-ess, run-bootstrap) per parameter; acf-ess divides each "
+            "residual series' information by its integrated autocorrelation time; "
+            "run-bootstrap is a linearised bootstrap over runs (one Gauss-Newton step)"
+        ),
+        "jacobian_check": result.jacobian_check,
+        "multistart": result.multistart,
+    }
+    doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
+    doc["flags"] = result.flags
+    doc["runs"] = {"fit": result.runs_fit, "holdout": result.runs_holdout}
+    doc["config"] = cfg.raw
+    doc["software_version"] = __version__
+    return _clean(doc)
+
+
+def write_params(path: str | Path, result, cfg) -> dict[str, Any]:
+    """Write params.json atomically; return the document."""
+    doc = params_document(result, cfg)
+    write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    return doc
+
+
+def read_fit_record(path: str | Path) -> dict[str, Any]:
+    """Read a params.json; raises ``FitError`` if it is not a successful fit's file."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text("utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise FitError(f"{path}: cannot read parameter file ({exc})") from exc
+    status = (doc.get("fit") or {}).get("status", STATUS_OK if "parameters" in doc else None)
+    if status == STATUS_NFEV:
+        import sys
+
+        print(f"{path}: warning: the fit stopped at its evaluation limit", file=sys.stderr)
+    elif status != STATUS_OK:
+        raise FitError(f"{path}: not a successful fit (status {status!r})")
+    return doc

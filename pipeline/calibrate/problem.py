@@ -1,0 +1,237 @@
+"""The calibration problem: measured runs, their simulators, and the scaled residuals.
+
+Data are loaded and decimated once, outside the residual function; each run's
+simulator is built once (per worker process) and reused by every evaluation, which
+only changes numbers. Runs are simulated in parallel in a process pool.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+
+import numpy as np
+import pandas as pd
+
+from pipeline.calibrate import adapter
+from pipeline.errors import ModelError
+
+
+@dataclass
+class RunFitData:
+    """One measured run prepared for the fit (picklable, no simulator inside).
+
+    ``t`` [s] and ``measured`` (n_t, n_signals) [SI] are on the fit's (decimated) time
+    base; ``valid`` marks samples whose every fitted signal is finite.
+    """
+
+    run_id: str
+    meta: object
+    t: np.ndarray
+    signals: tuple[str, ...]
+    measured: np.ndarray
+    valid: np.ndarray
+    valve_table: pd.DataFrame = field(repr=False)
+
+    @property
+    def duration(self) -> float:
+        """Length of the run [s]."""
+        return float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+
+
+def prepare_run(
+    run, signals: tuple[str, ...], decimate: int = 1, max_cycles: int | None = None
+) -> RunFitData:
+    """Prepare a ``Run`` for the fit: its 1 kHz time base, residual mask every ``decimate``-th.
+
+    The model ticks at the bench's 1 kHz (its controller and valve events live on that
+    clock), so the simulation keeps the full time base; only every ``decimate``-th
+    sample enters the residuals (``valid``). ``max_cycles`` cuts the run at the end of
+    that cycle (a cheaper simulation for the global stage).
+    """
+    data = run.data
+    if max_cycles:
+        from pipeline.cycles import find_cycles
+
+        cyc = find_cycles(data)
+        if len(cyc) > max_cycles:
+            t_cut = float(cyc["t_end"].iloc[max_cycles - 1])
+            data = data[data["t"] <= t_cut]
+    t = data["t"].to_numpy(dtype=float)
+    measured = np.column_stack([data[s].to_numpy(dtype=float) for s in signals])
+    valid = np.all(np.isfinite(measured), axis=1)
+    keep = np.zeros(t.size, dtype=bool)
+    keep[:: max(1, int(decimate))] = True
+    valid &= keep
+    valves = data[["t", "val1", "val2", "val3"]].copy()
+    return RunFitData(run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves)
+
+
+# --- worker side -------------------------------------------------------------------------
+
+_W: dict = {}
+
+
+def _init_worker(items, base_params, names, solver):
+    _W.clear()
+    _W.update(items=items, base=base_params, names=names, solver=solver, sims={})
+
+
+def _simulate_one(run_index: int, vector) -> np.ndarray | str:
+    """Simulate run ``run_index`` with free values ``vector``; an error message on failure."""
+    item = _W["items"][run_index]
+    sims = _W["sims"]
+    key = run_index
+    try:
+        if key not in sims:
+            sims[key] = adapter.build_simulator(
+                item.meta,
+                item.valve_table,
+                item.t,
+                mode="replay",
+                solver=_W["solver"],
+                params=_W["base"],
+                names=_W["names"],
+            )
+        out = adapter.run_simulator(sims[key], vector, item.signals)
+    except ModelError as exc:
+        return f"{item.run_id}: {exc}"
+    except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
+        return f"{item.run_id}: {type(exc).__name__}: {exc}"
+    if not np.all(np.isfinite(out[item.valid])):
+        return f"{item.run_id}: non-finite model output"
+    return out
+
+
+def _task(args):
+    k, run_index, vector = args
+    return k, run_index, _simulate_one(run_index, vector)
+
+
+class Evaluator:
+    """Simulates runs for many free-parameter vectors, in-process or in a process pool.
+
+    Parameters
+    ----------
+    items : list of RunFitData
+        The runs.
+    base_params : ParameterSet
+        The set the free values are written into.
+    names : list of str
+        Names of the free parameters (order of the vectors).
+    solver : dict
+        Solver tolerances passed to the model.
+    workers : int
+        Worker processes (1 = in this process).
+    """
+
+    def __init__(self, items, base_params, names, solver, workers: int = 1):
+        self.items = list(items)
+        self.names = list(names)
+        self.workers = max(1, min(int(workers), os.cpu_count() or 1, len(self.items) or 1))
+        self.n_sim = 0
+        self._pool = None
+        self._args = (self.items, base_params, self.names, dict(solver or {}))
+        if self.workers == 1:
+            _init_worker(*self._args)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        """Shut the worker pool down."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _ensure_pool(self):
+        if self._pool is None and self.workers > 1:
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=get_context("spawn"),
+                initializer=_init_worker,
+                initargs=self._args,
+            )
+        return self._pool
+
+    def simulate(self, vectors, runs=None) -> list[list]:
+        """Return ``out[k][j]``: run ``runs[j]`` simulated with ``vectors[k]``.
+
+        Each entry is an ndarray (n_t, n_signals) or an error message (str).
+        """
+        runs = list(range(len(self.items))) if runs is None else list(runs)
+        vectors = [np.asarray(v, dtype=float) for v in vectors]
+        out: list[list] = [[None] * len(runs) for _ in vectors]
+        pos = {r: j for j, r in enumerate(runs)}
+        # longest runs first: better load balance
+        order = sorted(runs, key=lambda r: -self.items[r].t.size)
+        tasks = [(k, r, v) for r in order for k, v in enumerate(vectors)]
+        self.n_sim += len(tasks)
+        pool = self._ensure_pool()
+        if pool is None:
+            results = map(_task, tasks)
+        else:
+            results = pool.map(_task, tasks, chunksize=1)
+        for k, r, res in results:
+            out[k][pos[r]] = res
+        return out
+
+
+class Residuals:
+    """Scaled residuals ``weight * (simulated - measured) / scale`` over valid samples.
+
+    ``scale`` starts as the sensor accuracy of each signal and may be raised by the model
+    discrepancy (see ``FitConfig.discrepancy``).
+    """
+
+    def __init__(self, items, signals, sigma, weight):
+        self.items = list(items)
+        self.signals = list(signals)
+        self.sigma = np.asarray(sigma, dtype=float)
+        self.scale = self.sigma.copy()
+        self.weight = np.asarray(weight, dtype=float)
+
+    def layout(self, runs=None):
+        """``(series, names, run_of_series)`` for the residual vector of ``runs``."""
+        runs = list(range(len(self.items))) if runs is None else list(runs)
+        series, names, run_of = [], [], []
+        k = 0
+        for j, r in enumerate(runs):
+            item = self.items[r]
+            nv = int(item.valid.sum())
+            for s in self.signals:
+                series.append(np.full(nv, k))
+                names.append(f"{item.run_id}:{s}")
+                run_of.append(j)
+                k += 1
+        return np.concatenate(series), names, np.array(run_of)
+
+    def vector(self, sims, runs=None) -> np.ndarray:
+        """Concatenated residuals (run-major, then signal); raises ModelError on a failure."""
+        runs = list(range(len(self.items))) if runs is None else list(runs)
+        parts = []
+        for j, r in enumerate(runs):
+            sim = sims[j]
+            if isinstance(sim, str):
+                raise ModelError(sim)
+            item = self.items[r]
+            d = (sim[item.valid] - item.measured[item.valid]) * (self.weight / self.scale)
+            parts.append(d.T.ravel())
+        return np.concatenate(parts)
+
+    def rms_by_signal(self, sims, runs=None) -> np.ndarray:
+        """RMS of the raw residuals per signal over the given runs [signal units]."""
+        runs = list(range(len(self.items))) if runs is None else list(runs)
+        ss = np.zeros(len(self.signals))
+        n = 0
+        for j, r in enumerate(runs):
+            item = self.items[r]
+            d = sims[j][item.valid] - item.measured[item.valid]
+            ss += np.sum(d * d, axis=0)
+            n += d.shape[0]
+        return np.sqrt(ss / max(n, 1))

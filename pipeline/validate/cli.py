@@ -1,0 +1,93 @@
+"""``eer validate``: metrics of a parameter set on a campaign, replay and predict modes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_OUT = "data/validate/metrics.csv"
+DEFAULT_RUNS = "data/runs"
+DEFAULT_PARAMS = "data/fit/params.json"
+DEFAULT_CONFIG = "params.yaml"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``eer validate``."""
+    parser.add_argument("--runs", default=DEFAULT_RUNS, help="folder of ingested runs")
+    parser.add_argument("--params", default=DEFAULT_PARAMS, help="params.json of `eer fit`")
+    parser.add_argument("--out", default=DEFAULT_OUT, help="metrics CSV to write")
+    parser.add_argument(
+        "--config",
+        default=None,
+        help=f"params.yaml with a validate: section (default: ./{DEFAULT_CONFIG} if present)",
+    )
+    parser.add_argument(
+        "--holdout",
+        default=None,
+        help="runs to mark holdout (default: the params file's holdout list)",
+    )
+    parser.add_argument(
+        "--modes", default=None, help="comma-separated: replay,predict (default: both)"
+    )
+    parser.add_argument("--workers", type=int, default=None, help="worker processes")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
+    from pipeline.atomic import write_csv, write_text
+    from pipeline.calibrate.config import cli_config_and_overrides
+    from pipeline.calibrate.holdout import select_holdout
+    from pipeline.calibrate.params_file import read_fit_record
+    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.parallel import map_runs
+    from pipeline.validate.config import load_validate_config
+    from pipeline.validate.core import metrics_frame, summary, validate_run
+
+    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
+    if args.modes:
+        overrides["modes"] = [m.strip() for m in args.modes.split(",") if m.strip()]
+    cfg = load_validate_config(config, overrides)
+    quiet = bool(getattr(args, "quiet", False))
+    record = read_fit_record(args.params)
+    runs = load_runs(args.runs, quiet=quiet)
+    if args.holdout is not None:
+        holdout = set(select_holdout([r.meta for r in runs], args.holdout))
+    else:
+        holdout = set((record.get("runs") or {}).get("holdout") or [])
+    fitted = set((record.get("runs") or {}).get("fit") or [])
+
+    def split_of(run_id: str) -> str:
+        if run_id in holdout:
+            return "holdout"
+        return "fit" if not fitted or run_id in fitted else "unseen"
+
+    tasks = [
+        (r, str(args.params), split_of(r.meta.run_id), cfg.modes, cfg.solver, cfg.controller)
+        for r in runs
+    ]
+    results = map_runs(
+        validate_run, tasks, workers=cfg.workers, description="validating", quiet=quiet
+    )
+    frame = metrics_frame([row for rows in results for row in rows])
+    out = Path(args.out)
+    write_csv(out, frame, float_format="%.6g")
+    summ = summary(frame)
+    write_text(out.with_suffix(".summary.json"), json.dumps(summ, indent=2) + "\n")
+    failed = frame[frame["status"] != "ok"]
+    for _, row in failed.iterrows():
+        print(f"eer validate: {row['run_id']} ({row['mode']}): {row['error']}", file=sys.stderr)
+    if not quiet:
+        for mode, splits in summ.items():
+            for split, d in splits.items():
+                med = {
+                    k: d[k]["median"] for k in ("nrmse_x", "nrmse_p_a", "nrmse_p_b", "nrmse_p_t")
+                }
+                print(
+                    f"eer validate: {mode}/{split}: n={d['n_runs']} median "
+                    + ", ".join(f"{k}={v:.4f}" for k, v in med.items() if v is not None)
+                    + f"; cycles right {d['cycles_right']}/{d['n_runs']}",
+                    file=sys.stderr,
+                )
+    return 1 if len(failed) else 0

@@ -1,0 +1,149 @@
+"""Validation of a parameter set on a campaign: simulate every run in both modes, score it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline.calibrate import adapter
+from pipeline.cycles import find_cycles
+from pipeline.errors import EERError
+from pipeline.validate.metrics import run_metrics
+
+#: metrics.csv columns, in this order (frozen contract, issue 5); extra columns follow
+COLUMNS = (
+    "run_id",
+    "mode",
+    "split",
+    "nrmse_x",
+    "nrmse_p_a",
+    "nrmse_p_b",
+    "nrmse_p_t",
+    "nrmse_cyc_x",
+    "nrmse_cyc_p_a",
+    "nrmse_cyc_p_b",
+    "nrmse_cyc_p_t",
+    "t_3cycles_err_pct",
+    "cycles_to_setting_sim",
+    "cycles_to_setting_exp",
+    "p_t_end_err_bar",
+    "efficiency_exp",
+    "efficiency_sim",
+)
+EXTRA = (
+    "t_3cycles_exp_s",
+    "t_3cycles_sim_s",
+    "n_cycles_exp",
+    "n_cycles_sim",
+    "supply_pressure_bar",
+    "critical_pressure_bar",
+    "tank_volume_l",
+    "status",
+    "error",
+)
+
+
+def run_efficiency(data: pd.DataFrame, cycles: pd.DataFrame, meta) -> float:
+    """Efficiency E_rec / E_W at the end of the run [-] (``pipeline.energy``'s balance)."""
+    from pipeline.energy.balance import run_balance
+
+    bal = run_balance(
+        data,
+        cycles,
+        p_amb=float(meta.ambient_pressure_pa),
+        t_amb=float(meta.ambient_temperature_k),
+        v_t=float(meta.tank_volume_l) * 1e-3,
+    )
+    if bal.cycles.empty:
+        return np.nan
+    return float(bal.cycles["efficiency"].iloc[-1])
+
+
+def simulate_run(run, params, mode: str, solver=None, controller=None) -> pd.DataFrame:
+    """Simulate ``run``'s operating point in ``mode`` (replay: its logged valve events)."""
+    valves = run.data[["t", "val1", "val2", "val3"]] if mode == "replay" else None
+    kwargs = dict(solver or {})
+    if mode == "replay":
+        kwargs["t"] = run.data["t"].to_numpy(dtype=float)
+    return adapter.simulate_table(
+        run.meta, params, valve_table=valves, mode=mode, controller=controller, **kwargs
+    )
+
+
+def validate_run(task) -> list[dict]:
+    """Metrics rows of one run (a picklable task for ``pipeline.parallel.map_runs``).
+
+    ``task`` = ``(run, params_spec, split, modes, solver, controller)``; errors become a
+    row with ``status = 'failed'`` and the message, never an exception.
+    """
+    run, params_spec, split, modes, solver, controller = task
+    meta = run.meta
+    base = {
+        "run_id": meta.run_id,
+        "split": split,
+        "supply_pressure_bar": float(meta.supply_pressure_bar),
+        "critical_pressure_bar": float(meta.critical_pressure_bar),
+        "tank_volume_l": float(meta.tank_volume_l),
+    }
+    try:
+        params = adapter.load_parameter_set(params_spec)
+        cyc_exp = find_cycles(run.data)
+        eff_exp = run_efficiency(run.data, cyc_exp, meta)
+    except EERError as exc:
+        return [{**base, "mode": m, "status": "failed", "error": str(exc)} for m in modes]
+    rows = []
+    for mode in modes:
+        row = {**base, "mode": mode}
+        try:
+            sim = simulate_run(run, params, mode, solver, controller)
+            cyc_sim = find_cycles(sim)
+            row.update(run_metrics(run.data, sim, cyc_exp, cyc_sim))
+            row["efficiency_exp"] = eff_exp
+            row["efficiency_sim"] = run_efficiency(sim, cyc_sim, meta)
+            row["status"] = "ok"
+            row["error"] = ""
+        except EERError as exc:
+            row.update(status="failed", error=f"{meta.run_id}: {exc}")
+        rows.append(row)
+    return rows
+
+
+def metrics_frame(rows: list[dict]) -> pd.DataFrame:
+    """Rows to the metrics.csv table: contract columns first, then the extras."""
+    frame = pd.DataFrame(rows)
+    for c in (*COLUMNS, *EXTRA):
+        if c not in frame:
+            frame[c] = np.nan
+    cols = [*COLUMNS, *EXTRA]
+    frame = frame[cols + [c for c in frame.columns if c not in cols]]
+    return frame.sort_values(["mode", "split", "run_id"], kind="stable").reset_index(drop=True)
+
+
+SUMMARY_METRICS = (*COLUMNS[3:11], "t_3cycles_err_pct", "p_t_end_err_bar")
+
+
+def summary(frame: pd.DataFrame) -> dict:
+    """Mean, median and max per metric, per mode and split; cycle-count hit rate.
+
+    Structure: ``{mode: {split: {metric: {mean, median, max}, cycles_right, n_runs}}}``
+    (absolute values for the signed metrics' mean/median/max).
+    """
+    out: dict = {}
+    for (mode, split), g in frame.groupby(["mode", "split"], sort=True):
+        d: dict = {"n_runs": len(g), "n_failed": int((g["status"] != "ok").sum())}
+        for m in SUMMARY_METRICS:
+            v = pd.to_numeric(g[m], errors="coerce")
+            if m in ("t_3cycles_err_pct", "p_t_end_err_bar"):
+                v = v.abs()
+            v = v.dropna()
+            d[m] = {
+                "mean": float(v.mean()) if len(v) else None,
+                "median": float(v.median()) if len(v) else None,
+                "max": float(v.max()) if len(v) else None,
+            }
+        sim = pd.to_numeric(g["cycles_to_setting_sim"], errors="coerce")
+        exp = pd.to_numeric(g["cycles_to_setting_exp"], errors="coerce")
+        right = (sim == exp) | (sim.isna() & exp.isna())
+        d["cycles_right"] = int(right.sum())
+        out.setdefault(str(mode), {})[str(split)] = d
+    return out

@@ -1,0 +1,161 @@
+"""Calibration machinery without the model: config, holdout split, uncertainty, flags, params file.
+
+Tolerances (top of module, justified):
+* TAU_REL_TOL: the integrated autocorrelation time of an AR(1) series of 200 000
+  samples with phi = 0.9 (true tau = (1 + phi)/(1 - phi) = 19) is estimated within
+  15 % (the Sokal window estimator's relative sd is about sqrt(2(2M+1)/N) ~ 2 % here;
+  15 % leaves room for its bias at a finite window).
+* SE_REL_TOL: a linear model fitted to AR(1) noise: the ESS standard error must be
+  within 30 % of the Monte-Carlo scatter of the estimates over 300 seeded replicates
+  (the scatter of a 300-sample sd estimate alone is ~4 %; the ESS approximation for a
+  smooth regressor adds bias of order 1/tau); the naive one is off by sqrt(tau) ~ 4.4x.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.calibrate import holdout, uncertainty
+from pipeline.calibrate.config import load_fit_config
+from pipeline.errors import ParameterError
+
+TAU_REL_TOL = 0.15
+SE_REL_TOL = 0.30
+
+
+def _ar1(n, phi, rng):
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0] / np.sqrt(1 - phi**2)
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + e[i]
+    return x
+
+
+def test_tau_of_white_noise_is_one_and_ar1_is_known():
+    rng = np.random.default_rng(1)
+    assert uncertainty.integrated_autocorr_time(rng.standard_normal(50_000)) == pytest.approx(
+        1.0, abs=0.1
+    )
+    phi = 0.9
+    tau = uncertainty.integrated_autocorr_time(_ar1(200_000, phi, rng))
+    assert tau == pytest.approx((1 + phi) / (1 - phi), rel=TAU_REL_TOL)
+
+
+def test_ess_stderr_matches_monte_carlo_scatter_where_naive_does_not():
+    """Fit y = a + b t to AR(1) noise many times: the scatter of b is what ESS predicts."""
+    rng = np.random.default_rng(2)
+    n, phi = 2000, 0.9
+    t = np.linspace(0.0, 1.0, n)
+    jac = np.column_stack([np.ones(n), t])
+    est, se_ess, se_naive = [], [], []
+    for _ in range(300):
+        y = _ar1(n, phi, rng)
+        coef, *_ = np.linalg.lstsq(jac, y, rcond=None)
+        r = jac @ coef - y
+        u = uncertainty.estimate(jac, r, np.zeros(n, int), ["run:y"], np.zeros(1, int), 0)
+        est.append(coef[1])
+        se_ess.append(u.stderr_ess[1])
+        se_naive.append(u.stderr_naive[1])
+    scatter = np.std(est)
+    assert np.median(se_ess) == pytest.approx(scatter, rel=SE_REL_TOL)
+    assert np.median(se_naive) < scatter / 3  # the textbook error is far too small
+
+
+def test_run_bootstrap_sees_between_run_scatter():
+    """Each run has its own offset (model error): the run bootstrap widens the error."""
+    rng = np.random.default_rng(3)
+    n_runs, n = 12, 200
+    jac = np.ones((n_runs * n, 1))
+    offsets = rng.normal(0, 1.0, n_runs)
+    y = np.repeat(offsets, n) + rng.normal(0, 0.1, n_runs * n)
+    r = jac[:, 0] * y.mean() - y
+    series = np.repeat(np.arange(n_runs), n)
+    names = [f"r{i}:y" for i in range(n_runs)]
+    u = uncertainty.estimate(jac, r, series, names, np.arange(n_runs), 400, seed=1)
+    expected = offsets.std(ddof=1) / np.sqrt(n_runs)  # sd of a mean of 12 run offsets
+    assert u.stderr_bootstrap[0] == pytest.approx(expected, rel=0.35)
+    assert u.stderr_method == ["run-bootstrap"]
+    assert u.stderr[0] == u.stderr_bootstrap[0]
+
+
+def test_flags_name_the_correlated_pair_and_large_relative_errors():
+    corr = np.array([[1.0, 0.97, 0.1], [0.97, 1.0, 0.0], [0.1, 0.0, 1.0]])
+    flags = uncertainty.identifiability_flags(
+        ["h_a", "h_b", "f_c"], np.array([30.0, 20.0, 80.0]), np.array([1.0, 15.0, 2.0]), corr
+    )
+    reasons = {(f["parameter"], f["reason"], f.get("with")) for f in flags}
+    assert ("h_a", "correlation", "h_b") in reasons
+    assert ("h_b", "rel_stderr", None) in reasons
+    assert not any(f["parameter"] == "f_c" for f in flags)
+
+
+class _Meta:
+    def __init__(self, ps, pb, vt):
+        self.supply_pressure_bar, self.critical_pressure_bar, self.tank_volume_l = ps, pb, vt
+        self.run_id = f"ps{ps:g}_pb{pb:.1f}_vt{vt:g}"
+
+
+def test_default_holdout_covers_every_level_and_keeps_all_in_the_fit():
+    metas = [
+        _Meta(ps, pb, vt)
+        for ps in holdout.SUPPLY_LEVELS_BAR
+        for pb in holdout.CRITICAL_LEVELS_BAR
+        for vt in holdout.TANK_LEVELS_L
+    ]
+    held = holdout.select_holdout(metas, "default")
+    assert len(held) == 9
+    hm = [m for m in metas if m.run_id in held]
+    fm = [m for m in metas if m.run_id not in held]
+    for attr, levels in (
+        ("supply_pressure_bar", holdout.SUPPLY_LEVELS_BAR),
+        ("critical_pressure_bar", holdout.CRITICAL_LEVELS_BAR),
+        ("tank_volume_l", holdout.TANK_LEVELS_L),
+    ):
+        assert {getattr(m, attr) for m in hm} == set(levels)
+        assert {getattr(m, attr) for m in fm} == set(levels)
+    # the documented table
+    assert "ps6_pb0.5_vt5" in held and "ps7_pb1.5_vt2" in held and "ps5_pb1.0_vt3" in held
+    assert holdout.select_holdout(metas, "none") == []
+    assert holdout.select_holdout(metas, "ps5_pb0.5_vt2,ps7_pb1.5_vt5") == [
+        "ps5_pb0.5_vt2",
+        "ps7_pb1.5_vt5",
+    ]
+    with pytest.raises(ParameterError, match=r"ps9_pb0\.5_vt2"):
+        holdout.select_holdout(metas, "ps9_pb0.5_vt2")
+
+
+def test_config_defaults_merge_and_errors(tmp_path):
+    cfg = load_fit_config()
+    assert cfg.names and all(p.min < p.max for p in cfg.free)
+    assert dict((s.name, s.sigma) for s in cfg.signals)["p_a"] == 1e4  # 1 % of 1 MPa
+    f = tmp_path / "params.yaml"
+    f.write_text("fit:\n  free:\n    h_t: {min: 1, max: 50}\n  decimate: 10\nother: {a: 1}\n")
+    cfg = load_fit_config(f)
+    assert cfg.names == ["h_t"] and cfg.decimate == 10
+    assert cfg.multistart["n_starts"] > 0  # untouched defaults survive
+    f.write_text("fit:\n  free:\n    h_t: {min: 5, max: 1}\n")
+    with pytest.raises(ParameterError, match="h_t"):
+        load_fit_config(f)
+    with pytest.raises(ParameterError, match="not found"):
+        load_fit_config(tmp_path / "missing.yaml")
+
+
+def test_failed_fit_is_never_written(tmp_path):
+    from pipeline.calibrate.params_file import read_fit_record, write_params
+    from pipeline.errors import FitError
+
+    class Failed:
+        success = False
+        message = "NaN from the model"
+
+    out = tmp_path / "params.json"
+    with pytest.raises(FitError, match="NaN"):
+        write_params(out, Failed(), load_fit_config())
+    assert not out.exists()
+    out.write_text(json.dumps({"fit": {"status": "failed"}, "parameters": {}}))
+    with pytest.raises(FitError, match="not a successful fit"):
+        read_fit_record(out)
