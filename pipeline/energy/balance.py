@@ -184,17 +184,12 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
     """
     notes: list[str] = []
     t = channel(data, "t")
-    out = cycles.copy().reset_index(drop=True)
-    nan = np.full(len(out), np.nan)
-    for col in ("p_t_end", "E_rec_J", "E_stored_J", "dE_W_J", "E_W_missing_s", "E_W_gap_J"):
-        out[col] = nan.copy()
-    for col in ("s_ps", "s_pamb", "a2", "b2"):
-        out[col] = nan.copy()
-    out["n_p_t_end"] = 0
-    if out.empty:
-        out["E_W_J"] = nan
-        out["efficiency"] = nan
-        return Balance(out, float("nan"), 0, ["no cycles found"])
+    n = len(cycles)
+    cols = {c: np.full(n, np.nan) for c in SUPPLY_COLUMNS}
+    cols["n_p_t_end"] = np.zeros(n, dtype=int)
+    if n == 0:
+        empty = _assemble(cycles, cols, np.full(0, np.nan), float("nan"), v_t, p_amb)
+        return Balance(empty, float("nan"), 0, ["no cycles found"])
 
     present = {}
     for name, need in ENERGY_CHANNELS.items():
@@ -206,53 +201,85 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
 
     # tank side: E_rec, E_stored
     p_t = channel(data, "p_t")
-    t_first = float(out["t_start"].iloc[0])
-    p_t0, n0 = start_pressure(t, p_t, t_first) if present["p_t"] else (float("nan"), 0)
-    if present["p_t"] and not np.isfinite(p_t0):
-        notes.append("no valid tank pressure before cycle 1: p_t0 and E_rec are NaN")
-    for i, t_end in enumerate(out["t_end"].to_numpy(dtype=float)):
-        if present["p_t"]:
-            p_end, n_end = window_mean(t, p_t, t_end)
-            if not np.isfinite(p_end):
-                notes.append(f"cycle {out.at[i, 'cycle']}: no valid tank pressure near its end")
-            out.at[i, "p_t_end"] = p_end
-            out.at[i, "n_p_t_end"] = n_end
-    out["E_rec_J"] = f.recovered_energy(out["p_t_end"].to_numpy(), p_t0, v_t, p_amb)
-    out["E_stored_J"] = f.stored_energy(out["p_t_end"].to_numpy(), p_t0, v_t, p_amb)
+    t_start = cycles["t_start"].to_numpy(dtype=float)
+    t_end = cycles["t_end"].to_numpy(dtype=float)
+    p_end = np.full(n, np.nan)
+    p_t0, n0 = float("nan"), 0
+    if present["p_t"]:
+        p_t0, n0 = start_pressure(t, p_t, t_start[0])
+        if not np.isfinite(p_t0):
+            notes.append("no valid tank pressure before cycle 1: p_t0 and E_rec are NaN")
+        for i, te in enumerate(t_end):
+            p_end[i], cols["n_p_t_end"][i] = window_mean(t, p_t, te)
+            if not np.isfinite(p_end[i]):
+                notes.append(f"cycle {i + 1}: no valid tank pressure near its end")
 
     # supply side: E_W
     if present["p_s"] and present["q_supply"]:
-        _supply_sums(out, t, channel(data, "q_supply"), channel(data, "p_s"), p_amb, t_amb)
-        missing = float(out["E_W_missing_s"].sum())
+        cols.update(
+            _supply_sums(
+                t, t_start, t_end, channel(data, "q_supply"), channel(data, "p_s"), p_amb, t_amb
+            )
+        )
+        missing = float(np.nansum(cols["E_W_missing_s"]))
         if missing > 0:
             notes.append(
                 f"supply flow/pressure missing for {missing:.3f} s inside the cycles: E_W counts "
-                f"valid samples only (about {float(out['E_W_gap_J'].sum()):.1f} J not counted, "
-                "added to E_W_u)"
+                f"valid samples only (about {float(np.nansum(cols['E_W_gap_J'])):.1f} J not "
+                "counted, added to E_W_u)"
             )
-    out["E_W_J"] = out["dE_W_J"].cumsum(skipna=False)
-    out["efficiency"] = f.efficiency(out["E_rec_J"].to_numpy(), out["E_W_J"].to_numpy())
-    return Balance(out, p_t0, n0, notes)
+    return Balance(_assemble(cycles, cols, p_end, p_t0, v_t, p_amb), p_t0, n0, notes)
 
 
-def _supply_sums(out, t, q, p_s, p_amb, t_amb):
-    """Fill each cycle's ``dE_W_J``, gap figures and sensitivity sums in ``out``."""
+#: per-cycle results of the supply side (NaN when the channels are missing)
+SUPPLY_COLUMNS = ("dE_W_J", "E_W_missing_s", "E_W_gap_J", "s_ps", "s_pamb", "a2", "b2")
+
+
+def _assemble(cycles, cols, p_end, p_t0, v_t, p_amb) -> pd.DataFrame:
+    """The cycle table with the energy columns, built in one go."""
+    out = cycles.reset_index(drop=True)
+    e_rec = f.recovered_energy(p_end, p_t0, v_t, p_amb)
+    e_st = f.stored_energy(p_end, p_t0, v_t, p_amb)
+    e_w = np.cumsum(cols["dE_W_J"])  # NaN from a lost cycle on: not silently restarted
+    extra = pd.DataFrame(
+        {
+            "p_t_end": p_end,
+            "n_p_t_end": cols["n_p_t_end"],
+            "E_rec_J": e_rec,
+            "E_stored_J": e_st,
+            "E_W_J": e_w,
+            "efficiency": f.efficiency(e_rec, e_w),
+            **{c: cols[c] for c in SUPPLY_COLUMNS},
+        }
+    )
+    out = out.drop(columns=[c for c in extra.columns if c in out.columns])
+    return pd.concat([out, extra], axis=1)
+
+
+def _supply_sums(t, t_start, t_end, q, p_s, p_amb, t_amb) -> dict:
+    """Each cycle's ``dE_W_J``, gap figures and sensitivity sums (:data:`SUPPLY_COLUMNS`)."""
     rt = f.R_AIR * t_amb
     dt = f.sample_durations(t)
     power = f.air_power(q, p_s, p_amb, t_amb)
     valid = np.isfinite(power)
+
+    def integral(y):
+        return f.window_integral(t, np.where(valid, y, np.nan), t_start, t_end)[0]
+
+    d_ew, missing = f.window_integral(t, power, t_start, t_end)
+    duration, _ = f.window_integral(t, np.ones_like(t), t_start, t_end)
+    lost = missing >= duration - 1e-12  # a cycle without one valid sample stays NaN
     # estimate of the air power inside gaps, for the uncertainty only
-    power_fill = np.interp(t, t[valid], power[valid]) if valid.any() else np.full_like(t, np.nan)
-    for i, (ta, tb) in enumerate(out[["t_start", "t_end"]].to_numpy(dtype=float)):
-        inside = (t >= ta) & (t < tb)
-        ok = inside & valid
-        gap = inside & ~valid
-        if not ok.any():
-            continue  # whole cycle lost: stays NaN
-        w = dt[ok]
-        out.at[i, "dE_W_J"], out.at[i, "E_W_missing_s"] = f.window_integral(t, power, ta, tb)
-        out.at[i, "E_W_gap_J"] = float(np.sum(power_fill[gap] * dt[gap]))
-        out.at[i, "s_ps"] = rt * float(np.sum(q[ok] / p_s[ok] * w))
-        out.at[i, "s_pamb"] = rt * float(np.sum(q[ok] * (1.0 / p_s[ok] - 1.0 / p_amb) * w))
-        out.at[i, "a2"] = rt**2 * float(np.sum((np.log(p_s[ok] / p_amb) * w) ** 2))
-        out.at[i, "b2"] = rt**2 * float(np.sum((q[ok] / p_s[ok] * w) ** 2))
+    fill = np.interp(t, t[valid], power[valid]) if valid.any() else np.full_like(t, np.nan)
+    gap_j, _ = f.window_integral(t, np.where(valid, np.nan, fill), t_start, t_end)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sums = {
+            "dE_W_J": d_ew,
+            "E_W_missing_s": missing,
+            "E_W_gap_J": gap_j,
+            "s_ps": rt * integral(q / p_s),
+            "s_pamb": rt * integral(q * (1.0 / p_s - 1.0 / p_amb)),
+            "a2": rt**2 * integral(np.log(p_s / p_amb) ** 2 * dt),
+            "b2": rt**2 * integral((q / p_s) ** 2 * dt),
+        }
+    return {col: np.where(lost, np.nan, val) for col, val in sums.items()}

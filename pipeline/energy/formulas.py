@@ -175,7 +175,8 @@ def window_integral(t, f, t_a, t_b):
     """Integral of ``f`` over ``[t_a, t_b)`` from its valid (finite) samples.
 
     NaN samples (logger gaps) contribute nothing; their duration is returned
-    so the caller can report it. Nothing is interpolated.
+    so the caller can report it. Nothing is interpolated. ``t_a`` and ``t_b``
+    may be arrays (many windows at once, e.g. one per cycle).
 
     Parameters
     ----------
@@ -183,22 +184,28 @@ def window_integral(t, f, t_a, t_b):
         Sample times, increasing [s].
     f : ndarray
         Integrand at the samples [unit of f].
-    t_a, t_b : float
-        Window [s]; a sample belongs to it when ``t_a <= t < t_b``.
+    t_a, t_b : float or ndarray
+        Window(s) [s]; a sample belongs to one when ``t_a <= t < t_b``.
 
     Returns
     -------
-    integral : float
+    integral : float or ndarray
         ``sum f_i dt_i`` over the window's valid samples [unit of f times s].
-    missing_s : float
+    missing_s : float or ndarray
         Time within the window covered by NaN samples [s].
     """
     t = np.asarray(t, dtype=float)
     f = np.asarray(f, dtype=float)
     dt = sample_durations(t)
-    inside = (t >= t_a) & (t < t_b)
-    valid = inside & np.isfinite(f)
-    return float(np.sum(f[valid] * dt[valid])), float(np.sum(dt[inside & ~valid]))
+    valid = np.isfinite(f)
+    done = np.concatenate(([0.0], np.cumsum(np.where(valid, f * dt, 0.0))))
+    lost = np.concatenate(([0.0], np.cumsum(np.where(valid, 0.0, dt))))
+    i_a = np.searchsorted(t, t_a, side="left")
+    i_b = np.searchsorted(t, t_b, side="left")
+    integral, missing = done[i_b] - done[i_a], lost[i_b] - lost[i_a]
+    if np.ndim(integral) == 0:
+        return float(integral), float(missing)
+    return integral, missing
 
 
 def efficiency(e_rec, e_w):

@@ -67,6 +67,7 @@ COLUMNS = (
     "where_ours_differ",
     "run_id",
     "paper_source",
+    "paper_statement",
 )
 
 
@@ -222,9 +223,11 @@ def _trend_rows(runs: pd.DataFrame) -> list[dict]:
         rows.append(
             dict(
                 group="Fig. 11 trend", condition=f"{qty} vs {along}, V_t {FIG11_TANK_L:g} L",
-                paper=word, ours="; ".join(found), ours_u=np.nan, unit="", difference=np.nan,
+                paper=np.nan, ours=np.nan, ours_u=np.nan, unit="", difference=np.nan,
                 relative_difference=np.nan, agrees=bool(found) and n_same == len(found),
-                where_ours_differ=f"same trend in {n_same} of {len(found)} series",
+                where_ours_differ=f"same trend in {n_same} of {len(found)} series: "
+                + "; ".join(found),
+                paper_statement=word,
                 run_id="", paper_source="Sec. 5.1 (Fig. 11)",
             )
         )  # fmt: skip
@@ -251,7 +254,7 @@ def to_markdown(table: pd.DataFrame) -> str:
                 [
                     r.group,
                     r.condition,
-                    _fmt(r.paper, pct),
+                    r.paper_statement if isinstance(r.paper_statement, str) else _fmt(r.paper, pct),
                     _fmt(r.ours, pct),
                     _fmt(r.ours_u, pct),
                     "%" if pct else r.unit,
