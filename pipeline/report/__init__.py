@@ -82,11 +82,10 @@ def build_context(
         sec.run_section_task, tasks, workers=workers, description="report: runs", quiet=quiet
     )
     docs = Path(docs_dir) if docs_dir else default_docs_dir()
-    campaign = summary["items"][0][1].split(":")[0]
     return {
-        "title": f"EER validation report: {campaign}",
-        "subtitle": f"{len(runs)} runs, recorded {summary['items'][2][1]}; eer-pipeline "
-        f"{__version__}",
+        "title": "EER validation report",
+        "subtitle": f"Campaign {summary['campaign']} ({len(runs)} runs) on {summary['rigs']}, "
+        f"recorded {summary['dates']}; eer-pipeline {__version__}",
         "version": __version__,
         "report_date_w3c": _w3c_date(summary["report_date"]),
         "summary": summary,

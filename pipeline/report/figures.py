@@ -129,7 +129,7 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
             len(SIGNALS),
             ncols,
             width=7.0,
-            height=7.0,
+            height=6.4,
             sharex=True,
             squeeze=False,
             gridspec_kw={"width_ratios": [2.2, 1.0][:ncols]},
@@ -200,8 +200,7 @@ def plot_factorial_heatmap(
     if ax is None:
         _, ax = new_figure(width=2.2, height=3.6)
     values = grid.to_numpy(float)
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("0.85")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
     image = ax.imshow(np.ma.masked_invalid(values), cmap=cmap, vmin=0.0, vmax=vmax, aspect="auto")
     ax.set_xticks(range(values.shape[1]), [str(c) for c in grid.columns])
     ax.set_yticks(range(values.shape[0]), [str(r) for r in grid.index])
@@ -235,8 +234,7 @@ def plot_correlation(names: list[str], matrix, ax=None):
         size = min(6.5, 1.6 + 0.38 * n)
         _, ax = new_figure(width=size + 0.9, height=size)
     m = np.asarray(matrix, dtype=float)
-    cmap = plt.get_cmap("RdBu_r").copy()
-    cmap.set_bad("0.85")
+    cmap = plt.get_cmap("RdBu_r").with_extremes(bad="0.85")
     image = ax.imshow(np.ma.masked_invalid(m), cmap=cmap, vmin=-1.0, vmax=1.0)
     ax.set_xticks(range(n), names, rotation=60, ha="right")
     ax.set_yticks(range(n), names)

@@ -220,7 +220,9 @@ def nrmse_summary(metrics: pd.DataFrame | None) -> Table | None:
     m = metrics.copy()
     if "split" not in m:
         m["split"] = "all"
-    for (mode, split), g in m.groupby(["mode", "split"], sort=True):
+    order = {mode: i for i, mode in enumerate(MODES)}
+    groups = sorted(m.groupby(["mode", "split"]), key=lambda kv: (order.get(kv[0][0], 9), kv[0]))
+    for (mode, split), g in groups:
         t3 = g["t_3cycles_err_pct"].abs() if "t_3cycles_err_pct" in g else None
         right = MISSING
         if {"cycles_to_setting_sim", "cycles_to_setting_exp"} <= set(g.columns):
@@ -253,10 +255,14 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
     folders = sorted({Path(s).parent.name or "." for s in sources})
     rigs = sorted({str(m.get("rig")) for m in metas.values() if m.get("rig")})
     params = inputs.params or {}
+    campaign = ", ".join(folders) or inputs.runs_dir.name
+    n_failed = sum(1 for c in failed_runs(inputs).rows if c[1] == "ingest")
     items = [
         (
             "Campaign",
-            f"{', '.join(folders) or inputs.runs_dir.name}: {len(op)} runs, supply "
+            f"{campaign}: {len(op)} runs"
+            + (f" ({n_failed} failed to read)" if n_failed else "")
+            + ", supply "
             f"{_levels(op['supply_pressure_bar'])} bar × critical "
             f"{_levels(op['critical_pressure_bar'])} bar × tank "
             f"{_levels(op['tank_volume_l'])} L, load {_levels(op['load_mass_kg'])} kg",
@@ -319,6 +325,9 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
         "nrmse": nrmse_summary(inputs.metrics),
         "failed": failed_runs(inputs),
         "report_date": last,
+        "campaign": campaign,
+        "rigs": ", ".join(rigs) or MISSING,
+        "dates": dates,
         "notes": inputs.notes["summary"],
     }
 
@@ -378,6 +387,15 @@ def _flag_entries(params: dict) -> list[str]:
 
 
 def _flag_text(v) -> str:
+    if isinstance(v, dict) and "parameter" in v and "reason" in v:
+        reason = str(v["reason"])
+        detail = {
+            "correlation": f"correlated {num(v.get('corr'), '+.3f')} with {v.get('with', '?')}",
+            "rel_stderr": f"relative standard error {num(v.get('rel_stderr'), '.0%')}",
+            "at_bound": "at a bound",
+            "stderr_undefined": "standard error undefined",
+        }.get(reason, reason.replace("_", " "))
+        return f"{v['parameter']}: {detail}"
     if isinstance(v, dict):
         return ", ".join(
             f"{k} {text(x) if not isinstance(x, list) else ' / '.join(map(str, x))}"
@@ -505,12 +523,70 @@ def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
                 ]
             )
         out["runs"] = table
-        out["fig11"] = _fig11(er, op)
+    out["figures"] = energy_figures(inputs.energy_dir, notes)
+    if er is not None and not out["figures"]:
+        uri = _fig11(er, op)
+        if uri:
+            out["figures"] = [
+                {
+                    "uri": uri,
+                    "caption": FIG11_CAPTION + " Redrawn from "
+                    "energy_runs.csv (the energy step stored no figure).",
+                }
+            ]
     if inputs.paper_tables is not None:
-        out["paper"] = frame_table(inputs.paper_tables)
+        pt = inputs.paper_tables
+        cols = [c for c in PAPER_COLUMNS if c in pt] or list(pt.columns)
+        out["paper"] = frame_table(pt[cols], {"paper": ".4g", "ours": ".4g", "ours_u": ".2g"})
     if inputs.energy_cycles is not None:
         out["tank"] = _tank_figure(inputs.energy_cycles, op)
     return out
+
+
+#: Columns of paper_tables.csv shown (all of them when none of these is there).
+PAPER_COLUMNS = (
+    "group",
+    "condition",
+    "paper",
+    "ours",
+    "ours_u",
+    "unit",
+    "agrees",
+    "where_ours_differ",
+    "paper_source",
+)
+FIG11_CAPTION = (
+    "Recovered energy E_rec and efficiency η = E_rec / E_W vs critical pressure, "
+    "one line per supply pressure (the paper's Fig. 11); error bars: standard "
+    "uncertainty."
+)
+#: Captions of the energy step's figures (others get their file name).
+ENERGY_CAPTIONS = {
+    "fig11_all_volumes": FIG11_CAPTION + " One column per tank volume.",
+    "fig11_energy_efficiency": FIG11_CAPTION + " The paper's 4 L tank.",
+    "tank_pressure_vs_cycle": "Tank pressure at the end of each cycle: the paper's Fig. 6 "
+    "(6 bar, 1.5 bar, 4 L) and Fig. 7 settings.",
+}
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def energy_figures(energy_dir: Path, notes: list[str]) -> list[dict]:
+    """The energy step's PNG figures, embedded as data URIs, in file-name order."""
+    import base64
+
+    figs = []
+    for path in sorted(energy_dir.glob("*.png")):
+        data = path.read_bytes()
+        if not data.startswith(PNG_MAGIC):
+            notes.append(f"{path} is not a PNG image; left out.")
+            continue
+        figs.append(
+            {
+                "uri": "data:image/png;base64," + base64.b64encode(data).decode("ascii"),
+                "caption": ENERGY_CAPTIONS.get(path.stem, path.name) + f" ({path.name})",
+            }
+        )
+    return figs
 
 
 def _fig11(er: pd.DataFrame, op: pd.DataFrame) -> str | None:

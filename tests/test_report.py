@@ -1,0 +1,437 @@
+"""Tests of ``eer report``: PDF sections, offline HTML, decodable images, Chromium render,
+byte-reproducibility, graceful degradation, data-quality notes.
+
+The report is built once (module fixture) from four real runs of the sample campaign,
+ingested and run through ``eer energy`` here, plus a params.json and a metrics.csv the
+test writes itself (values chosen here, so the expected cells are known) and stored
+simulated traces for two runs (the measured table with a known offset, so the residual
+panel has a known content without running the model).
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import io
+import json
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from pipeline.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+RAW = ROOT / "raw_data"
+#: Four runs spanning the factorial's corners and middle.
+RUNS = ("ps5_pb0.5_vt2", "ps6_pb1.0_vt4", "ps6_pb1.5_vt3", "ps7_pb1.5_vt5")
+HOLDOUT = ("ps6_pb1.0_vt4",)
+#: A run listed in runs.csv that failed to read (no Parquet file), with its reason.
+FAILED_RUN, FAILED_REASON = "ps9_broken", "file ends inside a chunk (truncated MCAP)"
+#: Offset of the stored "simulated" p_a against the measurement [Pa] (0.1 bar).
+SIM_OFFSET_PA = 1.0e4
+#: A4 in PDF points (210 x 297 mm); WeasyPrint rounds to 1e-3 pt.
+A4_PT = (595.276, 841.89)
+A4_TOL_PT = 0.5
+#: A screenshot counts as non-blank when more than this fraction of its pixels is not
+#: background (the report's headings, tables and TOC cover far more than 2 % of the top).
+MIN_INK_FRACTION = 0.02
+SECTION_TITLES = (
+    "1. Summary",
+    "2. Fitted parameters",
+    "3. Energy and efficiency",
+    "4. Model validation across the campaign",
+    "5. Runs",
+    "6. Methods",
+)
+PARAM_NAMES = ("h_a", "h_b", "f_s")
+
+
+def _params_doc() -> dict:
+    return {
+        "schema": "eer-params/1",
+        "name": "eer-fit",
+        "parameters": {
+            "h_a": {
+                "value": 42.0,
+                "stderr": 4.2,
+                "unit": "W/(m^2 K)",
+                "vary": True,
+                "stderr_method": "acf-ess",
+                "at_bound": False,
+            },
+            "h_b": {
+                "value": 300.0,
+                "stderr": 250.0,
+                "unit": "W/(m^2 K)",
+                "vary": True,
+                "stderr_method": "run-bootstrap",
+                "at_bound": True,
+            },
+            "f_s": {
+                "value": 120.0,
+                "stderr": 6.0,
+                "unit": "N",
+                "vary": True,
+                "stderr_method": "acf-ess",
+                "at_bound": False,
+            },
+            "M": {"value": 30.0, "unit": "kg", "vary": False, "stderr": None},
+        },
+        "fit": {
+            "status": "success",
+            "success": True,
+            "message": "converged",
+            "chisqr": 123.4,
+            "redchi": 1.234,
+            "aic": -50.0,
+            "bic": -40.0,
+            "nfev": 77,
+        },
+        "correlation": {
+            "names": list(PARAM_NAMES),
+            "matrix": [[1.0, 0.97, -0.2], [0.97, 1.0, 0.1], [-0.2, 0.1, 1.0]],
+        },
+        "flags": [
+            {"parameter": "h_b", "reason": "rel_stderr", "rel_stderr": 0.83},
+            {"parameter": "h_a", "reason": "correlation", "with": "h_b", "corr": 0.97},
+        ],
+        "runs": {"fit": [r for r in RUNS if r not in HOLDOUT], "holdout": list(HOLDOUT)},
+        "software_version": "0.1.0",
+    }
+
+
+def _metrics_frame() -> pd.DataFrame:
+    rows = []
+    for i, run_id in enumerate(RUNS):
+        for mode, scale in (("replay", 1.0), ("predict", 3.0)):
+            rows.append(
+                {
+                    "run_id": run_id,
+                    "mode": mode,
+                    "split": "holdout" if run_id in HOLDOUT else "fit",
+                    "nrmse_x": 0.005 * scale + 0.001 * i,
+                    "nrmse_p_a": 0.015 * scale,
+                    "nrmse_p_b": 0.006 * scale,
+                    "nrmse_p_t": 0.004 * scale,
+                    "nrmse_cyc_x": 0.004 * scale,
+                    "nrmse_cyc_p_a": 0.01 * scale,
+                    "nrmse_cyc_p_b": 0.005 * scale,
+                    "nrmse_cyc_p_t": 0.003 * scale,
+                    "t_3cycles_err_pct": 0.5 * scale - i * 0.3,
+                    "cycles_to_setting_sim": 4 + i % 2,
+                    "cycles_to_setting_exp": 4,
+                    "p_t_end_err_bar": 0.02 * scale,
+                    "efficiency_exp": 0.40,
+                    "efficiency_sim": 0.41,
+                    "status": "ok",
+                    "error": "",
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _build(tmp: Path, out: Path) -> None:
+    assert (
+        main(
+            [
+                "report",
+                "-q",
+                "--runs",
+                str(tmp / "runs"),
+                "--energy",
+                str(tmp / "energy"),
+                "--params",
+                str(tmp / "fit" / "params.json"),
+                "--metrics",
+                str(tmp / "validate" / "metrics.csv"),
+                "--no-simulate",
+                "--workers",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory) -> Path:
+    """Ingest + energy of four real runs, a written params.json, metrics.csv and sim traces."""
+    tmp = tmp_path_factory.mktemp("report_campaign")
+    files = [str(RAW / f"{r}.mcap") for r in RUNS]
+    assert main(["ingest", "-q", "--workers", "1", "--out", str(tmp / "runs"), *files]) == 0
+    runs_csv = tmp / "runs" / "runs.csv"
+    runs = pd.read_csv(runs_csv)
+    failed = {c: np.nan for c in runs.columns}
+    failed.update(
+        run_id=FAILED_RUN, status="failed", error=FAILED_REASON, source="raw_data/ps9_broken.mcap"
+    )
+    pd.concat([runs, pd.DataFrame([failed])]).to_csv(runs_csv, index=False)
+    assert main(["energy", "-q", "--runs", str(tmp / "runs"), "--out", str(tmp / "energy")]) == 0
+    (tmp / "fit").mkdir()
+    (tmp / "fit" / "params.json").write_text(json.dumps(_params_doc()), encoding="utf-8")
+    (tmp / "validate" / "sim").mkdir(parents=True)
+    _metrics_frame().to_csv(tmp / "validate" / "metrics.csv", index=False)
+    for run_id in RUNS[:2]:
+        sim = pd.read_parquet(tmp / "runs" / f"{run_id}.parquet")
+        sim["p_a"] = sim["p_a"] + SIM_OFFSET_PA
+        sim.to_parquet(tmp / "validate" / "sim" / f"{run_id}.replay.parquet")
+    return tmp
+
+
+@pytest.fixture(scope="module")
+def report(campaign) -> Path:
+    out = campaign / "report"
+    _build(campaign, out)
+    return out
+
+
+def _pdf(report: Path):
+    from pypdf import PdfReader
+
+    return PdfReader(report / "report.pdf")
+
+
+def _outline(reader) -> dict[str, list[str]]:
+    """Every bookmark title -> the titles of its children (the PDF's heading tree)."""
+    tree: dict[str, list[str]] = {}
+
+    def walk(items):
+        last = None
+        for item in items:
+            if isinstance(item, list):
+                tree[last] = [i.title for i in item if not isinstance(i, list)]
+                walk(item)
+            else:
+                last = item.title
+                tree.setdefault(last, [])
+
+    walk(reader.outline)
+    return tree
+
+
+def test_pdf_opens_is_a4_numbered_with_sections_and_one_per_run(report):
+    reader = _pdf(report)
+    n = len(reader.pages)
+    assert n >= len(SECTION_TITLES) + len(RUNS)
+    for page in reader.pages:
+        w, h = float(page.mediabox.width), float(page.mediabox.height)
+        assert abs(w - A4_PT[0]) < A4_TOL_PT and abs(h - A4_PT[1]) < A4_TOL_PT
+    texts = [page.extract_text() for page in reader.pages]
+    for i, t in enumerate(texts, start=1):
+        assert f"page {i} of {n}" in t
+    outline = _outline(reader)
+    for title in SECTION_TITLES:
+        assert title in outline, (title, list(outline))
+    # the runs' headings are the children of "5. Runs", one per run, failed one included
+    assert sorted(outline["5. Runs"]) == sorted([*RUNS, FAILED_RUN])
+    # the table of contents gives each run's page, and that page starts with the run
+    toc = reader.pages[0].extract_text(extraction_mode="layout")
+    assert re.search(r"1\. Summary\s*\.{5,}\s*\d+", toc)
+    for run_id in RUNS:
+        m = re.search(rf"{re.escape(run_id)}\s+(\d+)", toc)
+        assert m, run_id
+        page_text = texts[int(m.group(1)) - 1]
+        assert re.search(rf"^\s*{re.escape(run_id)}\s*$", page_text, re.M), run_id
+
+
+def test_pdf_content_summary_params_failed_runs(report):
+    text = "\n".join(p.extract_text() for p in _pdf(report).pages)
+    assert FAILED_RUN in text and FAILED_REASON in text
+    assert "imust-eer-1" in text
+    assert "h_b: relative standard error 83%" in text
+    assert "h_a: correlated +0.970 with h_b" in text
+    # mean replay NRMSE of p_a is 1.50 % (written into metrics.csv above)
+    assert "1.50" in text
+    # cycles to setting right: fit runs 2 of 3 (sim 4, 4, 5 vs 4), the held-out one 0 of 1
+    assert "2 of 3" in text and "0 of 1" in text
+
+
+class _Refs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs: list[tuple[str, str, str]] = []
+        self.tags: list[str] = []
+        self.ids: list[str] = []
+        self.details: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        a = dict(attrs)
+        for key in ("src", "href", "srcset", "data", "poster", "action"):
+            if key in a:
+                self.refs.append((tag, key, a[key] or ""))
+        if "id" in a:
+            self.ids.append(a["id"])
+        if tag == "details":
+            self.details.append(a.get("id", ""))
+
+
+def _parse(report: Path) -> tuple[str, _Refs]:
+    html = (report / "index.html").read_text(encoding="utf-8")
+    parser = _Refs()
+    parser.feed(html)
+    return html, parser
+
+
+def test_html_has_no_external_references_and_every_image_decodes(report):
+    html, p = _parse(report)
+    assert "script" not in p.tags and "link" not in p.tags and "iframe" not in p.tags
+    assert not re.search(r"@import|url\(", html)
+    images = [v for tag, key, v in p.refs if tag == "img"]
+    assert len(images) >= len(RUNS) + 3  # per-run figures + heat maps, timing, energy
+    for tag, key, value in p.refs:
+        assert not re.match(r"(?i)\s*(https?:|//|ftp:|file:)", value), (tag, key, value[:80])
+        if tag == "img":
+            assert value.startswith("data:image/png;base64,"), value[:40]
+            try:
+                raw = base64.b64decode(value.split(",", 1)[1], validate=True)
+            except binascii.Error as exc:  # pragma: no cover - failure path
+                pytest.fail(f"image not base64: {exc}")
+            img = Image.open(io.BytesIO(raw))
+            img.load()
+            assert img.width > 100 and img.height > 100
+        elif tag == "a":
+            assert value.startswith("#") or not re.match(r"[a-z]+:", value), value
+
+
+def test_html_toc_anchors_and_collapsible_runs(report):
+    _, p = _parse(report)
+    links = {v[1:] for tag, key, v in p.refs if tag == "a" and v.startswith("#")}
+    assert {"summary", "parameters", "energy", "validation", "runs", "methods"} <= links
+    assert len(p.details) == len(RUNS) + 1
+    for anchor in p.details:
+        assert anchor in links and p.ids.count(anchor) == 1
+
+
+def test_same_inputs_same_bytes(campaign, report):
+    again = campaign / "report_again"
+    _build(campaign, again)
+    for name in ("index.html", "report.pdf"):
+        assert (again / name).read_bytes() == (report / name).read_bytes(), name
+
+
+def test_html_renders_in_headless_chromium(report, tmp_path):
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert chromium, "chromium is not installed (apt-get install -y chromium)"
+    shot = tmp_path / "shot.png"
+    cmd = [
+        chromium,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--hide-scrollbars",
+        f"--screenshot={shot}",
+        "--window-size=1200,1600",
+        (report / "index.html").as_uri(),
+    ]
+    subprocess.run(cmd, check=True, timeout=60, capture_output=True)
+    img = np.asarray(Image.open(shot).convert("L"), dtype=float)
+    assert img.shape == (1600, 1200)
+    ink = (img < 200).mean()
+    assert ink > MIN_INK_FRACTION, ink
+
+
+def test_missing_inputs_give_notes_not_a_crash(campaign, tmp_path):
+    out = tmp_path / "bare"
+    assert (
+        main(
+            [
+                "report",
+                "-q",
+                "--runs",
+                str(campaign / "runs"),
+                "--energy",
+                str(tmp_path / "none"),
+                "--params",
+                str(tmp_path / "none.json"),
+                "--metrics",
+                str(tmp_path / "none.csv"),
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    html = (out / "index.html").read_text(encoding="utf-8")
+    assert "No fitted parameters" in html and "none.json" in html
+    assert "Validation metrics not available" in html
+    assert "Per-run energy not available" in html
+    assert html.count("<details") == len(RUNS) + 1
+    assert (out / "report.pdf").read_bytes().startswith(b"%PDF-")
+
+
+def test_quality_notes_report_gaps_dropped_and_saturated_samples():
+    from pipeline.report.sections import quality_notes
+
+    p_amb = 101_000.0
+    data = pd.DataFrame(
+        {
+            "t": np.arange(10) * 1e-3,
+            "p_a": np.full(10, p_amb + 5e5),
+            "p_t": np.full(10, p_amb + 2e5),
+            "x": np.zeros(10),
+        }
+    )
+    data.loc[3:5, "p_a"] = p_amb + 1.0e6  # full scale of the 0-1 MPa gauge sensor
+    data.loc[7, "x"] = np.nan
+    meta = {
+        "ambient_pressure_pa": str(p_amb),
+        "_ingest": {
+            "gaps": [{"channel": "x", "t_start": 0.007, "t_end": 0.008, "n_missing": 1}],
+            "warnings": ["p_t: value above range"],
+        },
+    }
+    notes = quality_notes(data, meta, {})
+    assert "gap in x: 0.007 s to 0.008 s (1 samples)" in notes
+    assert "warning: p_t: value above range" in notes
+    assert any(n.startswith("p_a: 3 samples at the sensor's full scale") for n in notes)
+    assert not any(n.startswith("p_t:") and "saturated" in n for n in notes)
+    assert quality_notes(data.assign(p_a=p_amb), {"ambient_pressure_pa": str(p_amb)}, {}) == [
+        "x: 1 missing samples"
+    ]
+
+
+def test_factorial_grid_places_values_and_marks_holdout():
+    from pipeline.report.sections import factorial_grid
+
+    op = pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c"],
+            "supply_pressure_bar": [5.0, 5.0, 6.0],
+            "critical_pressure_bar": [0.5, 0.5, 1.0],
+            "tank_volume_l": [2.0, 3.0, 2.0],
+        }
+    )
+    grid, mask = factorial_grid(op, pd.Series({"a": 1.0, "c": 3.0}), {"c": "holdout"})
+    assert list(grid.index) == ["5 / 0.5", "6 / 1"] and list(grid.columns) == ["2", "3"]
+    assert grid.loc["5 / 0.5", "2"] == 1.0 and np.isnan(grid.loc["5 / 0.5", "3"])
+    assert grid.loc["6 / 1", "2"] == 3.0 and np.isnan(grid.loc["6 / 1", "3"])
+    assert mask.to_numpy().tolist() == [[False, False], [True, False]]
+
+
+def test_residual_of_stored_trace_is_its_offset():
+    from pipeline.report.figures import residual
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    meas = np.sin(t)
+    meas[10] = np.nan
+    r = residual(t, meas, t, np.sin(t) + 0.1)
+    assert np.isnan(r[10])
+    np.testing.assert_allclose(np.delete(r, 10), 0.1, atol=1e-12)
