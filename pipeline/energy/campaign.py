@@ -94,6 +94,11 @@ def campaign_energy(runs_dir: str | Path, *, quiet: bool = False) -> CampaignEne
             messages.append(f"{exc}; energies of run {rid} are NaN")
             run_rows.append(failed_run_row(rec, str(exc)))
             continue
+        except (KeyError, ValueError, IndexError, TypeError) as exc:  # one bad run, not the batch
+            why = f"unexpected {type(exc).__name__}: {exc}"
+            messages.append(f"{path}: {why}; energies of run {rid} are NaN")
+            run_rows.append(failed_run_row(rec, why))
+            continue
         messages.extend(f"{path}: {note}" for note in res.notes)
         cycle_frames.append(res.cycles)
         run_rows.append(res.run)

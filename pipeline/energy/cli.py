@@ -17,6 +17,9 @@ from pathlib import Path
 
 from pipeline.atomic import write_csv, write_text
 
+#: CSV numbers: 10 significant digits (far below every uncertainty, no binary noise)
+FLOAT_FORMAT = "%.10g"
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer energy``."""
@@ -37,10 +40,10 @@ def run(args: argparse.Namespace) -> int:
     quiet = getattr(args, "quiet", False)
     result = campaign_energy(args.runs, quiet=quiet)
     out = Path(args.out)
-    write_csv(out / "energy_cycles.csv", result.cycles)
-    write_csv(out / "energy_runs.csv", result.runs)
+    write_csv(out / "energy_cycles.csv", result.cycles, float_format=FLOAT_FORMAT)
+    write_csv(out / "energy_runs.csv", result.runs, float_format=FLOAT_FORMAT)
     table = paper_tables(result.runs, result.cycles)
-    write_csv(out / "paper_tables.csv", table)
+    write_csv(out / "paper_tables.csv", table, float_format=FLOAT_FORMAT)
     write_text(out / "paper_tables.md", to_markdown(table))
     messages = list(result.messages)
     if not args.no_figures:

@@ -140,13 +140,14 @@ def plot_tank_pressure(cycles: pd.DataFrame, runs: pd.DataFrame, keys, ax=None, 
 
 
 def missing_for_figures(runs: pd.DataFrame) -> list[str]:
-    """One message per recovery run that a figure has to leave out, and why."""
+    """One message per recovery run that a figure panel has to leave out, and why."""
     msgs = []
     for r in _recovery(runs).itertuples(index=False):
         lacks = [q for q in ("E_rec_J", "efficiency") if not np.isfinite(float(getattr(r, q)))]
         if lacks:
+            panels = "all energy figures" if len(lacks) == 2 else f"the {lacks[0]} panels"
             why = f" ({r.message})" if isinstance(r.message, str) and r.message else ""
-            msgs.append(f"run {r.run_id}: {' and '.join(lacks)} NaN, left out of the figures{why}")
+            msgs.append(f"run {r.run_id}: {' and '.join(lacks)} NaN, left out of {panels}{why}")
     return msgs
 
 
