@@ -216,6 +216,8 @@ def _trend_rows(runs: pd.DataFrame) -> list[dict]:
         other = "critical_pressure_bar" if along == "supply_pressure_bar" else "supply_pressure_bar"
         found = []
         for level, grp in rec.groupby(other):
+            if grp[along].nunique() < 2:
+                continue  # a single point has no trend
             found.append(
                 f"{trend_word(grp[along], grp[qty])} at {other.split('_')[0]} {level:g} bar"
             )
