@@ -50,7 +50,10 @@ def test_paper_rows_difference_and_agreement():
     missing = table[table["condition"].str.startswith(("p_s 7 bar", "p_s 6 bar, p_b 0 bar"))]
     assert missing["ours"].isna().all()
     assert missing["where_ours_differ"].str.contains("no run at this setting").all()
-    eff = table[table["group"] == "efficiency range (E_rec / E_W)"]
+    eff = table[
+        (table["group"] == "efficiency range (E_rec / E_W)")
+        & ~table["condition"].str.contains("Fig. 11")
+    ]
     assert eff["ours"].tolist() == [0.25, 0.35]
     assert eff["difference"].tolist() == pytest.approx([0.02, 0.35 - 0.287])
     assert "percentage points" in eff["where_ours_differ"].iloc[1]

@@ -90,11 +90,14 @@ def _compare(paper, ours, u, unit, rounding) -> tuple[float, float, object, str]
     tol = rounding + 2.0 * (u if math.isfinite(u) else 0.0)
     agrees = abs(diff) <= tol + 1e-12
     word = "higher" if diff > 0 else "lower"
+    unit = unit.split(" ")[0]  # "bar (gauge)" -> "bar"
     if unit == "-":  # efficiencies: in percentage points
         size, tol_txt = f"{100 * abs(diff):.1f} percentage points", f"{100 * tol:.1f} pp"
     else:
         size, tol_txt = f"{abs(diff):.3g} {unit}", f"{tol:.3g} {unit}"
-    if agrees:
+    if diff == 0:
+        text = "same"
+    elif agrees:
         text = f"agrees (ours {size} {word}, within {tol_txt})"
     else:
         text = f"ours {size} {word} ({rel:+.1%})"
@@ -167,29 +170,30 @@ def paper_tables(runs: pd.DataFrame, cycles: pd.DataFrame) -> pd.DataFrame:
 
 def _efficiency_rows(runs: pd.DataFrame) -> list[dict]:
     rec = runs[runs["recovery"].astype(str).str.lower().eq("true")]
+    fig11 = rec[np.isclose(rec["tank_volume_l"].astype(float), FIG11_TANK_L)]
+    subsets = (
+        (rec, f"the {len(rec)} recovery runs"),
+        (fig11, f"the Fig. 11 series ({FIG11_TANK_L:g} L, {len(fig11)} runs)"),
+    )
     rows = []
     for col, label in (("efficiency", "E_rec / E_W"), ("efficiency_stored", "E_stored / E_W")):
-        vals = rec[[col, f"{col}_u", "run_id"]].dropna(subset=[col])
-        for end, paper in zip(("min", "max"), PAPER_EFFICIENCY, strict=True):
-            if vals.empty:
+        for subset, over in subsets:
+            vals = subset[[col, f"{col}_u", "run_id"]].dropna(subset=[col])
+            for end, paper in zip(("min", "max"), PAPER_EFFICIENCY, strict=True):
                 ours, u, rid = np.nan, np.nan, ""
-            else:
-                i = vals[col].idxmin() if end == "min" else vals[col].idxmax()
-                ours, u, rid = (
-                    float(vals.at[i, col]),
-                    float(vals.at[i, f"{col}_u"]),
-                    vals.at[i, "run_id"],
-                )
-            diff, rel, agrees, text = _compare(paper, ours, u, "-", EFFICIENCY_ROUNDING)
-            rows.append(
-                dict(
-                    group=f"efficiency range ({label})",
-                    condition=f"{end} over the {len(vals)} recovery runs",
-                    paper=paper, ours=ours, ours_u=u, unit="-", difference=diff,
-                    relative_difference=rel, agrees=agrees, where_ours_differ=text,
-                    run_id=rid, paper_source=PAPER_EFFICIENCY_WHERE,
-                )
-            )  # fmt: skip
+                if not vals.empty:
+                    i = vals[col].idxmin() if end == "min" else vals[col].idxmax()
+                    ours, u = float(vals.at[i, col]), float(vals.at[i, f"{col}_u"])
+                    rid = vals.at[i, "run_id"]
+                diff, rel, agrees, text = _compare(paper, ours, u, "-", EFFICIENCY_ROUNDING)
+                rows.append(
+                    dict(
+                        group=f"efficiency range ({label})", condition=f"{end} over {over}",
+                        paper=paper, ours=ours, ours_u=u, unit="-", difference=diff,
+                        relative_difference=rel, agrees=agrees, where_ours_differ=text,
+                        run_id=rid, paper_source=PAPER_EFFICIENCY_WHERE,
+                    )
+                )  # fmt: skip
     return rows
 
 
