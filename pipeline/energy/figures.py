@@ -34,6 +34,16 @@ _QUANTITY = {
 }
 
 
+_SHORT = {
+    "E_rec_J": "$E_{rec}$",
+    "E_stored_J": "$E_{stored}$",
+    "efficiency": "$E_{rec}/E_W$",
+    "efficiency_stored": "$E_{stored}/E_W$",
+}
+#: one colour per supply pressure in every figure [bar gauge -> colour]
+_COLOURS = {5.0: "tab:blue", 6.0: "tab:orange", 7.0: "tab:green"}
+
+
 def _recovery(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[runs["recovery"].astype(str).str.lower().eq("true")]
 
@@ -47,7 +57,15 @@ def _select(runs, ps, pb, vt):
     return sel
 
 
-def plot_vs_critical(runs: pd.DataFrame, quantity: str, tank_volume_l: float, ax=None):
+def plot_vs_critical(
+    runs: pd.DataFrame,
+    quantity: str,
+    tank_volume_l: float,
+    ax=None,
+    *,
+    dashed: bool = False,
+    named: bool = False,
+):
     """``quantity`` vs critical pressure, one line per supply pressure (paper Fig. 11).
 
     Parameters
@@ -60,6 +78,11 @@ def plot_vs_critical(runs: pd.DataFrame, quantity: str, tank_volume_l: float, ax
     tank_volume_l : float
         Tank volume of the series [L].
     ax : matplotlib Axes, optional
+    dashed : bool
+        Dashed lines, open markers, the quantity's name in the legend (a
+        second quantity on the same axes); colours follow the supply pressure.
+    named : bool
+        The quantity's name in the legend (implied by ``dashed``).
 
     Returns
     -------
@@ -68,6 +91,8 @@ def plot_vs_critical(runs: pd.DataFrame, quantity: str, tank_volume_l: float, ax
     if ax is None:
         _, ax = new_figure()
     label, scale = _QUANTITY[quantity]
+    style = {"linestyle": "--", "markerfacecolor": "white"} if dashed else {}
+    suffix = f" ({_SHORT[quantity]})" if dashed or named else ""
     rec = _recovery(runs)
     rec = rec[np.isclose(rec["tank_volume_l"].astype(float), tank_volume_l)]
     drawn = 0
@@ -82,7 +107,9 @@ def plot_vs_critical(runs: pd.DataFrame, quantity: str, tank_volume_l: float, ax
             yerr=ok[f"{quantity}_u"].astype(float) * scale,
             marker="o",
             capsize=3,
-            label=f"$p_s$ = {ps:g} bar",
+            color=_COLOURS.get(float(ps)),
+            label=f"$p_s$ = {ps:g} bar{suffix}",
+            **style,
         )
         drawn += 1
     if not drawn:
@@ -161,12 +188,14 @@ def write_figures(runs: pd.DataFrame, cycles: pd.DataFrame, out_dir: str | Path)
     """
     out_dir = Path(out_dir)
     written = []
-    fig, axes = new_figure(1, 2, width=7.5, height=3.2)
+    fig, axes = new_figure(1, 2, width=8.0, height=3.6)
     plot_vs_critical(runs, "E_rec_J", 4.0, ax=axes[0])
-    plot_vs_critical(runs, "efficiency", 4.0, ax=axes[1])
+    plot_vs_critical(runs, "efficiency", 4.0, ax=axes[1], named=True)
+    plot_vs_critical(runs, "efficiency_stored", 4.0, ax=axes[1], dashed=True)
     lo, hi = 100 * np.array(PAPER_EFFICIENCY)
     axes[1].axhspan(lo, hi, color="0.85", zorder=0, label=f"paper: {lo:g}-{hi:g} %")
-    axes[1].legend()
+    axes[1].set_ylabel("efficiency [%]")
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     axes[0].set_title("(a) recovered energy, $V_t$ = 4 L")
     axes[1].set_title("(b) efficiency, $V_t$ = 4 L")
     written += save_figure(fig, out_dir / "fig11_energy_efficiency")
