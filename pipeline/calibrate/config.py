@@ -178,6 +178,8 @@ def load_fit_config(path: str | Path | None = None, overrides: dict | None = Non
     if "free" in user:  # the free list replaces, it is not merged (a name left out is fixed)
         section = {**section, "free": {}}
     section = deep_merge(section, user)
+    if "free" in (overrides or {}):
+        section = {**section, "free": {}}
     section = deep_merge(section, overrides or {})
     return _parse(section, str(path) if path else "fit defaults")
 

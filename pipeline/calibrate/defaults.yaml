@@ -39,7 +39,10 @@ fit:
   # Model solver tolerances during the fit.
   solver: {rtol: 1.0e-7, atol: 1.0e-9}
   # Finite differences: relative step per parameter (step = rel_step * max(|value|, abs_floor)).
-  fd: {rel_step: 1.0e-3, abs_floor: 1.0e-12, check: true, check_factor: 4.0, check_tol: 0.2}
+  # refresh_every: full forward differences every that many Jacobians, Broyden
+  # rank-one updates in between (1 = always full).
+  fd: {rel_step: 1.0e-3, abs_floor: 1.0e-12, check: true, check_factor: 4.0, check_tol: 0.2,
+       refresh_every: 3}
   # Global stage: seeded Sobol starts screened on a subset of runs, then short
   # local fits from the best few; the best one starts the final local fit.
   multistart:

@@ -105,6 +105,13 @@ class _Objective:
         self.last_error = ""
         self._cache: dict[bytes, np.ndarray] = {}
         self._n_ref = None
+        self.refresh_every = 1
+        self.n_jac = 0
+        self.n_broyden = 0
+        self._j_last = None
+        self._x_last = None
+        self._r_last = None
+        self._since_full = 0
 
     def _vec(self, params) -> np.ndarray:
         return np.array([params[n].value for n in self.names], dtype=float)
@@ -159,9 +166,36 @@ class _Objective:
         return np.column_stack([(r - base) / h for r, h in zip(res, hs, strict=True)])
 
     def jac(self, params):
-        """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free]."""
+        """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free].
+
+        With ``refresh_every`` > 1, full forward differences are taken every that many
+        calls and in between the Jacobian is updated by Broyden's rank-one formula
+        from the step just taken (one model evaluation instead of n_free); the
+        Jacobian used for the uncertainty is always a fresh full one.
+        """
+        v = self._vec(params)
+        self.n_jac += 1
         try:
-            return self.jacobian_at(self._vec(params))
+            r = self.residual_at(v)
+            if (
+                self.refresh_every > 1
+                and self._j_last is not None
+                and r is not None
+                and self._since_full < self.refresh_every - 1
+            ):
+                dx = v - self._x_last
+                if np.any(dx):
+                    dr = r - self._r_last
+                    j = self._j_last
+                    j = j + np.outer(dr - j @ dx, dx) / float(dx @ dx)
+                    self._since_full += 1
+                    self.n_broyden += 1
+                    self._j_last, self._x_last, self._r_last = j, v, r
+                    return j
+            j = self.jacobian_at(v)
+            self._since_full = 0
+            self._j_last, self._x_last, self._r_last = j, v, r
+            return j
         except ModelError:
             n = self._n_ref or 1
             return np.zeros((n, len(self.names)))
@@ -318,6 +352,7 @@ def fit_campaign(
             rms0 = res_s.rms_by_signal(sims0)
             res_s.scale = np.sqrt(res_s.sigma**2 + rms0**2)
             obj_s._cache.clear()
+        obj_s.refresh_every = int(cfg.fd.get("refresh_every", 1))
         n_starts = int(ms.get("n_starts", 0))
         cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
         costs = []
@@ -355,6 +390,7 @@ def fit_campaign(
                 raise FitError(f"model fails at the global optimum: {sims}")
             rms = res.rms_by_signal(sims)
             res.scale = np.sqrt(res.sigma**2 + rms**2)
+        obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
         jcheck = {"ok": None}
         if cfg.fd.get("check", True):
             jcheck = check_jacobian(
@@ -412,6 +448,8 @@ def fit_campaign(
         "nfev": int(out.nfev),
         "n_simulations": int(n_sim),
         "n_model_failures": int(obj.n_fail),
+        "n_jacobians": int(obj.n_jac),
+        "n_jacobians_broyden": int(obj.n_broyden),
         "success": bool(out.success),
         "message": str(out.message),
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
