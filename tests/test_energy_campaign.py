@@ -215,3 +215,15 @@ def test_cli_refuses_a_folder_that_is_not_an_ingest_output(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["energy", "--runs", str(tmp_path / "empty"), "--out", str(tmp_path / "o")]) == 1
     assert "neither runs.csv" in capsys.readouterr().err
+
+
+def test_csv_export_gives_the_same_energies_as_the_mcap(raw_dir, sample_energy):
+    """The logger's CSV export of a run: same energies within their uncertainty."""
+    from pipeline import read_run
+
+    csv = energy_of_run(read_run(raw_dir / "csv" / "ps6_pb1.0_vt4.csv")).run
+    mcap = sample_energy["ps6_pb1.0_vt4"].run
+    for col in ("E_rec_J", "E_stored_J", "E_W_J", "efficiency"):
+        # both files hold the same samples to the logger's resolution: far below u
+        assert abs(csv[col] - mcap[col]) < 0.01 * mcap[f"{col}_u"], col
+    assert csv["n_cycles"] == mcap["n_cycles"] and csv["setting_cycle"] == mcap["setting_cycle"]

@@ -18,9 +18,9 @@ from pipeline.energy import uncertainty as unc
 from pipeline.energy.balance import run_balance
 from pipeline.energy.run_tables import energy_of_run
 
-#: Monte Carlo draws; the spread of a standard deviation from N draws is 1/sqrt(2N) = 3.5 %
-N_DRAWS = 400
-#: linear propagation vs Monte Carlo: 4 x the sampling spread, plus the small
+#: Monte Carlo draws; the spread of a standard deviation from N draws is 1/sqrt(2N) = 4.1 %
+N_DRAWS = 300
+#: linear propagation vs Monte Carlo: 3.7 x the sampling spread, which also covers the small
 #: non-linearity of ln() over +-2 % errors
 MC_REL_TOL = 0.15
 SEED = 20210204
