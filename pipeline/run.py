@@ -1,0 +1,268 @@
+"""``eer run [RAW_DIR] [--out DIR] [--workers N] [--scheduler ADDR]``: the whole pipeline.
+
+Ingest, energy, fit, validate, report, then the summary (``data/metrics.json``,
+``data/runs.csv``), in that order. Each step is the same ``eer <step>`` command line
+that ``dvc.yaml`` runs (``pipeline.run_steps.step_argv``), called in-process.
+
+- Failure isolation: a run that fails in one step is listed with its reason and the
+  others go on; a step that fails as a whole is recorded and the later steps run on
+  what exists (the report notes what is missing). The exit status is 1 when anything
+  failed, 0 otherwise.
+- Resuming: every output is written atomically; a finished step leaves a stamp with
+  the hashes of its inputs, parameters, code and outputs, so the next ``eer run``
+  skips the steps that are up to date and redoes an interrupted one (``--force``
+  redoes all).
+- Scale-out: ``--scheduler tcp://host:8786`` (or ``EER_SCHEDULER``) sends the per-run
+  work of every step that maps over runs (ingest, validation, the report's per-run
+  sections) to a Dask cluster; see ``docs/scaling.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from pipeline import run_steps as rs
+from pipeline.errors import EERError
+from pipeline.run_summary import closing_summary, collect, write_outputs
+
+#: Steps that accept ``--workers``.
+WORKER_STEPS = ("ingest", "fit", "validate", "report")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``eer run``."""
+    parser.add_argument(
+        "raw",
+        nargs="?",
+        default="raw_data",
+        metavar="RAW_DIR",
+        help="folder of bench logs (default raw_data/)",
+    )
+    parser.add_argument(
+        "--out",
+        default=".",
+        metavar="DIR",
+        help="output root: DIR/data/... and DIR/reports/ (default: the current folder)",
+    )
+    parser.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="params.yaml of the fit and validation (default ./params.yaml if present)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes per step (default: each step's own, the number of cores)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler, e.g. tcp://host:8786 (default $EER_SCHEDULER; none: local)",
+    )
+    parser.add_argument(
+        "--steps",
+        default=None,
+        help=f"comma-separated subset of {','.join(rs.STEPS)} (default: all, in order)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="redo every step, even those up to date"
+    )
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind like Ctrl-C so temporary files are removed."""
+
+
+@contextlib.contextmanager
+def _terminate_as_exception():
+    def handler(signum, frame):
+        raise Terminated(signum)
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _scheduler_env(address: str | None):
+    """Make every ``map_runs`` of the steps use ``address`` (via ``EER_SCHEDULER``)."""
+    if not address:
+        yield
+        return
+    old = os.environ.get("EER_SCHEDULER")
+    os.environ["EER_SCHEDULER"] = address
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("EER_SCHEDULER", None)
+        else:
+            os.environ["EER_SCHEDULER"] = old
+
+
+def _call_step(argv: list[str]) -> int:
+    """Run ``eer <argv>`` in this process; EERError propagates (the caller records it)."""
+    from pipeline.cli import build_parser
+
+    args = build_parser().parse_args(argv)
+    return int(args._module.run(args) or 0)
+
+
+def _layout(args) -> rs.Layout:
+    config = args.config
+    if config is None:
+        config = "params.yaml" if Path("params.yaml").exists() else None
+    return rs.Layout(
+        raw=Path(args.raw), root=Path(args.out), config=Path(config) if config else None
+    )
+
+
+def _steps(spec: str | None) -> list[str]:
+    if not spec:
+        return list(rs.STEPS)
+    chosen = [s.strip() for s in spec.split(",") if s.strip()]
+    bad = [s for s in chosen if s not in rs.STEPS]
+    if bad:
+        raise EERError(f"--steps: unknown step(s) {', '.join(bad)} (steps: {', '.join(rs.STEPS)})")
+    return [s for s in rs.STEPS if s in chosen]
+
+
+def run_pipeline(
+    lay: rs.Layout,
+    steps: list[str] | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    quiet: bool = False,
+    force: bool = False,
+) -> tuple[int, dict[str, str], object]:
+    """Run ``steps`` (default all) on layout ``lay``.
+
+    Returns
+    -------
+    status : int
+        0 when every step and every run succeeded, 1 otherwise.
+    done : dict
+        ``{step: 'ran' | 'up to date' | 'failed' | 'skipped'}``.
+    outcome : pipeline.run_summary.Outcome
+        What the summary step gathered (None when it was not run).
+    """
+    from pipeline.parallel import scheduler_address
+
+    steps = list(steps or rs.STEPS)
+    address = scheduler_address(scheduler)
+    if lay.raw.exists() and "ingest" in steps and not lay.raw.is_dir() and not lay.raw.is_file():
+        raise EERError(f"{lay.raw}: not a file or folder")
+    for tmp in rs.remove_temporaries(lay):
+        if not quiet:
+            print(f"eer run: removed {tmp} left by an interrupted run", file=sys.stderr)
+    code = rs.code_hash()
+    done: dict[str, str] = {}
+    errors: dict[str, str] = {}
+    status = 0
+    outcome = None
+    work = [s for s in steps if s != "summary"]
+    with _terminate_as_exception(), _scheduler_env(address):
+        for i, step in enumerate(work, 1):
+            missing = [p for p in rs.step_needs(step, lay) if not p.exists()]
+            if missing:
+                done[step] = "skipped"
+                errors[step] = f"not run: {', '.join(map(str, missing))} missing"
+                status = 1
+                continue
+            fp = rs.fingerprint(step, lay, code)
+            if not force and rs.up_to_date(step, lay, fp):
+                done[step] = "up to date"
+                if not quiet:
+                    print(f"eer run: [{i}/{len(work)}] {step}: up to date", file=sys.stderr)
+                continue
+            argv = rs.step_argv(step, lay)
+            if step in WORKER_STEPS and workers is not None:
+                argv += ["--workers", str(workers)]
+            if step == "ingest" and address:
+                argv += ["--scheduler", address]
+            if quiet:
+                argv.insert(1, "--quiet")
+            if not quiet:
+                print(f"eer run: [{i}/{len(work)}] eer {' '.join(argv)}", file=sys.stderr)
+            rs.clear_stamp(step, lay)
+            t0 = time.perf_counter()
+            try:
+                rc = _call_step(argv)
+            except EERError as exc:
+                rc, errors[step] = 1, str(exc)
+                print(f"eer {step}: {exc}", file=sys.stderr)
+            except (KeyboardInterrupt, Terminated):
+                raise
+            except Exception as exc:  # a bug in one step must not lose the others' outputs
+                rc, errors[step] = 1, f"crashed: {type(exc).__name__}: {exc}"
+                print(f"eer {step}: {errors[step]}", file=sys.stderr)
+            status = max(status, 1 if rc else 0)
+            if step not in errors and all(p.exists() for p in rs.step_outputs(step, lay)):
+                rs.write_stamp(step, lay, fp, rc)
+                done[step] = "ran"
+            else:
+                done[step] = "failed"
+                errors.setdefault(step, f"exit status {rc}, outputs incomplete")
+            if not quiet:
+                print(
+                    f"eer run: {step} {done[step]} in {time.perf_counter() - t0:.1f} s",
+                    file=sys.stderr,
+                )
+        if "summary" in steps:
+            outcome = collect(lay, errors)
+            write_outputs(lay, outcome)
+            done["summary"] = "ran"
+            if outcome.failures:
+                status = 1
+    # stamps of steps that were up to date remember their own exit status
+    for step, state in done.items():
+        if state == "up to date":
+            stamp = rs.read_stamp(step, lay) or {}
+            status = max(status, 1 if stamp.get("status") else 0)
+    return status, done, outcome
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``eer run``; returns 1 when any run or step failed, 0 otherwise."""
+    lay = _layout(args)
+    steps = _steps(args.steps)
+    if "ingest" in steps and not lay.raw.exists():
+        raise EERError(f"{lay.raw}: raw data folder not found")
+    try:
+        status, done, outcome = run_pipeline(
+            lay,
+            steps,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            quiet=args.quiet,
+            force=args.force,
+        )
+    except Terminated:
+        print("eer run: terminated; finished steps are kept, rerun to go on", file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:
+        print("eer run: interrupted; finished steps are kept, rerun to go on", file=sys.stderr)
+        return 130
+    if outcome is not None:
+        if args.quiet:
+            for f in outcome.failures:
+                print(f"eer run: {f.source or f.run_id} ({f.step}): {f.reason}", file=sys.stderr)
+        else:
+            print(closing_summary(lay, outcome, done))
+    return status

@@ -1,0 +1,302 @@
+"""What a pipeline run produced: ``metrics.json``, the run status table, the closing summary.
+
+Reads only stored step outputs (``runs.csv``, ``energy_runs.csv``, ``params.json``,
+``metrics.csv``), so ``eer run`` and the ``summary`` stage of ``dvc.yaml`` give the
+same bytes. Every run that failed in any step is listed once per step with the
+reason, in ``data/metrics.json`` (``failed``) and ``data/runs.csv`` (``status``,
+``failed_step``, ``error``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.atomic import write_csv, write_text
+from pipeline.run_steps import Layout
+
+SCHEMA = "eer-metrics/1"
+#: Signals whose NRMSE is summarised (metrics.csv columns ``nrmse_<signal>``).
+SIGNALS = ("x", "p_a", "p_b", "p_t")
+#: Columns of the run status table ``data/runs.csv``.
+STATUS_COLUMNS = (
+    "run_id",
+    "source",
+    "status",
+    "failed_step",
+    "error",
+    "read",
+    "energy",
+    "fit",
+    "validate",
+)
+
+
+@dataclass
+class Failure:
+    """One run (or the whole step, ``run_id='(all)'``) that failed in one step."""
+
+    run_id: str
+    step: str
+    reason: str
+    source: str = ""
+
+    def as_dict(self) -> dict:
+        return {
+            "run_id": self.run_id,
+            "step": self.step,
+            "reason": self.reason,
+            "source": self.source,
+        }
+
+
+@dataclass
+class Outcome:
+    """Everything the closing summary and metrics.json say."""
+
+    metrics: dict
+    status: pd.DataFrame
+    failures: list[Failure] = field(default_factory=list)
+
+
+def _read_csv(path: Path) -> pd.DataFrame | None:
+    try:
+        return pd.read_csv(path, dtype={"run_id": str}, keep_default_na=True)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        return None
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        doc = json.loads(Path(path).read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _num(x) -> float | None:
+    """A finite float, or None (JSON has no NaN)."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _text(x) -> str:
+    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else str(x)
+
+
+def _fit_failed_runs(params: dict) -> list[tuple[str, str]]:
+    """(run_id, reason) of runs the fit left out because they failed, in any of the shapes
+    ``params.json`` may hold them (a list of dicts, a dict, or plain ids)."""
+    items = params.get("failed_runs") or (params.get("runs") or {}).get("failed") or []
+    if isinstance(items, dict):
+        items = [{"run_id": k, "reason": v} for k, v in items.items()]
+    out = []
+    for it in items if isinstance(items, list) else []:
+        if isinstance(it, dict):
+            out.append((str(it.get("run_id", "?")), str(it.get("reason") or it.get("error") or "")))
+        else:
+            out.append((str(it), "failed in the fit"))
+    return out
+
+
+def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
+    """Gather the run's results from the stored outputs of every step.
+
+    Parameters
+    ----------
+    lay : Layout
+        Where the outputs are.
+    step_errors : dict, optional
+        ``{step: message}`` of steps that failed as a whole in this ``eer run``
+        (a step that ran under DVC and failed stops ``dvc repro`` instead).
+    """
+    failures: list[Failure] = []
+    for step, msg in (step_errors or {}).items():
+        failures.append(Failure("(all)", step, msg))
+
+    # ---- ingest ---------------------------------------------------------------------------
+    runs = _read_csv(lay.runs_csv)
+    status: dict[str, dict] = {}
+    n_inputs = n_read = 0
+    if runs is not None and "run_id" in runs:
+        for _, row in runs.iterrows():
+            rid = _text(row["run_id"])
+            ok = _text(row.get("status", "ok")).lower() in ("ok", "")
+            n_inputs += 1
+            n_read += ok
+            status[rid] = dict.fromkeys(STATUS_COLUMNS, "")
+            status[rid].update(
+                run_id=rid, source=_text(row.get("source")), read="ok" if ok else "failed"
+            )
+            if not ok:
+                failures.append(
+                    Failure(
+                        rid,
+                        "ingest",
+                        _text(row.get("error")) or "failed to read",
+                        _text(row.get("source")),
+                    )
+                )
+
+    def entry(rid: str) -> dict:
+        if rid not in status:
+            status[rid] = dict.fromkeys(STATUS_COLUMNS, "")
+            status[rid]["run_id"] = rid
+        return status[rid]
+
+    # ---- energy ---------------------------------------------------------------------------
+    energy = _read_csv(lay.energy / "energy_runs.csv")
+    eff = {"n_runs": 0, "min": None, "max": None, "mean": None}
+    if energy is not None and "run_id" in energy:
+        for _, row in energy.iterrows():
+            ok = _text(row.get("status", "ok")).lower() in ("ok", "")
+            e_row = entry(_text(row["run_id"]))
+            e_row["energy"] = "ok" if ok else "failed"
+            if not ok and e_row["read"] != "failed":  # a failed read is listed once, as such
+                failures.append(
+                    Failure(_text(row["run_id"]), "energy", _text(row.get("message")) or "failed")
+                )
+        rec = energy[energy["recovery"].astype(str).str.lower() == "true"]
+        e = pd.to_numeric(rec.get("efficiency"), errors="coerce").dropna()
+        if len(e):
+            eff = {
+                "n_runs": len(e),
+                "min": _num(e.min()),
+                "max": _num(e.max()),
+                "mean": _num(e.mean()),
+            }
+
+    # ---- fit --------------------------------------------------------------------------------
+    params = _read_json(lay.params)
+    fit: dict = {"success": False}
+    if params is not None:
+        stats = params.get("fit") or {}
+        used = (params.get("runs") or {}).get("fit") or []
+        held = (params.get("runs") or {}).get("holdout") or []
+        for rid in used:
+            entry(rid)["fit"] = "fit"
+        for rid in held:
+            entry(rid)["fit"] = "holdout"
+        for rid, reason in _fit_failed_runs(params):
+            entry(rid)["fit"] = "failed"
+            failures.append(Failure(rid, "fit", reason))
+        fit = {
+            "success": bool(stats.get("success", False)),
+            "n_runs_fit": len(used),
+            "n_runs_holdout": len(held),
+            "n_free": _num(stats.get("nvarys")),
+            "chisqr": _num(stats.get("chisqr")),
+            "redchi": _num(stats.get("redchi")),
+            "aic": _num(stats.get("aic")),
+            "bic": _num(stats.get("bic")),
+            "nfev": _num(stats.get("nfev")),
+            "n_effective": _num(stats.get("n_effective")),
+            "message": _text(stats.get("message")),
+        }
+
+    # ---- validate ---------------------------------------------------------------------------
+    metrics = _read_csv(lay.metrics_csv)
+    nrmse: dict = {}
+    n_validated = 0
+    if metrics is not None and {"run_id", "mode", "status"} <= set(metrics):
+        ok_rows = metrics[metrics["status"].astype(str) == "ok"]
+        n_validated = int(ok_rows["run_id"].nunique())
+        for rid, g in metrics.groupby("run_id", sort=True):
+            bad = g[g["status"].astype(str) != "ok"]
+            entry(str(rid))["validate"] = "ok" if bad.empty else "failed"
+            for _, row in bad.iterrows():
+                failures.append(
+                    Failure(str(rid), f"validate ({row['mode']})", _text(row.get("error")))
+                )
+        for mode, g in ok_rows.groupby("mode", sort=True):
+            nrmse[str(mode)] = {
+                s: _num(pd.to_numeric(g.get(f"nrmse_{s}"), errors="coerce").mean()) for s in SIGNALS
+            }
+            for split, gs in g.groupby("split", sort=True):
+                nrmse[str(mode)][f"{split}_n_runs"] = len(gs)
+
+    # ---- status table -----------------------------------------------------------------------
+    for f in failures:
+        if f.run_id in status and not status[f.run_id]["failed_step"]:
+            status[f.run_id].update(status="failed", failed_step=f.step, error=f.reason)
+            if not f.source:
+                f.source = status[f.run_id]["source"]
+    for s in status.values():
+        s["status"] = s["status"] or "ok"
+    table = pd.DataFrame(
+        sorted(status.values(), key=lambda s: s["run_id"]), columns=list(STATUS_COLUMNS)
+    )
+
+    n_failed_runs = len({f.run_id for f in failures if f.run_id != "(all)"})
+    doc = {
+        "schema": SCHEMA,
+        "runs": {
+            "inputs": n_inputs,
+            "read": n_read,
+            "failed": n_failed_runs,
+            "fitted": fit.get("n_runs_fit", 0),
+            "holdout": fit.get("n_runs_holdout", 0),
+            "validated": n_validated,
+        },
+        "efficiency": eff,
+        "nrmse": nrmse,
+        "fit": fit,
+        "failed": [f.as_dict() for f in failures],
+        "ok": not failures,
+    }
+    return Outcome(doc, table, failures)
+
+
+def write_outputs(lay: Layout, outcome: Outcome) -> None:
+    """Write ``data/metrics.json`` and ``data/runs.csv`` (atomically, deterministic bytes)."""
+    write_text(lay.metrics_json, json.dumps(outcome.metrics, indent=2, sort_keys=False) + "\n")
+    write_csv(lay.status_csv, outcome.status)
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None else f"{100 * x:.2f} %"
+
+
+def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str:
+    """The text ``eer run`` prints at the end: runs, failures, headline metrics, report."""
+    m = outcome.metrics
+    r = m["runs"]
+    lines = [
+        f"eer run: {r['inputs']} run(s) in, {r['read']} read, {r['failed']} failed, "
+        f"{r['fitted']} fitted ({r['holdout']} held out), {r['validated']} validated"
+    ]
+    e = m["efficiency"]
+    if e["n_runs"]:
+        lines.append(
+            f"  efficiency of {e['n_runs']} recovery run(s): {_pct(e['min'])} to "
+            f"{_pct(e['max'])} (mean {_pct(e['mean'])})"
+        )
+    for mode, d in m["nrmse"].items():
+        lines.append(
+            f"  mean NRMSE ({mode}): " + ", ".join(f"{s} {_pct(d.get(s))}" for s in SIGNALS)
+        )
+    f = m["fit"]
+    if f.get("chisqr") is not None:
+        lines.append(
+            f"  fit: reduced chi-square {f['redchi']:.4g}, {f['nfev']:.0f} evaluations, "
+            f"{'success' if f['success'] else 'FAILED'}"
+        )
+    if outcome.failures:
+        lines.append("  failed:")
+        for x in outcome.failures:
+            where = x.source or x.run_id
+            reason = x.reason.removeprefix(f"{where}: ")
+            lines.append(f"    {where} ({x.step}): {reason}")
+    lines.append("  steps: " + ", ".join(f"{k} {v}" for k, v in steps.items()))
+    html, pdf = lay.reports / "index.html", lay.reports / "report.pdf"
+    if html.exists():
+        lines.append(f"  report: {html}" + (f" and {pdf}" if pdf.exists() else ""))
+    lines.append(f"  metrics: {lay.metrics_json}, run status: {lay.status_csv}")
+    return "\n".join(lines)
