@@ -106,6 +106,8 @@ class _Objective:
         self._cache: dict[bytes, np.ndarray] = {}
         self._n_ref = None
         self.refresh_every = 1
+        self.log = None
+        self.label = "local"
         self.n_jac = 0
         self.n_broyden = 0
         self._j_last = None
@@ -144,6 +146,8 @@ class _Objective:
             n = self._n_ref or 1
             return np.full(n, 1e3)
         self._n_ref = r.size
+        if self.log is not None:
+            self.log(f"{self.label} evaluation {self.nfev}: cost {float(r @ r):.6g}")
         return r
 
     def jacobian_at(self, v: np.ndarray, steps: np.ndarray | None = None) -> np.ndarray:
@@ -293,8 +297,12 @@ def fit_campaign(
     ParameterError
         A free parameter is not a parameter of the model.
     """
-    say = log or (lambda s: None)
     t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if log is not None:
+            log(f"[{time.perf_counter() - t0:6.1f} s] {msg}")
+
     holdout = list(holdout or [])
     fit_runs = [r for r in runs if r.meta.run_id not in holdout]
     if not fit_runs:
@@ -391,6 +399,7 @@ def fit_campaign(
             rms = res.rms_by_signal(sims)
             res.scale = np.sqrt(res.sigma**2 + rms**2)
         obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
+        obj.log = say
         jcheck = {"ok": None}
         if cfg.fd.get("check", True):
             jcheck = check_jacobian(

@@ -1,0 +1,138 @@
+"""Speed of the joint calibration on the sample campaign (issue 5 target: < 3 min on 2 cores).
+
+Prints, in one process:
+
+* the wall time of one campaign evaluation (every fit run simulated once, replay mode)
+  serially (1 worker, the baseline) and on the process pool (``--workers``), and their
+  ratio;
+* the wall time of the whole ``fit_campaign`` (global multi-start stage + final local
+  least-squares + uncertainty) with the project's fit configuration, its stages, the
+  number of simulations, and the ratio of the fit time to the 180 s target.
+
+Run: ``.venv/bin/python benchmarks/calibrate.py [--runs DIR] [--config params.yaml]
+[--workers 2] [--holdout none|default]``. Without ``--runs`` the sample campaign in
+``raw_data/`` is ingested into a temporary folder first (not timed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 180.0
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished children (the worker pools)."""
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
+    """Wall time of one all-runs evaluation (after warm-up) and its residual norm."""
+    from pipeline.calibrate import adapter
+    from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
+
+    base = adapter.load_parameter_set(cfg.start_set)
+    vals = adapter.parameter_values(base)
+    v = np.array([p.value if p.value is not None else vals[p.name] for p in cfg.free])
+    sig = [s.name for s in cfg.signals]
+    items = [prepare_run(r, tuple(sig), cfg.decimate) for r in runs]
+    with Evaluator(items, base, cfg.names, cfg.solver, workers) as ev:
+        ev.simulate([v])  # warm-up: builds the simulators, loads the compiled kernel
+        t0 = time.perf_counter()
+        sims = ev.simulate([v])[0]
+        dt = time.perf_counter() - t0
+    res = Residuals(items, sig, [s.sigma for s in cfg.signals], [s.weight for s in cfg.signals])
+    return dt, float(np.linalg.norm(res.vector(sims)))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", default=None, help="folder of ingested runs")
+    ap.add_argument("--config", default=str(ROOT / "params.yaml"))
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--holdout", default="none", help="'none' (all 36 runs) or 'default'")
+    args = ap.parse_args(argv)
+
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.fitting import fit_campaign
+    from pipeline.calibrate.holdout import select_holdout
+    from pipeline.calibrate.runs_io import load_runs
+
+    tmp = None
+    runs_dir = args.runs
+    if runs_dir is None:
+        tmp = tempfile.TemporaryDirectory()
+        runs_dir = tmp.name
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pipeline",
+                "ingest",
+                str(ROOT / "raw_data"),
+                "--out",
+                runs_dir,
+                "--quiet",
+            ],
+            check=True,
+        )
+    config = args.config if Path(args.config).exists() else None
+    cfg = load_fit_config(config, {"workers": args.workers})
+    runs = load_runs(runs_dir)
+    holdout = select_holdout([r.meta for r in runs], args.holdout)
+    fit_runs = [r for r in runs if r.meta.run_id not in holdout]
+    print(
+        f"machine: {os.cpu_count()} cores; {len(fit_runs)} fit runs; "
+        f"{len(cfg.free)} free parameters; config {config or 'packaged defaults'}"
+    )
+
+    t_serial, _ = _campaign_eval(fit_runs, cfg, 1)
+    t_par, _ = _campaign_eval(fit_runs, cfg, args.workers)
+    print(
+        f"one campaign evaluation: serial {t_serial:.2f} s (baseline), "
+        f"{args.workers} workers {t_par:.2f} s, ratio {t_serial / t_par:.2f}x"
+    )
+
+    cpu0 = _cpu()
+    t0 = time.perf_counter()
+    result = fit_campaign(runs, cfg, holdout=holdout)
+    total = time.perf_counter() - t0
+    cpu = _cpu() - cpu0
+    tm = result.timings
+    print(
+        f"joint fit incl. multi-start: {total:.1f} s (target {TARGET_S:.0f} s, "
+        f"ratio to target {total / TARGET_S:.2f}); global {tm.get('global_s', 0):.1f} s, "
+        f"local {tm.get('local_s', 0):.1f} s"
+    )
+    st = result.stats
+    print(
+        f"  simulations {st['n_simulations']}, nfev {st['nfev']}, Jacobians "
+        f"{st['n_jacobians']} ({st['n_jacobians_broyden']} Broyden), status {st['status']}, "
+        f"redchi {st['redchi']:.3g}"
+    )
+    print(f"  fit time in campaign evaluations (serial): {total / t_serial:.1f}")
+    print(
+        f"  CPU time of the fit (this process + its workers): {cpu:.1f} s = "
+        f"{cpu / max(total, 1e-9):.2f} cores busy on average (the machine is shared: "
+        f"fewer than {args.workers} means other processes took the rest)"
+    )
+    if tmp is not None:
+        tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

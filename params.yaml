@@ -1,0 +1,46 @@
+# Parameters of the pipeline's stages, grouped by stage (DVC tracks this file).
+# Every stage also has packaged defaults (pipeline/<stage>/defaults.yaml): a key left
+# out here takes its default.
+
+# eer fit: joint calibration of the rig parameters on the campaign (docs/calibration.md)
+fit:
+  start_set: yu2021-table1
+  free:
+    h_a: {min: 1.0, max: 300.0, log: true}
+    h_b: {min: 1.0, max: 300.0, log: true}
+    h_t: {min: 1.0, max: 200.0, log: true}
+    f_s: {min: 10.0, max: 500.0}
+    f_c: {min: 5.0, max: 400.0}
+    beta: {min: 0.0, max: 2000.0}
+    A_reg: {min: 5.0e-6, max: 5.0e-4, log: true}
+    A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
+    A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
+    A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
+    A_et: {min: 1.0e-6, max: 3.0e-4, log: true}
+    A_bo: {min: 1.0e-6, max: 3.0e-4, log: true}
+    V_e: {min: 5.0e-6, max: 5.0e-4, log: true}
+    d_v2: {min: 0.0, max: 0.05}
+    d_v3: {min: 0.0, max: 0.05}
+  signals:
+    x: {sigma: sensor, weight: 1.0}
+    p_a: {sigma: sensor, weight: 1.0}
+    p_b: {sigma: sensor, weight: 1.0}
+    p_t: {sigma: sensor, weight: 1.0}
+  discrepancy: rms
+  decimate: 5
+  solver: {rtol: 1.0e-7, atol: 1.0e-9}
+  fd: {rel_step: 1.0e-3, check: true, check_factor: 4.0, check_tol: 0.2, refresh_every: 3}
+  multistart: {n_starts: 16, n_local: 3, local_max_nfev: 12, screen_runs: 8,
+               screen_decimate: 20, screen_cycles: 2, seed: 20210218}
+  local: {max_nfev: 60}
+  uncertainty: {bootstrap: 200, seed: 7}
+  flags: {rel_stderr_max: 0.5, corr_max: 0.95}
+  holdout: default
+  workers: 2
+
+# eer validate: metrics of the fitted set, replay and predict modes
+validate:
+  modes: [replay, predict]
+  solver: {rtol: 1.0e-7, atol: 1.0e-9}
+  controller: {}
+  workers: 2
