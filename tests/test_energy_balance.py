@@ -25,7 +25,8 @@ def synthetic_run():
     t = np.round(np.arange(0, 3001) * 0.001, 6)
     p_t = np.where(t < 1.5, 1.0e5, np.where(t < 2.5, 1.5e5, 2.0e5))
     q = np.where(t >= 1.0, 0.001, 0.0)
-    data = pd.DataFrame({"t": t, "p_t": p_t, "p_s": 7.0e5, "q_supply": q})
+    q_tank = np.where((t >= 1.0) & (t < 1.5), 0.0005, 0.0)  # 0.25 g into the tank in cycle 1
+    data = pd.DataFrame({"t": t, "p_t": p_t, "p_s": 7.0e5, "q_supply": q, "q_tank": q_tank})
     cycles = pd.DataFrame(
         {"cycle": [1, 2], "t_start": [1.0, 2.0], "t_end": [2.0, 3.0], "exhaust": "tank"}
     )
@@ -47,6 +48,8 @@ def test_cumulative_energies_by_hand():
     np.testing.assert_allclose(
         c["efficiency"], [243.2791 / 163.6335, 554.5177 / 327.2670], rtol=1e-5
     )
+    # tank flow meter: 0.0005 kg/s * 0.5 s = 0.25 g, all in cycle 1, cumulative
+    np.testing.assert_allclose(c["m_tank_kg"], [2.5e-4, 2.5e-4], rtol=REL)
     assert bal.notes == []
 
 

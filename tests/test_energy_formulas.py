@@ -102,3 +102,14 @@ def test_efficiency_is_a_fraction_and_nan_without_consumption():
     assert f.efficiency(1.0, 4.0) == 0.25
     assert math.isnan(f.efficiency(1.0, 0.0))
     np.testing.assert_array_equal(f.efficiency([1.0, 2.0], [2.0, np.nan]), [0.5, np.nan])
+
+
+def test_eq12_as_printed_by_hand():
+    # 1e5 Pa * 0.01 m^3 * ln 2 = 1000 J * 0.6931472 = 693.1472 J
+    assert f.eq12_energy(200_000.0, 0.01, 100_000.0) == pytest.approx(693.1472, rel=REL)
+    # it counts only the inflow: a vented 4 L tank charged to 2 p_amb took in 4 L of
+    # ambient air (V_amb = 0.004 m^3): Eq. 12 gives 1e5 * 0.004 * ln 2 = 277.26 J, the
+    # tank's flow exergy 2e5 * 0.004 * ln 2 = 554.52 J counts the air it held too
+    v_in = 0.004
+    full = f.tank_flow_exergy(200_000.0, 0.004, 100_000.0)
+    assert full - f.eq12_energy(200_000.0, v_in, 100_000.0) == pytest.approx(277.2589, rel=REL)

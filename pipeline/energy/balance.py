@@ -39,6 +39,7 @@ ENERGY_CHANNELS = {
     "p_t": "E_rec and E_stored",
     "p_s": "E_W and efficiency",
     "q_supply": "E_W and efficiency",
+    "q_tank": "E_eq12 (Eq. 12 as printed) and the tank mass check",
 }
 
 
@@ -51,7 +52,8 @@ class Balance:
     cycles : DataFrame
         One row per cycle: the cycle columns plus ``p_t_end`` [Pa abs] (window
         mean), ``n_p_t_end`` (samples averaged), ``E_rec_J``, ``E_stored_J``,
-        ``E_W_J`` (cumulative at the cycle's end) [J], ``dE_W_J`` (this cycle
+        ``E_W_J`` (cumulative at the cycle's end) [J], ``m_tank_kg`` (mass into
+        the tank by its flow meter, cumulative) [kg], ``dE_W_J`` (this cycle
         alone) [J], ``E_W_missing_s`` [s], ``E_W_gap_J`` [J], ``efficiency`` [-],
         and the sensitivity sums ``s_ps``, ``s_pamb`` [J/Pa], ``a2`` [J^2 s^2/kg^2],
         ``b2`` [J^2/Pa^2] of each cycle's ``dE_W_J``.
@@ -187,6 +189,7 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
     n = len(cycles)
     cols = {c: np.full(n, np.nan) for c in SUPPLY_COLUMNS}
     cols["n_p_t_end"] = np.zeros(n, dtype=int)
+    cols["m_tank_kg"] = np.full(n, np.nan)
     if n == 0:
         empty = _assemble(cycles, cols, np.full(0, np.nan), float("nan"), v_t, p_amb)
         return Balance(empty, float("nan"), 0, ["no cycles found"])
@@ -213,6 +216,13 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
             p_end[i], cols["n_p_t_end"][i] = window_mean(t, p_t, te)
             if not np.isfinite(p_end[i]):
                 notes.append(f"cycle {i + 1}: no valid tank pressure near its end")
+
+    # tank flow meter: mass recovered (for Eq. 12 as printed)
+    m_tank = np.full(n, np.nan)
+    if present["q_tank"]:
+        dm, _ = f.window_integral(t, channel(data, "q_tank"), t_start, t_end)
+        m_tank = np.cumsum(dm)
+    cols["m_tank_kg"] = m_tank
 
     # supply side: E_W
     if present["p_s"] and present["q_supply"]:
@@ -249,6 +259,7 @@ def _assemble(cycles, cols, p_end, p_t0, v_t, p_amb) -> pd.DataFrame:
             "E_stored_J": e_st,
             "E_W_J": e_w,
             "efficiency": f.efficiency(e_rec, e_w),
+            "m_tank_kg": cols["m_tank_kg"],
             **{c: cols[c] for c in SUPPLY_COLUMNS},
         }
     )

@@ -15,6 +15,7 @@ __all__ = [
     "R_AIR",
     "air_power",
     "efficiency",
+    "eq12_energy",
     "recovered_energy",
     "sample_durations",
     "stored_energy",
@@ -70,6 +71,30 @@ def tank_closed_exergy(p_t, v_t, p_amb):
         Exergy [J].
     """
     return v_t * (p_t * np.log(p_t / p_amb) - (p_t - p_amb))
+
+
+def eq12_energy(p_t, v_amb, p_amb):
+    """The paper's Eq. 12 as printed: ``p_amb V_amb ln(p_t / p_amb)`` [J].
+
+    With ``V_amb`` the volume the *recovered* air takes at a standard state
+    (here: ANR, from the tank flow meter) this counts only the air that
+    flowed in, not the air the tank held at the start; see ``docs/energy.md``.
+
+    Parameters
+    ----------
+    p_t : float or ndarray
+        Tank pressure, absolute [Pa].
+    v_amb : float or ndarray
+        Volume of the recovered air at the standard state [m^3].
+    p_amb : float
+        Ambient pressure, absolute [Pa].
+
+    Returns
+    -------
+    float or ndarray
+        Energy [J].
+    """
+    return p_amb * v_amb * np.log(p_t / p_amb)
 
 
 def recovered_energy(p_t, p_t0, v_t, p_amb):

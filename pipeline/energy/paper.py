@@ -176,7 +176,13 @@ def _efficiency_rows(runs: pd.DataFrame) -> list[dict]:
         (fig11, f"the Fig. 11 series ({FIG11_TANK_L:g} L, {len(fig11)} runs)"),
     )
     rows = []
-    for col, label in (("efficiency", "E_rec / E_W"), ("efficiency_stored", "E_stored / E_W")):
+    for col, label in (
+        ("efficiency", "E_rec / E_W"),
+        ("efficiency_stored", "E_stored / E_W"),
+        ("efficiency_eq12", "Eq. 12 as printed / E_W"),
+    ):
+        if col not in runs.columns:
+            continue  # an energy table without this variant
         for subset, over in subsets:
             vals = subset[[col, f"{col}_u", "run_id"]].dropna(subset=[col])
             for end, paper in zip(("min", "max"), PAPER_EFFICIENCY, strict=True):

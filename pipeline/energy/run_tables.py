@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from pipeline.constants import R_AIR
 from pipeline.energy.balance import run_balance, setting_cycle
 from pipeline.energy.uncertainty import dominant_source, noise_sigmas, propagate, std_dev
 
@@ -31,6 +32,7 @@ CYCLE_COLUMNS = (
     "efficiency_u",
     "dE_W_J",
     "E_W_missing_s",
+    "E_eq12_J",
 )
 
 #: energy_runs.csv: the issue's columns, then ours
@@ -58,6 +60,11 @@ RUN_COLUMNS = (
     "efficiency_stored",
     "efficiency_stored_u",
     "efficiency_u_main",
+    "E_eq12_J",
+    "E_eq12_J_u",
+    "efficiency_eq12",
+    "efficiency_eq12_u",
+    "tank_mass_ratio",
     "E_W_missing_s",
     "E_W_gap_J",
     "status",
@@ -123,6 +130,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
             "efficiency_u": unc["efficiency"].map(std_dev),
             "dE_W_J": c["dE_W_J"],
             "E_W_missing_s": c["E_W_missing_s"],
+            "E_eq12_J": unc["E_eq12"].map(_nominal),
         },
         columns=list(CYCLE_COLUMNS),
     )
@@ -145,6 +153,14 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
         row["efficiency_stored"] = _nominal(eta_s)
         row["efficiency_stored_u"] = std_dev(eta_s)
         row["efficiency_u_main"] = dominant_source(ulast["efficiency"])
+        row["E_eq12_J"] = _nominal(ulast["E_eq12"])
+        row["E_eq12_J_u"] = std_dev(ulast["E_eq12"])
+        eta_12 = _ratio(ulast["E_eq12"], ulast["E_W"])
+        row["efficiency_eq12"] = _nominal(eta_12)
+        row["efficiency_eq12_u"] = std_dev(eta_12)
+        # flow meter's mass into the tank / the mass its pressure rise implies at T_amb
+        m_pv = (c["p_t_end"].iloc[-1] - bal.p_t0) * v_t / (R_AIR * t_amb)
+        row["tank_mass_ratio"] = float(c["m_tank_kg"].iloc[-1] / m_pv) if m_pv > 0 else np.nan
     return RunEnergy(rows, _complete(row), list(bal.notes))
 
 

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 from uncertainties import ufloat, wrap
 
+from pipeline.constants import RHO_ANR
 from pipeline.energy import formulas as f
 from pipeline.sensors import DISPLACEMENT, FLOW_RELATIVE_ACCURACY, FORCE, PRESSURE
 
@@ -50,6 +51,7 @@ U_TANK_VOLUME_REL = 0.02
 UNUSED_SENSORS = (DISPLACEMENT, FORCE)
 
 _recovered = wrap(f.recovered_energy)
+_eq12 = wrap(f.eq12_energy)
 _stored = wrap(f.stored_energy)
 
 
@@ -107,8 +109,10 @@ def propagate(balance, sigmas, *, p_amb, t_amb, v_t) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        Columns ``E_rec``, ``E_stored``, ``E_W`` [J], ``efficiency`` [-]
-        (objects: ``uncertainties`` numbers, or NaN), one row per cycle.
+        Columns ``E_rec``, ``E_stored``, ``E_W`` [J], ``efficiency`` [-] and
+        ``E_eq12`` [J] (Eq. 12 as printed, ``V_amb`` = the recovered air at
+        ANR from the tank flow meter); ``uncertainties`` numbers or NaN, one
+        row per cycle.
     """
     d_pt = ufloat(0.0, U_PRESSURE_PA, "tank pressure sensor")
     d_ps = ufloat(0.0, U_PRESSURE_PA, "supply pressure sensor")
@@ -116,6 +120,7 @@ def propagate(balance, sigmas, *, p_amb, t_amb, v_t) -> pd.DataFrame:
     d_tk = ufloat(0.0, U_AMBIENT_TEMPERATURE_K, "ambient temperature")
     g_q = ufloat(1.0, U_FLOW_REL, "supply flow sensor")
     g_v = ufloat(1.0, U_TANK_VOLUME_REL, "tank volume")
+    g_qt = ufloat(1.0, U_FLOW_REL, "tank flow sensor")
     # measured absolute pressure = gauge + nominal p_amb; true = measured + offset + d_pa
     pa = p_amb + d_pa
     cyc = balance.cycles
@@ -126,11 +131,13 @@ def propagate(balance, sigmas, *, p_amb, t_amb, v_t) -> pd.DataFrame:
     rows = []
     e_w = 0.0
     for row in cyc.itertuples(index=False):
-        rec = stored = np.nan
+        rec = stored = eq12 = np.nan
         if p0 is not None and np.isfinite(row.p_t_end):
             pk = _noisy(row.p_t_end, s_pt / math.sqrt(max(row.n_p_t_end, 1))) + d_pt + d_pa
             rec = _recovered(pk, p0, v_t * g_v, pa)
             stored = _stored(pk, p0, v_t * g_v, pa)
+            if np.isfinite(row.m_tank_kg):
+                eq12 = _eq12(pk, row.m_tank_kg * g_qt / RHO_ANR, pa)
         if np.isfinite(row.dE_W_J) and not (isinstance(e_w, float) and np.isnan(e_w)):
             rand = math.sqrt(
                 row.a2 * sigmas.get("q_supply", 0.0) ** 2 + row.b2 * sigmas.get("p_s", 0.0) ** 2
@@ -146,8 +153,10 @@ def propagate(balance, sigmas, *, p_amb, t_amb, v_t) -> pd.DataFrame:
         eta = np.nan
         if not _isnan(rec) and not _isnan(e_w) and e_w.nominal_value > 0:
             eta = rec / e_w
-        rows.append({"E_rec": rec, "E_stored": stored, "E_W": e_w, "efficiency": eta})
-    return pd.DataFrame(rows, columns=["E_rec", "E_stored", "E_W", "efficiency"])
+        rows.append(
+            {"E_rec": rec, "E_stored": stored, "E_W": e_w, "efficiency": eta, "E_eq12": eq12}
+        )
+    return pd.DataFrame(rows, columns=["E_rec", "E_stored", "E_W", "efficiency", "E_eq12"])
 
 
 def _noisy(value: float, u: float):
