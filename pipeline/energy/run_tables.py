@@ -146,9 +146,9 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
     row["E_W_gap_J"] = float(c["E_W_gap_J"].sum()) if len(c) else float("nan")
     if len(c):
         last, ulast = rows.iloc[-1], unc.iloc[-1]
-        for col in ("p_t_end_bar", "E_rec_J", "E_stored_J", "E_W_J", "efficiency"):
-            row[col] = float(last[col])
-            row[f"{col}_u"] = float(last[f"{col}_u"]) if f"{col}_u" in rows else None
+        row["p_t_end_bar"] = float(last["p_t_end_bar"])
+        for col in ("E_rec_J", "E_stored_J", "E_W_J", "efficiency"):
+            row[col], row[f"{col}_u"] = float(last[col]), float(last[f"{col}_u"])
         eta_s = _ratio(ulast["E_stored"], ulast["E_W"])
         row["efficiency_stored"] = _nominal(eta_s)
         row["efficiency_stored_u"] = std_dev(eta_s)
