@@ -42,6 +42,7 @@ def build_context(
     simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
     quiet: bool = True,
 ) -> dict:
     """Build the template context of a report.
@@ -61,6 +62,8 @@ def build_context(
         The project's documentation folder; default :func:`default_docs_dir`.
     workers : int, optional
         Processes for the per-run sections (default: the number of cores).
+    scheduler : str, optional
+        Dask scheduler address for the per-run sections (``pipeline.parallel``).
     quiet : bool
         No progress bar.
     """
@@ -79,7 +82,12 @@ def build_context(
         for rid in op_rows
     ]
     runs = map_runs(
-        sec.run_section_task, tasks, workers=workers, description="report: runs", quiet=quiet
+        sec.run_section_task,
+        tasks,
+        workers=workers,
+        scheduler=scheduler,
+        description="report: runs",
+        quiet=quiet,
     )
     docs = Path(docs_dir) if docs_dir else default_docs_dir()
     return {
@@ -110,6 +118,7 @@ def build_report(
     simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
     quiet: bool = True,
 ) -> tuple[Path, Path]:
     """Read the stored results and write ``out_dir/index.html`` and ``out_dir/report.pdf``.
@@ -132,6 +141,7 @@ def build_report(
         simulate=simulate,
         docs_dir=docs_dir,
         workers=workers,
+        scheduler=scheduler,
         quiet=quiet,
     )
     return write_report(context, out_dir)

@@ -52,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="processes for the per-run sections (default: the number of cores)",
     )
     parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler for the per-run sections (default $EER_SCHEDULER; none: local)",
+    )
+    parser.add_argument(
         "--out",
         default="reports",
         metavar="DIR",
@@ -73,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         sim_dir=args.sim,
         simulate=args.simulate,
         workers=args.workers,
+        scheduler=args.scheduler,
         quiet=args.quiet,
     )
     if not args.quiet:

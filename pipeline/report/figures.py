@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from pipeline.plotting import new_figure
 
@@ -349,9 +350,14 @@ def plot_tank_pressure_cycles(
 
 
 def plot_predicted_vs_measured(
-    frame: pd.DataFrame, measured: str, predicted: str, label: str, ax=None, jitter: float = 0.0
+    frame: pd.DataFrame,
+    measured: str,
+    predicted: str,
+    label: str,
+    ax=None,
+    discrete: bool = False,
 ):
-    """Predicted vs measured scatter with the identity line; fit and holdout marked.
+    """Simulated vs measured scatter with the identity line; fit and holdout marked.
 
     Parameters
     ----------
@@ -362,30 +368,45 @@ def plot_predicted_vs_measured(
     label : str
         Quantity with its unit (axis labels).
     ax : Axes, optional
-    jitter : float
-        Deterministic horizontal offset per mode (integer quantities overlap).
+    discrete : bool
+        Integer quantity: equal points are drawn once, sized by and labelled with
+        their count, the modes offset sideways.
     """
     if ax is None:
         _, ax = new_figure(width=3.3, height=3.0)
     markers = {"fit": "o", "holdout": "^"}
-    offsets = {"replay": -jitter, "predict": jitter}
+    offsets = {"replay": -0.12, "predict": 0.12} if discrete else {}
     for (mode, split), g in frame.groupby(["mode", "split"], sort=True):
+        color = COLORS.get(mode, "tab:green")
+        face = "none" if split == "holdout" else color
+        style = {"marker": markers.get(split, "s"), "color": color, "facecolors": face}
+        if not discrete:
+            ax.scatter(g[measured], g[predicted], s=16, lw=0.9, label=f"{mode}, {split}", **style)
+            continue
+        counts = g.groupby([measured, predicted]).size().reset_index(name="n")
+        x = counts[measured] + offsets.get(mode, 0.0)
         ax.scatter(
-            g[measured] + offsets.get(mode, 0.0),
-            g[predicted],
-            s=16,
-            marker=markers.get(split, "s"),
-            color=COLORS.get(mode, "tab:green"),
-            facecolors="none" if split == "holdout" else COLORS.get(mode, "tab:green"),
-            lw=0.9,
-            label=f"{mode}, {split}",
+            x, counts[predicted], s=14 + 10 * counts["n"], lw=0.9, label=f"{mode}, {split}", **style
         )
+        for xi, yi, n in zip(x, counts[predicted], counts["n"], strict=True):
+            if n > 1:
+                ax.annotate(
+                    str(n),
+                    (xi, yi),
+                    xytext=(5, 3),
+                    textcoords="offset points",
+                    fontsize=6,
+                    color=color,
+                )
     vals = pd.concat([frame[measured], frame[predicted]]).to_numpy(float)
     vals = vals[np.isfinite(vals)]
     if vals.size:
         lo, hi = vals.min(), vals.max()
-        pad = 0.05 * (hi - lo) + 0.5 * jitter + 1e-9
+        pad = 0.05 * (hi - lo) + (0.3 if discrete else 1e-9)
         ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], color="0.5", lw=0.7, zorder=0)
+    if discrete:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(f"measured {label}")
     ax.set_ylabel(f"simulated {label}")
     ax.legend(frameon=False, fontsize=7)

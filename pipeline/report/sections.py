@@ -283,12 +283,21 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
     split = splits(inputs)
     n_fit = len(fit_runs) or sum(1 for s in split.values() if s == "fit")
     n_hold = len(holdout_runs) or sum(1 for s in split.values() if s == "holdout")
-    if inputs.params is not None:
+    free = _free(params)
+    if inputs.params is not None and free:
         items.append(
             (
                 "Fitted",
-                f"{len(_free(params))} parameters ({', '.join(_free(params))}) "
+                f"{len(free)} parameters ({', '.join(free)}) "
                 f"on {n_fit} runs; {n_hold} runs held out for validation",
+            )
+        )
+    elif inputs.params is not None:
+        items.append(
+            (
+                "Fitted",
+                f"nothing: {inputs.params_path.name} is the fixed set "
+                f"'{params.get('name', '?')}' (no free parameter)",
             )
         )
     else:
@@ -336,6 +345,10 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
 
 
 def _free(params: dict) -> list[str]:
+    """Names of the fitted parameters: the fit's ``free`` list, else vary with a stderr."""
+    listed = (params.get("fit") or {}).get("free")
+    if isinstance(listed, list) and listed:
+        return [str(n) for n in listed]
     return [
         k
         for k, v in (params.get("parameters") or {}).items()
@@ -417,6 +430,7 @@ def parameters_section(inputs: ReportInputs) -> dict:
         for name in params["parameters"]
         if any(re.search(rf"\b{re.escape(name)}\b", f) for f in flags)
     }
+    free_names = _free(params)
     table = Table(
         [
             "parameter",
@@ -425,21 +439,28 @@ def parameters_section(inputs: ReportInputs) -> dict:
             "rel. stderr",
             "unit",
             "stderr method",
-            "bound",
-            "free",
+            "bounds",
+            "at bound",
             "flag",
         ]
     )
+    fixed = Table(["parameter", "value", "unit", "provenance"])
     for name, p in params["parameters"].items():
         if not isinstance(p, dict):
             continue
         value, err = p.get("value"), p.get("stderr")
+        if name not in free_names:
+            fixed.add(
+                [name, num(value, ".4g"), str(p.get("unit") or ""), str(p.get("provenance") or "")]
+            )
+            continue
         rel = (
             abs(float(err) / float(value))
             if is_number(err) and is_number(value) and float(value) != 0
             else None
         )
         bound = p.get("at_bound")
+        hit = bound not in (None, False, "")
         table.add(
             [
                 name,
@@ -448,13 +469,11 @@ def parameters_section(inputs: ReportInputs) -> dict:
                 num(rel, ".1f", 100.0) + (" %" if rel is not None else ""),
                 str(p.get("unit") or ""),
                 str(p.get("stderr_method") or MISSING),
-                MISSING
-                if bound in (None, False, "")
-                else ("at bound" if bound is True else str(bound)),
-                text(bool(p.get("vary", False))),
+                f"[{num(p.get('min'), '.3g')}, {num(p.get('max'), '.3g')}]",
+                ("yes" if bound is True else str(bound)) if hit else "no",
                 "poorly identified" if name in flagged else "",
             ],
-            "flagged" if name in flagged else ("bound" if bound not in (None, False, "") else ""),
+            "flagged" if name in flagged else ("bound" if hit else ""),
         )
     fit = params.get("fit") or {}
     stats = Table(["statistic", "value"])
@@ -468,8 +487,11 @@ def parameters_section(inputs: ReportInputs) -> dict:
     notes = list(inputs.notes["parameters"])
     if corr is None:
         notes.append("params.json has no correlation matrix.")
+    if not len(table):
+        notes.append(f"{inputs.params_path} has no fitted (free) parameter.")
     return {
-        "table": table,
+        "table": table if len(table) else None,
+        "fixed": fixed,
         "stats": stats,
         "flags": flags,
         "corr_uri": corr_uri,
@@ -535,26 +557,41 @@ def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
                 }
             ]
     if inputs.paper_tables is not None:
-        pt = inputs.paper_tables
-        cols = [c for c in PAPER_COLUMNS if c in pt] or list(pt.columns)
-        out["paper"] = frame_table(pt[cols], {"paper": ".4g", "ours": ".4g", "ours_u": ".2g"})
+        out["paper"] = paper_table(inputs.paper_tables)
     if inputs.energy_cycles is not None:
         out["tank"] = _tank_figure(inputs.energy_cycles, op)
     return out
 
 
-#: Columns of paper_tables.csv shown (all of them when none of these is there).
-PAPER_COLUMNS = (
-    "group",
-    "condition",
-    "paper",
-    "ours",
-    "ours_u",
-    "unit",
-    "agrees",
-    "where_ours_differ",
-    "paper_source",
-)
+#: Columns of paper_tables.csv the compact comparison needs (else every column is shown).
+PAPER_COLUMNS = ("group", "condition", "paper", "ours")
+
+
+def paper_table(pt: pd.DataFrame) -> Table:
+    """The paper's results beside ours: one row per compared quantity."""
+    if not set(PAPER_COLUMNS) <= set(pt.columns):
+        return frame_table(pt)
+    table = Table(
+        ["quantity", "condition", "paper", "ours", "unit", "agrees", "remark", "paper's source"]
+    )
+    for r in pt.to_dict("records"):
+        paper, ours, agrees = r.get("paper"), r.get("ours"), r.get("agrees")
+        table.add(
+            [
+                text(r["group"]),
+                text(r["condition"]),
+                num(paper, ".4g") if is_number(paper) else text(paper),
+                num_u(ours, r.get("ours_u"), ".4g") if is_number(ours) else text(ours),
+                text(r.get("unit")),
+                MISSING if _nan(agrees) else text(_truthy(agrees)),
+                text(r.get("where_ours_differ")),
+                text(r.get("paper_source")),
+            ],
+            "differs" if not _nan(agrees) and not _truthy(agrees) else "",
+        )
+    return table
+
+
 FIG11_CAPTION = (
     "Recovered energy E_rec and efficiency η = E_rec / E_W vs critical pressure, "
     "one line per supply pressure (the paper's Fig. 11); error bars: standard "
@@ -722,7 +759,17 @@ def validation_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
 def _timing_figure(inputs: ReportInputs, m: pd.DataFrame) -> str | None:
     panels = []
     er = inputs.energy_runs
-    if "t_3cycles_err_pct" in m and er is not None and "t_3cycles_s" in er:
+    if {"t_3cycles_exp_s", "t_3cycles_sim_s"} <= set(m.columns):
+        panels.append(
+            (
+                m.dropna(subset=["t_3cycles_exp_s", "t_3cycles_sim_s"]),
+                "t_3cycles_exp_s",
+                "t_3cycles_sim_s",
+                "time for 3 cycles [s]",
+                False,
+            )
+        )
+    elif "t_3cycles_err_pct" in m and er is not None and "t_3cycles_s" in er:
         t = m.merge(er[["run_id", "t_3cycles_s"]], on="run_id", how="left")
         t["t_sim"] = t["t_3cycles_s"] * (1.0 + t["t_3cycles_err_pct"] / 100.0)
         panels.append(
@@ -731,7 +778,7 @@ def _timing_figure(inputs: ReportInputs, m: pd.DataFrame) -> str | None:
                 "t_3cycles_s",
                 "t_sim",
                 "time for 3 cycles [s]",
-                0.0,
+                False,
             )
         )
     if {"cycles_to_setting_sim", "cycles_to_setting_exp"} <= set(m.columns):
@@ -741,15 +788,15 @@ def _timing_figure(inputs: ReportInputs, m: pd.DataFrame) -> str | None:
                 "cycles_to_setting_exp",
                 "cycles_to_setting_sim",
                 "cycles to setting [-]",
-                0.12,
+                True,
             )
         )
     panels = [p for p in panels if len(p[0])]
     if not panels:
         return None
     fig, axes = fg.new_figure(1, len(panels), width=3.4 * len(panels), height=3.1, squeeze=False)
-    for ax, (frame, meas, pred, label, jitter) in zip(axes[0], panels, strict=True):
-        fg.plot_predicted_vs_measured(frame, meas, pred, label, ax=ax, jitter=jitter)
+    for ax, (frame, meas, pred, label, discrete) in zip(axes[0], panels, strict=True):
+        fg.plot_predicted_vs_measured(frame, meas, pred, label, ax=ax, discrete=discrete)
     fig.tight_layout()
     return fg.png_data_uri(fig)
 
