@@ -129,6 +129,8 @@ def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     float
         Mass flow from the high to the low side [kg/s] (>= 0).
     """
+    if not t_h > 0.0:
+        return math.nan  # a trial state with no physical meaning: the step is rejected
     if p_h <= 0.0 or area <= 0.0:
         return 0.0
     r = p_l / p_h
@@ -174,6 +176,8 @@ def iso6358_flow(p_h, t_h, p_l, conductance, b, r_lam):
     float
         Mass flow [kg/s] (>= 0).
     """
+    if not t_h > 0.0:
+        return math.nan  # a trial state with no physical meaning: the step is rejected
     if p_h <= 0.0 or conductance <= 0.0:
         return 0.0
     r = p_l / p_h
