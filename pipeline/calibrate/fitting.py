@@ -383,15 +383,32 @@ def fit_campaign(
             say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
             if c < local_cost:
                 local_best, local_cost = v, c
+        # the Jacobian check runs on the screen runs (cheap, same model and solver);
+        # the steps it settles on carry over to the final fit
+        jcheck = {"ok": None, "runs": [it.run_id for it in screen_items]}
+        obj_s.steps = _steps(cfg, local_best)
+        if cfg.fd.get("check", True):
+            jcheck.update(
+                check_jacobian(
+                    obj_s,
+                    local_best,
+                    float(cfg.fd.get("check_factor", 4.0)),
+                    float(cfg.fd.get("check_tol", 0.2)),
+                )
+            )
+            worst = max(jcheck["rel_diff"].items(), key=lambda kv: kv[1])
+            say(
+                f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
+                f"{worst[0]} rel. diff {worst[1]:.3g}; noisy {jcheck['noisy']}"
+            )
+        steps = obj_s.steps.copy()
     timings["global_s"] = time.perf_counter() - t1
 
     # ---- final local fit on every fit run ----------------------------------------------
     t2 = time.perf_counter()
     with Evaluator(items, base, cfg.names, solver, cfg.workers) as ev:
         res = Residuals(items, sig_names, sigma, weight)
-        obj = _Objective(
-            ev, res, range(len(items)), cfg.names, _steps(cfg, local_best), lower, upper
-        )
+        obj = _Objective(ev, res, range(len(items)), cfg.names, steps, lower, upper)
         if cfg.discrepancy == "rms":
             sims = ev.simulate([local_best])[0]
             if any(isinstance(s, str) for s in sims):
@@ -400,15 +417,6 @@ def fit_campaign(
             res.scale = np.sqrt(res.sigma**2 + rms**2)
         obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
         obj.log = say
-        jcheck = {"ok": None}
-        if cfg.fd.get("check", True):
-            jcheck = check_jacobian(
-                obj,
-                local_best,
-                float(cfg.fd.get("check_factor", 4.0)),
-                float(cfg.fd.get("check_tol", 0.2)),
-            )
-            say(f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'} {jcheck['rel_diff']}")
         out = _minimize(obj, cfg, local_best, int(cfg.local.get("max_nfev", 50)))
         values = np.array([out.params[n].value for n in cfg.names])
         r = obj.residual_at(values)

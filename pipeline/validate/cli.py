@@ -32,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--modes", default=None, help="comma-separated: replay,predict (default: both)"
     )
     parser.add_argument("--workers", type=int, default=None, help="worker processes")
+    parser.add_argument(
+        "--plots",
+        default=None,
+        help="folder for measured-vs-simulated figures of the holdout runs (optional)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,6 +80,19 @@ def run(args: argparse.Namespace) -> int:
     write_csv(out, frame, float_format="%.6g")
     summ = summary(frame)
     write_text(out.with_suffix(".summary.json"), json.dumps(summ, indent=2) + "\n")
+    if args.plots:
+        from pipeline.calibrate.adapter import load_parameter_set
+        from pipeline.validate.figures import save_overlays
+
+        chosen = [r for r in runs if r.meta.run_id in holdout] or runs[:3]
+        save_overlays(
+            chosen,
+            load_parameter_set(str(args.params)),
+            args.plots,
+            cfg.modes,
+            cfg.solver,
+            cfg.controller,
+        )
     failed = frame[frame["status"] != "ok"]
     for _, row in failed.iterrows():
         print(f"eer validate: {row['run_id']} ({row['mode']}): {row['error']}", file=sys.stderr)
