@@ -29,10 +29,12 @@ fit:
   discrepancy: rms
   decimate: 5
   solver: {rtol: 1.0e-7, atol: 1.0e-9}
-  fd: {rel_step: 1.0e-3, check: true, check_factor: 4.0, check_tol: 0.2, refresh_every: 3}
-  multistart: {n_starts: 16, n_local: 3, local_max_nfev: 12, screen_runs: 8,
+  fd: {rel_step: 1.0e-3, check: true, check_factor: 4.0, check_tol: 0.2, refresh_every: 4}
+  multistart: {n_starts: 12, n_local: 2, local_max_nfev: 8, screen_runs: 6,
                screen_decimate: 20, screen_cycles: 2, seed: 20210218}
-  local: {max_nfev: 60}
+  # accept_nfev_limit: a fit stopped by max_nfev is written, marked
+  # status "stopped-at-nfev-limit" and success false (docs/calibration.md)
+  local: {max_nfev: 25, accept_nfev_limit: true}
   uncertainty: {bootstrap: 200, seed: 7}
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}
   holdout: default

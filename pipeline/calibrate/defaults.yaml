@@ -42,18 +42,19 @@ fit:
   # refresh_every: full forward differences every that many Jacobians, Broyden
   # rank-one updates in between (1 = always full).
   fd: {rel_step: 1.0e-3, abs_floor: 1.0e-12, check: true, check_factor: 4.0, check_tol: 0.2,
-       refresh_every: 3}
+       refresh_every: 4}
   # Global stage: seeded Sobol starts screened on a subset of runs, then short
   # local fits from the best few; the best one starts the final local fit.
   multistart:
-    n_starts: 16
-    n_local: 3
-    local_max_nfev: 12
-    screen_runs: 8
+    n_starts: 12
+    n_local: 2
+    local_max_nfev: 8
+    screen_runs: 6
     screen_decimate: 20
     screen_cycles: 2
     seed: 20210218
-  local: {max_nfev: 60, ftol: 1.0e-8, xtol: 1.0e-8, gtol: 1.0e-8}
+  # accept_nfev_limit: write a fit stopped by max_nfev, marked "stopped-at-nfev-limit"
+  local: {max_nfev: 25, ftol: 1.0e-8, xtol: 1.0e-8, gtol: 1.0e-8, accept_nfev_limit: true}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
   uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000}
