@@ -26,6 +26,7 @@ import pytest
 from PIL import Image
 
 from pipeline.cli import main
+from pipeline.report.sections import anchor
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
@@ -137,29 +138,25 @@ def _metrics_frame() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _build(tmp: Path, out: Path) -> None:
-    assert (
-        main(
-            [
-                "report",
-                "-q",
-                "--runs",
-                str(tmp / "runs"),
-                "--energy",
-                str(tmp / "energy"),
-                "--params",
-                str(tmp / "fit" / "params.json"),
-                "--metrics",
-                str(tmp / "validate" / "metrics.csv"),
-                "--no-simulate",
-                "--workers",
-                "2",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+def _build(tmp: Path, out: Path, workers: int = 2) -> None:
+    argv = [
+        "report",
+        "-q",
+        "--runs",
+        str(tmp / "runs"),
+        "--energy",
+        str(tmp / "energy"),
+        "--params",
+        str(tmp / "fit" / "params.json"),
+        "--metrics",
+        str(tmp / "validate" / "metrics.csv"),
+        "--no-simulate",
+        "--workers",
+        str(workers),
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
 
 
 @pytest.fixture(scope="module")
@@ -308,13 +305,15 @@ def test_html_toc_anchors_and_collapsible_runs(report):
     links = {v[1:] for tag, key, v in p.refs if tag == "a" and v.startswith("#")}
     assert {"summary", "parameters", "energy", "validation", "runs", "methods"} <= links
     assert len(p.details) == len(RUNS) + 1
-    for anchor in p.details:
-        assert anchor in links and p.ids.count(anchor) == 1
+    for run_anchor in p.details:
+        assert run_anchor in links and p.ids.count(run_anchor) == 1
+    assert anchor("ps6_pb1.0_vt4") in p.details
 
 
 def test_same_inputs_same_bytes(campaign, report):
+    # built serially this time (the fixture used two worker processes): same bytes too
     again = campaign / "report_again"
-    _build(campaign, again)
+    _build(campaign, again, workers=1)
     for name in ("index.html", "report.pdf"):
         assert (again / name).read_bytes() == (report / name).read_bytes(), name
 
@@ -347,6 +346,10 @@ def test_html_renders_in_headless_chromium(report, tmp_path):
 
 
 def test_missing_inputs_give_notes_not_a_crash(campaign, tmp_path):
+    # one run table and nothing else: no runs.csv, energy, params or metrics
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    shutil.copy(campaign / "runs" / f"{RUNS[0]}.parquet", runs)
     out = tmp_path / "bare"
     assert (
         main(
@@ -354,7 +357,7 @@ def test_missing_inputs_give_notes_not_a_crash(campaign, tmp_path):
                 "report",
                 "-q",
                 "--runs",
-                str(campaign / "runs"),
+                str(runs),
                 "--energy",
                 str(tmp_path / "none"),
                 "--params",
@@ -370,10 +373,12 @@ def test_missing_inputs_give_notes_not_a_crash(campaign, tmp_path):
         == 0
     )
     html = (out / "index.html").read_text(encoding="utf-8")
+    assert "Run list not available" in html and "runs.csv does not exist" in html
     assert "No fitted parameters" in html and "none.json" in html
     assert "Validation metrics not available" in html
     assert "Per-run energy not available" in html
-    assert html.count("<details") == len(RUNS) + 1
+    assert html.count("<details") == 1 and f'id="{anchor(RUNS[0])}"' in html
+    assert "imust-eer-1" in html  # rig and date still come from the run file's metadata
     assert (out / "report.pdf").read_bytes().startswith(b"%PDF-")
 
 
