@@ -82,20 +82,39 @@ class Terminated(BaseException):
     """SIGTERM arrived: unwind like Ctrl-C so temporary files are removed."""
 
 
-@contextlib.contextmanager
-def _terminate_as_exception():
-    def handler(signum, frame):
-        raise Terminated(signum)
+#: The signal that interrupted this run (compiled code may turn the interrupt into
+#: another exception, e.g. numba's SystemError; this tells them apart).
+_SIGNALLED: list[int] = []
 
+
+@contextlib.contextmanager
+def _signals_as_exceptions():
+    """SIGINT -> KeyboardInterrupt, SIGTERM -> Terminated, and remember which came."""
+
+    def handler(signum, frame):
+        _SIGNALLED.append(signum)
+        if signum == signal.SIGTERM:
+            raise Terminated(signum)
+        raise KeyboardInterrupt
+
+    _SIGNALLED.clear()
     try:
-        old = signal.signal(signal.SIGTERM, handler)
+        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _reraise_if_signalled() -> None:
+    if _SIGNALLED:
+        if _SIGNALLED[0] == signal.SIGTERM:
+            raise Terminated(signal.SIGTERM)
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
@@ -177,7 +196,7 @@ def run_pipeline(
     status = 0
     outcome = None
     work = [s for s in steps if s != "summary"]
-    with _terminate_as_exception(), _scheduler_env(address):
+    with _signals_as_exceptions(), _scheduler_env(address):
         for i, step in enumerate(work, 1):
             missing = [p for p in rs.step_needs(step, lay) if not p.exists()]
             if missing:
@@ -194,7 +213,7 @@ def run_pipeline(
             argv = rs.step_argv(step, lay)
             if step in WORKER_STEPS and workers is not None:
                 argv += ["--workers", str(workers)]
-            if step == "ingest" and address:
+            if step in ("ingest", "report") and address:
                 argv += ["--scheduler", address]
             if quiet:
                 argv.insert(1, "--quiet")
@@ -205,13 +224,16 @@ def run_pipeline(
             try:
                 rc = _call_step(argv)
             except EERError as exc:
+                _reraise_if_signalled()
                 rc, errors[step] = 1, str(exc)
                 print(f"eer {step}: {exc}", file=sys.stderr)
             except (KeyboardInterrupt, Terminated):
                 raise
             except Exception as exc:  # a bug in one step must not lose the others' outputs
+                _reraise_if_signalled()
                 rc, errors[step] = 1, f"crashed: {type(exc).__name__}: {exc}"
                 print(f"eer {step}: {errors[step]}", file=sys.stderr)
+            _reraise_if_signalled()  # a step that swallowed the interrupt is not finished
             status = max(status, 1 if rc else 0)
             if step not in errors and all(p.exists() for p in rs.step_outputs(step, lay)):
                 rs.write_stamp(step, lay, fp, rc)

@@ -189,12 +189,12 @@ def hash_paths(paths: Iterable[Path]) -> str:
     """MD5 over the names and contents of every file under ``paths`` ("" when none exists)."""
     h = hashlib.md5()
     found = False
-    for root in paths:
+    for i, root in enumerate(paths):
         root = Path(root)
         for f in _files(root):
             found = True
             rel = f.relative_to(root).as_posix() if root.is_dir() else f.name
-            h.update(f"{root.as_posix()}/{rel}\0".encode())
+            h.update(f"{i}/{rel}\0".encode())  # relative: a moved project stays up to date
             with f.open("rb") as fh:
                 for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
                     h.update(block)

@@ -1,0 +1,75 @@
+# The pipeline of `eer run` as DVC stages: each `cmd` is the same `eer <step>` command
+# line that `eer run` calls (pipeline/run_steps.py: step_argv; tests/test_dvc.py checks
+# that they agree). `eer` must be on PATH: `make run` / `.venv/bin/activate`.
+# Every stage depends on the whole `pipeline/` package; the parameters of a stage are
+# its section of params.yaml. A fresh clone needs no remote: `dvc repro` runs it all.
+stages:
+  ingest:
+    cmd: eer ingest raw_data --out data/runs
+    deps:
+      - pipeline
+      - raw_data
+    outs:
+      - data/runs
+  energy:
+    cmd: eer energy --runs data/runs --out data/energy
+    deps:
+      - pipeline
+      - data/runs
+    outs:
+      - data/energy
+  fit:
+    cmd: eer fit --runs data/runs --config params.yaml --out data/fit/params.json
+    deps:
+      - pipeline
+      - data/runs
+    params:
+      - fit
+    outs:
+      - data/fit/params.json
+  validate:
+    cmd: >-
+      eer validate --runs data/runs --params data/fit/params.json --config params.yaml
+      --out data/validate/metrics.csv
+    deps:
+      - pipeline
+      - data/runs
+      - data/fit/params.json
+    params:
+      - validate
+    outs:
+      - data/validate
+  report:
+    cmd: >-
+      eer report --runs data/runs --energy data/energy --params data/fit/params.json
+      --metrics data/validate/metrics.csv --out reports
+    deps:
+      - pipeline
+      - data/runs
+      - data/energy
+      - data/fit/params.json
+      - data/validate
+    outs:
+      - reports/index.html
+      - reports/report.pdf
+  summary:
+    # data/metrics.json: headline efficiency, mean NRMSE per signal and mode, fit
+    # statistics, every failed run with its step and reason (docs/scaling.md).
+    cmd: eer run --steps summary --out .
+    deps:
+      - pipeline
+      - data/runs
+      - data/energy
+      - data/fit/params.json
+      - data/validate
+    outs:
+      - data/runs.csv
+    metrics:
+      - data/metrics.json:
+          cache: false
+
+# The matplotlib figures (PNG); DVC's vega templates need a network to render.
+plots:
+  - data/energy/fig11_energy_efficiency.png
+  - data/energy/fig11_all_volumes.png
+  - data/energy/tank_pressure_vs_cycle.png

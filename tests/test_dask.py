@@ -1,0 +1,100 @@
+"""``eer run --scheduler``: the per-run work on a Dask cluster gives the local results.
+
+A ``LocalCluster`` of two single-threaded worker processes stands in for a real
+cluster (same protocol: tasks are pickled and run in other processes). Ingest and
+validation of three real runs plus a broken file go through ``eer run``'s own code
+path (``run_pipeline`` with ``scheduler=``); the outputs must equal the local,
+serial run's byte for byte (the model is deterministic, so no tolerance is needed).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline import run_steps as rs
+from pipeline.model import ParameterSet
+from pipeline.run import run_pipeline
+
+distributed = pytest.importorskip("distributed")
+
+RAW = Path(__file__).resolve().parents[1] / "raw_data"
+RUNS = ("ps5_pb0.5_vt3", "ps6_pb1.0_vt4", "ps7_pb1.5_vt2")
+STEPS = ["ingest", "validate", "summary"]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    work = tmp_path_factory.mktemp("dask")
+    raw = work / "raw"
+    raw.mkdir()
+    for name in RUNS:
+        shutil.copy(RAW / f"{name}.mcap", raw / f"{name}.mcap")
+    (raw / "empty.mcap").write_bytes(b"")
+    config = work / "params.yaml"
+    config.write_text(yaml.safe_dump({"validate": {"modes": ["replay", "predict"]}}), "utf-8")
+    return work
+
+
+def _layout(work: Path, name: str) -> rs.Layout:
+    lay = rs.Layout(raw=work / "raw", root=work / name, config=work / "params.yaml")
+    lay.params.parent.mkdir(parents=True, exist_ok=True)
+    ParameterSet.named().save(lay.params)  # the paper's Table 1: no fit needed here
+    return lay
+
+
+@pytest.fixture(scope="module")
+def both(campaign, cluster):
+    local = _layout(campaign, "local")
+    remote = _layout(campaign, "dask")
+    st_local = run_pipeline(local, STEPS, workers=1, quiet=True)
+    st_dask = run_pipeline(remote, STEPS, scheduler=cluster.scheduler_address, quiet=True)
+    return local, remote, st_local, st_dask, cluster
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and ".eer-run" not in p.parts
+    }
+
+
+def test_work_went_to_the_cluster(both):
+    *_, cluster = both
+    prefixes = set(cluster.scheduler.task_prefixes)
+    assert "ingest_file" in prefixes
+    assert "validate_run" in prefixes
+
+
+def test_dask_run_gives_the_local_outputs_byte_for_byte(both):
+    local, remote, st_local, st_dask, _ = both
+    assert st_local[0] == st_dask[0] == 1  # the empty file failed in both
+    a = _files(local.data)
+    b = _files(remote.data)
+    assert sorted(a) == sorted(b)
+    for name in RUNS:
+        assert f"runs/{name}.parquet" in a
+    assert "runs/empty.parquet" not in a
+    differ = [k for k in a if a[k] != b[k] and k != "runs/runs.csv"]
+    assert differ == []
+    # runs.csv names each source by its path, which is the same folder for both
+    assert a["runs/runs.csv"] == b["runs/runs.csv"]
+
+
+def test_failed_file_reported_the_same_way(both):
+    local, remote, *_ = both
+    for lay in (local, remote):
+        text = lay.status_csv.read_text("utf-8")
+        assert "empty," in text and "failed,ingest" in text

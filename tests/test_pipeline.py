@@ -1,0 +1,307 @@
+"""``eer run`` end to end on a small real campaign with broken files in it.
+
+The run is interrupted twice on its way (SIGINT during the fit, SIGKILL of the whole
+process group during the report), then completed; the outputs of the completed run
+are what the other tests check: every output written, the broken files listed with
+their reason everywhere (closing summary, runs.csv, metrics.json, report), exit
+status 1, and a second ``eer run`` that finds every step up to date.
+
+Fast fit settings (one free parameter, loose tolerances) keep the module at about a
+minute on two cores; the fit's own quality is tested in the calibration tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from pipeline import run_steps as rs
+from pipeline.run_summary import STATUS_COLUMNS
+
+ROOT = Path(__file__).resolve().parents[1]
+RAW = ROOT / "raw_data"
+#: Real runs of the sample campaign used here (two tank volumes, two supply pressures).
+GOOD = ("ps6_pb1.0_vt2", "ps7_pb1.5_vt4")
+#: Broken inputs the batch must survive.
+BROKEN = ("broken_trunc", "not_mcap")
+#: The fit settings of these tests: fast, deterministic.
+FAST_PARAMS = {
+    "fit": {
+        "free": {"h_t": {"min": 1.0, "max": 200.0, "log": True}},
+        "decimate": 50,
+        "fd": {"check": False},
+        "multistart": {
+            "n_starts": 1,
+            "n_local": 1,
+            "local_max_nfev": 2,
+            "screen_runs": 1,
+            "screen_cycles": 1,
+        },
+        "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
+        "uncertainty": {"bootstrap": 0},
+        "holdout": "none",
+        "workers": 1,
+    },
+    "validate": {"modes": ["replay", "predict"], "workers": 1},
+}
+#: Longest any single eer run may take here [s] (a hang guard, not a speed target).
+TIMEOUT = 600
+
+
+def make_campaign(folder: Path, good=GOOD) -> Path:
+    """A campaign folder: real runs, a truncated MCAP and a file that is not MCAP."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in good:
+        shutil.copy(RAW / f"{name}.mcap", folder / f"{name}.mcap")
+    data = (RAW / f"{good[0]}.mcap").read_bytes()
+    (folder / "broken_trunc.mcap").write_bytes(data[: len(data) // 3])
+    (folder / "not_mcap.mcap").write_bytes(b"this is a text file, not a bench log\n" * 10)
+    return folder
+
+
+def write_params(path: Path, params=FAST_PARAMS) -> Path:
+    path.write_text(yaml.safe_dump(params, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def eer_run_cmd(work: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "pipeline",
+        "run",
+        str(work / "raw"),
+        "--out",
+        str(work / "out"),
+        "--config",
+        str(work / "params.yaml"),
+        *extra,
+    ]
+
+
+def start(cmd: list[str], cwd: Path) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.pop("EER_SCHEDULER", None)
+    return subprocess.Popen(
+        cmd,
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+
+
+def wait_for_step(proc: subprocess.Popen, marker: str, log: list[str]) -> None:
+    """Read stderr until a line contains ``marker`` (the step has started)."""
+    deadline = time.monotonic() + TIMEOUT
+    for line in proc.stderr:
+        log.append(line)
+        if marker in line:
+            return
+        if time.monotonic() > deadline:
+            break
+    proc.kill()
+    raise AssertionError(f"{marker!r} never appeared:\n{''.join(log)}")
+
+
+def temporaries(out: Path) -> list[Path]:
+    return [p for p in out.rglob("*.tmp")]
+
+
+def assert_no_partial_outputs(out: Path) -> None:
+    """Every file under its final name is complete and readable."""
+    for f in out.rglob("*.parquet"):
+        pq.read_table(f)
+    for f in out.rglob("*.csv"):
+        if f.stat().st_size:
+            pd.read_csv(f)
+    for f in out.rglob("*.json"):
+        json.loads(f.read_text("utf-8"))
+    pdf = out / "reports" / "report.pdf"
+    if pdf.exists():
+        from pypdf import PdfReader
+
+        assert len(PdfReader(pdf).pages) > 0
+    html = out / "reports" / "index.html"
+    if html.exists():
+        assert html.read_text("utf-8").rstrip().endswith("</html>")
+
+
+@pytest.fixture(scope="module")
+def interrupted_then_done(tmp_path_factory):
+    """Run eer run three times: SIGINT in the fit, SIGKILL in the report, then to the end."""
+    work = tmp_path_factory.mktemp("eer_run")
+    make_campaign(work / "raw")
+    write_params(work / "params.yaml")
+    out = work / "out"
+    lay = rs.Layout(raw=work / "raw", root=out, config=work / "params.yaml")
+    record: dict = {"work": work, "out": out, "lay": lay}
+
+    # 1) Ctrl-C (SIGINT to the process group) while the fit runs
+    log: list[str] = []
+    p = start(eer_run_cmd(work), work)
+    wait_for_step(p, "[3/5] eer fit", log)
+    time.sleep(2.0)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=TIMEOUT)
+    record["sigint"] = {
+        "rc": p.returncode,
+        "stderr": "".join(log) + err,
+        "tmp": temporaries(out),
+        "params_exists": lay.params.exists(),
+        "stamps": sorted(f.stem for f in lay.state.glob("*.json")),
+    }
+    assert_no_partial_outputs(out)
+
+    # 2) SIGKILL of the whole process group while the report is being written
+    log = []
+    p = start(eer_run_cmd(work), work)
+    wait_for_step(p, "[5/5] eer report", log)
+    time.sleep(2.0)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.communicate(timeout=TIMEOUT)
+    record["sigkill"] = {
+        "rc": p.returncode,
+        "stderr": "".join(log),
+        "stamps": sorted(f.stem for f in lay.state.glob("*.json")),
+    }
+    assert_no_partial_outputs(out)
+
+    # 3) the rerun finishes what was not finished
+    p = start(eer_run_cmd(work), work)
+    stdout, stderr = p.communicate(timeout=TIMEOUT)
+    record["final"] = {"rc": p.returncode, "stdout": stdout, "stderr": stderr}
+    return record
+
+
+def test_sigint_stops_cleanly_and_keeps_finished_steps(interrupted_then_done):
+    r = interrupted_then_done["sigint"]
+    assert r["rc"] == 130, r["stderr"]
+    assert "interrupted" in r["stderr"]
+    assert r["tmp"] == []  # Ctrl-C unwinds: no temporary file left behind
+    assert not r["params_exists"]  # the fit was not finished: no params.json
+    assert r["stamps"] == ["energy", "ingest"]
+
+
+def test_sigkill_leaves_no_stamp_for_the_unfinished_step(interrupted_then_done):
+    r = interrupted_then_done["sigkill"]
+    assert r["rc"] == -signal.SIGKILL
+    assert "[1/5] ingest: up to date" in r["stderr"]
+    assert "[2/5] energy: up to date" in r["stderr"]
+    assert r["stamps"] == ["energy", "fit", "ingest", "validate"]
+
+
+def test_rerun_redoes_only_the_unfinished_step(interrupted_then_done):
+    f = interrupted_then_done["final"]
+    for step in ("ingest", "energy", "fit", "validate"):
+        assert f"{step}: up to date" in f["stderr"]
+    assert "eer report --runs" in f["stderr"]  # the report is redone
+    out = interrupted_then_done["out"]
+    assert temporaries(out) == []  # what the SIGKILL left was cleaned up
+    assert_no_partial_outputs(out)
+
+
+def test_all_outputs_written_and_exit_status_says_something_failed(interrupted_then_done):
+    f, lay = interrupted_then_done["final"], interrupted_then_done["lay"]
+    assert f["rc"] == 1, f["stderr"]
+    for step in rs.STEPS:
+        for path in rs.step_outputs(step, lay):
+            assert path.exists(), f"{step}: {path} missing"
+    for run_id in GOOD:
+        assert (lay.runs / f"{run_id}.parquet").exists()
+    for run_id in BROKEN:
+        assert not (lay.runs / f"{run_id}.parquet").exists()
+
+
+def test_failed_runs_listed_with_reason_everywhere(interrupted_then_done):
+    f, lay = interrupted_then_done["final"], interrupted_then_done["lay"]
+    summary = f["stdout"]
+    assert "2 read, 2 failed, 2 fitted" in summary
+    assert "broken_trunc.mcap (ingest): truncated MCAP" in summary
+    assert "not_mcap.mcap (ingest):" in summary
+
+    status = pd.read_csv(lay.status_csv, dtype=str, keep_default_na=False)
+    assert list(status.columns) == list(STATUS_COLUMNS)
+    by_id = status.set_index("run_id")
+    for run_id in BROKEN:
+        assert by_id.loc[run_id, "status"] == "failed"
+        assert by_id.loc[run_id, "failed_step"] == "ingest"
+        assert by_id.loc[run_id, "error"]
+    for run_id in GOOD:
+        assert by_id.loc[run_id, "status"] == "ok"
+        assert by_id.loc[run_id, "fit"] == "fit"
+        assert by_id.loc[run_id, "validate"] == "ok"
+
+    ingest_csv = pd.read_csv(lay.runs_csv, dtype={"run_id": str}).set_index("run_id")
+    assert "truncated" in ingest_csv.loc["broken_trunc", "error"]
+
+    metrics = json.loads(lay.metrics_json.read_text("utf-8"))
+    failed = {(x["run_id"], x["step"]): x["reason"] for x in metrics["failed"]}
+    assert set(failed) == {(r, "ingest") for r in BROKEN}
+    assert "truncated MCAP" in failed[("broken_trunc", "ingest")]
+    assert metrics["runs"] == {
+        "inputs": 4,
+        "read": 2,
+        "failed": 2,
+        "fitted": 2,
+        "holdout": 0,
+        "validated": 2,
+    }
+    assert metrics["ok"] is False
+    # headline numbers are plain numbers, within their physical range
+    assert 0 < metrics["efficiency"]["min"] <= metrics["efficiency"]["max"] < 1
+    assert metrics["fit"]["success"] is True
+    for mode in ("replay", "predict"):
+        assert set(metrics["nrmse"][mode]) >= {"x", "p_a", "p_b", "p_t"}
+        assert all(v >= 0 for k, v in metrics["nrmse"][mode].items() if k in "x p_a p_b p_t")
+
+    html = (lay.reports / "index.html").read_text("utf-8")
+    for run_id in BROKEN:
+        assert run_id in html
+
+
+def test_second_run_finds_everything_up_to_date(interrupted_then_done):
+    work, lay = interrupted_then_done["work"], interrupted_then_done["lay"]
+    before = {s: rs.hash_paths(rs.step_outputs(s, lay)) for s in rs.STEPS}
+    p = start(eer_run_cmd(work, "--quiet"), work)
+    stdout, stderr = p.communicate(timeout=TIMEOUT)
+    assert p.returncode == 1  # the broken files are still broken
+    assert stdout == ""  # --quiet: no summary, no progress
+    assert "━" not in stderr and "up to date" not in stderr  # no progress, no step log
+    said = [ln for ln in stderr.splitlines() if ln.startswith("eer run: ")]
+    for run_id in BROKEN:  # ...but every failure is still said, with its reason
+        assert sum(f"{run_id}.mcap (ingest): " in ln for ln in said) == 1
+    after = {s: rs.hash_paths(rs.step_outputs(s, lay)) for s in rs.STEPS}
+    assert before == after
+    for step in ("ingest", "energy", "fit", "validate", "report"):
+        assert rs.up_to_date(step, lay, rs.fingerprint(step, lay, rs.code_hash()))
+
+
+def test_changed_input_invalidates_its_step_and_the_ones_after(tmp_path, interrupted_then_done):
+    lay = interrupted_then_done["lay"]
+    code = rs.code_hash()
+    params = yaml.safe_load(lay.config.read_text("utf-8"))
+    params["validate"]["modes"] = ["replay"]
+    cfg = write_params(tmp_path / "params.yaml", params)
+    changed = rs.Layout(raw=lay.raw, root=lay.root, config=cfg)
+    assert rs.up_to_date("fit", changed, rs.fingerprint("fit", changed, code))
+    assert not rs.up_to_date("validate", changed, rs.fingerprint("validate", changed, code))
+    assert not rs.up_to_date("ingest", lay, rs.fingerprint("ingest", lay, "other code"))
+
+
+def test_step_argv_refuses_unknown_step():
+    with pytest.raises(ValueError, match="unknown step"):
+        rs.step_argv("train", rs.Layout())
