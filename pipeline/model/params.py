@@ -460,6 +460,10 @@ class ParameterSet:
         """A named set if ``spec`` is one of :data:`NAMED_SETS`, else :meth:`load` it."""
         if str(spec) in NAMED_SETS:
             return cls.named(str(spec))
+        if not Path(spec).exists():
+            raise ParameterError(
+                f"{spec}: no such parameter file, and not a named set ({', '.join(NAMED_SETS)})"
+            )
         return cls.load(spec)
 
     @classmethod
