@@ -440,3 +440,52 @@ def test_residual_of_stored_trace_is_its_offset():
     r = residual(t, meas, t, np.sin(t) + 0.1)
     assert np.isnan(r[10])
     np.testing.assert_allclose(np.delete(r, 10), 0.1, atol=1e-12)
+
+
+def test_run_without_stored_traces_is_simulated_from_params(campaign, tmp_path):
+    # the report's one computation: no trace stored, so it simulates with eer validate's
+    # function from the parameter set (here the paper's Table 1 set, saved as a file)
+    from pipeline.model import ParameterSet
+    from pipeline.report.simulation import simulate_traces
+
+    params = tmp_path / "table1.json"
+    ParameterSet.named("yu2021-table1").save(params)
+    run_file = campaign / "runs" / f"{RUNS[0]}.parquet"
+    traces, errors = simulate_traces(run_file, params)
+    assert errors == []
+    assert set(traces) == {"replay", "predict"}
+    measured = pd.read_parquet(run_file)
+    # replay runs on the measured time base; both modes give the run-table signals
+    np.testing.assert_array_equal(traces["replay"]["t"].to_numpy(), measured["t"].to_numpy())
+    for mode, sim in traces.items():
+        assert {"t", "x", "p_a", "p_b", "p_t", "p_s"} <= set(sim.columns), mode
+        assert np.isfinite(sim["p_a"].to_numpy()).all(), mode
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    shutil.copy(run_file, runs)
+    out = tmp_path / "out"
+    assert (
+        main(
+            [
+                "report",
+                "-q",
+                "--runs",
+                str(runs),
+                "--energy",
+                str(tmp_path / "none"),
+                "--params",
+                str(params),
+                "--metrics",
+                str(tmp_path / "none.csv"),
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    html = (out / "index.html").read_text(encoding="utf-8")
+    assert "simulated traces computed by the report from params.json" in html
+    assert "simulation failed" not in html

@@ -131,7 +131,7 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
             ncols,
             width=7.0,
             height=6.4,
-            sharex=True,
+            sharex="col",
             squeeze=False,
             gridspec_kw={"width_ratios": [2.2, 1.0][:ncols]},
         )
@@ -169,9 +169,11 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
     if ncols == 2:
         axes[0, 1].set_title("residual (simulated − measured)", fontsize=8)
         axes[-1, 1].set_xlabel("t [s]")
+        axes[-1, 1].xaxis.set_major_locator(MaxNLocator(5))
     axes[-1, 0].set_xlabel("t [s]")
     fig.align_ylabels(axes[:, 0])
-    fig.tight_layout(rect=(0, 0, 1, 0.965), h_pad=0.4)
+    # fixed margins (tight_layout would cost a third of the figure's time; 36 of them)
+    fig.subplots_adjust(left=0.1, right=0.985, top=0.935, bottom=0.07, hspace=0.12, wspace=0.32)
     return axes
 
 
