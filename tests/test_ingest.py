@@ -132,7 +132,9 @@ def test_parquet_round_trip(tmp_path, reference_run):
     assert b"eer.run" in kv and b"ps6_pb1.0_vt4" in kv[b"eer.run"]
 
 
-def test_read_campaign(raw_dir):
-    runs = read_campaign(raw_dir)
+def test_read_campaign(ingested_campaign):
+    """A folder of ingested Parquet files reads back as the campaign (36 distinct runs)."""
+    runs = read_campaign(ingested_campaign)
     assert len(runs) == 36
     assert len({r.run_id for r in runs}) == 36
+    assert all(r.source.endswith(".mcap") for r in runs)  # provenance survives the store
