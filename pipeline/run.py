@@ -185,6 +185,12 @@ def run_pipeline(
 
     steps = list(steps or rs.STEPS)
     address = scheduler_address(scheduler)
+    if address:  # workers resolve paths on their own machines: give them absolute ones
+        lay = rs.Layout(
+            raw=lay.raw.resolve(),
+            root=lay.root.resolve(),
+            config=lay.config.resolve() if lay.config else None,
+        )
     if lay.raw.exists() and "ingest" in steps and not lay.raw.is_dir() and not lay.raw.is_file():
         raise EERError(f"{lay.raw}: not a file or folder")
     for tmp in rs.remove_temporaries(lay):

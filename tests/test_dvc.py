@@ -1,0 +1,166 @@
+"""The DVC pipeline in a fresh clone: full run, no-op rerun, a fit parameter re-runs
+fit/validate/report only, ``dvc exp run -S fit.<param>=...``.
+
+The clone keeps two runs of the sample campaign and fast fit settings (the fit's
+quality is the calibration tests' business), so the module stays near a minute or
+two on two cores. ``eer`` comes from this checkout's virtual environment.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline import run_steps as rs
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+DVC = str(BIN / "dvc")
+KEEP = ("ps6_pb1.0_vt2", "ps7_pb1.5_vt4")
+FAST_FIT = {
+    "free": {"h_t": {"min": 1.0, "max": 200.0, "log": True}},
+    "decimate": 50,
+    "fd": {"check": False},
+    "multistart": {
+        "n_starts": 1,
+        "n_local": 1,
+        "local_max_nfev": 2,
+        "screen_runs": 1,
+        "screen_cycles": 1,
+    },
+    "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
+    "uncertainty": {"bootstrap": 0},
+    "holdout": "none",
+    "workers": 1,
+}
+STAGES = ("ingest", "energy", "fit", "validate", "report", "summary")
+TIMEOUT = 900  # a hang guard [s], not a speed target
+
+needs_dvc = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="no dvc")
+
+
+def test_dvc_yaml_runs_the_same_command_lines_as_eer_run():
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text("utf-8"))["stages"]
+    assert tuple(stages) == STAGES
+    lay = rs.Layout()
+    for step in STAGES:
+        assert stages[step]["cmd"] == "eer " + shlex.join(rs.step_argv(step, lay)), step
+        outs = [o if isinstance(o, str) else next(iter(o)) for o in stages[step].get("outs", [])]
+        metrics = [next(iter(m)) for m in stages[step].get("metrics", [])]
+        assert sorted(outs + metrics) == sorted(map(str, rs.step_outputs(step, lay))), step
+        deps = set(stages[step]["deps"])
+        assert "pipeline" in deps
+        assert {str(p) for p in rs.step_inputs(step, lay)} <= deps | {str(lay.runs_csv)}
+        assert stages[step].get("params", []) == (
+            [rs.PARAM_SECTIONS[step]] if step in rs.PARAM_SECTIONS else []
+        )
+    assert stages["summary"]["metrics"] == [{"data/metrics.json": {"cache": False}}]
+
+
+def test_dvc_analytics_off_in_repo_config():
+    text = (ROOT / ".dvc" / "config").read_text("utf-8")
+    assert "analytics = false" in text
+
+
+def _env() -> dict:
+    env = {
+        **os.environ,
+        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+        "GIT_AUTHOR_NAME": "test",
+        "GIT_AUTHOR_EMAIL": "test@example.org",
+        "GIT_COMMITTER_NAME": "test",
+        "GIT_COMMITTER_EMAIL": "test@example.org",
+        "DVC_NO_ANALYTICS": "1",
+    }
+    env.pop("EER_SCHEDULER", None)
+    return env
+
+
+def sh(cwd: Path, *cmd: str) -> subprocess.CompletedProcess:
+    res = subprocess.run(cmd, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=TIMEOUT)
+    assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout}\n{res.stderr}"
+    return res
+
+
+def ran(output: str) -> set[str]:
+    return {s for s in STAGES if f"Running stage '{s}'" in output}
+
+
+def skipped(output: str) -> set[str]:
+    return {s for s in STAGES if f"Stage '{s}' didn't change, skipping" in output}
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory):
+    repo = tmp_path_factory.mktemp("dvc") / "repo"
+    sh(ROOT, "git", "clone", "--quiet", str(ROOT), str(repo))
+    raw = repo / "raw_data"
+    for f in raw.rglob("*"):
+        if f.is_file() and f.suffix != ".md" and f.stem not in KEEP:
+            f.unlink()
+    params = yaml.safe_load((repo / "params.yaml").read_text("utf-8"))
+    params["fit"] = FAST_FIT
+    params["validate"] = {**params.get("validate", {}), "workers": 1}
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False), "utf-8")
+    sh(repo, "git", "commit", "--quiet", "-am", "small campaign, fast fit")
+    first = sh(repo, DVC, "repro")
+    second = sh(repo, DVC, "repro")
+    return repo, first.stdout + first.stderr, second.stdout + second.stderr
+
+
+@needs_dvc
+def test_fresh_clone_repro_runs_everything(clone):
+    repo, first, _ = clone
+    assert ran(first) == set(STAGES)
+    for out in (
+        "data/runs/runs.csv",
+        "data/fit/params.json",
+        "data/validate/metrics.csv",
+        "reports/index.html",
+        "reports/report.pdf",
+        "data/metrics.json",
+    ):
+        assert (repo / out).exists(), out
+    metrics = json.loads(sh(repo, DVC, "metrics", "show", "--json").stdout)
+    flat = json.dumps(metrics)
+    assert "efficiency" in flat and "nrmse" in flat and "redchi" in flat
+    assert (repo / "dvc.lock").exists()
+
+
+@needs_dvc
+def test_second_repro_does_nothing(clone):
+    repo, _, second = clone
+    assert ran(second) == set()
+    assert "Data and pipelines are up to date" in second
+    assert "Data and pipelines are up to date" in sh(repo, DVC, "status").stdout
+
+
+@needs_dvc
+def test_fit_parameter_reruns_fit_validate_report_only(clone):
+    repo, _, _ = clone
+    params_file = repo / "params.yaml"
+    original = params_file.read_text("utf-8")
+    params = yaml.safe_load(original)
+    params["fit"]["local"]["max_nfev"] = 31
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False), "utf-8")
+    status = sh(repo, DVC, "status", "--json").stdout
+    assert set(json.loads(status)) == {"fit"}  # the only stage whose own deps changed
+    params_file.write_text(original, "utf-8")
+
+    # dvc exp run -S changes params.yaml and reproduces what depends on it
+    exp = sh(repo, DVC, "exp", "run", "-S", "fit.local.max_nfev=32")
+    out = exp.stdout + exp.stderr
+    assert ran(out) == {"fit", "validate", "report", "summary"}
+    assert skipped(out) == {"ingest", "energy"}
+    shown = sh(repo, DVC, "exp", "show", "--json").stdout
+    assert "max_nfev" in shown and "32" in shown
+    config = json.loads((repo / "data/fit/params.json").read_text("utf-8"))["config"]
+    assert "32" in json.dumps(config)
