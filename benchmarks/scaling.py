@@ -41,7 +41,8 @@ def make_campaign(folder: Path, n: int, source: Path = ROOT / "raw_data") -> Pat
     originals = sorted(source.glob("*.mcap"))
     runs = None
     for i in range(n):
-        k, src = divmod(i, len(originals))
+        k, j = divmod(i, len(originals))
+        src = originals[j]
         if k == 0:
             (folder / src.name).write_bytes(src.read_bytes())
             continue
@@ -54,8 +55,19 @@ def make_campaign(folder: Path, n: int, source: Path = ROOT / "raw_data") -> Pat
     return folder
 
 
-def time_campaign(work: Path, n: int, workers: int | None, scheduler: str | None) -> dict:
-    raw = make_campaign(work / f"raw{n}", n)
+def subset(all_runs: Path, folder: Path, n: int) -> Path:
+    """A folder of links to the first ``n`` runs of ``all_runs`` (the campaign first)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    files = sorted(all_runs.glob("*.mcap"), key=lambda f: ("_c" in f.stem, f.stem))[:n]
+    for f in files:
+        (folder / f.name).symlink_to(f)
+    return folder
+
+
+def time_campaign(
+    work: Path, all_runs: Path, n: int, workers: int | None, scheduler: str | None
+) -> dict:
+    raw = subset(all_runs, work / f"raw{n}", n)
     config = work / "params.yaml"
     config.write_text("validate:\n  modes: [replay, predict]\n", "utf-8")
     lay = Layout(raw=raw, root=work / f"out{n}", config=config)
@@ -82,8 +94,11 @@ def main(argv=None) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     rows = []
     with tempfile.TemporaryDirectory(prefix="eer-scaling-") as tmp:
+        t0 = time.perf_counter()
+        all_runs = make_campaign(Path(tmp) / "all", max(sizes))
+        print(f"  wrote {max(sizes)} runs in {time.perf_counter() - t0:.1f} s (not timed below)")
         for n in sizes:
-            t = time_campaign(Path(tmp), n, args.workers, args.scheduler)
+            t = time_campaign(Path(tmp), all_runs, n, args.workers, args.scheduler)
             rows.append((n, t))
             print(f"  {n} runs: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()), flush=True)
     base = sum(rows[0][1].values()) / rows[0][0]

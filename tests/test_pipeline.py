@@ -305,3 +305,84 @@ def test_changed_input_invalidates_its_step_and_the_ones_after(tmp_path, interru
 def test_step_argv_refuses_unknown_step():
     with pytest.raises(ValueError, match="unknown step"):
         rs.step_argv("train", rs.Layout())
+
+
+def test_summary_lists_failures_of_every_step(tmp_path):
+    """Failures recorded by the ingest, energy, fit and validation outputs all reach
+    metrics.json and the status table, once each, with their reasons."""
+    from pipeline.run_summary import collect, write_outputs
+
+    lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None)
+    lay.runs.mkdir(parents=True)
+    pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c", "bad"],
+            "source": ["raw/a.mcap", "raw/b.mcap", "raw/c.mcap", "raw/bad.mcap"],
+            "status": ["ok", "ok", "ok", "failed"],
+            "error": ["", "", "", "raw/bad.mcap: not an MCAP file"],
+        }
+    ).to_csv(lay.runs_csv, index=False)
+    lay.energy.mkdir(parents=True)
+    pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c", "bad"],
+            "recovery": [True, True, False, True],
+            "efficiency": [0.3, 0.4, 0.0, float("nan")],
+            "status": ["ok", "ok", "ok", "failed"],
+            "message": ["", "", "", "failed to ingest"],
+        }
+    ).to_csv(lay.energy / "energy_runs.csv", index=False)
+    lay.params.parent.mkdir(parents=True)
+    lay.params.write_text(
+        json.dumps(
+            {
+                "fit": {"success": True, "chisqr": 10.0, "redchi": 1.1, "nfev": 12, "nvarys": 2},
+                "runs": {"fit": ["a"], "holdout": ["c"]},
+                "failed_runs": [{"run_id": "b", "reason": "b: model stalled"}],
+            }
+        ),
+        "utf-8",
+    )
+    lay.validate.mkdir(parents=True)
+    pd.DataFrame(
+        {
+            "run_id": ["a", "a", "c", "c"],
+            "mode": ["replay", "predict"] * 2,
+            "split": ["fit", "fit", "holdout", "holdout"],
+            "nrmse_x": [0.01, 0.02, 0.03, float("nan")],
+            "nrmse_p_a": [0.01, 0.02, 0.03, float("nan")],
+            "nrmse_p_b": [0.01, 0.02, 0.03, float("nan")],
+            "nrmse_p_t": [0.01, 0.02, 0.03, float("nan")],
+            "status": ["ok", "ok", "ok", "failed"],
+            "error": ["", "", "", "c: solver stalled at t=1.2 s"],
+        }
+    ).to_csv(lay.metrics_csv, index=False)
+
+    out = collect(lay)
+    write_outputs(lay, out)
+    doc = json.loads(lay.metrics_json.read_text("utf-8"))
+    failed = {(f["run_id"], f["step"]): f["reason"] for f in doc["failed"]}
+    assert failed == {
+        ("bad", "ingest"): "raw/bad.mcap: not an MCAP file",  # listed once, not again by energy
+        ("b", "fit"): "b: model stalled",
+        ("c", "validate (predict)"): "c: solver stalled at t=1.2 s",
+    }
+    assert doc["runs"] == {
+        "inputs": 4,
+        "read": 3,
+        "failed": 3,
+        "fitted": 1,
+        "holdout": 1,
+        "validated": 2,
+    }
+    assert doc["efficiency"] == {"n_runs": 2, "min": 0.3, "max": 0.4, "mean": pytest.approx(0.35)}
+    assert doc["nrmse"]["replay"]["x"] == pytest.approx(0.02)  # mean of a and c
+    assert doc["nrmse"]["predict"]["x"] == pytest.approx(0.02)  # c's failed row left out
+    status = pd.read_csv(lay.status_csv, dtype=str, keep_default_na=False).set_index("run_id")
+    assert status.loc["a", "status"] == "ok"
+    assert status.loc[["bad", "b", "c"], "failed_step"].tolist() == [
+        "ingest",
+        "fit",
+        "validate (predict)",
+    ]
+    assert status.loc["c", "fit"] == "holdout"
