@@ -26,7 +26,7 @@ import pytest
 from PIL import Image
 
 from pipeline.cli import main
-from pipeline.report.sections import anchor
+from pipeline.report.campaign import anchor
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
@@ -383,7 +383,7 @@ def test_missing_inputs_give_notes_not_a_crash(campaign, tmp_path):
 
 
 def test_quality_notes_report_gaps_dropped_and_saturated_samples():
-    from pipeline.report.sections import quality_notes
+    from pipeline.report.run_page import quality_notes
 
     p_amb = 101_000.0
     data = pd.DataFrame(
@@ -414,7 +414,7 @@ def test_quality_notes_report_gaps_dropped_and_saturated_samples():
 
 
 def test_factorial_grid_places_values_and_marks_holdout():
-    from pipeline.report.sections import factorial_grid
+    from pipeline.report.campaign import factorial_grid
 
     op = pd.DataFrame(
         {

@@ -69,11 +69,13 @@ def build_context(
     """
     from pipeline import __version__
     from pipeline.parallel import map_runs
+    from pipeline.report import campaign as cmp
+    from pipeline.report import run_page
     from pipeline.report import sections as sec
 
-    metas = sec.run_metas(inputs)
-    op = sec.operating_points(inputs, metas)
-    split = sec.splits(inputs)
+    metas = cmp.run_metas(inputs)
+    op = cmp.operating_points(inputs, metas)
+    split = cmp.splits(inputs)
     sim_dir = Path(sim_dir) if sim_dir else inputs.metrics_path.parent / "sim"
     summary = sec.summary_section(inputs, metas, op, __version__)
     op_rows = {r["run_id"]: r for r in op.to_dict("records")}
@@ -82,7 +84,7 @@ def build_context(
         for rid in op_rows
     ]
     runs = map_runs(
-        sec.run_section_task,
+        run_page.run_section_task,
         tasks,
         workers=workers,
         scheduler=scheduler,

@@ -15,138 +15,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.errors import EERError
 from pipeline.report import figures as fg
+from pipeline.report.campaign import (
+    FACTORS,
+    METRIC_SIGNALS,
+    date_range,
+    factorial_grid,
+    is_missing,
+    levels_text,
+    params_runs,
+    splits,
+    truthy,
+)
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
-from pipeline.report.traces import MODES, read_measured, read_run_meta, read_simulated
-from pipeline.sensors import PRESSURE, PRESSURE_COLUMNS
-
-#: Signals with validation metrics (``nrmse_<signal>`` in metrics.csv).
-METRIC_SIGNALS = ("x", "p_a", "p_b", "p_t")
-#: A pressure sample within this distance of the sensor's full scale counts as
-#: saturated [Pa] (0.2 % of the 1 MPa range: well inside the 1 % accuracy, so a
-#: reading there is the sensor's end stop rather than a real value).
-SATURATION_MARGIN_PA = 2.0e3
-#: Factor columns of the campaign's factorial.
-FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l")
-
-
-def anchor(run_id: str) -> str:
-    """HTML id of a run's section (letters, digits, ``_`` and ``-`` only)."""
-    return "run-" + re.sub(r"[^A-Za-z0-9_-]", "-", run_id)
-
-
-def _records(frame: pd.DataFrame | None, run_id: str) -> list[dict]:
-    if frame is None:
-        return []
-    return frame[frame["run_id"] == run_id].to_dict("records")
-
-
-def _truthy(value) -> bool:
-    if isinstance(value, str):
-        return value.strip().lower() in ("true", "1", "yes")
-    return bool(value) if not _nan(value) else False
-
-
-def _nan(value) -> bool:
-    try:
-        return bool(pd.isna(value))
-    except (TypeError, ValueError):
-        return False
-
-
-# --------------------------------------------------------------------------- campaign
-
-
-def operating_points(inputs: ReportInputs, metas: dict[str, dict]) -> pd.DataFrame:
-    """Return ``run_id`` with the factorial's factors and ``recovery``, one row per run.
-
-    From ``runs.csv``, else ``energy_runs.csv``, else the run files' metadata.
-    """
-    cols = [*FACTORS, "load_mass_kg", "recovery"]
-    rows = []
-    for run_id in inputs.run_ids():
-        row = {"run_id": run_id}
-        sources = [
-            *_records(inputs.runs, run_id),
-            *_records(inputs.energy_runs, run_id),
-            metas.get(run_id, {}),
-        ]
-        for col in cols:
-            for src in sources:
-                if col in src and not _nan(src[col]) and src[col] != "":
-                    row[col] = src[col]
-                    break
-        rows.append(row)
-    op = pd.DataFrame(rows, columns=["run_id", *cols])
-    for col in cols[:-1]:
-        op[col] = pd.to_numeric(op[col], errors="coerce")
-    op["recovery"] = op["recovery"].map(lambda v: _truthy(v) if not _nan(v) else True)
-    return op
-
-
-def run_metas(inputs: ReportInputs) -> dict[str, dict]:
-    """``eer.run`` metadata of every stored run file (footers only), by run id."""
-    metas = {}
-    for path in sorted(inputs.runs_dir.glob("*.parquet")):
-        try:
-            meta, ingest = read_run_meta(path)
-        except (OSError, ValueError):
-            continue
-        meta = dict(meta)
-        meta["_ingest"] = ingest
-        metas[str(meta.get("run_id") or path.stem)] = meta
-    return metas
-
-
-def splits(inputs: ReportInputs) -> dict[str, str]:
-    """``fit`` or ``holdout`` per run id (metrics.csv first, then params.json)."""
-    out: dict[str, str] = {}
-    fit_runs, holdout_runs = _params_runs(inputs.params)
-    for r in fit_runs:
-        out[r] = "fit"
-    for r in holdout_runs:
-        out[r] = "holdout"
-    if inputs.metrics is not None and "split" in inputs.metrics:
-        for r, s in zip(inputs.metrics["run_id"], inputs.metrics["split"], strict=True):
-            if isinstance(s, str):
-                out[r] = s
-    return out
-
-
-def _params_runs(params: dict | None) -> tuple[list[str], list[str]]:
-    """Runs used by the fit and runs held out, from ``params.json`` (either may be empty)."""
-    if not params:
-        return [], []
-    runs = params.get("runs")
-    holdout = params.get("holdout") or []
-    fit: list = []
-    if isinstance(runs, dict):
-        fit = runs.get("fit") or runs.get("used") or runs.get("run_ids") or []
-        holdout = runs.get("holdout") or holdout
-    elif isinstance(runs, list):
-        fit = runs
-    if isinstance(holdout, dict):
-        holdout = holdout.get("run_ids") or holdout.get("runs") or []
-    return (
-        [str(r.get("run_id", r)) if isinstance(r, dict) else str(r) for r in fit],
-        [str(r) for r in holdout] if isinstance(holdout, list) else [],
-    )
-
-
-def _levels(values) -> str:
-    vals = sorted({float(v) for v in values if is_number(v)})
-    return ", ".join(f"{v:g}" for v in vals) or MISSING
-
-
-def _date_range(metas: dict[str, dict]) -> tuple[str, str]:
-    dates = sorted(str(m["date"]) for m in metas.values() if m.get("date"))
-    if not dates:
-        return MISSING, MISSING
-    first, last = dates[0][:10], dates[-1][:10]
-    return (first if first == last else f"{first} to {last}"), dates[-1]
-
+from pipeline.report.traces import MODES
 
 # --------------------------------------------------------------------------- summary
 
@@ -160,7 +43,8 @@ def failed_runs(inputs: ReportInputs) -> Table:
             error = row.get("error")
             if status not in ("ok", "nan", "") or (isinstance(error, str) and error.strip()):
                 table.add(
-                    [row["run_id"], "ingest", text(error) if not _nan(error) else status], "failed"
+                    [row["run_id"], "ingest", text(error) if not is_missing(error) else status],
+                    "failed",
                 )
     params = inputs.params or {}
     failed = (
@@ -183,7 +67,7 @@ def failed_runs(inputs: ReportInputs) -> Table:
             )
         else:
             table.add([str(item), "fit", MISSING], "failed")
-    if params.get("fit") and not _truthy(params["fit"].get("success", True)):
+    if params.get("fit") and not truthy(params["fit"].get("success", True)):
         table.add(
             ["(all)", "fit", str(params["fit"].get("message", "fit did not succeed"))], "failed"
         )
@@ -248,7 +132,7 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
     """Campaign, rig, software, dates, what was fitted on what, headline numbers."""
     from pipeline import __version__
 
-    dates, last = _date_range(metas)
+    dates, last = date_range(metas)
     sources = []
     if inputs.runs is not None and "source" in inputs.runs:
         sources = [str(s) for s in inputs.runs["source"].dropna()]
@@ -263,9 +147,9 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
             f"{campaign}: {len(op)} runs"
             + (f" ({n_failed} failed to read)" if n_failed else "")
             + ", supply "
-            f"{_levels(op['supply_pressure_bar'])} bar × critical "
-            f"{_levels(op['critical_pressure_bar'])} bar × tank "
-            f"{_levels(op['tank_volume_l'])} L, load {_levels(op['load_mass_kg'])} kg",
+            f"{levels_text(op['supply_pressure_bar'])} bar × critical "
+            f"{levels_text(op['critical_pressure_bar'])} bar × tank "
+            f"{levels_text(op['tank_volume_l'])} L, load {levels_text(op['load_mass_kg'])} kg",
         ),
         ("Rig", ", ".join(rigs) or MISSING),
         ("Recorded", dates),
@@ -279,7 +163,7 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
             ),
         ),
     ]
-    fit_runs, holdout_runs = _params_runs(inputs.params)
+    fit_runs, holdout_runs = params_runs(inputs.params)
     split = splits(inputs)
     n_fit = len(fit_runs) or sum(1 for s in split.values() if s == "fit")
     n_hold = len(holdout_runs) or sum(1 for s in split.values() if s == "holdout")
@@ -323,9 +207,7 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
             if k in fit
         ]
         parts.append(
-            "success"
-            if _truthy(fit.get("success"))
-            else f"NOT successful: {fit.get('message', '')}"
+            "success" if truthy(fit.get("success")) else f"NOT successful: {fit.get('message', '')}"
         )
         headline.append(("Fit quality", ", ".join(parts)))
     return {
@@ -533,7 +415,7 @@ def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
                     num(r.get("supply_pressure_bar"), "g"),
                     num(r.get("critical_pressure_bar"), "g"),
                     num(r.get("tank_volume_l"), "g"),
-                    text(_truthy(r.get("recovery", True))),
+                    text(truthy(r.get("recovery", True))),
                     num(r.get("n_cycles"), ".0f"),
                     num(r.get("t_3cycles_s"), ".3f"),
                     num(r.get("cycles_to_setting"), ".0f"),
@@ -583,11 +465,11 @@ def paper_table(pt: pd.DataFrame) -> Table:
                 num(paper, ".4g") if is_number(paper) else text(paper),
                 num_u(ours, r.get("ours_u"), ".4g") if is_number(ours) else text(ours),
                 text(r.get("unit")),
-                MISSING if _nan(agrees) else text(_truthy(agrees)),
+                MISSING if is_missing(agrees) else text(truthy(agrees)),
                 text(r.get("where_ours_differ")),
                 text(r.get("paper_source")),
             ],
-            "differs" if not _nan(agrees) and not _truthy(agrees) else "",
+            "differs" if not is_missing(agrees) and not truthy(agrees) else "",
         )
     return table
 
@@ -680,31 +562,6 @@ def _tank_figure(cycles: pd.DataFrame, op: pd.DataFrame) -> str | None:
 
 
 # --------------------------------------------------------------------------- validation
-
-
-def factorial_grid(op: pd.DataFrame, values: pd.Series, split: dict[str, str]):
-    """Arrange per-run values over the factorial: rows ``p_s / p_b``, columns ``V_t``.
-
-    Returns
-    -------
-    (DataFrame, DataFrame)
-        Values and a holdout mask of the same shape.
-    """
-    o = op.dropna(subset=list(FACTORS))
-    rows = sorted(
-        {(a, b) for a, b in zip(o["supply_pressure_bar"], o["critical_pressure_bar"], strict=True)}
-    )
-    cols = sorted(o["tank_volume_l"].unique())
-    index = [f"{a:g} / {b:g}" for a, b in rows]
-    grid = pd.DataFrame(np.nan, index=index, columns=[f"{c:g}" for c in cols])
-    mask = pd.DataFrame(False, index=index, columns=grid.columns)
-    for r in o.to_dict("records"):
-        i = rows.index((r["supply_pressure_bar"], r["critical_pressure_bar"]))
-        j = cols.index(r["tank_volume_l"])
-        if r["run_id"] in values.index:
-            grid.iat[i, j] = values[r["run_id"]]
-        mask.iat[i, j] = split.get(r["run_id"]) == "holdout"
-    return grid, mask
 
 
 def _heatmap_figure(
@@ -801,202 +658,6 @@ def _timing_figure(inputs: ReportInputs, m: pd.DataFrame) -> str | None:
     return fg.png_data_uri(fig)
 
 
-# --------------------------------------------------------------------------- runs
-
-
-def quality_notes(data: pd.DataFrame | None, meta: dict, runs_row: dict) -> list[str]:
-    """Data-quality notes of a run: gaps, dropped samples, saturated sensors, warnings.
-
-    Parameters
-    ----------
-    data : DataFrame or None
-        Measured run table (pressures absolute [Pa]).
-    meta : dict
-        ``eer.run`` metadata, with the ``eer.ingest`` record under ``_ingest``.
-    runs_row : dict
-        The run's row of ``runs.csv`` (may be empty).
-    """
-    notes = []
-    ingest = meta.get("_ingest") or {}
-    gaps = ingest.get("gaps") or []
-    for g in gaps[:12]:
-        if isinstance(g, dict):
-            notes.append(
-                f"gap in {g.get('channel', '?')}: {num(g.get('t_start'), '.3f')} s to "
-                f"{num(g.get('t_end'), '.3f')} s ({g.get('n_missing', '?')} samples)"
-            )
-        else:
-            notes.append(f"gap: {g}")
-    if len(gaps) > 12:
-        notes.append(f"… and {len(gaps) - 12} more gaps")
-    for w in ingest.get("warnings") or []:
-        notes.append(f"warning: {w}")
-    if not ingest:
-        for key in ("gaps", "warnings"):
-            val = runs_row.get(key)
-            if isinstance(val, str) and val.strip() and val.strip() not in ("0", "[]"):
-                notes.append(f"{key}: {val}")
-    if data is not None:
-        p_amb = float(meta.get("ambient_pressure_pa") or 101325.0)
-        for col in (*PRESSURE_COLUMNS, "x", "force", "q_supply", "q_tank"):
-            if col not in data:
-                continue
-            values = data[col].to_numpy(float)
-            n_nan = int(np.isnan(values).sum())
-            if n_nan and not gaps:
-                notes.append(f"{col}: {n_nan} missing samples")
-            if col in PRESSURE_COLUMNS:
-                top = p_amb + PRESSURE.high - SATURATION_MARGIN_PA
-                n_sat = int((values >= top).sum())
-                if n_sat:
-                    notes.append(
-                        f"{col}: {n_sat} samples at the sensor's full scale "
-                        f"({PRESSURE.high / 1e5:g} bar g), saturated"
-                    )
-    return notes
-
-
-def _metrics_table(rows: list[dict]) -> Table | None:
-    if not rows:
-        return None
-    table = Table(
-        [
-            "mode",
-            "split",
-            *[f"{s} [%]" for s in METRIC_SIGNALS],
-            *[f"cyc {s} [%]" for s in METRIC_SIGNALS],
-            "t3 err [%]",
-            "cycles sim/exp",
-            "p_t end err [bar]",
-            "η exp/sim [%]",
-        ]
-    )
-    for r in sorted(rows, key=lambda r: MODES.index(r["mode"]) if r["mode"] in MODES else 9):
-        table.add(
-            [
-                str(r["mode"]),
-                str(r.get("split", MISSING)),
-                *[num(r.get(f"nrmse_{s}"), ".2f", 100.0) for s in METRIC_SIGNALS],
-                *[num(r.get(f"nrmse_cyc_{s}"), ".2f", 100.0) for s in METRIC_SIGNALS],
-                num(r.get("t_3cycles_err_pct"), "+.2f"),
-                f"{num(r.get('cycles_to_setting_sim'), '.0f')} / "
-                f"{num(r.get('cycles_to_setting_exp'), '.0f')}",
-                num(r.get("p_t_end_err_bar"), "+.3f"),
-                f"{num(r.get('efficiency_exp'), '.1f', 100.0)} / "
-                f"{num(r.get('efficiency_sim'), '.1f', 100.0)}",
-            ]
-        )
-    return table
-
-
-def run_section(
-    inputs: ReportInputs,
-    run_id: str,
-    op_row: dict,
-    meta: dict,
-    split: str | None,
-    sim_dir: Path,
-    simulate: bool = False,
-) -> dict:
-    """One run: operating point, traces vs simulation with residuals, metrics, data quality.
-
-    Parameters
-    ----------
-    inputs : ReportInputs
-        The stored results.
-    run_id : str
-        The run.
-    op_row : dict
-        Its operating point (see :func:`operating_points`).
-    meta : dict
-        Its ``eer.run`` metadata (with ``_ingest``).
-    split : str or None
-        ``fit``, ``holdout`` or None.
-    sim_dir : Path
-        Folder of stored simulated traces.
-    simulate : bool
-        When no trace is stored and ``params.json`` exists, simulate the run
-        (:mod:`pipeline.report.simulation`).
-    """
-    runs_row = (_records(inputs.runs, run_id) or [{}])[0]
-    notes: list[str] = []
-    status = str(runs_row.get("status", "ok") or "ok")
-    error = runs_row.get("error")
-    path = inputs.runs_dir / f"{run_id}.parquet"
-    measured = None
-    if path.is_file():
-        try:
-            measured = read_measured(path, run_id)
-        except (OSError, ValueError) as exc:
-            notes.append(f"run table not readable: {path}: {exc}")
-    elif status.lower() == "ok" and not isinstance(error, str):
-        notes.append(f"no run table: {path} does not exist")
-    if isinstance(error, str) and error.strip():
-        notes.append(f"ingest: {error}")
-    simulated = read_simulated(sim_dir, run_id) if measured is not None else {}
-    if measured is not None and not simulated:
-        if simulate and inputs.params is not None:
-            from pipeline.report.simulation import simulate_traces
-
-            try:
-                simulated, errors = simulate_traces(path, inputs.params_path)
-            except EERError as exc:
-                simulated, errors = {}, [f"simulation not possible: {exc}"]
-            notes.extend(errors)
-            if simulated:
-                notes.append(
-                    "simulated traces computed by the report from params.json "
-                    "(eer validate stored none)"
-                )
-        else:
-            notes.append("no simulated traces for this run; measured signals only")
-    fig_uri = None
-    if measured is not None:
-        axes = fg.plot_run_traces(measured.data, simulated, measured.ambient_pressure_pa)
-        fig_uri = fg.png_data_uri(axes.flat[0].figure)
-    er = (_records(inputs.energy_runs, run_id) or [{}])[0]
-    eff = num_u(er.get("efficiency"), er.get("efficiency_u"), ".1f", 100.0)
-    facts = [
-        ("supply", f"{num(op_row.get('supply_pressure_bar'), 'g')} bar"),
-        ("critical", f"{num(op_row.get('critical_pressure_bar'), 'g')} bar"),
-        ("tank", f"{num(op_row.get('tank_volume_l'), 'g')} L"),
-        ("load", f"{num(op_row.get('load_mass_kg'), 'g')} kg"),
-        ("recovery", text(bool(op_row.get("recovery", True)))),
-        ("split", split or MISSING),
-        ("date", str(meta.get("date") or runs_row.get("date") or MISSING)),
-        ("cycles", num(er.get("n_cycles", runs_row.get("n_cycles")), ".0f")),
-        ("η", eff + " %" if eff != MISSING else eff),
-    ]
-    if meta.get("notes"):
-        facts.append(("notes", str(meta["notes"])))
-    mrows = _records(inputs.metrics, run_id)
-    headline = ""
-    replay = [r for r in mrows if r.get("mode") == "replay"]
-    if replay:
-        headline = "replay NRMSE " + ", ".join(
-            f"{s} {num(replay[0].get(f'nrmse_{s}'), '.2f', 100.0)} %" for s in METRIC_SIGNALS
-        )
-    return {
-        "run_id": run_id,
-        "anchor": anchor(run_id),
-        "failed": measured is None,
-        "facts": facts,
-        "fig_uri": fig_uri,
-        "metrics": _metrics_table(mrows),
-        "quality": quality_notes(measured.data if measured else None, meta, runs_row),
-        "notes": notes,
-        "headline": headline,
-        "source": str(
-            runs_row.get("source") or (measured.ingest.get("source") if measured else "") or ""
-        ),
-    }
-
-
-def run_section_task(task: tuple) -> dict:
-    """:func:`run_section` of one argument tuple (picklable, for ``pipeline.parallel``)."""
-    return run_section(*task)
-
-
 # --------------------------------------------------------------------------- methods
 
 
@@ -1019,20 +680,3 @@ def methods_section(docs_dir: Path | None, out_dir: Path | None) -> dict:
 
 def _relpath(path: Path, start: Path) -> str:
     return os.path.relpath(path.resolve(), start.resolve())
-
-
-__all__ = [
-    "anchor",
-    "energy_section",
-    "factorial_grid",
-    "failed_runs",
-    "methods_section",
-    "operating_points",
-    "parameters_section",
-    "quality_notes",
-    "run_metas",
-    "run_section",
-    "run_section_task",
-    "summary_section",
-    "validation_section",
-]
