@@ -341,3 +341,14 @@ def test_replay_of_a_recorded_run(table1):
     assert (sim_c.x_max > 0.199).all()
     # the tank is charged in the cycles the bench charged it
     assert df.p_t.iloc[-1] > 3.0 * BAR
+
+
+def test_predict_on_a_given_grid_fills_it(table1):
+    # the calibration's PREDICT mode compares on the measured grid: every row is filled,
+    # with the valves off once the bench's run has ended
+    t = np.arange(6000) * 1e-3
+    sim = Simulator(OperatingPoint(6.0, 1.0, 2.0), table1, t=t)
+    y = sim.run()
+    assert y.shape == (6000, len(SIGNAL_NAMES))
+    assert np.isfinite(y).all()
+    assert not y[-100:, 8:].any()

@@ -87,7 +87,9 @@ class Simulator:
     t : array_like, optional
         Output (= controller tick) times [s], increasing. Default: 1 kHz from 0,
         up to the schedule's last event + 0.2 s (REPLAY) or ``max_duration_s``
-        (PREDICT, trimmed to where the controlled run ends).
+        (PREDICT, trimmed to where the controlled run ends). A given ``t`` is
+        always filled completely (PREDICT: valves off after the run's end), so
+        :meth:`run` returns ``len(t)`` rows.
     names : iterable of str, optional
         Parameters a vector passed to :meth:`run` holds, in order (default: all).
     cycles : int, optional
@@ -129,6 +131,7 @@ class Simulator:
         self._g = op.vector()
         self._k = self.controller.vector()
         dt = self.controller.tick_s
+        self.stop_at_end = t is None and valves is None
         if t is None:
             t_end = (
                 valves.t_end + self.controller.tail_s
@@ -187,6 +190,7 @@ class Simulator:
             self.atol,
             1e-5,
             self.record_states,
+            self.stop_at_end,
         )
         return Result(
             self.t[:n_used], out, states if self.record_states else None, int(status), stats
@@ -200,7 +204,7 @@ class Simulator:
         failure the rows from the failure on are NaN (REPLAY keeps the shape).
         """
         res = self.run_result(values)
-        if self.mode == 1 and res.signals.shape[0] < self.t.size:
+        if not self.stop_at_end and res.signals.shape[0] < self.t.size:
             full = np.full((self.t.size, len(SIGNAL_NAMES)), np.nan)
             full[: res.signals.shape[0]] = res.signals
             full[res.signals.shape[0] - 1 :] = np.nan

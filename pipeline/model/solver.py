@@ -250,7 +250,9 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
 
 
 @njit(cache=True)
-def run_kernel(P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states):
+def run_kernel(
+    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end
+):
     """Simulate the rig on the tick grid ``tk``.
 
     Parameters
@@ -273,6 +275,9 @@ def run_kernel(P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, re
         First trial step [s].
     record_states : bool
         Also return the full state at every tick (else a 1-row array).
+    stop_at_end : bool
+        PREDICT: end the output when the bench's run ends (all valves off plus
+        the tail); False fills the whole grid ``tk`` (valves off after the end).
 
     Returns
     -------
@@ -432,7 +437,7 @@ def run_kernel(P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, re
                         cycle += 1
                         cmd[0], cmd[1], cmd[2] = 0.0, 1.0, 0.0
             elif phase == PH_STOP:
-                if t >= t_stop + K[K_TAIL] - 1e-9:
+                if stop_at_end and t >= t_stop + K[K_TAIL] - 1e-9:
                     n_used = k + 1
                     for j in range(3):
                         out[k, 8 + j] = cmd[j]
@@ -447,7 +452,7 @@ def run_kernel(P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, re
                     if abs(pend_t[j] - tk[kk]) < 1e-9:
                         pend_t[j] = tk[kk]
         if k == n_t - 1:
-            if mode == 0 and phase != PH_STOP:
+            if mode == 0 and stop_at_end and phase != PH_STOP:
                 status = STATUS_MAX_DURATION
             break
 
