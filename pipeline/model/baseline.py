@@ -19,10 +19,12 @@ from pipeline.model import physics
 from pipeline.model.control import ValveSchedule
 from pipeline.model.layout import (
     G_L,
+    G_M,
     I_D_V1,
     I_D_V2,
     I_D_V3,
     N_STATE,
+    Y_EIMPACT,
     Y_V,
     Y_X,
 )
@@ -148,6 +150,7 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
                 y = sol.y[:, -1].copy()
                 tc = sol.t[-1]
                 if sol.status == 1:  # an end stop: stop the piston there (inelastic)
+                    y[Y_EIMPACT] += 0.5 * G[G_M] * y[Y_V] ** 2
                     y[Y_X] = length if sol.t_events[0].size else 0.0
                     y[Y_V] = 0.0
                 elif sol.status != 0:

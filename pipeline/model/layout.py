@@ -192,6 +192,7 @@ STATE_NAMES = (
     "W_gas",  # integral of the work done by the gas on the piston [J]
     "E_fric",  # integral of the friction dissipation [J]
     "m_tank_in",  # integral of the check-valve mass flow into the tank [kg]
+    "E_impact",  # kinetic energy dissipated in the end-stop impacts [J]
 )
 (
     Y_X,
@@ -214,7 +215,8 @@ STATE_NAMES = (
     Y_WGAS,
     Y_EFRIC,
     Y_MTANK,
-) = range(20)
+    Y_EIMPACT,
+) = range(21)
 N_STATE = len(STATE_NAMES)
 #: the states the step-size control acts on (the integrals follow along)
 N_CONTROLLED = 12

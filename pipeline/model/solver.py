@@ -17,6 +17,7 @@ from numba import njit
 
 from pipeline.model.layout import (
     G_L,
+    G_M,
     G_P_AMB,
     G_P_CRIT,
     G_P_SET,
@@ -49,6 +50,7 @@ from pipeline.model.layout import (
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_STEP_UNDERFLOW,
+    Y_EIMPACT,
     Y_PA,
     Y_PB,
     Y_PE,
@@ -227,6 +229,7 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
             y[i] = ynew[i]
         stats[0] += 1
         if hit != 0:
+            y[Y_EIMPACT] += 0.5 * G[G_M] * y[Y_V] * y[Y_V]
             y[Y_X] = length if hit > 0 else 0.0
             y[Y_V] = 0.0
             rhs(y, valves, P, G, k1, aux)
