@@ -209,6 +209,8 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
         parts.append(
             "success" if truthy(fit.get("success")) else f"NOT successful: {fit.get('message', '')}"
         )
+        if fit.get("status") not in (None, "success"):
+            parts.append(f"status {fit['status']}")
         headline.append(("Fit quality", ", ".join(parts)))
     return {
         "items": items,
