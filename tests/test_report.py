@@ -489,3 +489,20 @@ def test_run_without_stored_traces_is_simulated_from_params(campaign, tmp_path):
     html = (out / "index.html").read_text(encoding="utf-8")
     assert "simulated traces computed by the report from params.json" in html
     assert "simulation failed" not in html
+
+
+def test_unusable_inputs_are_named_in_notes(tmp_path):
+    from pipeline.report.inputs import load_inputs
+
+    (tmp_path / "energy").mkdir()
+    (tmp_path / "energy" / "energy_runs.csv").write_text("run_id,E_rec_J\na,1\n")
+    (tmp_path / "params.json").write_text("{not json")
+    (tmp_path / "metrics.csv").write_text("run_id,nrmse_x\na,0.1\n")
+    inputs = load_inputs(
+        tmp_path / "runs", tmp_path / "energy", tmp_path / "params.json", tmp_path / "metrics.csv"
+    )
+    assert inputs.energy_runs is None and inputs.params is None and inputs.metrics is None
+    assert any("energy_runs.csv lacks column(s) efficiency" in n for n in inputs.notes["energy"])
+    assert any("params.json" in n and "not usable" in n for n in inputs.notes["parameters"])
+    assert any("metrics.csv lacks column(s) mode" in n for n in inputs.notes["validation"])
+    assert inputs.run_ids() == []
