@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import ModelError, ParameterError
+from pipeline.ingest.run import COLUMNS as RUN_COLUMNS  # the ingest's run-table contract
 from pipeline.model import (
     NAMED_SETS,
     ControllerSettings,
@@ -34,20 +35,6 @@ MASS_RTOL = 1e-4
 ENERGY_RTOL = 1e-4
 REPLAY_ATOL_P = 1e-6
 REPLAY_ATOL_X = 1e-9
-RUN_COLUMNS = [
-    "t",
-    "p_a",
-    "p_b",
-    "p_t",
-    "p_s",
-    "x",
-    "force",
-    "q_supply",
-    "q_tank",
-    "val1",
-    "val2",
-    "val3",
-]
 BAR = 1e5
 
 
@@ -90,7 +77,7 @@ def _gas_masses(states, sim, P):
 def test_run_table_columns_and_grid(run_6_1_4):
     _, res = run_6_1_4
     df = res.frame()
-    assert list(df.columns) == RUN_COLUMNS
+    assert tuple(df.columns) == tuple(RUN_COLUMNS)
     assert np.allclose(np.diff(df["t"]), 1e-3)
     assert df[["val1", "val2", "val3"]].dtypes.eq(bool).all()
     assert np.isfinite(df.drop(columns=["val1", "val2", "val3"]).to_numpy()).all()

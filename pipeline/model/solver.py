@@ -253,6 +253,15 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
 
 
 @njit(cache=True)
+def _end_wait_over(waited, p_drive, setting, K):
+    """At an end position: dwell over, and the driving chamber (gauge [Pa]) at its
+    fraction of the setting or the wait timed out."""
+    return waited >= K[K_DWELL] - 1e-9 and (
+        p_drive >= K[K_WAIT_FRAC] * setting or waited >= K[K_WAIT_TIMEOUT] - 1e-9
+    )
+
+
+@njit(cache=True)
 def run_kernel(
     P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end
 ):
@@ -386,10 +395,7 @@ def run_kernel(
                     phase = PH_EXT_DWELL
                     t_mark = t
             if phase == PH_EXT_DWELL:
-                waited = t - t_mark
-                if waited >= K[K_DWELL] - 1e-9 and (
-                    pa_g >= K[K_WAIT_FRAC] * setting or waited >= K[K_WAIT_TIMEOUT] - 1e-9
-                ):
+                if _end_wait_over(t - t_mark, pa_g, setting, K):
                     phase = PH_RETRACT
                     t_stroke = t
                     cmd[1], cmd[2] = 0.0, 1.0
@@ -419,10 +425,7 @@ def run_kernel(
                     phase = PH_RET_DWELL
                     t_mark = t
             elif phase == PH_RET_DWELL:
-                waited = t - t_mark
-                if waited >= K[K_DWELL] - 1e-9 and (
-                    pb_g >= K[K_WAIT_FRAC] * setting or waited >= K[K_WAIT_TIMEOUT] - 1e-9
-                ):
+                if _end_wait_over(t - t_mark, pb_g, setting, K):
                     if n_cycles > 0:
                         stop = cycle >= n_cycles
                     elif not recovery:
