@@ -237,7 +237,8 @@ def run_pipeline(
                 raise
             except Exception as exc:  # a bug in one step must not lose the others' outputs
                 _reraise_if_signalled()
-                rc, errors[step] = 1, f"crashed: {type(exc).__name__}: {exc}"
+                kind = "failed" if isinstance(exc, OSError) else "crashed"  # OSError: I/O, network
+                rc, errors[step] = 1, f"{kind}: {type(exc).__name__}: {exc}"
                 print(f"eer {step}: {errors[step]}", file=sys.stderr)
             _reraise_if_signalled()  # a step that swallowed the interrupt is not finished
             status = max(status, 1 if rc else 0)
