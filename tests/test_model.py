@@ -353,3 +353,26 @@ def test_predict_on_a_given_grid_fills_it(table1):
     assert y.shape == (6000, len(SIGNAL_NAMES))
     assert np.isfinite(y).all()
     assert not y[-100:, 8:].any()
+
+
+#: the logged pressures are rounded to 0.001 bar (100 Pa), so a threshold crossing of
+#: the low-passed p_s - p_t can fall one or two ticks from the bench's own decision
+CONTROLLER_MAX_MISMATCH = 3  # samples per run
+
+
+def test_controller_reproduces_the_bench_valve_logs():
+    """The model's controller, fed the recorded signals, commands what the bench logged."""
+    import glob
+
+    from pipeline import read_run
+    from pipeline.model import controller_commands
+
+    files = sorted(glob.glob("raw_data/*.mcap"))
+    assert len(files) == 36
+    for f in files:
+        run = read_run(f)
+        cmd, n_end = controller_commands(run.data, OperatingPoint.from_meta(run.meta))
+        logged = run.data[["val1", "val2", "val3"]].to_numpy()
+        assert n_end == len(run.data), f  # the run ends on the same sample
+        mismatch = int((cmd != logged).any(axis=1).sum())
+        assert mismatch <= CONTROLLER_MAX_MISMATCH, (f, mismatch)

@@ -12,6 +12,8 @@ Public API
     Thresholds of the bench controller (PREDICT mode).
 ``ValveSchedule``
     ``ValveSchedule.from_table(run.data)``: logged valve events (REPLAY mode).
+``controller_commands(run.data, op)``
+    The bench controller run on measured signals (reproduces the logged valves).
 ``simulate(op, params, *, valves=None, cycles=None, controller=None, t=None, rtol, atol)``
     The run table (columns of docs/contracts.md) as a DataFrame.
 ``Simulator``
@@ -33,7 +35,7 @@ Equations, units and deviations from the paper: ``docs/model.md``.
 
 from __future__ import annotations
 
-from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.control import ControllerSettings, ValveSchedule, controller_commands
 from pipeline.model.layout import PARAM_NAMES, SIGNAL_NAMES, STATE_NAMES
 from pipeline.model.operating import OperatingPoint
 from pipeline.model.params import NAMED_SETS, Parameter, ParameterSet
@@ -51,5 +53,6 @@ __all__ = [
     "Result",
     "Simulator",
     "ValveSchedule",
+    "controller_commands",
     "simulate",
 ]

@@ -119,3 +119,46 @@ class ValveSchedule:
     def t_end(self) -> float:
         """Time of the last event [s]."""
         return float(self.t[-1])
+
+
+def controller_commands(data, op, controller: ControllerSettings | None = None):
+    """Run the bench controller on measured signals, e.g. a recorded run table.
+
+    What the model's PREDICT mode does at every tick, applied to the bench's own
+    measurements: on the sample campaign it reproduces the logged valve events
+    (see tests/test_model.py and docs/model.md).
+
+    Parameters
+    ----------
+    data : pandas.DataFrame
+        Run table (columns t, x, p_a, p_b, p_s, p_t) [SI, absolute pressures];
+        NaN samples hold the last valid value.
+    op : OperatingPoint
+        Settings of the run.
+    controller : ControllerSettings, optional
+        Thresholds (default: the bench's).
+
+    Returns
+    -------
+    commands : ndarray
+        (n, 3) bool, val1..val3 commanded after each sample.
+    n_end : int
+        Samples until the controller ended the run (all valves off plus the tail).
+    """
+    from pipeline.model.solver import run_controller
+
+    k = (controller or ControllerSettings()).vector()
+    cols = [
+        np.ascontiguousarray(data[c].to_numpy(dtype=np.float64))
+        for c in ("t", "x", "p_a", "p_b", "p_s", "p_t")
+    ]
+    cmd, n_end = run_controller(
+        *cols,
+        float(op.ambient_pressure_pa),
+        float(op.supply_pressure_bar) * 1e5,
+        float(op.critical_pressure_bar) * 1e5,
+        bool(op.recovery),
+        k,
+        0,
+    )
+    return cmd > 0.5, int(n_end)
