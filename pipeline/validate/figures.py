@@ -62,7 +62,7 @@ def plot_overlay(measured, sims: dict, axes=None, title: str = ""):
 
 
 def save_overlays(runs, params, folder, modes, solver=None, controller=None) -> list[Path]:
-    """Simulate and plot each run (``<folder>/<run_id>.png/.svg``); returns the files."""
+    """Simulate and plot each run (``<folder>/<run_id>.png`` and ``.svg``); returns the files."""
     from pipeline.plotting import new_figure, save_figure
     from pipeline.validate.core import simulate_run
 
@@ -71,5 +71,6 @@ def save_overlays(runs, params, folder, modes, solver=None, controller=None) -> 
         sims = {m: simulate_run(run, params, m, solver, controller) for m in modes}
         fig, axes = new_figure(5, 1, width=9.0, height=11.0, sharex=True)
         plot_overlay(run.data, sims, axes, title=run.meta.run_id)
-        written += save_figure(fig, Path(folder) / run.meta.run_id)
+        # run ids hold dots (ps5_pb0.5_vt2): give save_figure a suffix to replace
+        written += save_figure(fig, Path(folder) / f"{run.meta.run_id}.overlay")
     return written
