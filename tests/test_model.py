@@ -126,6 +126,24 @@ def test_mechanical_energy_bookkeeping(run_6_1_4):
     )
 
 
+def test_flow_sensors_lag_but_keep_the_mass(run_6_1_4, table1):
+    # the lagged readings integrate to the same air mass as the flows themselves
+    # (the run ends at rest 0.2 s = 10 tau after the last flow); with tau = 0 they are the flows
+    sim, res = run_6_1_4
+    st = res.states
+    dt = 1e-3
+    assert res.signals[:, 6].sum() * dt == pytest.approx(st[-1, 12], rel=1e-2)
+    assert res.signals[:, 7].sum() * dt == pytest.approx(st[-1, 19], rel=1e-2)
+    ideal = Simulator(
+        sim.op, table1.with_values({"tau_qs": 0.0, "tau_qt": 0.0}), record_states=True
+    )
+    r0 = ideal.run_result()
+    q_reg = np.gradient(r0.states[:, 12], r0.t)
+    assert np.corrcoef(q_reg, r0.signals[:, 6])[0, 1] > 0.99
+    # the lag delays the reading: the lagged supply flow peaks later than the ideal one
+    assert np.argmax(res.signals[:, 6]) > np.argmax(r0.signals[:, 6])
+
+
 def test_force_sensor_at_rest_reads_rod_side_pressure_force(run_6_1_4):
     # held retracted: force = -(p_b - p_amb) A_b (the stop carries the pneumatic force)
     sim, res = run_6_1_4

@@ -151,3 +151,34 @@ def test_discharge_cools_like_eq5():
     dp, dT = gas_rates(p, T, V, 0.0, -1e-3, -c_p * T * 1e-3, 0.0, R, KAPPA, False)
     assert dT == pytest.approx(R * (-1e-3) * T / (c_v * m), rel=1e-9)
     assert math.isfinite(dp) and dp < 0
+
+
+def test_sensor_lag():
+    from pipeline.model.physics import sensor_lag
+
+    dy = np.zeros(2)
+    # first order: d(q_m)/dt = (q - q_m)/tau = (1e-2 - 0)/0.5 = 0.02 kg/s^2, reading is the state
+    assert sensor_lag(1e-2, 0.0, 0.5, dy, 1) == 0.0
+    assert dy[1] == pytest.approx(0.02, rel=EXACT_RTOL)
+    # tau = 0: an ideal sensor reads the flow itself
+    assert sensor_lag(1e-2, 0.0, 0.0, dy, 0) == 1e-2
+    assert dy[0] == 0.0
+
+
+def test_compiled_functions_share_one_cache_stamp():
+    # numba checks only a function's own file; the model's locators key every compiled
+    # function on all model sources, so an edit of layout.py or physics.py recompiles solver.py
+    from numba.core.registry import CPUDispatcher
+
+    from pipeline.model import _jitcache, physics, solver
+
+    stamp = _jitcache.model_source_stamp()
+    n = 0
+    for mod in (physics, solver):
+        for obj in vars(mod).values():
+            if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
+                locator = obj._cache._impl._locator
+                assert type(locator).__name__.startswith("Model"), obj
+                assert locator.get_source_stamp() == stamp
+                n += 1
+    assert n >= 10

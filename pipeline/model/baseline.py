@@ -40,6 +40,7 @@ _PHYSICS_FUNCS = (
     "gas_rates",
     "chamber_volumes",
     "tank_wall_area",
+    "sensor_lag",
     "rhs",
 )
 

@@ -65,6 +65,8 @@ PARAM_NAMES = (
     "d_v2",
     "d_v3",
     "dp_reg",
+    "tau_qs",
+    "tau_qt",
 )
 _P = {name: i for i, name in enumerate(PARAM_NAMES)}
 I_R = _P["R"]
@@ -104,6 +106,8 @@ I_D_V1 = _P["d_v1"]
 I_D_V2 = _P["d_v2"]
 I_D_V3 = _P["d_v3"]
 I_DP_REG = _P["dp_reg"]
+I_TAU_QS = _P["tau_qs"]
+I_TAU_QT = _P["tau_qt"]
 N_PARAMS = len(PARAM_NAMES)
 
 #: Operating-point vector G.
@@ -193,6 +197,8 @@ STATE_NAMES = (
     "E_fric",  # integral of the friction dissipation [J]
     "m_tank_in",  # integral of the check-valve mass flow into the tank [kg]
     "E_impact",  # kinetic energy dissipated in the end-stop impacts [J]
+    "q_supply_meas",  # supply flow sensor reading (first-order lag) [kg/s]
+    "q_tank_meas",  # tank flow sensor reading (first-order lag) [kg/s]
 )
 (
     Y_X,
@@ -216,7 +222,9 @@ STATE_NAMES = (
     Y_EFRIC,
     Y_MTANK,
     Y_EIMPACT,
-) = range(21)
+    Y_QS_MEAS,
+    Y_QT_MEAS,
+) = range(23)
 N_STATE = len(STATE_NAMES)
 #: the states the step-size control acts on (the integrals follow along)
 N_CONTROLLED = 12

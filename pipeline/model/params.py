@@ -395,6 +395,26 @@ def _table1_parameters() -> dict[str, Parameter]:
             5e4,
             True,
         ),
+        Parameter(
+            "tau_qs",
+            0.02,
+            "s",
+            ENG + ": response of a thermal mass-flow sensor (tens of ms)",
+            "time constant of the supply flow sensor (first-order lag; 0 = ideal)",
+            0.0,
+            0.5,
+            True,
+        ),
+        Parameter(
+            "tau_qt",
+            0.02,
+            "s",
+            ENG + ": response of a thermal mass-flow sensor (tens of ms)",
+            "time constant of the tank flow sensor (first-order lag; 0 = ideal)",
+            0.0,
+            0.5,
+            True,
+        ),
     ]
     out = {q.name: q for q in p}
     assert tuple(out) == PARAM_NAMES, "params.py and layout.PARAM_NAMES disagree"

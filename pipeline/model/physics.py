@@ -15,6 +15,7 @@ import math
 
 from numba import njit
 
+from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
 from pipeline.model.layout import (
     G_A_A,
     G_A_B,
@@ -49,6 +50,8 @@ from pipeline.model.layout import (
     I_R_LAM,
     I_S_E,
     I_S_S,
+    I_TAU_QS,
+    I_TAU_QT,
     I_U_E,
     I_U_S,
     I_U_TANH,
@@ -75,6 +78,8 @@ from pipeline.model.layout import (
     Y_PE,
     Y_PS,
     Y_PT,
+    Y_QS_MEAS,
+    Y_QT_MEAS,
     Y_QWALL,
     Y_TA,
     Y_TB,
@@ -91,13 +96,15 @@ RHO0 = 1.185
 T0 = 293.15
 
 #: aux vector written by :func:`rhs` (outputs of the sensors and flows)
-AUX_Q_SUPPLY = 0  # regulator -> supply line [kg/s]
-AUX_Q_TANK = 1  # check valve -> tank [kg/s]
+AUX_Q_SUPPLY = 0  # supply flow sensor: regulator -> supply line, lagged [kg/s]
+AUX_Q_TANK = 1  # tank flow sensor: check valve -> tank, lagged [kg/s]
 AUX_FORCE = 2  # force sensor [N]
 AUX_F_PNEU = 3  # pneumatic force on the piston [N]
 AUX_F_FRIC = 4  # friction force [N]
 AUX_ACC = 5  # piston acceleration [m/s^2]
-N_AUX = 6
+AUX_Q_REG = 6  # regulator mass flow itself (before the sensor's lag) [kg/s]
+AUX_Q_ET = 7  # check-valve mass flow itself [kg/s]
+N_AUX = 8
 
 
 @njit(cache=True)
@@ -313,6 +320,26 @@ def tank_wall_area(v_t, k_st):
 
 
 @njit(cache=True)
+def sensor_lag(q, q_meas, tau, dy, index):
+    """First-order sensor lag: writes d(q_meas)/dt into ``dy[index]``, returns the reading.
+
+    Parameters
+    ----------
+    q : float
+        True flow [kg/s].
+    q_meas : float
+        Lag state [kg/s].
+    tau : float
+        Time constant [s]; 0 means an ideal sensor (reads ``q``).
+    """
+    if tau > 0.0:
+        dy[index] = (q - q_meas) / tau
+        return q_meas
+    dy[index] = 0.0
+    return q
+
+
+@njit(cache=True)
 def rhs(y, valves, P, G, dy, aux):
     """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
 
@@ -327,7 +354,8 @@ def rhs(y, valves, P, G, dy, aux):
     dy : ndarray
         Output: state derivative.
     aux : ndarray
-        Output: q_supply, q_tank [kg/s], force, F_pneu, F_fric [N], acceleration [m/s^2].
+        Output: q_supply, q_tank as the sensors read them [kg/s], force, F_pneu,
+        F_fric [N], acceleration [m/s^2], the regulator and check-valve flows [kg/s].
     """
     r_gas = P[I_R]
     kappa = P[I_KAPPA]
@@ -438,8 +466,13 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_EFRIC] = f_fric * v
     dy[Y_MTANK] = q_et
 
-    aux[AUX_Q_SUPPLY] = q_reg
-    aux[AUX_Q_TANK] = q_et
+    # flow sensors: first-order lags (time constants tau_qs, tau_qt; 0 = ideal)
+    q_s_meas = sensor_lag(q_reg, y[Y_QS_MEAS], P[I_TAU_QS], dy, Y_QS_MEAS)
+    q_t_meas = sensor_lag(q_et, y[Y_QT_MEAS], P[I_TAU_QT], dy, Y_QT_MEAS)
+    aux[AUX_Q_SUPPLY] = q_s_meas
+    aux[AUX_Q_TANK] = q_t_meas
+    aux[AUX_Q_REG] = q_reg
+    aux[AUX_Q_ET] = q_et
     # the force sensor carries what the rod transmits to the load: M a plus the stop reaction
     aux[AUX_FORCE] = f_pneu - f_fric
     aux[AUX_F_PNEU] = f_pneu

@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
+from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
 from pipeline.model.layout import (
     G_L,
     G_M,
