@@ -462,7 +462,7 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
     return out, n_end
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # threads (dask, joblib) can run simulations in parallel
 def run_kernel(
     P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end
 ):
