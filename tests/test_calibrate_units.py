@@ -159,3 +159,22 @@ def test_failed_fit_is_never_written(tmp_path):
     out.write_text(json.dumps({"fit": {"status": "failed"}, "parameters": {}}))
     with pytest.raises(FitError, match="not a successful fit"):
         read_fit_record(out)
+
+
+def test_eer_fit_failure_exits_1_and_writes_nothing(tmp_path, capsys):
+    import shutil
+    from pathlib import Path
+
+    from pipeline.cli import main
+
+    raw = Path(__file__).resolve().parents[1] / "raw_data"
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    shutil.copy(raw / "ps5_pb1.5_vt2.mcap", runs)
+    out = tmp_path / "fit" / "params.json"
+    args = ["fit", "--runs", str(runs), "--out", str(out), "--quiet", "--workers", "1"]
+    assert main([*args, "--holdout", "ps5_pb1.5_vt2"]) == 1
+    assert "no run left to fit" in capsys.readouterr().err
+    assert main([*args, "--holdout", "ps9_pb9.9_vt9"]) == 1
+    assert "not in the campaign" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.glob("fit/*"))

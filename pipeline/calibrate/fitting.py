@@ -369,8 +369,9 @@ def fit_campaign(
             costs.append(c)
             multistart_log.append({"start": v.tolist(), "screen_cost": c})
         say(f"global: screened {len(cands)} starts on {len(screen_items)} runs")
-        best = np.argsort(costs)[: max(1, int(ms.get("n_local", 1)))]
-        local_best, local_cost = start, np.inf
+        # n_local = 0: no local fits on the screen runs, the best screened start goes on
+        best = np.argsort(costs)[: int(ms.get("n_local", 1))]
+        local_best, local_cost = cands[int(np.argmin(costs))], np.inf
         for i in best:
             if not np.isfinite(costs[i]):
                 continue
