@@ -12,7 +12,7 @@ not depend on the number of runs, so it grows like the replay column.
 Prints seconds per step, seconds per run and the per-run cost relative to the 36-run
 campaign timed in the same process (1.0 = linear growth).
 
-    python benchmarks/scaling.py [--sizes 36,72,144] [--workers N] [--scheduler ADDR]
+    python benchmarks/scaling.py [--sizes 36,72,144] [--workers N] [--scheduler ADDR] [--repeat N]
 """
 
 from __future__ import annotations
@@ -65,8 +65,9 @@ def subset(all_runs: Path, folder: Path, n: int) -> Path:
 
 
 def time_campaign(
-    work: Path, all_runs: Path, n: int, workers: int | None, scheduler: str | None
+    work: Path, all_runs: Path, n: int, workers: int | None, scheduler: str | None, repeat: int
 ) -> dict:
+    """Seconds of each step on the first ``n`` runs (the best of ``repeat``)."""
     raw = subset(all_runs, work / f"raw{n}", n)
     config = work / "params.yaml"
     config.write_text("validate:\n  modes: [replay, predict]\n", "utf-8")
@@ -75,13 +76,16 @@ def time_campaign(
     ParameterSet.named().save(lay.params)
     times = {}
     for step in STEPS:
-        t0 = time.perf_counter()
-        status, done, _ = run_pipeline(
-            lay, [step], workers=workers, scheduler=scheduler, quiet=True, force=True
-        )
-        times[step] = time.perf_counter() - t0
-        if done.get(step) != "ran" or status:
-            raise SystemExit(f"{step} on {n} runs: {done.get(step)} (exit {status})")
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            status, done, _ = run_pipeline(
+                lay, [step], workers=workers, scheduler=scheduler, quiet=True, force=True
+            )
+            best = min(best, time.perf_counter() - t0)
+            if done.get(step) != "ran" or status:
+                raise SystemExit(f"{step} on {n} runs: {done.get(step)} (exit {status})")
+        times[step] = best
     return times
 
 
@@ -90,6 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="36,72,144", help="numbers of runs (default 36,72,144)")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    ap.add_argument("--repeat", type=int, default=1, help="best of N timings per step")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     rows = []
@@ -98,7 +103,7 @@ def main(argv=None) -> int:
         all_runs = make_campaign(Path(tmp) / "all", max(sizes))
         print(f"  wrote {max(sizes)} runs in {time.perf_counter() - t0:.1f} s (not timed below)")
         for n in sizes:
-            t = time_campaign(Path(tmp), all_runs, n, args.workers, args.scheduler)
+            t = time_campaign(Path(tmp), all_runs, n, args.workers, args.scheduler, args.repeat)
             rows.append((n, t))
             print(f"  {n} runs: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()), flush=True)
     base = sum(rows[0][1].values()) / rows[0][0]

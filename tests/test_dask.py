@@ -98,3 +98,36 @@ def test_failed_file_reported_the_same_way(both):
     for lay in (local, remote):
         text = lay.status_csv.read_text("utf-8")
         assert "empty," in text and "failed,ingest" in text
+
+
+def test_fit_residual_simulations_on_the_cluster_equal_the_local_ones(both):
+    """The Dask drop-in for the fit's evaluator gives the local evaluator's arrays."""
+    import numpy as np
+
+    from pipeline.calibrate.problem import Evaluator, prepare_run
+    from pipeline.dask_evaluator import DaskEvaluator
+    from pipeline.ingest import load_table
+
+    local, *_, cluster = both
+    runs = [load_table(local.runs / f"{name}.parquet") for name in RUNS[:2]]
+    items = [prepare_run(r, ("x", "p_a", "p_b", "p_t"), 20) for r in runs]
+    base = ParameterSet.named()
+    names = ["h_t", "A_et"]
+    start = np.array([base.values()[n] for n in names])
+    vectors = [start, start * np.array([1.5, 0.8])]
+    solver = {"rtol": 1e-7, "atol": 1e-9}
+    with Evaluator(items, base, names, solver, 1) as ev:
+        expected = ev.simulate(vectors)
+    with distributed.Client(cluster) as client:
+        with DaskEvaluator(items, base, names, solver, client=client) as dev:
+            got = dev.simulate(vectors)
+            again = dev.simulate(vectors[:1], runs=[1])  # simulators reused on the workers
+    assert any("simulate_remote" in p for p in cluster.scheduler.task_prefixes), list(
+        cluster.scheduler.task_prefixes
+    )
+    for k in range(len(vectors)):
+        for j in range(len(items)):
+            assert isinstance(expected[k][j], np.ndarray), expected[k][j]
+            assert np.array_equal(got[k][j], expected[k][j], equal_nan=True)
+    assert np.array_equal(again[0][0], expected[0][1], equal_nan=True)
+    assert dev.n_sim == len(vectors) * len(items) + 1
