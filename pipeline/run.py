@@ -226,6 +226,7 @@ def run_pipeline(
             if not quiet:
                 print(f"eer run: [{i}/{len(work)}] eer {' '.join(argv)}", file=sys.stderr)
             rs.clear_stamp(step, lay)
+            rs.remove_outputs(step, lay)
             t0 = time.perf_counter()
             try:
                 rc = _call_step(argv)

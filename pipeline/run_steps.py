@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -269,6 +270,16 @@ def up_to_date(step: str, lay: Layout, fp: dict) -> bool:
 
 def clear_stamp(step: str, lay: Layout) -> None:
     stamp_path(step, lay).unlink(missing_ok=True)
+
+
+def remove_outputs(step: str, lay: Layout) -> None:
+    """Delete the outputs of ``step`` before it runs again (as DVC does), so a step that
+    now fails cannot leave an earlier run's result for the next steps to use."""
+    for path in step_outputs(step, lay):
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def remove_temporaries(lay: Layout) -> list[Path]:

@@ -386,3 +386,21 @@ def test_summary_lists_failures_of_every_step(tmp_path):
         "validate (predict)",
     ]
     assert status.loc["c", "fit"] == "holdout"
+
+
+def test_failed_step_leaves_no_stale_output_for_the_next(tmp_path):
+    """A fit that fails now must not leave an earlier params.json to the validation."""
+    from pipeline.run import run_pipeline
+
+    lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None)
+    lay.runs.mkdir(parents=True)
+    lay.runs_csv.write_text("run_id,source,status,error\n", "utf-8")  # no run to fit
+    lay.params.parent.mkdir(parents=True)
+    lay.params.write_text('{"parameters": {}}', "utf-8")  # left by an earlier run
+    status, done, outcome = run_pipeline(lay, ["fit", "validate", "summary"], quiet=True)
+    assert status == 1
+    assert done == {"fit": "failed", "validate": "skipped", "summary": "ran"}
+    assert not lay.params.exists()
+    steps = {f["step"]: f["reason"] for f in outcome.metrics["failed"]}
+    assert str(lay.runs) in steps["fit"]  # the fit's own message, naming the folder
+    assert "params.json missing" in steps["validate"]
