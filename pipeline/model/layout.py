@@ -226,8 +226,10 @@ STATE_NAMES = (
     Y_QT_MEAS,
 ) = range(23)
 N_STATE = len(STATE_NAMES)
-#: the states the step-size control acts on (the integrals follow along)
-N_CONTROLLED = 12
+#: the states the step-size control acts on: the 12 physical states and the two
+#: flow-sensor lags (the bookkeeping integrals follow along)
+CONTROLLED = (*range(12), 21, 22)
+N_CONTROLLED = len(CONTROLLED)
 
 #: Output row: the run-table columns after ``t``.
 SIGNAL_NAMES = (
@@ -256,3 +258,4 @@ STATUS_TEXT = {
     STATUS_STEP_UNDERFLOW: "step size underflow (solver stalled)",
     STATUS_NONFINITE: "non-finite state",
 }
+assert STATE_NAMES[21] == "q_supply_meas" and STATE_NAMES[22] == "q_tank_meas"

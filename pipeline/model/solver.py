@@ -17,6 +17,7 @@ from numba import njit
 
 from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
 from pipeline.model.layout import (
+    CONTROLLED,
     G_L,
     G_M,
     G_P_AMB,
@@ -57,6 +58,8 @@ from pipeline.model.layout import (
     Y_PE,
     Y_PS,
     Y_PT,
+    Y_QS_MEAS,
+    Y_QT_MEAS,
     Y_TA,
     Y_TB,
     Y_TE,
@@ -99,7 +102,7 @@ X_STOP_TOL = 1e-9
 
 @njit(cache=True)
 def state_scale(G):
-    """Per-state scale that multiplies ``atol`` (m, m/s, Pa, K)."""
+    """Per-state scale that multiplies ``atol`` (m, m/s, Pa, K, kg/s)."""
     s = np.ones(N_STATE)
     s[Y_X] = G[G_L]
     s[Y_V] = 1.0
@@ -107,6 +110,8 @@ def state_scale(G):
         s[i] = 1.0e5
     for i in (Y_TA, Y_TB, Y_TT, Y_TE, Y_TS):
         s[i] = 300.0
+    s[Y_QS_MEAS] = 0.01
+    s[Y_QT_MEAS] = 0.01
     return s
 
 
@@ -165,7 +170,7 @@ def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
 @njit(cache=True)
 def _error_norm(y, ynew, err, rtol, atol_vec):
     acc = 0.0
-    for i in range(N_CONTROLLED):
+    for i in CONTROLLED:
         sc = atol_vec[i] + rtol * max(abs(y[i]), abs(ynew[i]))
         e = err[i] / sc
         acc += e * e
@@ -242,7 +247,7 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
             y[Y_X] = length
         elif y[Y_X] < 0.0:
             y[Y_X] = 0.0
-        for i in range(N_CONTROLLED):
+        for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return h, STATUS_NONFINITE
         fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
