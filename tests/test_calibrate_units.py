@@ -178,3 +178,20 @@ def test_eer_fit_failure_exits_1_and_writes_nothing(tmp_path, capsys):
     assert main([*args, "--holdout", "ps9_pb9.9_vt9"]) == 1
     assert "not in the campaign" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob("fit/*"))
+
+
+def test_errors_do_not_depend_on_parameter_units():
+    """Rescaling a parameter (m^2 vs mm^2) rescales its stderr and nothing else."""
+    rng = np.random.default_rng(4)
+    n_runs, n = 8, 300
+    t = np.tile(np.linspace(0, 1, n), n_runs)
+    jac = np.column_stack([np.sin(3 * t), t**2, np.ones_like(t)])
+    r = rng.normal(0, 1, t.size) + np.repeat(rng.normal(0, 0.5, n_runs), n)
+    series = np.repeat(np.arange(n_runs), n)
+    args = (series, [f"r{i}:y" for i in range(n_runs)], np.arange(n_runs), 100)
+    u1 = uncertainty.estimate(jac, r, *args, seed=5)
+    scale = np.array([1e5, 1e-3, 1.0])  # parameter k in units 1/scale_k
+    u2 = uncertainty.estimate(jac * scale, r, *args, seed=5)
+    for a, b in ((u1.stderr_ess, u2.stderr_ess), (u1.stderr_bootstrap, u2.stderr_bootstrap)):
+        assert np.allclose(a, b * scale, rtol=1e-6)
+    assert np.allclose(u1.correlation, u2.correlation, atol=1e-9)

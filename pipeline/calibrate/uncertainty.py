@@ -73,10 +73,21 @@ class Uncertainty:
 
 
 def _safe_inv(a: np.ndarray) -> np.ndarray:
+    """Inverse of a normal matrix, equilibrated first.
+
+    Parameters in their own units span many decades (areas ~1e-5 m^2, forces ~1e2 N), so
+    J^T J is scaled by D = diag(1/sqrt(diag)) before inverting: the result does not
+    depend on the parameters' units (a plain pseudo-inverse would drop the directions of
+    the large-valued parameters as "singular").
+    """
+    d = np.diag(a).copy()
+    d = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+    scaled = a * np.outer(d, d)
     try:
-        return np.linalg.inv(a)
+        inv = np.linalg.inv(scaled)
     except np.linalg.LinAlgError:
-        return np.linalg.pinv(a)
+        inv = np.linalg.pinv(scaled)
+    return inv * np.outer(d, d)
 
 
 def _std_from_cov(cov: np.ndarray) -> np.ndarray:
@@ -158,7 +169,7 @@ def estimate(
             counts = np.bincount(rng.integers(0, runs.size, runs.size), minlength=runs.size)
             a = np.tensordot(counts, a_run, axes=1)
             g = counts @ g_run
-            steps.append(-np.linalg.lstsq(a, g, rcond=None)[0])
+            steps.append(-_safe_inv(a) @ g)
         steps = np.array(steps)
         cov_boot = np.cov(steps, rowvar=False).reshape(p, p)
         se_boot = np.sqrt(np.clip(np.diag(cov_boot), 0, None))
