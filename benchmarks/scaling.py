@@ -65,10 +65,12 @@ def subset(all_runs: Path, folder: Path, n: int) -> Path:
 
 
 def time_campaign(
-    work: Path, all_runs: Path, n: int, workers: int | None, scheduler: str | None, repeat: int
+    work: Path, all_runs: Path, n: int, workers: int | None, scheduler: str | None
 ) -> dict:
-    """Seconds of each step on the first ``n`` runs (the best of ``repeat``)."""
-    raw = subset(all_runs, work / f"raw{n}", n)
+    """Seconds of each step on the first ``n`` runs."""
+    raw = work / f"raw{n}"
+    if not raw.exists():
+        subset(all_runs, raw, n)
     config = work / "params.yaml"
     config.write_text("validate:\n  modes: [replay, predict]\n", "utf-8")
     lay = Layout(raw=raw, root=work / f"out{n}", config=config)
@@ -76,16 +78,13 @@ def time_campaign(
     ParameterSet.named().save(lay.params)
     times = {}
     for step in STEPS:
-        best = float("inf")
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            status, done, _ = run_pipeline(
-                lay, [step], workers=workers, scheduler=scheduler, quiet=True, force=True
-            )
-            best = min(best, time.perf_counter() - t0)
-            if done.get(step) != "ran" or status:
-                raise SystemExit(f"{step} on {n} runs: {done.get(step)} (exit {status})")
-        times[step] = best
+        t0 = time.perf_counter()
+        status, done, _ = run_pipeline(
+            lay, [step], workers=workers, scheduler=scheduler, quiet=True, force=True
+        )
+        times[step] = time.perf_counter() - t0
+        if done.get(step) != "ran" or status:
+            raise SystemExit(f"{step} on {n} runs: {done.get(step)} (exit {status})")
     return times
 
 
@@ -94,18 +93,29 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="36,72,144", help="numbers of runs (default 36,72,144)")
     ap.add_argument("--workers", type=int, default=None, help="local worker processes")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    ap.add_argument("--repeat", type=int, default=1, help="best of N timings per step")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=2,
+        help="best of N timings per step, sizes in alternating order",
+    )
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
-    rows = []
     with tempfile.TemporaryDirectory(prefix="eer-scaling-") as tmp:
         t0 = time.perf_counter()
         all_runs = make_campaign(Path(tmp) / "all", max(sizes))
         print(f"  wrote {max(sizes)} runs in {time.perf_counter() - t0:.1f} s (not timed below)")
-        for n in sizes:
-            t = time_campaign(Path(tmp), all_runs, n, args.workers, args.scheduler, args.repeat)
-            rows.append((n, t))
-            print(f"  {n} runs: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()), flush=True)
+        best: dict[int, dict] = {}
+        for rep in range(args.repeat):
+            # alternate the order so a machine that gets busier or quieter does not
+            # favour one size; keep the best time of each step
+            for n in sizes if rep % 2 == 0 else sizes[::-1]:
+                t = time_campaign(Path(tmp), all_runs, n, args.workers, args.scheduler)
+                best[n] = {k: min(v, best.get(n, {}).get(k, v)) for k, v in t.items()}
+                print(
+                    f"  {n} runs: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items()), flush=True
+                )
+        rows = [(n, best[n]) for n in sizes]
     base = sum(rows[0][1].values()) / rows[0][0]
     where = args.scheduler or f"local, workers={args.workers or 'cores'}"
     print(

@@ -88,9 +88,29 @@ def map_runs(
                 results[i] = fn(item)
                 advance()
             return results
-        with ProcessPoolExecutor(max_workers=min(workers, len(items))) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+        try:
             futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
                 advance()
+        except BaseException:
+            _abandon(pool)  # Ctrl-C / SIGTERM: do not wait for the rest of the queue
+            raise
+        pool.shutdown(wait=True)
     return results
+
+
+def _abandon(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and stop the workers (they clean up their own
+    temporary files: the atomic writes remove them when interrupted)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=2.0)  # compiled code sees the signal only when it returns
+        if proc.is_alive():
+            proc.kill()  # a temporary file it leaves is removed by the next eer run
+            proc.join(timeout=5.0)

@@ -53,7 +53,7 @@ FAST_PARAMS = {
         "holdout": "none",
         "workers": 1,
     },
-    "validate": {"modes": ["replay", "predict"], "workers": 1},
+    "validate": {"modes": ["replay", "predict"], "workers": 2},
 }
 #: Longest any single eer run may take here [s] (a hang guard, not a speed target).
 TIMEOUT = 600
@@ -117,6 +117,27 @@ def wait_for_step(proc: subprocess.Popen, marker: str, log: list[str]) -> None:
     raise AssertionError(f"{marker!r} never appeared:\n{''.join(log)}")
 
 
+def child_pids(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (Linux /proc)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def temporaries(out: Path) -> list[Path]:
     return [p for p in out.rglob("*.tmp")]
 
@@ -166,7 +187,26 @@ def interrupted_then_done(tmp_path_factory):
     }
     assert_no_partial_outputs(out)
 
-    # 2) SIGKILL of the whole process group while the report is being written
+    # 2) SIGTERM to eer run alone (``kill PID``) while the validation's pool works
+    log = []
+    p = start(eer_run_cmd(work), work)
+    wait_for_step(p, "[4/5] eer validate", log)
+    time.sleep(2.0)
+    children = child_pids(p.pid)
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=TIMEOUT)
+    record["sigterm"] = {
+        "rc": p.returncode,
+        "stderr": "".join(log) + err,
+        "children": children,
+        "tmp": temporaries(out),
+        "stamps": sorted(f.stem for f in lay.state.glob("*.json")),
+    }
+    time.sleep(1.0)
+    record["sigterm"]["orphans"] = [c for c in children if alive(c)]
+    assert_no_partial_outputs(out)
+
+    # 3) SIGKILL of the whole process group while the report is being written
     log = []
     p = start(eer_run_cmd(work), work)
     wait_for_step(p, "[5/5] eer report", log)
@@ -180,7 +220,7 @@ def interrupted_then_done(tmp_path_factory):
     }
     assert_no_partial_outputs(out)
 
-    # 3) the rerun finishes what was not finished
+    # 4) the rerun finishes what was not finished
     p = start(eer_run_cmd(work), work)
     stdout, stderr = p.communicate(timeout=TIMEOUT)
     record["final"] = {"rc": p.returncode, "stdout": stdout, "stderr": stderr}
@@ -194,6 +234,17 @@ def test_sigint_stops_cleanly_and_keeps_finished_steps(interrupted_then_done):
     assert r["tmp"] == []  # Ctrl-C unwinds: no temporary file left behind
     assert not r["params_exists"]  # the fit was not finished: no params.json
     assert r["stamps"] == ["energy", "ingest"]
+
+
+def test_sigterm_stops_the_worker_pool_and_cleans_up(interrupted_then_done):
+    r = interrupted_then_done["sigterm"]
+    assert r["rc"] == 143, r["stderr"]
+    assert "terminated" in r["stderr"]
+    assert "[3/5] eer fit" in r["stderr"] and "fit ran" in r["stderr"]  # redone after SIGINT
+    assert len(r["children"]) == 2  # validate.workers: 2
+    assert r["orphans"] == []  # the pool's workers are stopped, not left running
+    assert r["tmp"] == []
+    assert r["stamps"] == ["energy", "fit", "ingest"]
 
 
 def test_sigkill_leaves_no_stamp_for_the_unfinished_step(interrupted_then_done):
