@@ -28,6 +28,7 @@ from pipeline.calibrate import adapter, uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.problem import Evaluator, Residuals, RunFitData, prepare_run
 from pipeline.errors import FitError, ModelError, ParameterError
+from pipeline.progress import progress_bar
 
 
 @dataclass
@@ -107,6 +108,7 @@ class _Objective:
         self._n_ref = None
         self.refresh_every = 1
         self.log = None
+        self.advance = None
         self.label = "local"
         self.n_jac = 0
         self.n_broyden = 0
@@ -148,6 +150,8 @@ class _Objective:
         self._n_ref = r.size
         if self.log is not None:
             self.log(f"{self.label} evaluation {self.nfev}: cost {float(r @ r):.6g}")
+        if self.advance is not None:
+            self.advance()
         return r
 
     def jacobian_at(self, v: np.ndarray, steps: np.ndarray | None = None) -> np.ndarray:
@@ -418,7 +422,11 @@ def fit_campaign(
             res.scale = np.sqrt(res.sigma**2 + rms**2)
         obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
         obj.log = say
-        out = _minimize(obj, cfg, local_best, int(cfg.local.get("max_nfev", 50)))
+        max_nfev = int(cfg.local.get("max_nfev", 50))
+        with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
+            obj.advance = advance
+            out = _minimize(obj, cfg, local_best, max_nfev)
+        obj.advance = None
         values = np.array([out.params[n].value for n in cfg.names])
         r = obj.residual_at(values)
         if r is None:
