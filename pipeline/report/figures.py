@@ -24,6 +24,8 @@ DPI = 110
 #: Colours: measurement black, each simulation mode its own colour.
 COLORS = {"measured": "black", "replay": "tab:blue", "predict": "tab:orange"}
 LINESTYLES = {"measured": "-", "replay": "-", "predict": "--"}
+#: Drawing order: predict below the measurement, replay (the primary check) on top.
+ZORDER = {"predict": 1.5, "measured": 2.0, "replay": 2.5}
 #: Axis labels of the compared signals (display units).
 SIGNAL_LABELS = {
     "x": "x [mm]",
@@ -140,16 +142,24 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
         ax = axes[i, 0]
         measured = to_display(sig, data[sig], p_amb) if sig in data else None
         if measured is not None:
-            ax.plot(t, measured, color=COLORS["measured"], lw=0.8, label="measured")
+            ax.plot(
+                t,
+                measured,
+                color=COLORS["measured"],
+                lw=0.8,
+                label="measured",
+                zorder=ZORDER["measured"],
+            )
         for mode, sim in simulated.items():
             if sig not in sim or "t" not in sim:
                 continue
             ts = sim["t"].to_numpy(float)
             ys = to_display(sig, sim[sig], p_amb)
             color = COLORS.get(mode, "tab:green")
-            ax.plot(ts, ys, color=color, ls=LINESTYLES.get(mode, "-"), lw=0.8, label=mode)
+            z = ZORDER.get(mode, 1.0)
+            ax.plot(ts, ys, color=color, ls=LINESTYLES.get(mode, "-"), lw=0.8, label=mode, zorder=z)
             if measured is not None:
-                axes[i, 1].plot(t, residual(t, measured, ts, ys), color=color, lw=0.6)
+                axes[i, 1].plot(t, residual(t, measured, ts, ys), color=color, lw=0.6, zorder=z)
         ax.set_ylabel(SIGNAL_LABELS[sig])
         if ncols == 2:
             axes[i, 1].set_ylabel(RESIDUAL_LABELS[sig])
