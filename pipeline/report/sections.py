@@ -350,7 +350,7 @@ def parameters_section(inputs: ReportInputs) -> dict:
                 name,
                 num(value, ".4g"),
                 num(err, ".3g"),
-                num(rel, ".1f", 100.0) + (" %" if rel is not None else ""),
+                num(rel, ".2g", 100.0) + (" %" if rel is not None else ""),
                 str(p.get("unit") or ""),
                 str(p.get("stderr_method") or MISSING),
                 f"[{num(p.get('min'), '.3g')}, {num(p.get('max'), '.3g')}]",
