@@ -236,8 +236,11 @@ def test_pdf_opens_is_a4_numbered_with_sections_and_one_per_run(report):
     for run_id in RUNS:
         m = re.search(rf"{re.escape(run_id)}\s+(\d+)", toc)
         assert m, run_id
-        page_text = texts[int(m.group(1)) - 1]
-        assert re.search(rf"^\s*{re.escape(run_id)}\s*$", page_text, re.M), run_id
+        page = int(m.group(1)) - 1
+        assert re.search(rf"^\s*{re.escape(run_id)}\s*$", texts[page], re.M), run_id
+        # its figure sits on the same page as its heading (not pushed or split)
+        content = reader.pages[page].get_contents().get_data()
+        assert len(re.findall(rb"/\S+ Do\b", content)) == 1, run_id
 
 
 def test_pdf_content_summary_params_failed_runs(report):
