@@ -509,3 +509,36 @@ def test_unusable_inputs_are_named_in_notes(tmp_path):
     assert any("params.json" in n and "not usable" in n for n in inputs.notes["parameters"])
     assert any("metrics.csv lacks column(s) mode" in n for n in inputs.notes["validation"])
     assert inputs.run_ids() == []
+
+
+def test_failed_runs_lists_each_step_once_with_its_reason(tmp_path):
+    from pipeline.report.inputs import ReportInputs
+    from pipeline.report.sections import failed_runs
+
+    inputs = ReportInputs(tmp_path, tmp_path, tmp_path / "p.json", tmp_path / "m.csv")
+    inputs.runs = pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c"],
+            "status": ["ok", "failed", "ok"],
+            "error": [np.nan, "bad chunk", np.nan],
+        }
+    )
+    inputs.energy_runs = pd.DataFrame(
+        {
+            "run_id": ["a", "b", "c"],
+            "efficiency": [0.4, np.nan, 0.3],
+            "status": ["failed", "failed", "ok"],
+            "message": ["no flow sensor", "not read", ""],
+        }
+    )
+    inputs.metrics = pd.DataFrame(
+        {"run_id": ["c"], "mode": ["predict"], "status": ["failed"], "error": ["c: solver stalled"]}
+    )
+    inputs.params = {"parameters": {}, "fit": {"success": False, "message": "no convergence"}}
+    rows = failed_runs(inputs).rows
+    assert rows == [
+        ["b", "ingest", "bad chunk"],
+        ["a", "energy", "no flow sensor"],
+        ["(all)", "fit", "no convergence"],
+        ["c", "validate (predict)", "c: solver stalled"],
+    ]

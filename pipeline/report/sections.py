@@ -35,7 +35,7 @@ from pipeline.report.traces import MODES
 
 
 def failed_runs(inputs: ReportInputs) -> Table:
-    """Runs that failed to read, to fit or to validate, with the reason."""
+    """Runs that failed to read, in the energy step, to fit or to validate, with the reason."""
     table = Table(["run", "step", "reason"])
     if inputs.runs is not None:
         for row in inputs.runs.to_dict("records"):
@@ -46,6 +46,12 @@ def failed_runs(inputs: ReportInputs) -> Table:
                     [row["run_id"], "ingest", text(error) if not is_missing(error) else status],
                     "failed",
                 )
+    listed = {row[0] for row in table.rows}
+    if inputs.energy_runs is not None and "status" in inputs.energy_runs:
+        for row in inputs.energy_runs.to_dict("records"):
+            status = str(row.get("status") or "ok").strip().lower()
+            if status not in ("ok", "nan", "") and row["run_id"] not in listed:
+                table.add([row["run_id"], "energy", text(row.get("message") or status)], "failed")
     params = inputs.params or {}
     failed = (
         params.get("failed_runs")
@@ -72,14 +78,13 @@ def failed_runs(inputs: ReportInputs) -> Table:
             ["(all)", "fit", str(params["fit"].get("message", "fit did not succeed"))], "failed"
         )
     if inputs.metrics is not None:
-        m = inputs.metrics
-        for col in ("error", "status"):
-            if col not in m:
-                continue
-            for row in m.to_dict("records"):
-                val = row.get(col)
-                if isinstance(val, str) and val.strip() and val.strip().lower() != "ok":
-                    table.add([row["run_id"], f"validate ({row.get('mode', '?')})", val], "failed")
+        for row in inputs.metrics.to_dict("records"):
+            status = str(row.get("status") or "ok").strip().lower()
+            error = row.get("error")
+            error = error.strip() if isinstance(error, str) else ""
+            if status not in ("ok", "nan", "") or error:
+                step = f"validate ({row.get('mode', '?')})"
+                table.add([row["run_id"], step, error or status], "failed")
     return table
 
 
