@@ -189,6 +189,7 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
             failures.append(Failure(rid, "fit", reason))
         fit = {
             "success": bool(stats.get("success", False)),
+            "status": _text(stats.get("status")),
             "n_runs_fit": len(used),
             "n_runs_holdout": len(held),
             "n_free": _num(stats.get("nvarys")),
