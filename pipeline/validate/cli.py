@@ -37,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="folder for measured-vs-simulated figures of the holdout runs (optional)",
     )
+    parser.add_argument(
+        "--traces",
+        default=None,
+        help="folder for the simulated run tables, <run_id>.<mode>.parquet "
+        "(default: sim/ beside --out; 'none' to store none)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,15 +74,29 @@ def run(args: argparse.Namespace) -> int:
             return "holdout"
         return "fit" if not fitted or run_id in fitted else "unseen"
 
+    out = Path(args.out)
+    traces = args.traces or str(out.parent / "sim")
+    sim_dir = None if traces.lower() == "none" else traces
+    if sim_dir:
+        stale = Path(sim_dir)
+        for old in stale.glob("*.parquet") if stale.is_dir() else []:
+            old.unlink()  # traces of an earlier parameter set must not outlive it
     tasks = [
-        (r, str(args.params), split_of(r.meta.run_id), cfg.modes, cfg.solver, cfg.controller)
+        (
+            r,
+            str(args.params),
+            split_of(r.meta.run_id),
+            cfg.modes,
+            cfg.solver,
+            cfg.controller,
+            sim_dir,
+        )
         for r in runs
     ]
     results = map_runs(
         validate_run, tasks, workers=cfg.workers, description="validating", quiet=quiet
     )
     frame = metrics_frame([row for rows in results for row in rows])
-    out = Path(args.out)
     write_csv(out, frame, float_format="%.6g")
     summ = summary(frame)
     write_text(out.with_suffix(".summary.json"), json.dumps(summ, indent=2) + "\n")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -70,13 +72,27 @@ def simulate_run(run, params, mode: str, solver=None, controller=None) -> pd.Dat
     )
 
 
+def store_trace(sim: pd.DataFrame, path: Path) -> None:
+    """Write a simulated run table to ``path`` (Parquet, zstd) atomically."""
+    from pipeline.atomic import atomic_path
+
+    # float32 keeps 7 digits (0.1 Pa at 7 bar, 0.02 um at 0.2 m): ample for plots, half the size
+    sim = sim.astype({c: "float32" for c in sim.columns if c != "t" and sim[c].dtype == float})
+    with atomic_path(path) as tmp:
+        sim.to_parquet(tmp, compression="zstd", index=False)
+
+
 def validate_run(task) -> list[dict]:
     """Metrics rows of one run (a picklable task for ``pipeline.parallel.map_runs``).
 
-    ``task`` = ``(run, params_spec, split, modes, solver, controller)``; errors become a
-    row with ``status = 'failed'`` and the message, never an exception.
+    ``task`` = ``(run, params_spec, split, modes, solver, controller[, sim_dir])``; errors
+    become a row with ``status = 'failed'`` and the message, never an exception. With a
+    ``sim_dir`` the simulated run table of each mode is stored as
+    ``<sim_dir>/<run_id>.<mode>.parquet`` (run-table columns, SI), so the report draws
+    the very traces the metrics were scored on without simulating again.
     """
-    run, params_spec, split, modes, solver, controller = task
+    run, params_spec, split, modes, solver, controller, *rest = task
+    sim_dir = rest[0] if rest else None
     meta = run.meta
     base = {
         "run_id": meta.run_id,
@@ -96,6 +112,8 @@ def validate_run(task) -> list[dict]:
         row = {**base, "mode": mode}
         try:
             sim = simulate_run(run, params, mode, solver, controller)
+            if sim_dir:
+                store_trace(sim, Path(sim_dir) / f"{meta.run_id}.{mode}.parquet")
             cyc_sim = find_cycles(sim)
             row.update(run_metrics(run.data, sim, cyc_exp, cyc_sim))
             row["efficiency_exp"] = eff_exp
