@@ -26,6 +26,15 @@ def scheduler_address(explicit: str | None = None) -> str | None:
     return explicit or os.environ.get("EER_SCHEDULER") or None
 
 
+def use_scheduler(address: str | None) -> None:
+    """Make ``address`` the scheduler of this process's per-run work (sets ``EER_SCHEDULER``).
+
+    Does nothing for None, so ``$EER_SCHEDULER`` from the environment still applies.
+    """
+    if address:
+        os.environ["EER_SCHEDULER"] = address
+
+
 def map_runs(
     fn: Callable[..., Any],
     items: Sequence[Any],

@@ -131,3 +131,45 @@ def test_fit_residual_simulations_on_the_cluster_equal_the_local_ones(both):
             assert np.array_equal(got[k][j], expected[k][j], equal_nan=True)
     assert np.array_equal(again[0][0], expected[0][1], equal_nan=True)
     assert dev.n_sim == len(vectors) * len(items) + 1
+
+
+def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
+    """With EER_SCHEDULER set (as ``eer run --scheduler`` does) the fit itself runs on the
+    cluster and lands on exactly the local result."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.fitting import fit_campaign
+    from pipeline.dask_evaluator import DaskEvaluator
+    from pipeline.ingest import load_table
+
+    local, *_, cluster = both
+    runs = []
+    for name in RUNS[:2]:
+        r = load_table(local.runs / f"{name}.parquet")
+        runs.append(SimpleNamespace(meta=r.meta, data=r.data[r.data["t"] <= 2.0]))
+    cfg = load_fit_config(
+        overrides={
+            "free": {"A_bo": {"min": 1e-6, "max": 3e-4, "log": True}},
+            "decimate": 10,
+            "multistart": {"n_starts": 0, "n_local": 0, "screen_runs": 2, "screen_cycles": 1},
+            "local": {"max_nfev": 3, "accept_nfev_limit": True},
+            "uncertainty": {"bootstrap": 0},
+            "workers": 1,
+        }
+    )
+    monkeypatch.delenv("EER_SCHEDULER", raising=False)
+    expected = fit_campaign(runs, cfg)
+    calls = []
+    original = DaskEvaluator.simulate
+
+    def counted(self, vectors, runs=None):
+        calls.append(len(vectors))
+        return original(self, vectors, runs)
+
+    monkeypatch.setattr(DaskEvaluator, "simulate", counted)
+    monkeypatch.setenv("EER_SCHEDULER", cluster.scheduler_address)
+    got = fit_campaign(runs, cfg)
+    assert calls, "the fit did not go through the Dask evaluator"
+    assert got.values.tolist() == expected.values.tolist()
+    assert got.stats["chisqr"] == expected.stats["chisqr"]

@@ -27,11 +27,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "'none', or comma-separated run ids (default: from the config)",
     )
     parser.add_argument("--workers", type=int, default=None, help="worker processes")
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler for the per-run simulations (default $EER_SCHEDULER; none: local)",
+    )
     parser.add_argument("--seed", type=int, default=None, help="seed of the multi-start")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
+    from pipeline.parallel import use_scheduler
+
+    use_scheduler(getattr(args, "scheduler", None))
     from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.holdout import select_holdout

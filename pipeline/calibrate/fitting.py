@@ -52,6 +52,7 @@ class FitResult:
     timings: dict = field(default_factory=dict)
     success: bool = True
     message: str = ""
+    failed_runs: list[dict] = field(default_factory=list)
 
     @property
     def writable(self) -> bool:
@@ -272,6 +273,18 @@ def check_jacobian(obj: _Objective, v: np.ndarray, factor: float, tol: float) ->
     return report
 
 
+def make_evaluator(items, base, names, solver, workers):
+    """The run simulator of the fit: a local process pool, or the Dask cluster when a
+    scheduler is configured (``EER_SCHEDULER``, set by ``eer run --scheduler``)."""
+    from pipeline.parallel import scheduler_address
+
+    if scheduler_address():
+        from pipeline.dask_evaluator import DaskEvaluator
+
+        return DaskEvaluator(items, base, names, solver, workers)
+    return Evaluator(items, base, names, solver, workers)
+
+
 def fit_campaign(
     runs,
     cfg: FitConfig,
@@ -334,6 +347,27 @@ def fit_campaign(
 
     # ---- data, once --------------------------------------------------------------------
     items = [prepare_run(r, tuple(sig_names), cfg.decimate) for r in fit_runs]
+    # a run the model cannot simulate at the start values is left out (and recorded),
+    # so that one bad run never stops the fit of the others
+    with make_evaluator(items, base, cfg.names, dict(cfg.solver), cfg.workers) as ev0:
+        sims0 = ev0.simulate([start])[0]
+    failed_runs = [
+        {"run_id": it.run_id, "reason": f"fails to simulate at the start values: {s}"}
+        for it, s in zip(items, sims0, strict=True)
+        if isinstance(s, str)
+    ]
+    if failed_runs:
+        ok = [i for i, s in enumerate(sims0) if not isinstance(s, str)]
+        fit_runs = [fit_runs[i] for i in ok]
+        items = [items[i] for i in ok]
+        say(
+            f"left out {len(failed_runs)} run(s) the model cannot simulate: "
+            + ", ".join(f["run_id"] for f in failed_runs)
+        )
+        if not items:
+            raise FitError(
+                "no fit run can be simulated at the start values: " + failed_runs[0]["reason"]
+            )
     screen = _spread_subset(items, int(ms.get("screen_runs", 8)))
     screen_items = [
         prepare_run(
@@ -350,7 +384,7 @@ def fit_campaign(
 
     # ---- global stage ------------------------------------------------------------------
     t1 = time.perf_counter()
-    with Evaluator(screen_items, base, cfg.names, solver, cfg.workers) as ev:
+    with make_evaluator(screen_items, base, cfg.names, solver, cfg.workers) as ev:
         res_s = Residuals(screen_items, sig_names, sigma, weight)
         obj_s = _Objective(
             ev, res_s, range(len(screen_items)), cfg.names, _steps(cfg, start), lower, upper
@@ -411,7 +445,7 @@ def fit_campaign(
 
     # ---- final local fit on every fit run ----------------------------------------------
     t2 = time.perf_counter()
-    with Evaluator(items, base, cfg.names, solver, cfg.workers) as ev:
+    with make_evaluator(items, base, cfg.names, solver, cfg.workers) as ev:
         res = Residuals(items, sig_names, sigma, weight)
         obj = _Objective(ev, res, range(len(items)), cfg.names, steps, lower, upper)
         if cfg.discrepancy == "rms":
@@ -517,6 +551,7 @@ def fit_campaign(
         timings=timings,
         success=success,
         message=message,
+        failed_runs=failed_runs,
     )
 
 

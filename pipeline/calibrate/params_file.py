@@ -90,7 +90,12 @@ def params_document(result, cfg) -> dict[str, Any]:
     }
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
     doc["flags"] = result.flags
-    doc["runs"] = {"fit": result.runs_fit, "holdout": result.runs_holdout}
+    doc["runs"] = {
+        "fit": result.runs_fit,
+        "holdout": result.runs_holdout,
+        "failed": list(result.failed_runs),
+    }
+    doc["failed_runs"] = list(result.failed_runs)
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
     return _clean(doc)

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.calibrate import adapter
-from pipeline.errors import ModelError
+from pipeline.errors import ModelError, ParameterError
 
 
 @dataclass
@@ -96,7 +96,7 @@ def _simulate_one(run_index: int, vector) -> np.ndarray | str:
                 names=_W["names"],
             )
         out = adapter.run_simulator(sims[key], vector, item.signals)
-    except ModelError as exc:
+    except (ModelError, ParameterError) as exc:  # e.g. an operating point the model refuses
         return f"{item.run_id}: {exc}"
     except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
         return f"{item.run_id}: {type(exc).__name__}: {exc}"

@@ -33,6 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=int, default=None, help="worker processes")
     parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler for the per-run simulations (default $EER_SCHEDULER; none: local)",
+    )
+    parser.add_argument(
         "--plots",
         default=None,
         help="folder for measured-vs-simulated figures of the holdout runs (optional)",
@@ -47,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
+    from pipeline.parallel import use_scheduler
+
+    use_scheduler(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.calibrate.holdout import select_holdout

@@ -1,0 +1,73 @@
+"""A run the model cannot simulate is left out of the fit and named; the others are fitted.
+
+The broken run is a real run of the sample campaign whose metadata say the load is
+0 kg: the ingest accepts that (a bench may run without a load), the model refuses it
+(no piston mass), so it is exactly the kind of run that must not stop a campaign fit.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from types import SimpleNamespace
+
+import pytest
+
+from pipeline.calibrate.config import load_fit_config
+from pipeline.calibrate.fitting import fit_campaign
+from pipeline.calibrate.params_file import write_params
+from pipeline.errors import FitError
+
+RUNS = ("ps5_pb1.5_vt2", "ps7_pb0.5_vt2")
+
+
+def _short(run):
+    """The first cycle and a half of a run (enough to move A_bo; keeps the test quick)."""
+    return SimpleNamespace(
+        meta=run.meta, data=run.data[run.data["t"] <= 2.0].reset_index(drop=True)
+    )
+
+
+@pytest.fixture(scope="module")
+def runs(raw_dir):
+    from pipeline import read_run
+
+    good = [_short(read_run(raw_dir / f"{r}.mcap")) for r in RUNS]
+    broken = SimpleNamespace(
+        meta=replace(good[0].meta, run_id="no_load", load_mass_kg=0.0), data=good[0].data
+    )
+    return good, broken
+
+
+def _cfg():
+    return load_fit_config(
+        overrides={
+            "free": {"A_bo": {"min": 1e-6, "max": 3e-4, "log": True}},
+            "decimate": 10,
+            "multistart": {"n_starts": 0, "n_local": 0, "screen_runs": 2, "screen_cycles": 1},
+            "local": {"max_nfev": 4, "accept_nfev_limit": True},
+            "uncertainty": {"bootstrap": 0},
+            "workers": 1,
+        }
+    )
+
+
+def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):
+    good, broken = runs
+    cfg = _cfg()
+    result = fit_campaign([good[0], broken, good[1]], cfg)
+    assert result.runs_fit == list(RUNS)
+    assert [f["run_id"] for f in result.failed_runs] == ["no_load"]
+    assert "load mass must be positive" in result.failed_runs[0]["reason"]
+    out = tmp_path / "params.json"
+    write_params(out, result, cfg)
+    doc = json.loads(out.read_text())
+    assert doc["failed_runs"][0]["run_id"] == "no_load"
+    assert doc["runs"]["failed"] == doc["failed_runs"]
+    assert "no_load" not in doc["runs"]["fit"]
+
+
+def test_no_simulatable_run_is_a_fit_error(runs):
+    _good, broken = runs
+    with pytest.raises(FitError, match="no fit run can be simulated"):
+        fit_campaign([broken], _cfg())
