@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 APT_STAMP := $(VENV)/.system-deps-stamp
 
-.PHONY: run test lint bench clean system-deps venv
+.PHONY: run repro test lint bench clean system-deps venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ system-deps: $(APT_STAMP)
 
 run: $(STAMP)
 	$(BIN)/eer run raw_data
+
+# The same steps as DVC stages (unchanged stages skipped); dvc.yaml calls `eer`.
+repro: $(STAMP)
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
