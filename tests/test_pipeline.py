@@ -191,8 +191,12 @@ def interrupted_then_done(tmp_path_factory):
     log = []
     p = start(eer_run_cmd(work), work)
     wait_for_step(p, "[4/5] eer validate", log)
-    time.sleep(2.0)
+    # wait (polling, not a fixed sleep: a quiet machine is fast) for the pool's workers
+    deadline = time.monotonic() + TIMEOUT
     children = child_pids(p.pid)
+    while len(children) < 2 and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.02)
+        children = child_pids(p.pid)
     os.kill(p.pid, signal.SIGTERM)
     _, err = p.communicate(timeout=TIMEOUT)
     record["sigterm"] = {
