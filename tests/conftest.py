@@ -10,6 +10,24 @@ ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
 #: A run used by many tests: 6 bar supply, 1 bar critical pressure, 4 L tank.
 REFERENCE_RUN = RAW / "ps6_pb1.0_vt4.mcap"
+#: Fit settings for end-to-end tests of the pipeline (one free parameter, coarse
+#: decimation, few evaluations): quick and deterministic, not a calibration.
+FAST_FIT = {
+    "free": {"h_t": {"min": 1.0, "max": 200.0, "log": True}},
+    "decimate": 50,
+    "fd": {"check": False},
+    "multistart": {
+        "n_starts": 1,
+        "n_local": 1,
+        "local_max_nfev": 2,
+        "screen_runs": 1,
+        "screen_cycles": 1,
+    },
+    "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
+    "uncertainty": {"bootstrap": 0},
+    "holdout": "none",
+    "workers": 1,
+}
 
 
 @pytest.fixture(scope="session")

@@ -11,13 +11,13 @@ from __future__ import annotations
 import json
 import os
 import shlex
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from conftest import FAST_FIT
 
 from pipeline import run_steps as rs
 
@@ -25,26 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 DVC = str(BIN / "dvc")
 KEEP = ("ps6_pb1.0_vt2", "ps7_pb1.5_vt4")
-FAST_FIT = {
-    "free": {"h_t": {"min": 1.0, "max": 200.0, "log": True}},
-    "decimate": 50,
-    "fd": {"check": False},
-    "multistart": {
-        "n_starts": 1,
-        "n_local": 1,
-        "local_max_nfev": 2,
-        "screen_runs": 1,
-        "screen_cycles": 1,
-    },
-    "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
-    "uncertainty": {"bootstrap": 0},
-    "holdout": "none",
-    "workers": 1,
-}
 STAGES = ("ingest", "energy", "fit", "validate", "report", "summary")
 TIMEOUT = 900  # a hang guard [s], not a speed target
-
-needs_dvc = pytest.mark.skipif(shutil.which("dvc", path=str(BIN)) is None, reason="no dvc")
 
 
 def test_dvc_yaml_runs_the_same_command_lines_as_eer_run():
@@ -116,7 +98,6 @@ def clone(tmp_path_factory):
     return repo, first.stdout + first.stderr, second.stdout + second.stderr
 
 
-@needs_dvc
 def test_fresh_clone_repro_runs_everything(clone):
     repo, first, _ = clone
     assert ran(first) == set(STAGES)
@@ -135,7 +116,6 @@ def test_fresh_clone_repro_runs_everything(clone):
     assert (repo / "dvc.lock").exists()
 
 
-@needs_dvc
 def test_second_repro_does_nothing(clone):
     repo, _, second = clone
     assert ran(second) == set()
@@ -143,7 +123,6 @@ def test_second_repro_does_nothing(clone):
     assert "Data and pipelines are up to date" in sh(repo, DVC, "status").stdout
 
 
-@needs_dvc
 def test_fit_parameter_reruns_fit_validate_report_only(clone):
     repo, _, _ = clone
     params_file = repo / "params.yaml"

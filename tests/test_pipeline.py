@@ -25,6 +25,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from conftest import FAST_FIT
 
 from pipeline import run_steps as rs
 from pipeline.run_summary import STATUS_COLUMNS
@@ -37,22 +38,7 @@ GOOD = ("ps6_pb1.0_vt2", "ps7_pb1.5_vt4")
 BROKEN = ("broken_trunc", "not_mcap")
 #: The fit settings of these tests: fast, deterministic.
 FAST_PARAMS = {
-    "fit": {
-        "free": {"h_t": {"min": 1.0, "max": 200.0, "log": True}},
-        "decimate": 50,
-        "fd": {"check": False},
-        "multistart": {
-            "n_starts": 1,
-            "n_local": 1,
-            "local_max_nfev": 2,
-            "screen_runs": 1,
-            "screen_cycles": 1,
-        },
-        "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
-        "uncertainty": {"bootstrap": 0},
-        "holdout": "none",
-        "workers": 1,
-    },
+    "fit": FAST_FIT,
     "validate": {"modes": ["replay", "predict"], "workers": 2},
 }
 #: Longest any single eer run may take here [s] (a hang guard, not a speed target).

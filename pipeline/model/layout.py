@@ -9,6 +9,8 @@ into the compiled code.
 
 from __future__ import annotations
 
+from pipeline.ingest.run import COLUMNS as RUN_TABLE_COLUMNS
+
 #: Parameter vector order (every name of a ParameterSet, see params.py).
 PARAM_NAMES = (
     "R",
@@ -232,19 +234,7 @@ CONTROLLED = (*range(12), 21, 22)
 N_CONTROLLED = len(CONTROLLED)
 
 #: Output row: the run-table columns after ``t``.
-SIGNAL_NAMES = (
-    "p_a",
-    "p_b",
-    "p_t",
-    "p_s",
-    "x",
-    "force",
-    "q_supply",
-    "q_tank",
-    "val1",
-    "val2",
-    "val3",
-)
+SIGNAL_NAMES = RUN_TABLE_COLUMNS[1:]
 N_SIGNALS = len(SIGNAL_NAMES)
 
 #: Kernel status codes.
