@@ -287,7 +287,13 @@ def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str
     if f.get("chisqr") is not None:
         lines.append(
             f"  fit: reduced chi-square {f['redchi']:.4g}, {f['nfev']:.0f} evaluations, "
-            f"{'success' if f['success'] else 'FAILED'}"
+            + (
+                "converged"
+                if f["success"]
+                else f"NOT converged ({f.get('status') or 'failed'}: usable, see params.json)"
+                if f.get("status") == "stopped-at-nfev-limit"
+                else f"FAILED ({f.get('status') or 'failed'})"
+            )
         )
     if outcome.failures:
         lines.append("  failed:")
