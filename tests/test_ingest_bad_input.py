@@ -17,7 +17,7 @@ from mcap.writer import Writer
 from pipeline import read_run
 from pipeline.errors import InputError, TruncatedFileError
 from pipeline.ingest import ingest
-from pipeline.ingest.csv_reader import _SENSORS
+from pipeline.ingest.csv_reader import SENSOR_COLUMNS
 from pipeline.ingest.mcap_writer import write_run_mcap
 
 N_SAMPLES = 800  # 0.8 s: idle and the start of the first extension
@@ -312,7 +312,7 @@ def test_csv_missing_column(csv_pair):
 
 def test_csv_nan_rows_are_gaps(csv_pair):
     frame = pd.read_csv(csv_pair)
-    frame.loc[400:409, list(_SENSORS)] = np.nan
+    frame.loc[400:409, list(SENSOR_COLUMNS)] = np.nan
     frame.to_csv(csv_pair, index=False)
     run = read_run(csv_pair)
     assert run.data.loc[400:409, "p_a"].isna().all() and run.data.loc[400:409, "x"].isna().all()

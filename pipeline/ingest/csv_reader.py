@@ -33,7 +33,8 @@ CSV_COLUMNS = (
     "val2",
     "val3",
 )
-_SENSORS = CSV_COLUMNS[1:9]
+#: The export's sensor columns (everything but time and the valves).
+SENSOR_COLUMNS = CSV_COLUMNS[1:9]
 
 
 def sidecar_path(path: Path) -> Path:
@@ -104,7 +105,7 @@ def read_csv(path: str | Path) -> Run:
             f"times go backwards at row {int(back[0]) + 3} "
             f"({t[back[0] + 1]} s after {t[back[0]]} s)",
         )
-    nan_rows = np.isnan(np.column_stack([num[c] for c in _SENSORS])).any(axis=1)
+    nan_rows = np.isnan(np.column_stack([num[c] for c in SENSOR_COLUMNS])).any(axis=1)
     if nan_rows.any():
         warnings.append(
             f"{int(nan_rows.sum())} CSV row(s) with missing sensor values (kept as dropped samples)"
