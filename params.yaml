@@ -12,15 +12,34 @@ fit:
     f_s: {min: 10.0, max: 500.0}
     f_c: {min: 5.0, max: 400.0}
     beta: {min: 0.0, max: 2000.0}
-    A_reg: {min: 5.0e-6, max: 5.0e-4, log: true}
     A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
     A_et: {min: 1.0e-6, max: 3.0e-4, log: true}
+    A_eo: {value: 2.0e-5, min: 1.0e-6, max: 3.0e-4, log: true}
     A_bo: {min: 1.0e-6, max: 3.0e-4, log: true}
+    V0_a: {min: 1.0e-5, max: 2.0e-4, log: true}
+    V0_b: {min: 1.0e-5, max: 2.0e-4, log: true}
     V_e: {min: 5.0e-6, max: 5.0e-4, log: true}
     d_v2: {min: 0.0, max: 0.05}
     d_v3: {min: 0.0, max: 0.05}
+    g_pa: {min: -0.03, max: 0.03}
+    g_pb: {min: -0.03, max: 0.03}
+    g_pt: {min: -0.03, max: 0.03}
+  supply: measured
+  supply_stage:
+    enabled: true
+    set: {regulator: 1.0}
+    free:
+      A_reg: {min: 1.0e-6, max: 1.0e-3, log: true}
+      p_band: {min: 1.0e3, max: 5.0e5, log: true}
+      p_main: {min: 1.0e5, max: 2.0e6}
+      A_main: {min: 1.0e-7, max: 1.0e-3, log: true}
+      V_u: {min: 1.0e-4, max: 1.0, log: true}
+      V_s: {min: 1.0e-5, max: 5.0e-3, log: true}
+      dp_reg: {min: -3.0e4, max: 3.0e4}
+    runs: 6
+    local: {max_nfev: 20}
   signals:
     x: {sigma: sensor, weight: 1.0}
     p_a: {sigma: sensor, weight: 1.0}
@@ -34,7 +53,8 @@ fit:
                screen_decimate: 20, screen_cycles: 2, seed: 20210218}
   # accept_nfev_limit: a fit stopped by max_nfev is written, marked
   # status "stopped-at-nfev-limit" and success false (docs/calibration.md)
-  local: {max_nfev: 25, accept_nfev_limit: true}
+  local: {subset_runs: 9, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+          accept_nfev_limit: true}
   uncertainty: {bootstrap: 200, seed: 7}
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}
   holdout: default

@@ -48,7 +48,9 @@ def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     vals = adapter.parameter_values(base)
     v = np.array([p.value if p.value is not None else vals[p.name] for p in cfg.free])
     sig = [s.name for s in cfg.signals]
-    items = [prepare_run(r, tuple(sig), cfg.decimate) for r in runs]
+    items = [
+        prepare_run(r, tuple(sig), cfg.decimate, supply=cfg.supply == "measured") for r in runs
+    ]
     with Evaluator(items, base, cfg.names, cfg.solver, workers) as ev:
         ev.simulate([v])  # warm-up: builds the simulators, loads the compiled kernel
         t0 = time.perf_counter()
@@ -115,7 +117,7 @@ def main(argv=None) -> int:
     print(
         f"joint fit incl. multi-start: {total:.1f} s (target {TARGET_S:.0f} s, "
         f"ratio to target {total / TARGET_S:.2f}); global {tm.get('global_s', 0):.1f} s, "
-        f"local {tm.get('local_s', 0):.1f} s"
+        f"local {tm.get('local_s', 0):.1f} s, supply stage {tm.get('supply_s', 0):.1f} s"
     )
     st = result.stats
     print(

@@ -23,10 +23,11 @@ FAST_FIT = {
         "screen_runs": 1,
         "screen_cycles": 1,
     },
-    "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3},
+    "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3, "subset_runs": 0},
     "uncertainty": {"bootstrap": 0},
     "holdout": "none",
     "workers": 1,
+    "supply_stage": {"enabled": False},
 }
 
 

@@ -48,6 +48,7 @@ def _cfg():
             "local": {"max_nfev": 4, "accept_nfev_limit": True},
             "uncertainty": {"bootstrap": 0},
             "workers": 1,
+            "supply_stage": {"enabled": False},
         }
     )
 

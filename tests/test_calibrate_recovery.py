@@ -101,6 +101,7 @@ def recovered(tmp_path_factory):
             "local": {"max_nfev": 40},
             "uncertainty": {"bootstrap": 100},
             "workers": 1,
+            "supply_stage": {"enabled": False},
         }
     )
     result = fit_campaign(_synthetic_runs(truth), cfg)

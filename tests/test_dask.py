@@ -156,6 +156,7 @@ def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
             "local": {"max_nfev": 3, "accept_nfev_limit": True},
             "uncertainty": {"bootstrap": 0},
             "workers": 1,
+            "supply_stage": {"enabled": False},
         }
     )
     monkeypatch.delenv("EER_SCHEDULER", raising=False)

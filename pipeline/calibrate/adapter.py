@@ -71,7 +71,9 @@ def build_simulator(
     meta : RunMeta
         The run's metadata (operating point).
     valve_table : DataFrame or None
-        Columns ``t, val1, val2, val3`` of the measured run (replay mode).
+        Columns ``t, val1, val2, val3`` of the measured run (replay mode); with a
+        ``p_s`` column [Pa abs] the measured supply pressure drives the supply line
+        (``t`` must then be the table's own time base).
     t : ndarray
         Output times [s].
     mode : str
@@ -91,6 +93,8 @@ def build_simulator(
     kwargs: dict[str, Any] = dict(solver or {})
     if mode == "replay":
         kwargs["valves"] = model.ValveSchedule.from_table(valve_table)
+        if "p_s" in valve_table.columns:
+            kwargs["supply"] = valve_table["p_s"].to_numpy(dtype=float)
     elif controller:
         kwargs["controller"] = model.ControllerSettings(**controller)
     return model.Simulator(op, params, t=np.asarray(t, dtype=float), names=names, **kwargs)
@@ -113,6 +117,8 @@ def simulate_table(meta, params, valve_table=None, mode="replay", controller=Non
     op = model.OperatingPoint.from_meta(meta)
     if mode == "replay":
         kwargs["valves"] = model.ValveSchedule.from_table(valve_table)
+        if "p_s" in valve_table.columns:
+            kwargs["supply"] = valve_table["p_s"].to_numpy(dtype=float)
     elif controller:
         kwargs["controller"] = model.ControllerSettings(**controller)
     return model.simulate(op, params, **kwargs)

@@ -69,6 +69,12 @@ def run(args: argparse.Namespace) -> int:
             result.names, result.values, result.unc.stderr, result.unc.stderr_method, strict=True
         ):
             print(f"  {name:>12s} = {v:.6g} +- {se:.3g} ({m})", file=sys.stderr)
+        sup = result.supply
+        if sup is not None:
+            for name, v, se in zip(sup.names, sup.values, sup.stderr, strict=True):
+                print(
+                    f"  {name:>12s} = {v:.6g} +- {se:.3g} (acf-ess, supply stage)", file=sys.stderr
+                )
         for f in result.flags:
             print(f"  poorly identified: {f}", file=sys.stderr)
     return 0

@@ -18,6 +18,8 @@ import yaml
 from pipeline.errors import ParameterError
 
 DEFAULTS_FILE = "defaults.yaml"
+#: how the supply line is driven in REPLAY: the measured p_s as boundary, or the model
+SUPPLY_MODES = ("measured", "model")
 
 
 def _packaged_defaults() -> dict[str, Any]:
@@ -89,6 +91,8 @@ class FitConfig:
     flags: dict[str, float] = field(default_factory=dict)
     holdout: Any = "default"
     workers: int = 2
+    supply: str = "measured"
+    supply_stage: FitConfig | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -154,12 +158,35 @@ def _parse(section: dict[str, Any], where: str) -> FitConfig:
             flags=dict(section.get("flags", {})),
             holdout=section.get("holdout", "default"),
             workers=max(1, int(section.get("workers", 1))),
+            supply=str(section.get("supply", "measured")),
             raw=copy.deepcopy(section),
         )
+        stage = section.get("supply_stage") or {}
+        if cfg.supply == "measured" and stage.get("enabled", True) and stage.get("free"):
+            cfg.supply_stage = _parse(
+                {
+                    **{
+                        k: section[k]
+                        for k in ("start_set", "solver", "fd", "uncertainty", "flags")
+                        if k in section
+                    },
+                    "free": stage["free"],
+                    "signals": stage.get("signals") or {"p_s": {"sigma": "sensor"}},
+                    "discrepancy": "none",
+                    "decimate": stage.get("decimate", section.get("decimate", 1)),
+                    "local": {**(section.get("local") or {}), **(stage.get("local") or {})},
+                    "workers": section.get("workers", 1),
+                    "set": stage.get("set") or {},
+                    "runs": stage.get("runs", 0),
+                },
+                where + " (fit.supply_stage)",
+            )
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f"{where}: fit section is malformed ({exc!r})") from exc
     if cfg.discrepancy not in ("rms", "none"):
         raise ParameterError(f"{where}: fit.discrepancy must be 'rms' or 'none'")
+    if cfg.supply not in SUPPLY_MODES:
+        raise ParameterError(f"{where}: fit.supply must be one of {list(SUPPLY_MODES)}")
     return cfg
 
 

@@ -13,15 +13,43 @@ fit:
     f_s: {min: 10.0, max: 500.0}
     f_c: {min: 5.0, max: 400.0}
     beta: {min: 0.0, max: 2000.0}
-    A_reg: {min: 5.0e-6, max: 5.0e-4, log: true}
     A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
     A_et: {min: 1.0e-6, max: 3.0e-4, log: true}
+    A_eo: {value: 2.0e-5, min: 1.0e-6, max: 3.0e-4, log: true}
     A_bo: {min: 1.0e-6, max: 3.0e-4, log: true}
+    V0_a: {min: 1.0e-5, max: 2.0e-4, log: true}
+    V0_b: {min: 1.0e-5, max: 2.0e-4, log: true}
     V_e: {min: 5.0e-6, max: 5.0e-4, log: true}
     d_v2: {min: 0.0, max: 0.05}
     d_v3: {min: 0.0, max: 0.05}
+    g_pa: {min: -0.03, max: 0.03}
+    g_pb: {min: -0.03, max: 0.03}
+    g_pt: {min: -0.03, max: 0.03}
+  # Supply line during the replay of stages 1-5: `measured` (the logged p_s is the
+  # boundary, like the logged valve events, so regulator errors stay out of the rig
+  # parameters; the regulator is then fitted in supply_stage) or `model`.
+  supply: measured
+  # Second stage (with supply: measured): the regulator model on the measured p_s,
+  # rig parameters held. `set` fixes parameters for it (regulator 1 = proportional
+  # regulator fed by a receiver, docs/model.md); `runs` a spread subset (0 = all).
+  supply_stage:
+    enabled: true
+    set: {regulator: 1.0}
+    free:
+      A_reg: {min: 1.0e-6, max: 1.0e-3, log: true}
+      p_band: {min: 1.0e3, max: 5.0e5, log: true}
+      p_main: {min: 1.0e5, max: 2.0e6}
+      A_main: {min: 1.0e-7, max: 1.0e-3, log: true}
+      V_u: {min: 1.0e-4, max: 1.0, log: true}
+      V_s: {min: 1.0e-5, max: 5.0e-3, log: true}
+      dp_reg: {min: -3.0e4, max: 3.0e4}
+    signals:
+      p_s: {sigma: sensor, weight: 1.0}
+    runs: 6
+    decimate: 5
+    local: {max_nfev: 20}
   # Residual signals and their scale [SI]: `sensor` = the accuracy in pipeline/sensors.py
   # (paper section 4: pressure 1 % of 1 MPa = 10 kPa, displacement 5 um, force 1.5 N).
   signals:
@@ -53,8 +81,12 @@ fit:
     screen_decimate: 20
     screen_cycles: 2
     seed: 20210218
+  # Local stage: first on `subset_runs` runs spread over the factorial (up to
+  # subset_max_nfev evaluations; 0 = skip), then the signal scales are renewed at that
+  # optimum and the fit goes on over all fit runs (up to max_nfev evaluations).
   # accept_nfev_limit: write a fit stopped by max_nfev, marked "stopped-at-nfev-limit"
-  local: {max_nfev: 25, ftol: 1.0e-8, xtol: 1.0e-8, gtol: 1.0e-8, accept_nfev_limit: true}
+  local: {subset_runs: 9, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+          gtol: 1.0e-8, accept_nfev_limit: true}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
   uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000}

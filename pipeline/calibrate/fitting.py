@@ -12,7 +12,10 @@ Stages:
    step is raised, then the check is reported as failed);
 4. local: lmfit ``least_squares`` (trust-region reflective, bounds) on every fit run,
    with a Jacobian of explicit forward differences, evaluated in parallel;
-5. uncertainty and identifiability (``pipeline.calibrate.uncertainty``).
+5. uncertainty and identifiability (``pipeline.calibrate.uncertainty``);
+6. supply (``pipeline.calibrate.supply``): with the measured p_s as the replay's
+   boundary in stages 1-5 (``fit.supply: measured``), the regulator model is fitted
+   afterwards on p_s, the rig parameters held.
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ class FitResult:
     success: bool = True
     message: str = ""
     failed_runs: list[dict] = field(default_factory=list)
+    supply: object = None  # supply.SupplyFit of the second stage, or None
 
     @property
     def writable(self) -> bool:
@@ -227,10 +231,15 @@ def _minimize(obj: _Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int)
 
 
 def _steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
+    """Forward-difference steps: ``rel_step`` times |value|, at least times 1 % of the span.
+
+    The floor keeps parameters that start at or cross zero (a sensor gain error, a
+    pressure offset) from getting a step of round-off size.
+    """
     rel = float(cfg.fd.get("rel_step", 1e-3))
     floor = float(cfg.fd.get("abs_floor", 1e-12))
     spans = np.array([p.max - p.min for p in cfg.free])
-    h = rel * np.maximum(np.abs(v), floor)
+    h = rel * np.maximum(np.maximum(np.abs(v), floor), 0.01 * spans)
     return np.where(h > 0, h, rel * spans)
 
 
@@ -346,7 +355,10 @@ def fit_campaign(
     timings = {}
 
     # ---- data, once --------------------------------------------------------------------
-    items = [prepare_run(r, tuple(sig_names), cfg.decimate) for r in fit_runs]
+    measured_supply = cfg.supply == "measured"
+    items = [
+        prepare_run(r, tuple(sig_names), cfg.decimate, supply=measured_supply) for r in fit_runs
+    ]
     # a run the model cannot simulate at the start values is left out (and recorded),
     # so that one bad run never stops the fit of the others
     with make_evaluator(items, base, cfg.names, dict(cfg.solver), cfg.workers) as ev0:
@@ -375,6 +387,7 @@ def fit_campaign(
             tuple(sig_names),
             int(ms.get("screen_decimate", cfg.decimate)),
             int(ms.get("screen_cycles", 0)) or None,
+            supply=measured_supply,
         )
         for i in screen
     ]
@@ -456,10 +469,41 @@ def fit_campaign(
             res.scale = np.sqrt(res.sigma**2 + rms**2)
         obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
         obj.log = say
+        local_start = local_best
+        n_sub = int(cfg.local.get("subset_runs", 0) or 0)
+        subset_log = None
+        if 0 < n_sub < len(items):
+            # phase 1 on a spread subset of the runs (a third of the simulations per
+            # Jacobian), then the signal scales at its optimum, then all runs from there
+            sub_runs = _spread_subset(items, n_sub)
+            obj_sub = _Objective(ev, res, sub_runs, cfg.names, steps, lower, upper)
+            obj_sub.refresh_every, obj_sub.log, obj_sub.label = obj.refresh_every, say, "subset"
+            sub_nfev = int(cfg.local.get("subset_max_nfev", 40))
+            with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
+                obj_sub.advance = advance
+                out_sub = _minimize(obj_sub, cfg, local_best, sub_nfev)
+            local_start = np.array([out_sub.params[n].value for n in cfg.names])
+            if cfg.discrepancy == "rms":
+                sims = ev.simulate([local_start])[0]
+                if any(isinstance(s, str) for s in sims):
+                    raise FitError(f"model fails at the run-subset optimum: {sims}")
+                res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
+            subset_log = {
+                "runs": [items[i].run_id for i in sub_runs],
+                "nfev": int(out_sub.nfev),
+                "success": bool(out_sub.success),
+                "message": str(out_sub.message),
+                "value": local_start.tolist(),
+                "time_s": time.perf_counter() - t2,
+            }
+            obj.n_fail += obj_sub.n_fail
+            obj.n_jac += obj_sub.n_jac
+            obj.n_broyden += obj_sub.n_broyden
+            say(f"local: run subset converged in {out_sub.nfev} evaluations; all runs next")
         max_nfev = int(cfg.local.get("max_nfev", 50))
         with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
             obj.advance = advance
-            out = _minimize(obj, cfg, local_best, max_nfev)
+            out = _minimize(obj, cfg, local_start, max_nfev)
         obj.advance = None
         values = np.array([out.params[n].value for n in cfg.names])
         r = obj.residual_at(values)
@@ -480,20 +524,7 @@ def fit_campaign(
         )
         rms_fit = res.rms_by_signal(ev_sims(obj, values))
         n_sim = ev.n_sim
-    span = upper - lower
-    at_bound = [
-        bool(abs(v - lo) <= 1e-6 * s or abs(hi - v) <= 1e-6 * s)
-        for v, lo, hi, s in zip(values, lower, upper, span, strict=True)
-    ]
-    flags = uncertainty.identifiability_flags(
-        cfg.names,
-        values,
-        unc.stderr,
-        unc.correlation,
-        float(cfg.flags.get("rel_stderr_max", 0.5)),
-        float(cfg.flags.get("corr_max", 0.95)),
-        at_bound,
-    )
+    at_bound, flags = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
     n = r.size
     p = len(values)
     chisqr = float(r @ r)
@@ -515,6 +546,7 @@ def fit_campaign(
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
         "decimate": cfg.decimate,
         "residual_rms": dict(zip(sig_names, map(float, rms_fit), strict=True)),
+        "local_subset": subset_log,
     }
     timings["total_s"] = time.perf_counter() - t0
     fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, values), strict=True)))
@@ -533,6 +565,23 @@ def fit_campaign(
     elif not success:
         raise FitError(f"fit did not converge: {message} (nfev {out.nfev})")
     stats["status"] = status
+    supply_fit = None
+    if cfg.supply_stage is not None:
+        from pipeline.calibrate.supply import fit_supply
+
+        t3 = time.perf_counter()
+        supply_fit = fit_supply(fit_runs, fitted, cfg.supply_stage, say)
+        fitted = adapter.with_values(
+            fitted,
+            {
+                **supply_fit.fixed,
+                **dict(zip(supply_fit.names, map(float, supply_fit.values), strict=True)),
+            },
+        )
+        stats["supply_stage"] = supply_fit.record
+        flags = flags + supply_fit.flags
+        timings["supply_s"] = time.perf_counter() - t3
+        timings["total_s"] = time.perf_counter() - t0
     return FitResult(
         names=cfg.names,
         values=values,
@@ -552,6 +601,7 @@ def fit_campaign(
         success=success,
         message=message,
         failed_runs=failed_runs,
+        supply=supply_fit,
     )
 
 

@@ -73,6 +73,24 @@ def params_document(result, cfg) -> dict[str, Any]:
             at_bound=bool(result.at_bound[i]),
             provenance=f"eer fit {__version__} on {len(result.runs_fit)} runs",
         )
+    sup = getattr(result, "supply", None)
+    if sup is not None:
+        sfree = {p.name: p for p in cfg.supply_stage.free}
+        for name, value in sup.fixed.items():
+            params[name].update(value=float(value), provenance="eer fit: supply_stage.set")
+        for i, name in enumerate(sup.names):
+            params[name].update(
+                value=float(sup.values[i]),
+                vary=True,
+                min=sfree[name].min,
+                max=sfree[name].max,
+                start=float(sup.record["start"][i]),
+                stderr=float(sup.stderr[i]),
+                stderr_method="acf-ess",
+                stage="supply",
+                at_bound=bool(sup.record["at_bound"][i]),
+                provenance=f"eer fit {__version__} supply stage on {len(sup.record['runs'])} runs",
+            )
     doc["fit"] = {
         **result.stats,
         "status": result.stats.get("status", STATUS_OK),

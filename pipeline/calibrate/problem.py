@@ -42,14 +42,20 @@ class RunFitData:
 
 
 def prepare_run(
-    run, signals: tuple[str, ...], decimate: int = 1, max_cycles: int | None = None
+    run,
+    signals: tuple[str, ...],
+    decimate: int = 1,
+    max_cycles: int | None = None,
+    supply: bool = False,
 ) -> RunFitData:
     """Prepare a ``Run`` for the fit: its 1 kHz time base, residual mask every ``decimate``-th.
 
     The model ticks at the bench's 1 kHz (its controller and valve events live on that
     clock), so the simulation keeps the full time base; only every ``decimate``-th
     sample enters the residuals (``valid``). ``max_cycles`` cuts the run at the end of
-    that cycle (a cheaper simulation for the global stage).
+    that cycle (a cheaper simulation for the global stage). ``supply`` keeps the
+    measured supply pressure ``p_s`` [Pa abs] in the valve table, so that the replay
+    follows it instead of the regulator model.
     """
     data = run.data
     if max_cycles:
@@ -65,7 +71,7 @@ def prepare_run(
     keep = np.zeros(t.size, dtype=bool)
     keep[:: max(1, int(decimate))] = True
     valid &= keep
-    valves = data[["t", "val1", "val2", "val3"]].copy()
+    valves = data[["t", "val1", "val2", "val3", *(["p_s"] if supply else [])]].copy()
     return RunFitData(run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves)
 
 

@@ -240,3 +240,38 @@ def identifiability_flags(
                     }
                 )
     return flags
+
+
+def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg: dict):
+    """Which parameters ended at a bound, and the identifiability flags of a fit.
+
+    Parameters
+    ----------
+    names : list of str
+    values, lower, upper : ndarray
+        Fitted values and their bounds [parameter units].
+    unc : Uncertainty
+        The fit's standard errors and correlation.
+    flags_cfg : dict
+        ``rel_stderr_max`` and ``corr_max`` (the ``fit.flags`` section).
+
+    Returns
+    -------
+    (list of bool, list of dict)
+        ``at_bound`` per parameter (within 1e-6 of the span) and the flags.
+    """
+    span = np.asarray(upper) - np.asarray(lower)
+    at_bound = [
+        bool(abs(v - lo) <= 1e-6 * s or abs(hi - v) <= 1e-6 * s)
+        for v, lo, hi, s in zip(values, lower, upper, span, strict=True)
+    ]
+    flags = identifiability_flags(
+        list(names),
+        values,
+        unc.stderr,
+        unc.correlation,
+        float(flags_cfg.get("rel_stderr_max", 0.5)),
+        float(flags_cfg.get("corr_max", 0.95)),
+        at_bound,
+    )
+    return at_bound, flags

@@ -20,9 +20,11 @@ from pipeline.model.control import ValveSchedule
 from pipeline.model.layout import (
     G_L,
     G_M,
+    G_P_AMB,
     I_D_V1,
     I_D_V2,
     I_D_V3,
+    I_P_MAIN,
     N_STATE,
     Y_EIMPACT,
     Y_V,
@@ -37,6 +39,8 @@ _PHYSICS_FUNCS = (
     "iso6358_flow",
     "path_flow",
     "friction",
+    "regulator_flows",
+    "boundary_inflow",
     "gas_rates",
     "chamber_volumes",
     "tank_wall_area",
@@ -89,7 +93,7 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
     phys = cmd.copy()
     pend_t = np.full(3, np.inf)
     pend_v = np.zeros(3)
-    y = initial_state.py_func(G, phys[2] > 0.5)
+    y = initial_state.py_func(G, phys[2] > 0.5, P[I_P_MAIN] + G[G_P_AMB])
     dy = np.empty(N_STATE)
     aux = np.empty(N_AUX)
     out = np.full((t.size, 8), np.nan)

@@ -69,6 +69,15 @@ PARAM_NAMES = (
     "dp_reg",
     "tau_qs",
     "tau_qt",
+    "regulator",
+    "p_band",
+    "p_main",
+    "A_main",
+    "V_u",
+    "g_pa",
+    "g_pb",
+    "g_pt",
+    "g_ps",
 )
 _P = {name: i for i, name in enumerate(PARAM_NAMES)}
 I_R = _P["R"]
@@ -110,6 +119,14 @@ I_D_V3 = _P["d_v3"]
 I_DP_REG = _P["dp_reg"]
 I_TAU_QS = _P["tau_qs"]
 I_TAU_QT = _P["tau_qt"]
+I_REGULATOR = _P["regulator"]
+I_P_BAND = _P["p_band"]
+I_P_MAIN = _P["p_main"]
+I_A_MAIN = _P["A_main"]
+I_V_U = _P["V_u"]
+#: first of the four pressure-sensor gain errors, in the order p_a, p_b, p_t, p_s
+I_G_P0 = _P["g_pa"]
+assert PARAM_NAMES[I_G_P0 : I_G_P0 + 4] == ("g_pa", "g_pb", "g_pt", "g_ps")
 N_PARAMS = len(PARAM_NAMES)
 
 #: Operating-point vector G.
@@ -126,10 +143,25 @@ G_NAMES = (
     "L",  # stroke [m]
     "D",  # bore [m]
     "recovery",  # 1.0 recovery run, 0.0 conventional
+    "supply_input",  # 1.0: the supply line follows a measured p_s (REPLAY), 0.0: modelled
+    "ps_slope",  # with supply_input: dp_s/dt over the current tick [Pa/s] (set by the kernel)
 )
-G_P_SET, G_P_CRIT, G_V_T, G_M, G_P_AMB, G_T_AMB, G_A_A, G_A_B, G_A_R, G_L, G_D, G_RECOVERY = range(
-    12
-)
+(
+    G_P_SET,
+    G_P_CRIT,
+    G_V_T,
+    G_M,
+    G_P_AMB,
+    G_T_AMB,
+    G_A_A,
+    G_A_B,
+    G_A_R,
+    G_L,
+    G_D,
+    G_RECOVERY,
+    G_SUPPLY_INPUT,
+    G_PS_SLOPE,
+) = range(14)
 N_G = len(G_NAMES)
 
 #: Controller vector K (ControllerSettings, in this order).
@@ -201,6 +233,7 @@ STATE_NAMES = (
     "E_impact",  # kinetic energy dissipated in the end-stop impacts [J]
     "q_supply_meas",  # supply flow sensor reading (first-order lag) [kg/s]
     "q_tank_meas",  # tank flow sensor reading (first-order lag) [kg/s]
+    "p_u",  # receiver upstream of the regulator [Pa abs] (regulator model 1; isothermal)
 )
 (
     Y_X,
@@ -226,11 +259,12 @@ STATE_NAMES = (
     Y_EIMPACT,
     Y_QS_MEAS,
     Y_QT_MEAS,
-) = range(23)
+    Y_PU,
+) = range(24)
 N_STATE = len(STATE_NAMES)
-#: the states the step-size control acts on: the 12 physical states and the two
-#: flow-sensor lags (the bookkeeping integrals follow along)
-CONTROLLED = (*range(12), 21, 22)
+#: the states the step-size control acts on: the 12 physical states, the two
+#: flow-sensor lags and the receiver (the bookkeeping integrals follow along)
+CONTROLLED = (*range(12), 21, 22, 23)
 N_CONTROLLED = len(CONTROLLED)
 
 #: Output row: the run-table columns after ``t``.

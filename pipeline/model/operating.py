@@ -140,6 +140,8 @@ class OperatingPoint:
                 self.stroke_mm * 1e-3,
                 self.bore_mm * 1e-3,
                 1.0 if self.recovery else 0.0,
+                0.0,  # supply_input: set by the kernel when a measured p_s is replayed
+                0.0,  # ps_slope
             ],
             dtype=np.float64,
         )

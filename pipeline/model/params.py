@@ -415,6 +415,70 @@ def _table1_parameters() -> dict[str, Parameter]:
             0.5,
             True,
         ),
+        Parameter(
+            "regulator",
+            0.0,
+            "flag",
+            "Yu 2021 Fig. 1 (an ideal regulated source)",
+            "regulator model: 0 ideal source at the setting + dp_reg behind A_reg; "
+            "1 proportional regulator (A_reg fully open p_band below its set point) "
+            "fed by a receiver V_u that the main p_main refills through A_main",
+            0.0,
+            1.0,
+        ),
+        Parameter(
+            "p_band",
+            0.5e5,
+            "Pa",
+            ENG + ": proportional band of a diaphragm regulator",
+            "regulator model 1: droop below the set point at which A_reg is fully open",
+            1e3,
+            5e5,
+            True,
+        ),
+        Parameter(
+            "p_main",
+            9e5,
+            "Pa",
+            ENG + ": workshop compressed-air main, 9 bar gauge",
+            "regulator model 1: pressure of the main that feeds the receiver (gauge)",
+            1e5,
+            2e6,
+            True,
+        ),
+        Parameter(
+            "A_main",
+            2e-5,
+            "m^2",
+            ENG + ": feed hose of the bench's receiver",
+            "regulator model 1: effective area from the main into the receiver",
+            1e-7,
+            1e-3,
+            True,
+        ),
+        Parameter(
+            "V_u",
+            0.02,
+            "m^3",
+            ENG + ": a 20 L receiver upstream of the regulator",
+            "regulator model 1: receiver volume upstream of the regulator",
+            1e-4,
+            1.0,
+            True,
+        ),
+        *(
+            Parameter(
+                f"g_p{k}",
+                0.0,
+                "-",
+                ENG + ": a calibrated sensor (paper section 4: 1 % accuracy)",
+                f"gain error of the p_{k} sensor: reading - p_amb = (1 + g) (p_{k} - p_amb)",
+                -0.03,
+                0.03,
+                True,
+            )
+            for k in ("a", "b", "t", "s")
+        ),
     ]
     out = {q.name: q for q in p}
     assert tuple(out) == PARAM_NAMES, "params.py and layout.PARAM_NAMES disagree"

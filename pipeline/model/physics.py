@@ -25,9 +25,12 @@ from pipeline.model.layout import (
     G_M,
     G_P_AMB,
     G_P_SET,
+    G_PS_SLOPE,
+    G_SUPPLY_INPUT,
     G_T_AMB,
     G_V_T,
     I_A0,
+    I_A_MAIN,
     I_B0,
     I_BETA,
     I_C0,
@@ -45,9 +48,12 @@ from pipeline.model.layout import (
     I_K_ST,
     I_KAPPA,
     I_MU,
+    I_P_BAND,
     I_P_CRACK,
+    I_P_MAIN,
     I_R,
     I_R_LAM,
+    I_REGULATOR,
     I_S_E,
     I_S_S,
     I_TAU_QS,
@@ -59,6 +65,7 @@ from pipeline.model.layout import (
     I_V0_B,
     I_V_E,
     I_V_S,
+    I_V_U,
     PATH_AE,
     PATH_BO,
     PATH_EA,
@@ -78,6 +85,7 @@ from pipeline.model.layout import (
     Y_PE,
     Y_PS,
     Y_PT,
+    Y_PU,
     Y_QS_MEAS,
     Y_QT_MEAS,
     Y_QWALL,
@@ -266,6 +274,86 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
 
 
 @njit(cache=True)
+def regulator_flows(p_u, ps, ts, p_sp, P, G):
+    """Proportional regulator fed by a receiver (regulator model 1).
+
+    The regulator's valve opens in proportion to the droop of the supply line below
+    its set point, fully open (area A_reg) ``p_band`` below it; above the set point it
+    relieves to ambient the same way. Its inlet is a receiver at ``p_u``, refilled from
+    the main (gauge ``p_main``) through ``A_main``. The steady droop grows with the
+    flow and, once the receiver is drawn down towards the setting, sharply.
+
+    Parameters
+    ----------
+    p_u : float
+        Receiver pressure, absolute [Pa].
+    ps, ts : float
+        Supply-line pressure, absolute [Pa], and temperature [K].
+    p_sp : float
+        Set point, absolute [Pa].
+    P, G : ndarray
+        Parameter and operating-point vectors.
+
+    Returns
+    -------
+    (float, float)
+        Regulator mass flow into the supply line (negative: relieving) [kg/s];
+        mass flow from the main into the receiver [kg/s].
+    """
+    t_amb = G[G_T_AMB]
+    band = max(P[I_P_BAND], 1.0)
+    if ps < p_sp:
+        opening = min((p_sp - ps) / band, 1.0)
+        q_reg = opening * max(path_flow(p_u, t_amb, ps, ts, PATH_REG, P), 0.0)
+    else:
+        opening = min((ps - p_sp) / band, 1.0)
+        q_reg = -opening * path_flow(ps, ts, G[G_P_AMB], t_amb, PATH_REG, P)
+    p_main = P[I_P_MAIN] + G[G_P_AMB]
+    q_main = 0.0
+    if p_main > p_u:
+        q_main = nozzle_flow(p_main, t_amb, p_u, P[I_A_MAIN], P[I_KAPPA], P[I_R], P[I_R_LAM])
+    return q_reg, q_main
+
+
+@njit(cache=True)
+def boundary_inflow(dp_dt, p, temp, vol, h_out, q_out, heat, t_in, r_gas, kappa, isothermal):
+    """Inflow that makes a volume follow an imposed pressure (the measured supply line).
+
+    From the energy balance (c_v/R) V dp/dt = H_in - H_out + Q with H_in = c_p T_in q_in
+    for an inflow (``c_p T q_in`` for an outflow), or from the mass balance when
+    isothermal; the temperature then follows from :func:`gas_rates`.
+
+    Parameters
+    ----------
+    dp_dt : float
+        Imposed pressure rate [Pa/s].
+    p, temp, vol : float
+        Pressure [Pa abs], temperature [K], volume [m^3] of the line.
+    h_out, q_out : float
+        Enthalpy [W] and mass [kg/s] flows out to the consumers.
+    heat : float
+        Wall heat flow into the gas [W].
+    t_in : float
+        Temperature of the inflowing air [K] (the regulator's, ambient).
+    r_gas, kappa : float
+        Gas constant [J/(kg K)], ratio of specific heats [-].
+    isothermal : bool
+        Isothermal volumes.
+
+    Returns
+    -------
+    (float, float)
+        Mass inflow [kg/s] (negative: relieving) and its enthalpy flow [W].
+    """
+    c_p = kappa * r_gas / (kappa - 1.0)
+    if isothermal:
+        q_in = vol * dp_dt / (r_gas * temp) + q_out
+        return q_in, c_p * (t_in if q_in > 0.0 else temp) * q_in
+    h_in = vol * dp_dt / (kappa - 1.0) + h_out - heat
+    return h_in / (c_p * (t_in if h_in > 0.0 else temp)), h_in
+
+
+@njit(cache=True)
 def gas_rates(p, temp, vol, dvol, dm, dh, heat, r_gas, kappa, isothermal):
     """Pressure and temperature rates of a gas volume (Eqs. 4-8, 11).
 
@@ -376,11 +464,6 @@ def rhs(y, valves, P, G, dy, aux):
     pe, te = y[Y_PE], y[Y_TE]
     ps, ts = y[Y_PS], y[Y_TS]
 
-    # regulator -> supply line (relieving regulator: flow is signed)
-    p_reg = G[G_P_SET] + P[I_DP_REG]
-    q_reg = path_flow(p_reg, t_amb, ps, ts, PATH_REG, P)
-    h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
-
     # Val2: supply line -> a, else a -> exhaust line through the one-way restrictor
     q_sa = 0.0
     q_ae = 0.0
@@ -402,6 +485,22 @@ def rhs(y, valves, P, G, dy, aux):
         q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P)
     h_sb = c_p * (ts if q_sb > 0.0 else tb) * q_sb
     h_bo = c_p * (tb if q_bo > 0.0 else t_amb) * q_bo
+
+    # regulator -> supply line (relieving regulator: flow is signed); with a measured
+    # supply pressure as the boundary (REPLAY) it follows from the line's balances below
+    supply_input = G[G_SUPPLY_INPUT] > 0.5
+    q_main = 0.0
+    q_u = 0.0
+    q_reg = 0.0
+    if supply_input:
+        pass
+    elif P[I_REGULATOR] > 0.5:
+        q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G)
+        q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
+    else:
+        p_reg = G[G_P_SET] + P[I_DP_REG]
+        q_reg = path_flow(p_reg, t_amb, ps, ts, PATH_REG, P)
+    h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
 
     # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
     q_et = 0.0
@@ -439,9 +538,27 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_PE], dy[Y_TE] = gas_rates(
         pe, te, P[I_V_E], 0.0, q_ae - q_et - q_eo, h_ae - h_et - h_eo, q_we, r_gas, kappa, iso
     )
+    # the receiver is a large steel vessel: isothermal at ambient
+    dy[Y_PU] = r_gas * t_amb * (q_main - q_u) / P[I_V_U] if P[I_REGULATOR] > 0.5 else 0.0
+    if supply_input:
+        q_reg, h_reg = boundary_inflow(
+            G[G_PS_SLOPE],
+            ps,
+            ts,
+            P[I_V_S],
+            h_sa + h_sb,
+            q_sa + q_sb,
+            q_ws,
+            t_amb,
+            r_gas,
+            kappa,
+            iso,
+        )
     dy[Y_PS], dy[Y_TS] = gas_rates(
         ps, ts, P[I_V_S], 0.0, q_reg - q_sa - q_sb, h_reg - h_sa - h_sb, q_ws, r_gas, kappa, iso
     )
+    if supply_input:
+        dy[Y_PS] = G[G_PS_SLOPE]  # exact (gas_rates gives it up to round-off)
 
     # piston, Eq. 9, with end stops that hold while the net force pushes into them
     f_pneu = pa * a_a - pb * a_b - p_amb * G[G_A_R]

@@ -100,6 +100,11 @@ class Simulator:
         Solver tolerances (``atol`` is scaled per state, see ``RTOL``).
     record_states : bool
         Keep the full state at every output time.
+    supply : array_like, optional
+        REPLAY only: the measured supply pressure p_s on ``t`` [Pa abs]. The
+        supply line then follows it instead of the regulator model (the
+        measured boundary condition; docs/model.md). NaN samples (logger gaps)
+        are filled by linear interpolation.
     """
 
     def __init__(
@@ -115,6 +120,7 @@ class Simulator:
         rtol: float = RTOL,
         atol: float = ATOL,
         record_states: bool = False,
+        supply=None,
     ):
         self.op = op
         self.params = params if params is not None else ParameterSet.named()
@@ -149,6 +155,9 @@ class Simulator:
             self._st, self._sv = np.ascontiguousarray(valves.t), np.ascontiguousarray(valves.states)
         else:
             self._st, self._sv = np.zeros(0), np.zeros((0, 3))
+        self._ps = supply_boundary(supply, t) if supply is not None else np.zeros(0)
+        if self._ps.size and valves is None:
+            raise ModelError("a measured supply pressure can only be replayed with valve events")
         self.cycles = int(cycles or 0)
         self.rtol = float(rtol)
         self.atol = float(atol)
@@ -191,6 +200,7 @@ class Simulator:
             1e-5,
             self.record_states,
             self.stop_at_end,
+            self._ps,
         )
         return Result(
             self.t[:n_used], out, states if self.record_states else None, int(status), stats
@@ -212,6 +222,37 @@ class Simulator:
         return res.signals
 
 
+def supply_boundary(supply, t) -> np.ndarray:
+    """A measured supply pressure as the kernel's boundary input [Pa abs].
+
+    Parameters
+    ----------
+    supply : array_like
+        p_s on the output times ``t`` [Pa abs]; NaN where the logger has a gap.
+    t : ndarray
+        Output times [s].
+
+    Returns
+    -------
+    ndarray
+        Contiguous float64, gaps filled by linear interpolation in time.
+
+    Raises
+    ------
+    ModelError
+        Wrong length, or fewer than two finite samples.
+    """
+    ps = np.asarray(supply, dtype=np.float64)
+    if ps.shape != t.shape:
+        raise ModelError(f"supply pressure of {ps.size} samples for {t.size} output times")
+    ok = np.isfinite(ps)
+    if ok.sum() < 2:
+        raise ModelError("the measured supply pressure has fewer than two finite samples")
+    if not ok.all():
+        ps = np.interp(t, t[ok], ps[ok])
+    return np.ascontiguousarray(ps)
+
+
 def simulate(
     op: OperatingPoint,
     params: ParameterSet | None = None,
@@ -222,6 +263,7 @@ def simulate(
     t=None,
     rtol: float = RTOL,
     atol: float = ATOL,
+    supply=None,
 ):
     """Simulate one run of the rig; returns the run table (docs/contracts.md).
 
@@ -241,6 +283,9 @@ def simulate(
         Output times [s] (default 1 kHz).
     rtol, atol : float
         Solver tolerances.
+    supply : array_like, optional
+        REPLAY: measured p_s on ``t`` [Pa abs] as the supply boundary (see
+        :class:`Simulator`).
 
     Returns
     -------
@@ -255,7 +300,15 @@ def simulate(
         ``controller.max_duration_s``.
     """
     sim = Simulator(
-        op, params, valves=valves, t=t, cycles=cycles, controller=controller, rtol=rtol, atol=atol
+        op,
+        params,
+        valves=valves,
+        t=t,
+        cycles=cycles,
+        controller=controller,
+        rtol=rtol,
+        atol=atol,
+        supply=supply,
     )
     res = sim.run_result()
     if res.status != STATUS_OK:

@@ -23,11 +23,15 @@ from pipeline.model.layout import (
     G_P_AMB,
     G_P_CRIT,
     G_P_SET,
+    G_PS_SLOPE,
     G_RECOVERY,
+    G_SUPPLY_INPUT,
     G_T_AMB,
     I_D_V1,
     I_D_V2,
     I_D_V3,
+    I_G_P0,
+    I_P_MAIN,
     K_CONV_CYCLES,
     K_DWELL,
     K_EXTRA_CYCLES,
@@ -58,6 +62,7 @@ from pipeline.model.layout import (
     Y_PE,
     Y_PS,
     Y_PT,
+    Y_PU,
     Y_QS_MEAS,
     Y_QT_MEAS,
     Y_TA,
@@ -112,12 +117,16 @@ def state_scale(G):
         s[i] = 300.0
     s[Y_QS_MEAS] = 0.01
     s[Y_QT_MEAS] = 0.01
+    s[Y_PU] = 1.0e5
     return s
 
 
 @njit(cache=True)
-def initial_state(G, val3_on):
-    """Start of a run: piston retracted, tank and chamber a at ambient, b at supply if Val3 is on."""
+def initial_state(G, val3_on, p_u):
+    """Start of a run: piston retracted, tank and chamber a at ambient, b at supply if Val3 is on.
+
+    ``p_u`` is the receiver pressure [Pa abs] (full: the main's pressure).
+    """
     y = np.zeros(N_STATE)
     p_amb = G[G_P_AMB]
     t_amb = G[G_T_AMB]
@@ -128,6 +137,7 @@ def initial_state(G, val3_on):
     y[Y_PT] = p_amb
     y[Y_PE] = p_amb
     y[Y_PS] = G[G_P_SET]
+    y[Y_PU] = p_u
     for i in (Y_TA, Y_TB, Y_TT, Y_TE, Y_TS):
         y[i] = t_amb
     return y
@@ -469,7 +479,7 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
 
 @njit(cache=True, nogil=True)  # threads (dask, joblib) can run simulations in parallel
 def run_kernel(
-    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end
+    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end, ps_in
 ):
     """Simulate the rig on the tick grid ``tk``.
 
@@ -496,6 +506,10 @@ def run_kernel(
     stop_at_end : bool
         PREDICT: end the output when the bench's run ends (all valves off plus
         the tail); False fills the whole grid ``tk`` (valves off after the end).
+    ps_in : ndarray
+        Measured supply pressure on ``tk`` [Pa abs], finite, or an empty array.
+        Given, the supply line follows it (linear within a tick) instead of the
+        regulator model: the measured boundary condition of REPLAY.
 
     Returns
     -------
@@ -517,6 +531,15 @@ def run_kernel(
     work = np.zeros((11, N_STATE))
     aux = np.empty(N_AUX)
     dytmp = np.empty(N_STATE)
+    G = G.copy()  # the supply-input slots are written per tick
+    gain = np.empty(4)
+    for j in range(4):
+        gain[j] = 1.0 + P[I_G_P0 + j]
+    supply_input = ps_in.shape[0] == tk.shape[0]
+    if supply_input:  # the logged supply pressure, back to the true one
+        ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB]) / gain[3]
+    G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
+    G[G_PS_SLOPE] = 0.0
     atol_vec = atol * state_scale(G)
 
     p_amb = G[G_P_AMB]
@@ -536,7 +559,11 @@ def run_kernel(
     phys = cmd.copy()
     pend_t = np.full(3, np.inf)
     pend_v = np.zeros(3)
-    y = initial_state(G, phys[2] > 0.5)
+    y = initial_state(G, phys[2] > 0.5, P[I_P_MAIN] + p_amb)
+    if supply_input:
+        y[Y_PS] = ps_in[0]
+        if phys[2] > 0.5:
+            y[Y_PB] = ps_in[0]
 
     cs, x_hist = controller_init(K)
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
@@ -546,12 +573,18 @@ def run_kernel(
     n_used = n_t
     for k in range(n_t):
         t = tk[k]
+        if supply_input:
+            y[Y_PS] = ps_in[k]
+            if k + 1 < n_t:
+                G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
         # sensors at the tick boundary
         rhs(y, phys, P, G, dytmp, aux)
-        out[k, 0] = y[Y_PA]
-        out[k, 1] = y[Y_PB]
-        out[k, 2] = y[Y_PT]
-        out[k, 3] = y[Y_PS]
+        # pressure sensors (gauge readings with their gain errors), as logged and as
+        # the controller sees them
+        out[k, 0] = p_amb + gain[0] * (y[Y_PA] - p_amb)
+        out[k, 1] = p_amb + gain[1] * (y[Y_PB] - p_amb)
+        out[k, 2] = p_amb + gain[2] * (y[Y_PT] - p_amb)
+        out[k, 3] = p_amb + gain[3] * (y[Y_PS] - p_amb)
         out[k, 4] = y[Y_X]
         out[k, 5] = aux[AUX_FORCE]
         out[k, 6] = aux[AUX_Q_SUPPLY]
@@ -573,10 +606,10 @@ def run_kernel(
                 t,
                 t_prev,
                 y[Y_X],
-                y[Y_PA] - p_amb,
-                y[Y_PB] - p_amb,
-                y[Y_PS] - p_amb,
-                y[Y_PT] - p_amb,
+                out[k, 0] - p_amb,
+                out[k, 1] - p_amb,
+                out[k, 3] - p_amb,
+                out[k, 2] - p_amb,
                 cs,
                 x_hist,
                 cmd,

@@ -51,7 +51,7 @@ def simulate_traces(
     errors: list[str] = []
     for mode in modes or tuple(cfg.modes):
         try:
-            traces[mode] = simulate_run(run, params, mode, cfg.solver, cfg.controller)
+            traces[mode] = simulate_run(run, params, mode, cfg.solver, cfg.controller, cfg.supply)
         except (EERError, ValueError, FloatingPointError) as exc:
             errors.append(f"{mode} simulation failed: {exc}")
     return traces, errors

@@ -98,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
             cfg.solver,
             cfg.controller,
             sim_dir,
+            cfg.supply,
         )
         for r in runs
     ]
@@ -120,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
             cfg.modes,
             cfg.solver,
             cfg.controller,
+            cfg.supply,
         )
     failed = frame[frame["status"] != "ok"]
     for _, row in failed.iterrows():

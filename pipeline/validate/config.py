@@ -9,7 +9,7 @@ from typing import Any
 
 import yaml
 
-from pipeline.calibrate.config import deep_merge, read_params_yaml
+from pipeline.calibrate.config import SUPPLY_MODES, deep_merge, read_params_yaml
 from pipeline.errors import ParameterError
 
 MODES = ("replay", "predict")
@@ -17,12 +17,17 @@ MODES = ("replay", "predict")
 
 @dataclass
 class ValidateConfig:
-    """Modes to run, solver tolerances, controller overrides, worker processes."""
+    """Modes to run, solver tolerances, controller overrides, worker processes.
+
+    ``supply``: in REPLAY the supply line follows the measured p_s (``measured``) or
+    the regulator model (``model``); PREDICT always uses the model.
+    """
 
     modes: list[str]
     solver: dict[str, float] = field(default_factory=dict)
     controller: dict[str, Any] = field(default_factory=dict)
     workers: int = 2
+    supply: str = "measured"
 
 
 def load_validate_config(path: str | Path | None = None, overrides: dict | None = None):
@@ -35,9 +40,13 @@ def load_validate_config(path: str | Path | None = None, overrides: dict | None 
     bad = [m for m in modes if m not in MODES]
     if bad:
         raise ParameterError(f"validate.modes: unknown mode(s) {bad} (valid: {list(MODES)})")
+    supply = str(section.get("supply", "measured"))
+    if supply not in SUPPLY_MODES:
+        raise ParameterError(f"validate.supply: {supply!r} is not one of {list(SUPPLY_MODES)}")
     return ValidateConfig(
         modes=modes,
         solver=dict(section.get("solver") or {}),
         controller=dict(section.get("controller") or {}),
         workers=max(1, int(section.get("workers", 1))),
+        supply=supply,
     )

@@ -61,9 +61,17 @@ def run_efficiency(data: pd.DataFrame, cycles: pd.DataFrame, meta) -> float:
     return float(bal.cycles["efficiency"].iloc[-1])
 
 
-def simulate_run(run, params, mode: str, solver=None, controller=None) -> pd.DataFrame:
-    """Simulate ``run``'s operating point in ``mode`` (replay: its logged valve events)."""
-    valves = run.data[["t", "val1", "val2", "val3"]] if mode == "replay" else None
+def simulate_run(
+    run, params, mode: str, solver=None, controller=None, supply: str = "measured"
+) -> pd.DataFrame:
+    """Simulate ``run``'s operating point in ``mode``.
+
+    Replay: its logged valve events, and with ``supply="measured"`` its logged supply
+    pressure as the supply line's boundary. Predict: the model's controller and
+    supply line from the operating point alone.
+    """
+    cols = ["t", "val1", "val2", "val3"] + (["p_s"] if supply == "measured" else [])
+    valves = run.data[cols] if mode == "replay" else None
     kwargs = dict(solver or {})
     if mode == "replay":
         kwargs["t"] = run.data["t"].to_numpy(dtype=float)
@@ -85,7 +93,7 @@ def store_trace(sim: pd.DataFrame, path: Path) -> None:
 def validate_run(task) -> list[dict]:
     """Metrics rows of one run (a picklable task for ``pipeline.parallel.map_runs``).
 
-    ``task`` = ``(run, params_spec, split, modes, solver, controller[, sim_dir])``; errors
+    ``task`` = ``(run, params_spec, split, modes, solver, controller[, sim_dir[, supply]])``; errors
     become a row with ``status = 'failed'`` and the message, never an exception. With a
     ``sim_dir`` the simulated run table of each mode is stored as
     ``<sim_dir>/<run_id>.<mode>.parquet`` (run-table columns, SI), so the report draws
@@ -93,6 +101,7 @@ def validate_run(task) -> list[dict]:
     """
     run, params_spec, split, modes, solver, controller, *rest = task
     sim_dir = rest[0] if rest else None
+    supply = rest[1] if len(rest) > 1 else "measured"
     meta = run.meta
     base = {
         "run_id": meta.run_id,
@@ -111,7 +120,7 @@ def validate_run(task) -> list[dict]:
     for mode in modes:
         row = {**base, "mode": mode}
         try:
-            sim = simulate_run(run, params, mode, solver, controller)
+            sim = simulate_run(run, params, mode, solver, controller, supply)
             if sim_dir:
                 store_trace(sim, Path(sim_dir) / f"{meta.run_id}.{mode}.parquet")
             cyc_sim = find_cycles(sim)

@@ -8,4 +8,7 @@ validate:
   # Controller threshold overrides for predict mode (names of the model's
   # ControllerSettings); empty = the bench program's documented thresholds.
   controller: {}
+  # Replay mode's supply line: `measured` (the logged p_s is the boundary, like the
+  # logged valve events) or `model` (the regulator model, as in predict mode).
+  supply: measured
   workers: 2

@@ -61,14 +61,16 @@ def plot_overlay(measured, sims: dict, axes=None, title: str = ""):
     return axes
 
 
-def save_overlays(runs, params, folder, modes, solver=None, controller=None) -> list[Path]:
+def save_overlays(
+    runs, params, folder, modes, solver=None, controller=None, supply="measured"
+) -> list[Path]:
     """Simulate and plot each run (``<folder>/<run_id>.png`` and ``.svg``); returns the files."""
     from pipeline.plotting import new_figure, save_figure
     from pipeline.validate.core import simulate_run
 
     written = []
     for run in runs:
-        sims = {m: simulate_run(run, params, m, solver, controller) for m in modes}
+        sims = {m: simulate_run(run, params, m, solver, controller, supply) for m in modes}
         fig, axes = new_figure(5, 1, width=9.0, height=11.0, sharex=True)
         plot_overlay(run.data, sims, axes, title=run.meta.run_id)
         # run ids hold dots (ps5_pb0.5_vt2): give save_figure a suffix to replace
