@@ -12,6 +12,8 @@ fit:
     f_s: {min: 10.0, max: 500.0}
     f_c: {min: 5.0, max: 400.0}
     beta: {min: 0.0, max: 2000.0}
+    mu: {min: 0.0, max: 2000.0}
+    u_s: {min: 3.0e-3, max: 0.1, log: true}
     A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
@@ -38,8 +40,8 @@ fit:
       V_u: {min: 1.0e-4, max: 1.0, log: true}
       V_s: {min: 1.0e-5, max: 5.0e-3, log: true}
       dp_reg: {min: -3.0e4, max: 3.0e4}
-    runs: 6
-    local: {max_nfev: 20}
+    runs: 4
+    local: {max_nfev: 15}
   signals:
     x: {sigma: sensor, weight: 1.0}
     p_a: {sigma: sensor, weight: 1.0}
@@ -53,7 +55,7 @@ fit:
                screen_decimate: 20, screen_cycles: 2, seed: 20210218}
   # accept_nfev_limit: a fit stopped by max_nfev is written, marked
   # status "stopped-at-nfev-limit" and success false (docs/calibration.md)
-  local: {subset_runs: 9, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
           accept_nfev_limit: true}
   uncertainty: {bootstrap: 200, seed: 7}
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}

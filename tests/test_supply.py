@@ -174,3 +174,35 @@ def test_supply_stage_fits_the_measured_supply_pressure(ingested_campaign):
         t=d["t"].to_numpy(),
     )
     assert np.sqrt(np.mean((sim["p_s"] - d["p_s"]) ** 2)) < P_S_RMS_MAX
+
+
+def test_sensor_gain_columns_are_exact(reference_run):
+    """The Jacobian column of a sensor gain (no simulation) equals its finite difference."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.fitting import _Objective
+    from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
+
+    d = reference_run.data
+    run = SimpleNamespace(meta=reference_run.meta, data=d[d["t"] <= 2.0])
+    sig = ("x", "p_a", "p_b", "p_t")
+    items = [prepare_run(run, sig, 10, supply=True)]
+    names = ["g_pa", "A_bo", "g_pt"]
+    v = np.array([0.01, 6.5e-6, -0.005])
+    with Evaluator(items, RIG, names, {"rtol": 1e-7, "atol": 1e-9}, 1) as ev:
+        res = Residuals(items, list(sig), [5e-6, 1e4, 1e4, 1e4], [1.0] * 4)
+        obj = _Objective(
+            ev, res, [0], names, [1e-4, 6.5e-9, 1e-4], [-0.03, 1e-6, -0.03], [0.03, 1e-4, 0.03]
+        )
+        assert obj.gain_signal == {0: "p_a", 2: "p_t"}
+        jac = obj.jacobian_at(v)
+        n_sim = ev.n_sim
+        for i, h in ((0, 1e-4), (2, 1e-4)):
+            w = v.copy()
+            w[i] += h
+            fd = (obj._eval_many([w])[0] - obj.residual_at(v)) / h
+            assert np.allclose(jac[:, i], fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+    assert n_sim == 2  # the point itself and the A_bo step: the gains cost no simulation
+    nv = int(items[0].valid.sum())  # rows: x, p_a, p_b, p_t blocks of nv samples each
+    assert not jac[:nv, 0].any() and not jac[2 * nv :, 0].any()  # g_pa acts on p_a only
+    assert np.count_nonzero(jac[nv : 2 * nv, 0]) > nv // 2

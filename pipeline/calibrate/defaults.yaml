@@ -13,6 +13,8 @@ fit:
     f_s: {min: 10.0, max: 500.0}
     f_c: {min: 5.0, max: 400.0}
     beta: {min: 0.0, max: 2000.0}
+    mu: {min: 0.0, max: 2000.0}
+    u_s: {min: 3.0e-3, max: 0.1, log: true}
     A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
@@ -47,9 +49,9 @@ fit:
       dp_reg: {min: -3.0e4, max: 3.0e4}
     signals:
       p_s: {sigma: sensor, weight: 1.0}
-    runs: 6
+    runs: 4
     decimate: 5
-    local: {max_nfev: 20}
+    local: {max_nfev: 15}
   # Residual signals and their scale [SI]: `sensor` = the accuracy in pipeline/sensors.py
   # (paper section 4: pressure 1 % of 1 MPa = 10 kPa, displacement 5 um, force 1.5 N).
   signals:
@@ -85,7 +87,7 @@ fit:
   # subset_max_nfev evaluations; 0 = skip), then the signal scales are renewed at that
   # optimum and the fit goes on over all fit runs (up to max_nfev evaluations).
   # accept_nfev_limit: write a fit stopped by max_nfev, marked "stopped-at-nfev-limit"
-  local: {subset_runs: 9, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
           gtol: 1.0e-8, accept_nfev_limit: true}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).

@@ -33,6 +33,9 @@ from pipeline.calibrate.problem import Evaluator, Residuals, RunFitData, prepare
 from pipeline.errors import FitError, ModelError, ParameterError
 from pipeline.progress import progress_bar
 
+#: sensor-gain parameters and the run-table signal each one scales (pipeline.model)
+SENSOR_GAINS = {"g_pa": "p_a", "g_pb": "p_b", "g_pt": "p_t"}
+
 
 @dataclass
 class FitResult:
@@ -110,6 +113,15 @@ class _Objective:
         self.n_fail = 0
         self.last_error = ""
         self._cache: dict[bytes, np.ndarray] = {}
+        self._raw: dict[bytes, list] = {}  # the simulated signals behind the cached residual
+        self._last_raw = None
+        # sensor gains act on one output signal only: their Jacobian columns are exact
+        # from the simulation at the point itself (no perturbed simulation)
+        self.gain_signal = {
+            i: SENSOR_GAINS[n]
+            for i, n in enumerate(self.names)
+            if n in SENSOR_GAINS and SENSOR_GAINS[n] in resid.signals
+        }
         self._n_ref = None
         self.refresh_every = 1
         self.log = None
@@ -127,6 +139,7 @@ class _Objective:
 
     def _eval_many(self, vectors) -> list[np.ndarray | None]:
         sims = self.ev.simulate(vectors, self.runs)
+        self._last_raw = sims[-1] if len(vectors) == 1 else None
         out = []
         for s in sims:
             try:
@@ -141,7 +154,9 @@ class _Objective:
         key = np.asarray(v, dtype=float).tobytes()
         if key not in self._cache:
             self._cache.clear()
+            self._raw.clear()
             self._cache[key] = self._eval_many([v])[0]
+            self._raw[key] = self._last_raw
         return self._cache[key]
 
     def __call__(self, params):
@@ -165,6 +180,8 @@ class _Objective:
         v = np.asarray(v, dtype=float)
         pts, hs = [], []
         for i in range(v.size):
+            if i in self.gain_signal:
+                continue
             h = steps[i]
             if v[i] + h > self.upper[i]:
                 h = -h
@@ -176,7 +193,15 @@ class _Objective:
         res = self._eval_many(pts)
         if base is None or any(r is None for r in res):
             raise ModelError(f"model failed while differentiating: {self.last_error}")
-        return np.column_stack([(r - base) / h for r, h in zip(res, hs, strict=True)])
+        cols = iter((r - base) / h for r, h in zip(res, hs, strict=True))
+        raw = self._raw.get(v.tobytes())
+        out = []
+        for i in range(v.size):
+            if i in self.gain_signal:
+                out.append(self.resid.gain_column(raw, self.runs, self.gain_signal[i], v[i]))
+            else:
+                out.append(next(cols))
+        return np.column_stack(out)
 
     def jac(self, params):
         """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free].

@@ -104,6 +104,7 @@ def params_document(result, cfg) -> dict[str, Any]:
             "run-bootstrap is a linearised bootstrap over runs (one Gauss-Newton step)"
         ),
         "jacobian_check": result.jacobian_check,
+        "timings_s": dict(getattr(result, "timings", {}) or {}),
         "multistart": result.multistart,
     }
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}

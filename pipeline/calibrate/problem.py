@@ -230,6 +230,23 @@ class Residuals:
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
+    def gain_column(self, sims, runs, signal: str, gain: float) -> np.ndarray:
+        """Exact Jacobian column of a sensor gain g of ``signal`` at the simulated ``sims``.
+
+        The reading is p_amb + (1 + g) (p - p_amb), so d(reading)/dg = (reading - p_amb) /
+        (1 + g); scaled and laid out like :meth:`vector` [1/-].
+        """
+        runs = list(range(len(self.items))) if runs is None else list(runs)
+        j = self.signals.index(signal)
+        parts = []
+        for k, r in enumerate(runs):
+            item = self.items[r]
+            sim = sims[k][item.valid]
+            d = np.zeros_like(sim)
+            d[:, j] = (sim[:, j] - float(item.meta.ambient_pressure_pa)) / (1.0 + gain)
+            parts.append((d * (self.weight / self.scale)).T.ravel())
+        return np.concatenate(parts)
+
     def rms_by_signal(self, sims, runs=None) -> np.ndarray:
         """RMS of the raw residuals per signal over the given runs [signal units]."""
         runs = list(range(len(self.items))) if runs is None else list(runs)
