@@ -206,3 +206,13 @@ def test_sensor_gain_columns_are_exact(reference_run):
     nv = int(items[0].valid.sum())  # rows: x, p_a, p_b, p_t blocks of nv samples each
     assert not jac[:nv, 0].any() and not jac[2 * nv :, 0].any()  # g_pa acts on p_a only
     assert np.count_nonzero(jac[nv : 2 * nv, 0]) > nv // 2
+
+
+def test_report_lists_the_supply_stage_among_the_fitted_parameters():
+    from pipeline.report.sections import fitted_parameter_names
+
+    doc = {
+        "parameters": {"f_s": {"vary": True}, "A_reg": {"vary": True}},
+        "fit": {"free": ["f_s"], "supply_stage": {"free": ["A_reg", "p_band"]}},
+    }
+    assert fitted_parameter_names(doc) == ["f_s", "A_reg", "p_band"]

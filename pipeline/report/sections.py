@@ -172,7 +172,7 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
     split = splits(inputs)
     n_fit = len(fit_runs) or sum(1 for s in split.values() if s == "fit")
     n_hold = len(holdout_runs) or sum(1 for s in split.values() if s == "holdout")
-    free = _free(params)
+    free = fitted_parameter_names(params)
     if inputs.params is not None and free:
         items.append(
             (
@@ -233,11 +233,14 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
 # --------------------------------------------------------------------------- parameters
 
 
-def _free(params: dict) -> list[str]:
-    """Names of the fitted parameters: the fit's ``free`` list, else vary with a stderr."""
-    listed = (params.get("fit") or {}).get("free")
+def fitted_parameter_names(params: dict) -> list[str]:
+    """Names of the fitted parameters: the fit's ``free`` list (then the supply stage's),
+    else every parameter marked vary with a stderr."""
+    fit = params.get("fit") or {}
+    listed = fit.get("free")
     if isinstance(listed, list) and listed:
-        return [str(n) for n in listed]
+        supply = (fit.get("supply_stage") or {}).get("free") or []
+        return [str(n) for n in listed] + [str(n) for n in supply if n not in listed]
     return [
         k
         for k, v in (params.get("parameters") or {}).items()
@@ -319,7 +322,7 @@ def parameters_section(inputs: ReportInputs) -> dict:
         for name in params["parameters"]
         if any(re.search(rf"\b{re.escape(name)}\b", f) for f in flags)
     }
-    free_names = _free(params)
+    free_names = fitted_parameter_names(params)
     table = Table(
         [
             "parameter",
