@@ -195,3 +195,47 @@ def test_errors_do_not_depend_on_parameter_units():
     for a, b in ((u1.stderr_ess, u2.stderr_ess), (u1.stderr_bootstrap, u2.stderr_bootstrap)):
         assert np.allclose(a, b * scale, rtol=1e-6)
     assert np.allclose(u1.correlation, u2.correlation, atol=1e-9)
+
+
+def test_a_fit_stopped_at_max_nfev_keeps_its_best_point():
+    """lmfit aborts inside the objective at max_nfev and reports the point it was then
+    evaluating (often a trial step about to be rejected); the fit must keep the best
+    point the objective saw. Checked for several budgets, with the Broyden updates."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.fitting import _minimize, _Objective
+    from pipeline.calibrate.problem import Residuals, RunFitData
+
+    t = np.linspace(0.0, 1.0, 200)
+
+    def model(v):
+        return (v[0] * np.exp(-v[1] * t) + 0.3 * np.sin(v[1] * 7.0 * t))[:, None]
+
+    meas = model((2.0, 3.0))
+
+    class Ev:  # the evaluator's interface, with an analytic model
+        n_sim = 0
+
+        def simulate(self, vectors, runs=None):
+            return [[model(v)] for v in vectors]
+
+    class Recorded(_Objective):  # records the cost of every objective call
+        def __call__(self, params):
+            r = super().__call__(params)
+            self.costs.append(float(r @ r))
+            return r
+
+    item = RunFitData("r", SimpleNamespace(), t, ("x",), meas, np.ones(t.size, bool), None)
+    cfg = load_fit_config(
+        overrides={"free": {"a": {"min": 0.1, "max": 10.0}, "k": {"min": 0.1, "max": 10.0}}}
+    )
+    worse_last = 0
+    for budget in range(3, 9):
+        res = Residuals([item], ["x"], [0.01], [1.0])
+        obj = Recorded(Ev(), res, [0], ["a", "k"], [1e-6, 1e-6], [0.1, 0.1], [10.0, 10.0])
+        obj.costs, obj.refresh_every = [], 4
+        out = _minimize(obj, cfg, np.array([1.0, 0.2]), budget)
+        r = obj.residual_at(np.array([out.params[n].value for n in ("a", "k")]))
+        assert float(r @ r) == pytest.approx(min(obj.costs), rel=1e-12), budget
+        worse_last += obj.costs[-1] > min(obj.costs)
+    assert worse_last  # the case arises: some budgets end on a worse trial point

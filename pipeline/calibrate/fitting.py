@@ -133,6 +133,8 @@ class _Objective:
         self._x_last = None
         self._r_last = None
         self._since_full = 0
+        self.best_cost = np.inf  # the lowest cost evaluated in the current minimisation
+        self.best_v = None
 
     def _vec(self, params) -> np.ndarray:
         return np.array([params[n].value for n in self.names], dtype=float)
@@ -168,8 +170,11 @@ class _Objective:
             n = self._n_ref or 1
             return np.full(n, 1e3)
         self._n_ref = r.size
+        cost = float(r @ r)
+        if cost < self.best_cost:
+            self.best_cost, self.best_v = cost, self._vec(params)
         if self.log is not None:
-            self.log(f"{self.label} evaluation {self.nfev}: cost {float(r @ r):.6g}")
+            self.log(f"{self.label} evaluation {self.nfev}: cost {cost:.6g}")
         if self.advance is not None:
             self.advance()
         return r
@@ -245,7 +250,8 @@ def _minimize(obj: _Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int)
         params.add(p.name, value=float(np.clip(v, p.min, p.max)), min=p.min, max=p.max)
     mini = lmfit.Minimizer(obj, params)
     loc = cfg.local
-    return mini.least_squares(
+    obj.best_cost, obj.best_v = np.inf, None
+    out = mini.least_squares(
         jac=obj.jac,
         max_nfev=int(max_nfev),
         ftol=float(loc.get("ftol", 1e-8)),
@@ -253,6 +259,15 @@ def _minimize(obj: _Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int)
         gtol=float(loc.get("gtol", 1e-8)),
         x_scale="jac",
     )
+    # lmfit stops at max_nfev inside the objective and reports the point it was then
+    # evaluating, often a trial step the trust region was about to reject: take the
+    # best point evaluated instead (at convergence that is the accepted one anyway)
+    v = np.array([out.params[n].value for n in obj.names])
+    r = obj.residual_at(v)
+    if obj.best_v is not None and (r is None or obj.best_cost < float(r @ r)):
+        for n, b in zip(obj.names, obj.best_v, strict=True):
+            out.params[n].value = float(b)
+    return out
 
 
 def _steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
