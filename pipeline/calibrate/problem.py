@@ -86,7 +86,8 @@ def _init_worker(items, base_params, names, solver):
 
 
 def _simulate_one(run_index: int, vector) -> np.ndarray | str:
-    """Simulate run ``run_index`` with free values ``vector``; an error message on failure."""
+    """Simulate run ``run_index`` with free values ``vector``: the signals at the run's
+    residual samples (``item.valid`` rows) [SI], or an error message on a failure."""
     item = _W["items"][run_index]
     sims = _W["sims"]
     key = run_index
@@ -106,9 +107,16 @@ def _simulate_one(run_index: int, vector) -> np.ndarray | str:
         return f"{item.run_id}: {exc}"
     except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
         return f"{item.run_id}: {type(exc).__name__}: {exc}"
-    if not np.all(np.isfinite(out[item.valid])):
+    out = np.ascontiguousarray(out[item.valid])  # only the residual samples travel back
+    if not np.all(np.isfinite(out)):
         return f"{item.run_id}: non-finite model output"
     return out
+
+
+def valid_rows(sim: np.ndarray, item: RunFitData) -> np.ndarray:
+    """The residual samples of a simulation: as the workers return them (only the valid
+    rows), or picked from a full-length one."""
+    return sim if sim.shape[0] == int(item.valid.sum()) else sim[item.valid]
 
 
 def _task(args):
@@ -168,7 +176,8 @@ class Evaluator:
     def simulate(self, vectors, runs=None) -> list[list]:
         """Return ``out[k][j]``: run ``runs[j]`` simulated with ``vectors[k]``.
 
-        Each entry is an ndarray (n_t, n_signals) or an error message (str).
+        Each entry is an ndarray (n_valid, n_signals), the residual samples of the run
+        (``item.valid`` rows) [SI], or an error message (str).
         """
         runs = list(range(len(self.items))) if runs is None else list(runs)
         vectors = [np.asarray(v, dtype=float) for v in vectors]
@@ -226,7 +235,7 @@ class Residuals:
             if isinstance(sim, str):
                 raise ModelError(sim)
             item = self.items[r]
-            d = (sim[item.valid] - item.measured[item.valid]) * (self.weight / self.scale)
+            d = (valid_rows(sim, item) - item.measured[item.valid]) * (self.weight / self.scale)
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
@@ -241,7 +250,7 @@ class Residuals:
         parts = []
         for k, r in enumerate(runs):
             item = self.items[r]
-            sim = sims[k][item.valid]
+            sim = valid_rows(sims[k], item)
             d = np.zeros_like(sim)
             d[:, j] = (sim[:, j] - float(item.meta.ambient_pressure_pa)) / (1.0 + gain)
             parts.append((d * (self.weight / self.scale)).T.ravel())
@@ -254,7 +263,7 @@ class Residuals:
         n = 0
         for j, r in enumerate(runs):
             item = self.items[r]
-            d = sims[j][item.valid] - item.measured[item.valid]
+            d = valid_rows(sims[j], item) - item.measured[item.valid]
             ss += np.sum(d * d, axis=0)
             n += d.shape[0]
         return np.sqrt(ss / max(n, 1))
