@@ -91,13 +91,21 @@ def build_simulator(
 
     op = model.OperatingPoint.from_meta(meta)
     kwargs: dict[str, Any] = dict(solver or {})
-    if mode == "replay":
-        kwargs["valves"] = model.ValveSchedule.from_table(valve_table)
-        if "p_s" in valve_table.columns:
-            kwargs["supply"] = valve_table["p_s"].to_numpy(dtype=float)
-    elif controller:
-        kwargs["controller"] = model.ControllerSettings(**controller)
+    kwargs.update(mode_inputs(mode, valve_table, controller))
     return model.Simulator(op, params, t=np.asarray(t, dtype=float), names=names, **kwargs)
+
+
+def mode_inputs(mode: str, valve_table=None, controller=None) -> dict[str, Any]:
+    """Model inputs of a mode: replay gets the logged valve events (and, with a ``p_s``
+    column [Pa abs], the logged supply pressure as boundary); predict the controller."""
+    from pipeline import model
+
+    if mode == "replay":
+        out: dict[str, Any] = {"valves": model.ValveSchedule.from_table(valve_table)}
+        if "p_s" in valve_table.columns:
+            out["supply"] = valve_table["p_s"].to_numpy(dtype=float)
+        return out
+    return {"controller": model.ControllerSettings(**controller)} if controller else {}
 
 
 def run_simulator(sim, vector, signals=SIGNALS) -> np.ndarray:
@@ -115,10 +123,5 @@ def simulate_table(meta, params, valve_table=None, mode="replay", controller=Non
     from pipeline import model
 
     op = model.OperatingPoint.from_meta(meta)
-    if mode == "replay":
-        kwargs["valves"] = model.ValveSchedule.from_table(valve_table)
-        if "p_s" in valve_table.columns:
-            kwargs["supply"] = valve_table["p_s"].to_numpy(dtype=float)
-    elif controller:
-        kwargs["controller"] = model.ControllerSettings(**controller)
+    kwargs.update(mode_inputs(mode, valve_table, controller))
     return model.simulate(op, params, **kwargs)
