@@ -491,15 +491,13 @@ def rhs(y, valves, P, G, dy, aux):
     supply_input = G[G_SUPPLY_INPUT] > 0.5
     q_main = 0.0
     q_u = 0.0
-    q_reg = 0.0
-    if supply_input:
-        pass
-    elif P[I_REGULATOR] > 0.5:
-        q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G)
-        q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
-    else:
-        p_reg = G[G_P_SET] + P[I_DP_REG]
-        q_reg = path_flow(p_reg, t_amb, ps, ts, PATH_REG, P)
+    q_reg = 0.0  # supply_input: set from the line's balances below
+    if not supply_input:
+        if P[I_REGULATOR] > 0.5:
+            q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G)
+            q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
+        else:
+            q_reg = path_flow(G[G_P_SET] + P[I_DP_REG], t_amb, ps, ts, PATH_REG, P)
     h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
 
     # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
