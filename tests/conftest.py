@@ -31,6 +31,20 @@ FAST_FIT = {
 }
 
 
+def one_parameter_fit(max_nfev: int) -> dict:
+    """``fit:`` overrides of a one-parameter fit (A_bo) without multi-start or supply
+    stage: the smallest real fit, for tests of the fit's machinery, not its result."""
+    return {
+        "free": {"A_bo": {"min": 1e-6, "max": 3e-4, "log": True}},
+        "decimate": 10,
+        "multistart": {"n_starts": 0, "n_local": 0, "screen_runs": 2, "screen_cycles": 1},
+        "local": {"max_nfev": max_nfev, "accept_nfev_limit": True},
+        "uncertainty": {"bootstrap": 0},
+        "workers": 1,
+        "supply_stage": {"enabled": False},
+    }
+
+
 @pytest.fixture(scope="session")
 def raw_dir() -> Path:
     """The committed sample campaign (36 MCAP files, csv/ with three exports)."""

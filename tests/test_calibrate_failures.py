@@ -12,6 +12,7 @@ from dataclasses import replace
 from types import SimpleNamespace
 
 import pytest
+from conftest import one_parameter_fit
 
 from pipeline.calibrate.config import load_fit_config
 from pipeline.calibrate.fitting import fit_campaign
@@ -40,17 +41,7 @@ def runs(raw_dir):
 
 
 def _cfg():
-    return load_fit_config(
-        overrides={
-            "free": {"A_bo": {"min": 1e-6, "max": 3e-4, "log": True}},
-            "decimate": 10,
-            "multistart": {"n_starts": 0, "n_local": 0, "screen_runs": 2, "screen_cycles": 1},
-            "local": {"max_nfev": 4, "accept_nfev_limit": True},
-            "uncertainty": {"bootstrap": 0},
-            "workers": 1,
-            "supply_stage": {"enabled": False},
-        }
-    )
+    return load_fit_config(overrides=one_parameter_fit(4))
 
 
 def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):

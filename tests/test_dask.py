@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import one_parameter_fit
 
 from pipeline import run_steps as rs
 from pipeline.model import ParameterSet
@@ -148,17 +149,7 @@ def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
     for name in RUNS[:2]:
         r = load_table(local.runs / f"{name}.parquet")
         runs.append(SimpleNamespace(meta=r.meta, data=r.data[r.data["t"] <= 2.0]))
-    cfg = load_fit_config(
-        overrides={
-            "free": {"A_bo": {"min": 1e-6, "max": 3e-4, "log": True}},
-            "decimate": 10,
-            "multistart": {"n_starts": 0, "n_local": 0, "screen_runs": 2, "screen_cycles": 1},
-            "local": {"max_nfev": 3, "accept_nfev_limit": True},
-            "uncertainty": {"bootstrap": 0},
-            "workers": 1,
-            "supply_stage": {"enabled": False},
-        }
-    )
+    cfg = load_fit_config(overrides=one_parameter_fit(3))
     monkeypatch.delenv("EER_SCHEDULER", raising=False)
     expected = fit_campaign(runs, cfg)
     calls = []

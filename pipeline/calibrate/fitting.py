@@ -114,7 +114,6 @@ class _Objective:
         self.last_error = ""
         self._cache: dict[bytes, np.ndarray] = {}
         self._raw: dict[bytes, list] = {}  # the simulated signals behind the cached residual
-        self._last_raw = None
         # sensor gains act on one output signal only: their Jacobian columns are exact
         # from the simulation at the point itself (no perturbed simulation)
         self.gain_signal = {
@@ -140,8 +139,10 @@ class _Objective:
         return np.array([params[n].value for n in self.names], dtype=float)
 
     def _eval_many(self, vectors) -> list[np.ndarray | None]:
-        sims = self.ev.simulate(vectors, self.runs)
-        self._last_raw = sims[-1] if len(vectors) == 1 else None
+        return self._residuals(self.ev.simulate(vectors, self.runs))
+
+    def _residuals(self, sims) -> list[np.ndarray | None]:
+        """Residual vectors of simulated runs (None for a failed simulation)."""
         out = []
         for s in sims:
             try:
@@ -155,10 +156,9 @@ class _Objective:
         """Residual vector at free values ``v`` (cached), None when the model failed."""
         key = np.asarray(v, dtype=float).tobytes()
         if key not in self._cache:
-            self._cache.clear()
-            self._raw.clear()
-            self._cache[key] = self._eval_many([v])[0]
-            self._raw[key] = self._last_raw
+            sims = self.ev.simulate([v], self.runs)
+            self._cache = {key: self._residuals(sims)[0]}
+            self._raw = {key: sims[0]}
         return self._cache[key]
 
     def __call__(self, params):
