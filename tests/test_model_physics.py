@@ -19,6 +19,7 @@ from pipeline.model.physics import (
     friction,
     gas_rates,
     iso6358_flow,
+    nozzle_constants,
     nozzle_flow,
     path_flow,
 )
@@ -26,6 +27,7 @@ from pipeline.model.physics import (
 HAND_RTOL = 1e-4  # hand values carry 5 significant digits
 EXACT_RTOL = 1e-12
 R, KAPPA, R_LAM = 287.0, 1.4, 0.995
+NZ = nozzle_constants(KAPPA, R)
 
 
 def test_critical_ratio_of_air():
@@ -81,15 +83,15 @@ def test_iso6358_choked_value_continuity_and_zero():
 @pytest.mark.parametrize("model", [0.0, 1.0])
 def test_path_flow_sign_and_antisymmetry(model):
     P = ParameterSet.named().with_values({"flow_model": model}).vector()
-    q12 = path_flow(5e5, 300.0, 2e5, 300.0, PATH_SA, P)
-    q21 = path_flow(2e5, 300.0, 5e5, 300.0, PATH_SA, P)
+    q12 = path_flow(5e5, 300.0, 2e5, 300.0, PATH_SA, P, NZ)
+    q21 = path_flow(2e5, 300.0, 5e5, 300.0, PATH_SA, P, NZ)
     assert q12 > 0
     assert q21 == pytest.approx(-q12, rel=EXACT_RTOL)
-    assert path_flow(3e5, 300.0, 3e5, 280.0, PATH_SA, P) == 0.0
+    assert path_flow(3e5, 300.0, 3e5, 280.0, PATH_SA, P, NZ) == 0.0
     # the path's own parameter is used: halving its area/conductance halves the flow
     P2 = P.copy()
     P2[(I_C0 if P[I_FLOW_MODEL] > 0.5 else I_A0) + PATH_SA] *= 0.5
-    assert path_flow(5e5, 300.0, 2e5, 300.0, PATH_SA, P2) == pytest.approx(
+    assert path_flow(5e5, 300.0, 2e5, 300.0, PATH_SA, P2, NZ) == pytest.approx(
         0.5 * q12, rel=EXACT_RTOL
     )
 

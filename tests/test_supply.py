@@ -91,26 +91,27 @@ def test_supply_boundary_errors(replay_case):
 
 
 def test_regulator_flows_droop_and_receiver():
-    from pipeline.model.physics import regulator_flows
+    from pipeline.model.physics import nozzle_constants, regulator_flows
 
     pset = ParameterSet.named().with_values({"regulator": 1.0, "p_band": 0.5e5})
     P = pset.vector()
     G = OperatingPoint(6.0, 1.0, 4.0).vector()
     p_sp = G[0]
     t = 293.0
-    assert regulator_flows(9e5 + 1e5, p_sp, t, p_sp, P, G)[0] == 0.0  # at the set point
-    q = [regulator_flows(10e5, p_sp - d, t, p_sp, P, G)[0] for d in (1e4, 2e4, 4e4, 8e4)]
+    nz = nozzle_constants(P[PARAM_NAMES.index("kappa")], P[PARAM_NAMES.index("R")])
+    assert regulator_flows(9e5 + 1e5, p_sp, t, p_sp, P, G, nz)[0] == 0.0  # at the set point
+    q = [regulator_flows(10e5, p_sp - d, t, p_sp, P, G, nz)[0] for d in (1e4, 2e4, 4e4, 8e4)]
     assert all(np.diff(q) > 0)  # more droop, more flow
-    assert q[3] == pytest.approx(regulator_flows(10e5, p_sp - 2e5, t, p_sp, P, G)[0], rel=0.3)
+    assert q[3] == pytest.approx(regulator_flows(10e5, p_sp - 2e5, t, p_sp, P, G, nz)[0], rel=0.3)
     # the same droop passes less air from a drawn-down receiver
-    full = regulator_flows(10e5, p_sp - 2e4, t, p_sp, P, G)[0]
-    low = regulator_flows(p_sp + 0.3e5, p_sp - 2e4, t, p_sp, P, G)[0]
+    full = regulator_flows(10e5, p_sp - 2e4, t, p_sp, P, G, nz)[0]
+    low = regulator_flows(p_sp + 0.3e5, p_sp - 2e4, t, p_sp, P, G, nz)[0]
     assert 0 < low < full
-    assert regulator_flows(p_sp - 3e4, p_sp - 2e4, t, p_sp, P, G)[0] == 0.0  # no backflow
-    assert regulator_flows(10e5, p_sp + 2e4, t, p_sp, P, G)[0] < 0  # relieving
+    assert regulator_flows(p_sp - 3e4, p_sp - 2e4, t, p_sp, P, G, nz)[0] == 0.0  # no backflow
+    assert regulator_flows(10e5, p_sp + 2e4, t, p_sp, P, G, nz)[0] < 0  # relieving
     # the main refills the receiver until it is full
-    assert regulator_flows(8e5, p_sp, t, p_sp, P, G)[1] > 0
-    assert regulator_flows(P[PARAM_NAMES.index("p_main")] + G[4], p_sp, t, p_sp, P, G)[1] == 0
+    assert regulator_flows(8e5, p_sp, t, p_sp, P, G, nz)[1] > 0
+    assert regulator_flows(P[PARAM_NAMES.index("p_main")] + G[4], p_sp, t, p_sp, P, G, nz)[1] == 0
 
 
 def test_regulator_model_keeps_mass_and_draws_the_receiver_down():

@@ -35,7 +35,9 @@ from pipeline.model.solver import X_STOP_TOL, initial_state, state_scale
 
 _PHYSICS_FUNCS = (
     "critical_ratio",
+    "nozzle_constants",
     "nozzle_flow",
+    "nozzle_flow_nz",
     "iso6358_flow",
     "path_flow",
     "friction",
@@ -44,6 +46,7 @@ _PHYSICS_FUNCS = (
     "gas_rates",
     "chamber_volumes",
     "tank_wall_area",
+    "set_derived",
     "sensor_lag",
     "rhs",
 )

@@ -145,6 +145,12 @@ G_NAMES = (
     "recovery",  # 1.0 recovery run, 0.0 conventional
     "supply_input",  # 1.0: the supply line follows a measured p_s (REPLAY), 0.0: modelled
     "ps_slope",  # with supply_input: dp_s/dt over the current tick [Pa/s] (set by the kernel)
+    # constants derived from the parameters, set once per run by the kernel
+    # (physics.set_derived; 0.0: the right-hand side computes them itself)
+    "nz_b",  # nozzle critical pressure ratio [-] (physics.nozzle_constants)
+    "nz_choked",  # nozzle choked-flow coefficient [sqrt(K) s/m]
+    "nz_subsonic",  # nozzle subsonic-flow coefficient [sqrt(K) s/m]
+    "S_t",  # tank wall area [m^2] (physics.tank_wall_area)
 )
 (
     G_P_SET,
@@ -161,7 +167,11 @@ G_NAMES = (
     G_RECOVERY,
     G_SUPPLY_INPUT,
     G_PS_SLOPE,
-) = range(14)
+    G_NZ_B,
+    G_NZ_CHOKED,
+    G_NZ_SUBSONIC,
+    G_S_T,
+) = range(18)
 N_G = len(G_NAMES)
 
 #: Controller vector K (ControllerSettings, in this order).

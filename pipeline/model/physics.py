@@ -23,9 +23,13 @@ from pipeline.model.layout import (
     G_D,
     G_L,
     G_M,
+    G_NZ_B,
+    G_NZ_CHOKED,
+    G_NZ_SUBSONIC,
     G_P_AMB,
     G_P_SET,
     G_PS_SLOPE,
+    G_S_T,
     G_SUPPLY_INPUT,
     G_T_AMB,
     G_V_T,
@@ -122,6 +126,30 @@ def critical_ratio(kappa):
 
 
 @njit(cache=True)
+def nozzle_constants(kappa, r_gas):
+    """Constants of the ideal nozzle, computed once per right-hand side.
+
+    Parameters
+    ----------
+    kappa, r_gas : float
+        Ratio of specific heats [-] and gas constant [J/(kg K)].
+
+    Returns
+    -------
+    (float, float, float)
+        Critical pressure ratio b [-]; the choked flow per unit area, p_h and
+        1/sqrt(T_h), (2/(kappa+1))^(1/(kappa-1)) sqrt(2 kappa/(R (kappa+1)))
+        [sqrt(K) s/m]; the subsonic coefficient sqrt(2 kappa/(R (kappa-1))) [same].
+    """
+    return (
+        critical_ratio(kappa),
+        (2.0 / (kappa + 1.0)) ** (1.0 / (kappa - 1.0))
+        * math.sqrt(2.0 * kappa / (r_gas * (kappa + 1.0))),
+        math.sqrt(2.0 * kappa / (r_gas * (kappa - 1.0))),
+    )
+
+
+@njit(cache=True)
 def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     """Mass flow through an ideal nozzle, Eq. 1 with its square root restored.
 
@@ -144,6 +172,12 @@ def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     float
         Mass flow from the high to the low side [kg/s] (>= 0).
     """
+    return nozzle_flow_nz(p_h, t_h, p_l, area, kappa, r_lam, nozzle_constants(kappa, r_gas))
+
+
+@njit(cache=True)
+def nozzle_flow_nz(p_h, t_h, p_l, area, kappa, r_lam, nz):
+    """:func:`nozzle_flow` with its constants ``nz`` (:func:`nozzle_constants`) given."""
     if not t_h > 0.0:
         return math.nan  # a trial state with no physical meaning: the step is rejected
     if p_h <= 0.0 or area <= 0.0:
@@ -151,18 +185,15 @@ def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     r = p_l / p_h
     if r >= 1.0:
         return 0.0
-    b = critical_ratio(kappa)
-    d = (2.0 / (kappa + 1.0)) ** (1.0 / (kappa - 1.0)) * math.sqrt(
-        2.0 * kappa / (r_gas * (kappa + 1.0))
-    )
+    b, d, bb = nz
     scale = area * p_h / math.sqrt(t_h)
     if r <= b:
         return scale * d
-    bb = math.sqrt(2.0 * kappa / (r_gas * (kappa - 1.0)))
     if r > r_lam and r_lam > b:
         f = r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa)
         return scale * bb * math.sqrt(max(f, 0.0)) * (1.0 - r) / (1.0 - r_lam)
-    f = r ** (2.0 / kappa) - r ** ((kappa + 1.0) / kappa)
+    q = r ** (1.0 / kappa)
+    f = q * (q - r)  # r^(2/kappa) - r^((kappa+1)/kappa)
     return scale * bb * math.sqrt(max(f, 0.0))
 
 
@@ -209,7 +240,7 @@ def iso6358_flow(p_h, t_h, p_l, conductance, b, r_lam):
 
 
 @njit(cache=True)
-def path_flow(p1, t1, p2, t2, path, P):
+def path_flow(p1, t1, p2, t2, path, P, nz):
     """Signed mass flow from side 1 to side 2 through one flow path.
 
     Parameters
@@ -222,6 +253,8 @@ def path_flow(p1, t1, p2, t2, path, P):
         Path index (layout.PATH_*), selects A_e / C / b of that path.
     P : ndarray
         Parameter vector (layout.PARAM_NAMES order).
+    nz : tuple
+        :func:`nozzle_constants` of ``P``'s kappa and R.
 
     Returns
     -------
@@ -232,10 +265,10 @@ def path_flow(p1, t1, p2, t2, path, P):
     if p1 >= p2:
         if iso:
             return iso6358_flow(p1, t1, p2, P[I_C0 + path], P[I_B0 + path], P[I_R_LAM])
-        return nozzle_flow(p1, t1, p2, P[I_A0 + path], P[I_KAPPA], P[I_R], P[I_R_LAM])
+        return nozzle_flow_nz(p1, t1, p2, P[I_A0 + path], P[I_KAPPA], P[I_R_LAM], nz)
     if iso:
         return -iso6358_flow(p2, t2, p1, P[I_C0 + path], P[I_B0 + path], P[I_R_LAM])
-    return -nozzle_flow(p2, t2, p1, P[I_A0 + path], P[I_KAPPA], P[I_R], P[I_R_LAM])
+    return -nozzle_flow_nz(p2, t2, p1, P[I_A0 + path], P[I_KAPPA], P[I_R_LAM], nz)
 
 
 @njit(cache=True)
@@ -266,15 +299,14 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
         Friction force, same sign as ``u`` [N].
     """
     au = abs(u)
-    if au <= u_e:
-        mag = f_c + (f_s - f_c) * math.exp(-((au / u_s) ** delta)) + beta * au
-    else:
-        mag = f_c + (f_s - f_c) * math.exp(-((u_e / u_s) ** delta)) + beta * u_e + mu * (au - u_e)
+    ur = min(au, u_e) / u_s
+    stribeck = math.exp(-(ur if delta == 1.0 else ur**delta))
+    mag = f_c + (f_s - f_c) * stribeck + beta * min(au, u_e) + mu * max(au - u_e, 0.0)
     return mag * math.tanh(u / u_tanh)
 
 
 @njit(cache=True)
-def regulator_flows(p_u, ps, ts, p_sp, P, G):
+def regulator_flows(p_u, ps, ts, p_sp, P, G, nz):
     """Proportional regulator fed by a receiver (regulator model 1).
 
     The regulator's valve opens in proportion to the droop of the supply line below
@@ -293,6 +325,8 @@ def regulator_flows(p_u, ps, ts, p_sp, P, G):
         Set point, absolute [Pa].
     P, G : ndarray
         Parameter and operating-point vectors.
+    nz : tuple
+        :func:`nozzle_constants`.
 
     Returns
     -------
@@ -304,14 +338,14 @@ def regulator_flows(p_u, ps, ts, p_sp, P, G):
     band = max(P[I_P_BAND], 1.0)
     if ps < p_sp:
         opening = min((p_sp - ps) / band, 1.0)
-        q_reg = opening * max(path_flow(p_u, t_amb, ps, ts, PATH_REG, P), 0.0)
+        q_reg = opening * max(path_flow(p_u, t_amb, ps, ts, PATH_REG, P, nz), 0.0)
     else:
         opening = min((ps - p_sp) / band, 1.0)
-        q_reg = -opening * path_flow(ps, ts, G[G_P_AMB], t_amb, PATH_REG, P)
+        q_reg = -opening * path_flow(ps, ts, G[G_P_AMB], t_amb, PATH_REG, P, nz)
     p_main = P[I_P_MAIN] + G[G_P_AMB]
     q_main = 0.0
     if p_main > p_u:
-        q_main = nozzle_flow(p_main, t_amb, p_u, P[I_A_MAIN], P[I_KAPPA], P[I_R], P[I_R_LAM])
+        q_main = nozzle_flow_nz(p_main, t_amb, p_u, P[I_A_MAIN], P[I_KAPPA], P[I_R_LAM], nz)
     return q_reg, q_main
 
 
@@ -385,13 +419,13 @@ def gas_rates(p, temp, vol, dvol, dm, dh, heat, r_gas, kappa, isothermal):
     (float, float)
         dp/dt [Pa/s], dT/dt [K/s].
     """
+    inv_v = 1.0 / vol
     if isothermal:
-        return (r_gas * temp * dm - p * dvol) / vol, 0.0
-    c_v = r_gas / (kappa - 1.0)
+        return (r_gas * temp * dm - p * dvol) * inv_v, 0.0
     du = dh + heat - p * dvol
-    dp = ((r_gas / c_v) * du - p * dvol) / vol
-    mass = p * vol / (r_gas * temp)
-    dtemp = temp * (dp / p + dvol / vol - dm / mass)
+    dp = ((kappa - 1.0) * du - p * dvol) * inv_v  # R/c_v = kappa - 1
+    # dT/dt = T (dp/p + dV/V - dm/m) with m = p V / (R T)
+    dtemp = temp * ((dp - r_gas * temp * dm * inv_v) / p + dvol * inv_v)
     return dp, dtemp
 
 
@@ -405,6 +439,18 @@ def chamber_volumes(x, P, G):
 def tank_wall_area(v_t, k_st):
     """Inner wall area of the tank, S_t = k_St V_t^(2/3) [m^2]."""
     return k_st * v_t ** (2.0 / 3.0)
+
+
+@njit(cache=True)
+def set_derived(P, G):
+    """Write the run's constants derived from the parameters into ``G`` (in place).
+
+    The nozzle constants (:func:`nozzle_constants`) and the tank wall area
+    (:func:`tank_wall_area`) do not change within a run; the kernel sets them once so
+    that :func:`rhs` does not recompute them at every call (G_NZ_B > 0 marks them set).
+    """
+    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC] = nozzle_constants(P[I_KAPPA], P[I_R])
+    G[G_S_T] = tank_wall_area(G[G_V_T], P[I_K_ST])
 
 
 @njit(cache=True)
@@ -449,6 +495,12 @@ def rhs(y, valves, P, G, dy, aux):
     kappa = P[I_KAPPA]
     c_p = kappa * r_gas / (kappa - 1.0)
     iso = P[I_ISOTHERMAL] > 0.5
+    if G[G_NZ_B] > 0.0:  # set by the kernel (set_derived)
+        nz = (G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC])
+        s_t = G[G_S_T]
+    else:
+        nz = nozzle_constants(kappa, r_gas)
+        s_t = tank_wall_area(G[G_V_T], P[I_K_ST])
     p_amb = G[G_P_AMB]
     t_amb = G[G_T_AMB]
     a_a = G[G_A_A]
@@ -468,11 +520,11 @@ def rhs(y, valves, P, G, dy, aux):
     q_sa = 0.0
     q_ae = 0.0
     if valves[1] > 0.5:
-        q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P)
+        q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P, nz)
     elif pa >= pe:
-        q_ae = path_flow(pa, ta, pe, te, PATH_AE, P)  # metered out
+        q_ae = path_flow(pa, ta, pe, te, PATH_AE, P, nz)  # metered out
     else:
-        q_ae = path_flow(pa, ta, pe, te, PATH_EA, P)  # free flow back into a
+        q_ae = path_flow(pa, ta, pe, te, PATH_EA, P, nz)  # free flow back into a
     h_sa = c_p * (ts if q_sa > 0.0 else ta) * q_sa
     h_ae = c_p * (ta if q_ae > 0.0 else te) * q_ae
 
@@ -480,9 +532,9 @@ def rhs(y, valves, P, G, dy, aux):
     q_sb = 0.0
     q_bo = 0.0
     if valves[2] > 0.5:
-        q_sb = path_flow(ps, ts, pb, tb, PATH_SB, P)
+        q_sb = path_flow(ps, ts, pb, tb, PATH_SB, P, nz)
     else:
-        q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P)
+        q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P, nz)
     h_sb = c_p * (ts if q_sb > 0.0 else tb) * q_sb
     h_bo = c_p * (tb if q_bo > 0.0 else t_amb) * q_bo
 
@@ -494,10 +546,10 @@ def rhs(y, valves, P, G, dy, aux):
     q_reg = 0.0  # supply_input: set from the line's balances below
     if not supply_input:
         if P[I_REGULATOR] > 0.5:
-            q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G)
+            q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G, nz)
             q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
         else:
-            q_reg = path_flow(G[G_P_SET] + P[I_DP_REG], t_amb, ps, ts, PATH_REG, P)
+            q_reg = path_flow(G[G_P_SET] + P[I_DP_REG], t_amb, ps, ts, PATH_REG, P, nz)
     h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
 
     # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
@@ -506,9 +558,9 @@ def rhs(y, valves, P, G, dy, aux):
     if valves[0] > 0.5:
         p_up = pe - P[I_P_CRACK]
         if p_up > pt:
-            q_et = path_flow(p_up, te, pt, tt, PATH_ET, P)
+            q_et = path_flow(p_up, te, pt, tt, PATH_ET, P, nz)
     else:
-        q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P)
+        q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
     h_et = c_p * te * q_et
     h_eo = c_p * (te if q_eo > 0.0 else t_amb) * q_eo
 
@@ -519,7 +571,6 @@ def rhs(y, valves, P, G, dy, aux):
     v_t = G[G_V_T]
     s_a = 2.0 * a_a + math.pi * bore * (va / a_a)
     s_b = 2.0 * a_b + math.pi * bore * (vb / a_b)
-    s_t = tank_wall_area(v_t, P[I_K_ST])
     q_wa = P[I_H_A] * s_a * (t_amb - ta)
     q_wb = P[I_H_B] * s_b * (t_amb - tb)
     q_wt = P[I_H_T] * s_t * (t_amb - tt)

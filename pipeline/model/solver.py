@@ -73,7 +73,14 @@ from pipeline.model.layout import (
     Y_V,
     Y_X,
 )
-from pipeline.model.physics import AUX_FORCE, AUX_Q_SUPPLY, AUX_Q_TANK, N_AUX, rhs
+from pipeline.model.physics import (
+    AUX_FORCE,
+    AUX_Q_SUPPLY,
+    AUX_Q_TANK,
+    N_AUX,
+    rhs,
+    set_derived,
+)
 
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
@@ -188,21 +195,22 @@ def _error_norm(y, ynew, err, rtol, atol_vec):
 
 
 @njit(cache=True)
-def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, stats):
+def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, k1_ready):
     """Integrate ``y`` in place from t0 to t1 with constant valves.
 
     ``h`` is the proposed step [s]; returns (next proposed step, status).
-    ``work`` is a (11, n_state) scratch array; ``stats`` counts accepted,
-    rejected steps and right-hand-side calls.
+    ``work`` is a (11, n_state) scratch array whose row 0 already holds f(y) when
+    ``k1_ready``, ``aux`` the right-hand side's output scratch; ``stats`` counts
+    accepted, rejected steps and right-hand-side calls.
     """
     length = G[G_L]
     k1 = work[0]
     ks = work[1:9]
     ytmp = work[9]
     ynew = work[10]
-    aux = np.empty(N_AUX)
-    rhs(y, valves, P, G, k1, aux)
-    stats[2] += 1
+    if not k1_ready:
+        rhs(y, valves, P, G, k1, aux)
+        stats[2] += 1
     t = t0
     n = y.shape[0]
     while t < t1:
@@ -530,7 +538,7 @@ def run_kernel(
     stats = np.zeros(3, dtype=np.int64)
     work = np.zeros((11, N_STATE))
     aux = np.empty(N_AUX)
-    dytmp = np.empty(N_STATE)
+    dytmp = np.zeros(N_STATE)  # rhs leaves dE_impact/dt (impacts are jumps) at 0
     G = G.copy()  # the supply-input slots are written per tick
     gain = np.empty(4)
     for j in range(4):
@@ -540,6 +548,7 @@ def run_kernel(
         ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB]) / gain[3]
     G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
     G[G_PS_SLOPE] = 0.0
+    set_derived(P, G)
     atol_vec = atol * state_scale(G)
 
     p_amb = G[G_P_AMB]
@@ -638,12 +647,18 @@ def run_kernel(
                 status = STATUS_MAX_DURATION
             break
 
-        # integrate to the next tick, split at delayed valve switches
+        # integrate to the next tick, split at delayed valve switches; the sensors'
+        # derivative is the first step's unless a switch falls on the tick boundary
         t_end = tk[k + 1]
         tc = t
+        k1_ready = True
+        for i in range(N_STATE):
+            work[0, i] = dytmp[i]
         while True:
             for j in range(3):
                 if pend_t[j] <= tc + 1e-12:
+                    if pend_v[j] != phys[j]:
+                        k1_ready = False
                     phys[j] = pend_v[j]
                     pend_t[j] = np.inf
             t_next = t_end
@@ -652,8 +667,9 @@ def run_kernel(
                     t_next = pend_t[j]
             if t_next > tc:
                 h, st = integrate_interval(
-                    y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, stats
+                    y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, k1_ready
                 )
+                k1_ready = False
                 if st != STATUS_OK:
                     status = st
                     break
