@@ -127,7 +127,7 @@ def critical_ratio(kappa):
 
 @njit(cache=True)
 def nozzle_constants(kappa, r_gas):
-    """Constants of the ideal nozzle, computed once per right-hand side.
+    """Constants of the ideal nozzle (the kernel computes them once per run, set_derived).
 
     Parameters
     ----------

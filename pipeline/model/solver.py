@@ -538,7 +538,6 @@ def run_kernel(
     stats = np.zeros(3, dtype=np.int64)
     work = np.zeros((11, N_STATE))
     aux = np.empty(N_AUX)
-    dytmp = np.zeros(N_STATE)  # rhs leaves dE_impact/dt (impacts are jumps) at 0
     G = G.copy()  # the supply-input slots are written per tick
     gain = np.empty(4)
     for j in range(4):
@@ -586,8 +585,9 @@ def run_kernel(
             y[Y_PS] = ps_in[k]
             if k + 1 < n_t:
                 G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
-        # sensors at the tick boundary
-        rhs(y, phys, P, G, dytmp, aux)
+        # sensors at the tick boundary; the derivative goes where the tick's first
+        # step takes it from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
+        rhs(y, phys, P, G, work[0], aux)
         # pressure sensors (gauge readings with their gain errors), as logged and as
         # the controller sees them
         out[k, 0] = p_amb + gain[0] * (y[Y_PA] - p_amb)
@@ -652,8 +652,6 @@ def run_kernel(
         t_end = tk[k + 1]
         tc = t
         k1_ready = True
-        for i in range(N_STATE):
-            work[0, i] = dytmp[i]
         while True:
             for j in range(3):
                 if pend_t[j] <= tc + 1e-12:
