@@ -161,6 +161,16 @@ class _Objective:
             self._raw = {key: sims[0]}
         return self._cache[key]
 
+    def sims_at(self, v: np.ndarray) -> list:
+        """The simulated signals of the objective's runs at ``v``, cached with its residual
+        (entries as :meth:`Evaluator.simulate` gives them; a str for a failed run)."""
+        self.residual_at(v)
+        return self._raw[np.asarray(v, dtype=float).tobytes()]
+
+    def rescaled(self) -> None:
+        """Recompute the cached residual after the residual scales changed (no simulation)."""
+        self._cache = {k: self._residuals([s])[0] for k, s in self._raw.items()}
+
     def __call__(self, params):
         self.nfev += 1
         r = self.residual_at(self._vec(params))
@@ -502,11 +512,12 @@ def fit_campaign(
         res = Residuals(items, sig_names, sigma, weight)
         obj = _Objective(ev, res, range(len(items)), cfg.names, steps, lower, upper)
         if cfg.discrepancy == "rms":
-            sims = ev.simulate([local_best])[0]
+            sims = obj.sims_at(local_best)
             if any(isinstance(s, str) for s in sims):
                 raise FitError(f"model fails at the global optimum: {sims}")
             rms = res.rms_by_signal(sims)
             res.scale = np.sqrt(res.sigma**2 + rms**2)
+            obj.rescaled()
         obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
         obj.log = say
         local_start = local_best
@@ -524,10 +535,11 @@ def fit_campaign(
                 out_sub = _minimize(obj_sub, cfg, local_best, sub_nfev)
             local_start = np.array([out_sub.params[n].value for n in cfg.names])
             if cfg.discrepancy == "rms":
-                sims = ev.simulate([local_start])[0]
+                sims = obj.sims_at(local_start)
                 if any(isinstance(s, str) for s in sims):
                     raise FitError(f"model fails at the run-subset optimum: {sims}")
                 res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
+                obj.rescaled()
             subset_log = {
                 "runs": [items[i].run_id for i in sub_runs],
                 "nfev": int(out_sub.nfev),
@@ -562,7 +574,7 @@ def fit_campaign(
             seed=int(cfg.uncertainty.get("seed", 0)),
             max_lag=cfg.uncertainty.get("max_lag"),
         )
-        rms_fit = res.rms_by_signal(ev_sims(obj, values))
+        rms_fit = res.rms_by_signal(obj.sims_at(values))
         n_sim = ev.n_sim
     at_bound, flags = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
     n = r.size
@@ -643,8 +655,3 @@ def fit_campaign(
         failed_runs=failed_runs,
         supply=supply_fit,
     )
-
-
-def ev_sims(obj: _Objective, values: np.ndarray):
-    """Raw simulated signals of the objective's runs at ``values`` (evaluator must be open)."""
-    return obj.ev.simulate([values], obj.runs)[0]

@@ -97,8 +97,8 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
         jac = obj.jacobian_at(values)
         series, snames, run_of = res.layout()
         unc = uncertainty.estimate(jac, r, series, snames, run_of, n_bootstrap=0)
-        rms0 = res.rms_by_signal(ev.simulate([start], obj.runs)[0])
-        rms = res.rms_by_signal(ev.simulate([values], obj.runs)[0])
+        rms = res.rms_by_signal(obj.sims_at(values))
+        rms0 = res.rms_by_signal(obj.sims_at(start))
     at_bound, flags = uncertainty.flags_of_fit(scfg.names, values, lower, upper, unc, scfg.flags)
     for f in flags:
         f["stage"] = "supply"
