@@ -34,9 +34,9 @@ def _simulate_remote(token: str, run_index: int, item, base, names, solver, vect
     with _LOCK:
         state = problem._W
         if state.get("token") != token:
-            problem._init_worker({}, base, names, solver)
+            problem._init_worker({problem.RUNS: {}}, base, names, solver)
             state["token"] = token
-        state["items"].setdefault(run_index, item)
+        state["sets"][problem.RUNS].setdefault(run_index, item)
         return problem._simulate_one(run_index, np.asarray(vector, dtype=float))
 
 
@@ -45,14 +45,10 @@ class DaskEvaluator:
 
     Parameters
     ----------
-    items : list of RunFitData
-        The runs (``pipeline.calibrate.problem.prepare_run``).
-    base_params : ParameterSet
-        The set the free values are written into.
-    names : list of str
-        Names of the free parameters (order of the vectors).
-    solver : dict
-        Solver tolerances passed to the model.
+    items, base_params, names, solver
+        As for ``pipeline.calibrate.problem.Evaluator``: the runs (``prepare_run``), the
+        parameter set the free values are written into, the free parameters' names
+        (order of the vectors) and the solver tolerances.
     workers : int
         Ignored (the cluster decides); kept for the local evaluator's signature.
     client : dask.distributed.Client, optional

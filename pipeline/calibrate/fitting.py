@@ -21,6 +21,7 @@ Stages:
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 
 import lmfit
@@ -29,7 +30,14 @@ from scipy.stats import qmc
 
 from pipeline.calibrate import adapter, uncertainty
 from pipeline.calibrate.config import FitConfig
-from pipeline.calibrate.problem import Evaluator, Residuals, RunFitData, prepare_run
+from pipeline.calibrate.problem import (
+    Evaluator,
+    EvaluatorPool,
+    Residuals,
+    RunFitData,
+    RunSubset,
+    prepare_run,
+)
 from pipeline.errors import FitError, ModelError, ParameterError
 from pipeline.progress import progress_bar
 
@@ -156,9 +164,7 @@ class _Objective:
         """Residual vector at free values ``v`` (cached), None when the model failed."""
         key = np.asarray(v, dtype=float).tobytes()
         if key not in self._cache:
-            sims = self.ev.simulate([v], self.runs)
-            self._cache = {key: self._residuals(sims)[0]}
-            self._raw = {key: sims[0]}
+            self.seed(v, self.ev.simulate([v], self.runs)[0])
         return self._cache[key]
 
     def sims_at(self, v: np.ndarray) -> list:
@@ -166,6 +172,12 @@ class _Objective:
         (entries as :meth:`Evaluator.simulate` gives them; a str for a failed run)."""
         self.residual_at(v)
         return self._raw[np.asarray(v, dtype=float).tobytes()]
+
+    def seed(self, v: np.ndarray, sims: list) -> None:
+        """Take ``sims`` (the objective's runs simulated at ``v``) as the cached point."""
+        key = np.asarray(v, dtype=float).tobytes()
+        self._raw = {key: sims}
+        self._cache = {key: self._residuals([sims])[0]}
 
     def rescaled(self) -> None:
         """Recompute the cached residual after the residual scales changed (no simulation)."""
@@ -189,12 +201,19 @@ class _Objective:
             self.advance()
         return r
 
-    def jacobian_at(self, v: np.ndarray, steps: np.ndarray | None = None) -> np.ndarray:
-        """Forward differences (backward at an upper bound), all columns in parallel."""
+    def jacobian_at(
+        self, v: np.ndarray, steps: np.ndarray | None = None, columns=None
+    ) -> np.ndarray:
+        """Forward differences (backward at an upper bound), all columns in parallel.
+
+        ``columns`` (indices) limits the simulations to those columns; the others are
+        returned as zeros.
+        """
         steps = self.steps if steps is None else steps
         v = np.asarray(v, dtype=float)
-        pts, hs = [], []
-        for i in range(v.size):
+        wanted = range(v.size) if columns is None else sorted(set(columns))
+        pts, hs, idx = [], [], []
+        for i in wanted:
             if i in self.gain_signal:
                 continue
             h = steps[i]
@@ -204,19 +223,19 @@ class _Objective:
             w[i] += h
             pts.append(w)
             hs.append(h)
+            idx.append(i)
         base = self.residual_at(v)
         res = self._eval_many(pts)
         if base is None or any(r is None for r in res):
             raise ModelError(f"model failed while differentiating: {self.last_error}")
-        cols = iter((r - base) / h for r, h in zip(res, hs, strict=True))
+        out = np.zeros((base.size, v.size))
+        for i, r, h in zip(idx, res, hs, strict=True):
+            out[:, i] = (r - base) / h
         raw = self._raw.get(v.tobytes())
-        out = []
-        for i in range(v.size):
+        for i in wanted:
             if i in self.gain_signal:
-                out.append(self.resid.gain_column(raw, self.runs, self.gain_signal[i], v[i]))
-            else:
-                out.append(next(cols))
-        return np.column_stack(out)
+                out[:, i] = self.resid.gain_column(raw, self.runs, self.gain_signal[i], v[i])
+        return out
 
     def jac(self, params):
         """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free].
@@ -320,7 +339,10 @@ def check_jacobian(obj: _Objective, v: np.ndarray, factor: float, tol: float) ->
     bad = d > tol
     if np.any(bad):
         h2 = np.where(bad, h * factor, h)
-        j3 = obj.jacobian_at(v, h2 * factor)
+        # the other columns of j3 are j2's (the same point and step): not simulated again
+        j3 = j2.copy()
+        cols = np.flatnonzero(bad)
+        j3[:, cols] = obj.jacobian_at(v, h2 * factor, columns=cols)[:, cols]
         d2 = rel_diff(j2, j3)
         report["raised"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
         report["rel_diff_after"] = dict(zip(obj.names, map(float, d2), strict=True))
@@ -330,6 +352,25 @@ def check_jacobian(obj: _Objective, v: np.ndarray, factor: float, tol: float) ->
     report["ok"] = not np.any(bad) and not report["zero_columns"]
     report["steps_used"] = obj.steps.tolist()
     return report
+
+
+def _seeded_objective(ev, v, sims, cfg: FitConfig, steps, lower, upper) -> _Objective:
+    """The objective over all of ``ev``'s runs, with ``sims`` (those runs simulated at
+    ``v``) as its cached point and, with ``discrepancy: rms``, each signal's scale
+    raised to sqrt(accuracy^2 + rms^2) of the residual at ``v``."""
+    res = Residuals(
+        ev.items,
+        [s.name for s in cfg.signals],
+        [s.sigma for s in cfg.signals],
+        [s.weight for s in cfg.signals],
+    )
+    obj = _Objective(ev, res, range(len(ev.items)), cfg.names, steps, lower, upper)
+    obj.seed(v, sims)
+    if cfg.discrepancy == "rms":
+        res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
+        obj.rescaled()
+    obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
+    return obj
 
 
 def make_evaluator(items, base, names, solver, workers):
@@ -342,6 +383,28 @@ def make_evaluator(items, base, names, solver, workers):
 
         return DaskEvaluator(items, base, names, solver, workers)
     return Evaluator(items, base, names, solver, workers)
+
+
+@contextmanager
+def open_evaluators(sets: dict, base, names, solver, workers):
+    """Evaluators of several named sets of runs that share one set of workers.
+
+    Locally that is one :class:`EvaluatorPool` (worker processes start once per fit,
+    not once per stage); with a Dask scheduler, one ``DaskEvaluator`` per set on the
+    cluster. Yields a dict: set name -> evaluator.
+    """
+    from pipeline.parallel import scheduler_address
+
+    if scheduler_address():
+        evs = {k: make_evaluator(v, base, names, solver, workers) for k, v in sets.items()}
+        try:
+            yield evs
+        finally:
+            for ev in evs.values():
+                ev.close()
+        return
+    with EvaluatorPool(sets, base, names, solver, workers) as pool:
+        yield {k: pool.evaluator(k) for k in sets}
 
 
 def fit_campaign(
@@ -373,6 +436,11 @@ def fit_campaign(
     ParameterError
         A free parameter is not a parameter of the model.
     """
+    with ExitStack() as stack:  # the worker processes, closed however the fit ends
+        return _fit_campaign(runs, cfg, holdout, quiet, log, stack)
+
+
+def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -> FitResult:
     t0 = time.perf_counter()
 
     def say(msg: str) -> None:
@@ -399,8 +467,6 @@ def fit_campaign(
     upper = np.array([p.max for p in cfg.free])
     start = np.clip(start, lower, upper)
     sig_names = [s.name for s in cfg.signals]
-    sigma = [s.sigma for s in cfg.signals]
-    weight = [s.weight for s in cfg.signals]
     ms = cfg.multistart
     timings = {}
 
@@ -409,28 +475,6 @@ def fit_campaign(
     items = [
         prepare_run(r, tuple(sig_names), cfg.decimate, supply=measured_supply) for r in fit_runs
     ]
-    # a run the model cannot simulate at the start values is left out (and recorded),
-    # so that one bad run never stops the fit of the others
-    with make_evaluator(items, base, cfg.names, dict(cfg.solver), cfg.workers) as ev0:
-        sims0 = ev0.simulate([start])[0]
-    failed_runs = [
-        {"run_id": it.run_id, "reason": f"fails to simulate at the start values: {s}"}
-        for it, s in zip(items, sims0, strict=True)
-        if isinstance(s, str)
-    ]
-    if failed_runs:
-        ok = [i for i, s in enumerate(sims0) if not isinstance(s, str)]
-        fit_runs = [fit_runs[i] for i in ok]
-        items = [items[i] for i in ok]
-        say(
-            f"left out {len(failed_runs)} run(s) the model cannot simulate: "
-            + ", ".join(f["run_id"] for f in failed_runs)
-        )
-        if not items:
-            raise FitError(
-                "no fit run can be simulated at the start values: " + failed_runs[0]["reason"]
-            )
-    screen = _spread_subset(items, int(ms.get("screen_runs", 8)))
     screen_items = [
         prepare_run(
             fit_runs[i],
@@ -439,143 +483,166 @@ def fit_campaign(
             int(ms.get("screen_cycles", 0)) or None,
             supply=measured_supply,
         )
-        for i in screen
+        for i in _spread_subset(items, int(ms.get("screen_runs", 8)))
     ]
     timings["prepare_s"] = time.perf_counter() - t0
     solver = dict(cfg.solver)
     multistart_log: list[dict] = []
+    # one set of workers for every stage (the supply stage has its own runs and set)
+    evs = stack.enter_context(
+        open_evaluators(
+            {"fit": items, "screen": screen_items}, base, cfg.names, solver, cfg.workers
+        )
+    )
 
     # ---- global stage ------------------------------------------------------------------
+    # A run the model cannot simulate is left out (and recorded), so that one bad run
+    # never stops the fit of the others: a screen run that fails at the start values
+    # leaves the screen; every run is simulated at the global stage's optimum, and one
+    # that fails there leaves the fit.
     t1 = time.perf_counter()
-    with make_evaluator(screen_items, base, cfg.names, solver, cfg.workers) as ev:
-        res_s = Residuals(screen_items, sig_names, sigma, weight)
-        obj_s = _Objective(
-            ev, res_s, range(len(screen_items)), cfg.names, _steps(cfg, start), lower, upper
+    ev = evs["screen"]
+    sims0 = ev.simulate([start])[0]
+    ok_s = [j for j, sm in enumerate(sims0) if not isinstance(sm, str)]
+    if not ok_s:
+        raise FitError(
+            f"no fit run can be simulated at the start values: {screen_items[0].run_id}: {sims0[0]}"
         )
-        r0 = obj_s.residual_at(start)
-        if r0 is None:
-            raise FitError(f"model fails at the start values: {obj_s.last_error}")
-        # scale signals by the discrepancy at the start so the screen is not decided by x
-        if cfg.discrepancy == "rms":
-            sims0 = ev.simulate([start])[0]
-            rms0 = res_s.rms_by_signal(sims0)
-            res_s.scale = np.sqrt(res_s.sigma**2 + rms0**2)
-            obj_s._cache.clear()
-        obj_s.refresh_every = int(cfg.fd.get("refresh_every", 1))
-        n_starts = int(ms.get("n_starts", 0))
-        cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
-        costs = []
-        for v, r in zip(cands, obj_s._eval_many(list(cands)), strict=True):
-            c = float(r @ r) if r is not None else np.inf
-            costs.append(c)
-            multistart_log.append({"start": v.tolist(), "screen_cost": c})
-        say(f"global: screened {len(cands)} starts on {len(screen_items)} runs")
-        # n_local = 0: no local fits on the screen runs, the best screened start goes on
-        best = np.argsort(costs)[: int(ms.get("n_local", 1))]
-        local_best, local_cost = cands[int(np.argmin(costs))], np.inf
-        for i in best:
-            if not np.isfinite(costs[i]):
-                continue
-            obj_s.steps = _steps(cfg, cands[i])
-            out = _minimize(obj_s, cfg, cands[i], int(ms.get("local_max_nfev", 10)))
-            v = np.array([out.params[n].value for n in cfg.names])
-            r = obj_s.residual_at(v)
-            c = float(r @ r) if r is not None else np.inf
-            multistart_log[i].update(local_value=v.tolist(), local_cost=c)
-            say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
-            if c < local_cost:
-                local_best, local_cost = v, c
-        # the Jacobian check runs on the screen runs (cheap, same model and solver);
-        # the steps it settles on carry over to the final fit
-        jcheck = {"ok": None, "runs": [it.run_id for it in screen_items]}
-        obj_s.steps = _steps(cfg, local_best)
-        if cfg.fd.get("check", True):
-            jcheck.update(
-                check_jacobian(
-                    obj_s,
-                    local_best,
-                    float(cfg.fd.get("check_factor", 4.0)),
-                    float(cfg.fd.get("check_tol", 0.2)),
-                )
+    if len(ok_s) < len(screen_items):
+        say(
+            "global: screen runs the model cannot simulate at the start values: "
+            + "; ".join(sm for sm in sims0 if isinstance(sm, str))
+        )
+        ev = RunSubset(ev, ok_s)
+        sims0 = [sims0[j] for j in ok_s]
+    # signals scaled by the discrepancy at the start, so the screen is not decided by x
+    obj_s = _seeded_objective(ev, start, sims0, cfg, _steps(cfg, start), lower, upper)
+    n_starts = int(ms.get("n_starts", 0))
+    cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
+    costs = []
+    for v, r in zip(
+        cands, [obj_s.residual_at(start), *obj_s._eval_many(list(cands[1:]))], strict=True
+    ):
+        c = float(r @ r) if r is not None else np.inf
+        costs.append(c)
+        multistart_log.append({"start": v.tolist(), "screen_cost": c})
+    say(f"global: screened {len(cands)} starts on {len(ev.items)} runs")
+    # n_local = 0: no local fits on the screen runs, the best screened start goes on
+    best = np.argsort(costs)[: int(ms.get("n_local", 1))]
+    local_best, local_cost = cands[int(np.argmin(costs))], np.inf
+    for i in best:
+        if not np.isfinite(costs[i]):
+            continue
+        obj_s.steps = _steps(cfg, cands[i])
+        out = _minimize(obj_s, cfg, cands[i], int(ms.get("local_max_nfev", 10)))
+        v = np.array([out.params[n].value for n in cfg.names])
+        r = obj_s.residual_at(v)
+        c = float(r @ r) if r is not None else np.inf
+        multistart_log[i].update(local_value=v.tolist(), local_cost=c)
+        say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
+        if c < local_cost:
+            local_best, local_cost = v, c
+    # the Jacobian check runs on the screen runs (cheap, same model and solver);
+    # the steps it settles on carry over to the final fit
+    jcheck = {"ok": None, "runs": [it.run_id for it in ev.items]}
+    obj_s.steps = _steps(cfg, local_best)
+    if cfg.fd.get("check", True):
+        jcheck.update(
+            check_jacobian(
+                obj_s,
+                local_best,
+                float(cfg.fd.get("check_factor", 4.0)),
+                float(cfg.fd.get("check_tol", 0.2)),
             )
-            worst = max(jcheck["rel_diff"].items(), key=lambda kv: kv[1])
-            say(
-                f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
-                f"{worst[0]} rel. diff {worst[1]:.3g}; noisy {jcheck['noisy']}"
-            )
-        steps = obj_s.steps.copy()
+        )
+        worst = max(jcheck["rel_diff"].items(), key=lambda kv: kv[1])
+        say(
+            f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
+            f"{worst[0]} rel. diff {worst[1]:.3g}; noisy {jcheck['noisy']}"
+        )
+    steps = obj_s.steps.copy()
     timings["global_s"] = time.perf_counter() - t1
 
     # ---- final local fit on every fit run ----------------------------------------------
     t2 = time.perf_counter()
-    with make_evaluator(items, base, cfg.names, solver, cfg.workers) as ev:
-        res = Residuals(items, sig_names, sigma, weight)
-        obj = _Objective(ev, res, range(len(items)), cfg.names, steps, lower, upper)
-        if cfg.discrepancy == "rms":
-            sims = obj.sims_at(local_best)
-            if any(isinstance(s, str) for s in sims):
-                raise FitError(f"model fails at the global optimum: {sims}")
-            rms = res.rms_by_signal(sims)
-            res.scale = np.sqrt(res.sigma**2 + rms**2)
-            obj.rescaled()
-        obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
-        obj.log = say
-        local_start = local_best
-        n_sub = int(cfg.local.get("subset_runs", 0) or 0)
-        subset_log = None
-        if 0 < n_sub < len(items):
-            # phase 1 on a spread subset of the runs (a third of the simulations per
-            # Jacobian), then the signal scales at its optimum, then all runs from there
-            sub_runs = _spread_subset(items, n_sub)
-            obj_sub = _Objective(ev, res, sub_runs, cfg.names, steps, lower, upper)
-            obj_sub.refresh_every, obj_sub.log, obj_sub.label = obj.refresh_every, say, "subset"
-            sub_nfev = int(cfg.local.get("subset_max_nfev", 40))
-            with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
-                obj_sub.advance = advance
-                out_sub = _minimize(obj_sub, cfg, local_best, sub_nfev)
-            local_start = np.array([out_sub.params[n].value for n in cfg.names])
-            if cfg.discrepancy == "rms":
-                sims = obj.sims_at(local_start)
-                if any(isinstance(s, str) for s in sims):
-                    raise FitError(f"model fails at the run-subset optimum: {sims}")
-                res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
-                obj.rescaled()
-            subset_log = {
-                "runs": [items[i].run_id for i in sub_runs],
-                "nfev": int(out_sub.nfev),
-                "success": bool(out_sub.success),
-                "message": str(out_sub.message),
-                "value": local_start.tolist(),
-                "time_s": time.perf_counter() - t2,
-            }
-            obj.n_fail += obj_sub.n_fail
-            obj.n_jac += obj_sub.n_jac
-            obj.n_broyden += obj_sub.n_broyden
-            say(f"local: run subset converged in {out_sub.nfev} evaluations; all runs next")
-        max_nfev = int(cfg.local.get("max_nfev", 50))
-        with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
-            obj.advance = advance
-            out = _minimize(obj, cfg, local_start, max_nfev)
-        obj.advance = None
-        values = np.array([out.params[n].value for n in cfg.names])
-        r = obj.residual_at(values)
-        if r is None:
-            raise FitError(f"model fails at the fitted values: {obj.last_error}")
-        jac = obj.jacobian_at(values)
-        series, snames, run_of = res.layout()
-        timings["local_s"] = time.perf_counter() - t2
-        unc = uncertainty.estimate(
-            jac,
-            r,
-            series,
-            snames,
-            run_of,
-            n_bootstrap=int(cfg.uncertainty.get("bootstrap", 0)),
-            seed=int(cfg.uncertainty.get("seed", 0)),
-            max_lag=cfg.uncertainty.get("max_lag"),
+    ev = evs["fit"]
+    sims = ev.simulate([local_best])[0]
+    failed_runs = [
+        {"run_id": it.run_id, "reason": f"fails to simulate at the global-stage optimum: {sm}"}
+        for it, sm in zip(items, sims, strict=True)
+        if isinstance(sm, str)
+    ]
+    if failed_runs:
+        ok = [i for i, sm in enumerate(sims) if not isinstance(sm, str)]
+        say(
+            f"left out {len(failed_runs)} run(s) the model cannot simulate: "
+            + ", ".join(f["run_id"] for f in failed_runs)
         )
-        rms_fit = res.rms_by_signal(obj.sims_at(values))
-        n_sim = ev.n_sim
+        if not ok:
+            raise FitError("no fit run can be simulated: " + failed_runs[0]["reason"])
+        fit_runs = [fit_runs[i] for i in ok]
+        items = [items[i] for i in ok]
+        sims = [sims[i] for i in ok]
+        ev = RunSubset(ev, ok)
+    obj = _seeded_objective(ev, local_best, sims, cfg, steps, lower, upper)
+    res = obj.resid
+    obj.log = say
+    local_start = local_best
+    n_sub = int(cfg.local.get("subset_runs", 0) or 0)
+    subset_log = None
+    if 0 < n_sub < len(items):
+        # phase 1 on a spread subset of the runs (a third of the simulations per
+        # Jacobian), then the signal scales at its optimum, then all runs from there
+        sub_runs = _spread_subset(items, n_sub)
+        obj_sub = _Objective(ev, res, sub_runs, cfg.names, steps, lower, upper)
+        obj_sub.refresh_every, obj_sub.log, obj_sub.label = obj.refresh_every, say, "subset"
+        sub_nfev = int(cfg.local.get("subset_max_nfev", 40))
+        with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
+            obj_sub.advance = advance
+            out_sub = _minimize(obj_sub, cfg, local_best, sub_nfev)
+        local_start = np.array([out_sub.params[n].value for n in cfg.names])
+        if cfg.discrepancy == "rms":
+            sims = obj.sims_at(local_start)
+            if any(isinstance(s, str) for s in sims):
+                raise FitError(f"model fails at the run-subset optimum: {sims}")
+            res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
+            obj.rescaled()
+        subset_log = {
+            "runs": [items[i].run_id for i in sub_runs],
+            "nfev": int(out_sub.nfev),
+            "success": bool(out_sub.success),
+            "message": str(out_sub.message),
+            "value": local_start.tolist(),
+            "time_s": time.perf_counter() - t2,
+        }
+        obj.n_fail += obj_sub.n_fail
+        obj.n_jac += obj_sub.n_jac
+        obj.n_broyden += obj_sub.n_broyden
+        say(f"local: run subset converged in {out_sub.nfev} evaluations; all runs next")
+    max_nfev = int(cfg.local.get("max_nfev", 50))
+    with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
+        obj.advance = advance
+        out = _minimize(obj, cfg, local_start, max_nfev)
+    obj.advance = None
+    values = np.array([out.params[n].value for n in cfg.names])
+    r = obj.residual_at(values)
+    if r is None:
+        raise FitError(f"model fails at the fitted values: {obj.last_error}")
+    jac = obj.jacobian_at(values)
+    series, snames, run_of = res.layout()
+    timings["local_s"] = time.perf_counter() - t2
+    unc = uncertainty.estimate(
+        jac,
+        r,
+        series,
+        snames,
+        run_of,
+        n_bootstrap=int(cfg.uncertainty.get("bootstrap", 0)),
+        seed=int(cfg.uncertainty.get("seed", 0)),
+        max_lag=cfg.uncertainty.get("max_lag"),
+    )
+    rms_fit = res.rms_by_signal(obj.sims_at(values))
+    n_sim = ev.n_sim
     at_bound, flags = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
     n = r.size
     p = len(values)
@@ -617,6 +684,7 @@ def fit_campaign(
     elif not success:
         raise FitError(f"fit did not converge: {message} (nfev {out.nfev})")
     stats["status"] = status
+    stack.close()  # the fit's workers; the supply stage starts its own
     supply_fit = None
     if cfg.supply_stage is not None:
         from pipeline.calibrate.supply import fit_supply

@@ -77,20 +77,25 @@ def prepare_run(
 
 # --- worker side -------------------------------------------------------------------------
 
+#: the default name of an evaluator's set of runs in the worker state
+RUNS = "runs"
+
 _W: dict = {}
 
 
-def _init_worker(items, base_params, names, solver):
+def _init_worker(sets, base_params, names, solver):
+    """Worker state: ``sets`` maps a set name to its runs (a list or dict of RunFitData)."""
     _W.clear()
-    _W.update(items=items, base=base_params, names=names, solver=solver, sims={})
+    _W.update(sets=sets, base=base_params, names=names, solver=solver, sims={})
 
 
-def _simulate_one(run_index: int, vector) -> np.ndarray | str:
-    """Simulate run ``run_index`` with free values ``vector``: the signals at the run's
-    residual samples (``item.valid`` rows) [SI], or an error message on a failure."""
-    item = _W["items"][run_index]
+def _simulate_one(run_index: int, vector, tag: str = RUNS) -> np.ndarray | str:
+    """Simulate run ``run_index`` of set ``tag`` with free values ``vector``: the signals
+    at the run's residual samples (``item.valid`` rows) [SI], or an error message on a
+    failure."""
+    item = _W["sets"][tag][run_index]
     sims = _W["sims"]
-    key = run_index
+    key = (tag, run_index)
     try:
         if key not in sims:
             sims[key] = adapter.build_simulator(
@@ -120,8 +125,60 @@ def valid_rows(sim: np.ndarray, item: RunFitData) -> np.ndarray:
 
 
 def _task(args):
-    k, run_index, vector = args
-    return k, run_index, _simulate_one(run_index, vector)
+    k, tag, run_index, vector = args
+    return k, run_index, _simulate_one(run_index, vector, tag)
+
+
+class EvaluatorPool:
+    """One set of worker processes for several sets of runs (the fit's stages).
+
+    Starting a worker costs about 2 s (a Python process, the package, the compiled
+    model); a fit that opened a pool per stage paid that three times. Each set keeps
+    its own simulators in the workers.
+
+    Parameters
+    ----------
+    sets : dict of str to list of RunFitData
+        The sets of runs, by name.
+    base_params, names, solver, workers
+        As for :class:`Evaluator`; shared by every set.
+    """
+
+    def __init__(self, sets, base_params, names, solver, workers: int = 1):
+        self.sets = {k: list(v) for k, v in sets.items()}
+        longest = max((len(v) for v in self.sets.values()), default=1)
+        self.workers = max(1, min(int(workers), os.cpu_count() or 1, longest or 1))
+        self._pool = None
+        self._args = (self.sets, base_params, list(names), dict(solver or {}))
+        if self.workers == 1:
+            _init_worker(*self._args)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        """Shut the worker processes down."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def executor(self):
+        """The process pool (started on first use), or None when serial."""
+        if self._pool is None and self.workers > 1:
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=get_context("spawn"),
+                initializer=_init_worker,
+                initargs=self._args,
+            )
+        return self._pool
+
+    def evaluator(self, tag: str) -> Evaluator:
+        """An :class:`Evaluator` of set ``tag`` on these workers (closing it keeps them)."""
+        return Evaluator(self.sets[tag], None, self._args[2], None, pool=self, tag=tag)
 
 
 class Evaluator:
@@ -139,17 +196,25 @@ class Evaluator:
         Solver tolerances passed to the model.
     workers : int
         Worker processes (1 = in this process).
+    pool : EvaluatorPool, optional
+        Workers to share (:meth:`EvaluatorPool.evaluator`); ``items`` are then its set
+        ``tag`` and ``base_params``, ``solver``, ``workers`` are the pool's.
+    tag : str
+        Name of the set of runs in the workers.
     """
 
-    def __init__(self, items, base_params, names, solver, workers: int = 1):
+    def __init__(self, items, base_params, names, solver, workers: int = 1, *, pool=None, tag=RUNS):
         self.items = list(items)
         self.names = list(names)
-        self.workers = max(1, min(int(workers), os.cpu_count() or 1, len(self.items) or 1))
         self.n_sim = 0
-        self._pool = None
-        self._args = (self.items, base_params, self.names, dict(solver or {}))
-        if self.workers == 1:
-            _init_worker(*self._args)
+        self.tag = tag
+        self._own = pool is None
+        self._shared = (
+            EvaluatorPool({tag: self.items}, base_params, names, solver, workers)
+            if pool is None
+            else pool
+        )
+        self.workers = self._shared.workers
 
     def __enter__(self):
         return self
@@ -158,20 +223,9 @@ class Evaluator:
         self.close()
 
     def close(self) -> None:
-        """Shut the worker pool down."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-
-    def _ensure_pool(self):
-        if self._pool is None and self.workers > 1:
-            self._pool = ProcessPoolExecutor(
-                self.workers,
-                mp_context=get_context("spawn"),
-                initializer=_init_worker,
-                initargs=self._args,
-            )
-        return self._pool
+        """Shut the worker pool down (if this evaluator started it)."""
+        if self._own:
+            self._shared.close()
 
     def simulate(self, vectors, runs=None) -> list[list]:
         """Return ``out[k][j]``: run ``runs[j]`` simulated with ``vectors[k]``.
@@ -185,9 +239,9 @@ class Evaluator:
         pos = {r: j for j, r in enumerate(runs)}
         # longest runs first: better load balance
         order = sorted(runs, key=lambda r: -self.items[r].t.size)
-        tasks = [(k, r, v) for r in order for k, v in enumerate(vectors)]
+        tasks = [(k, self.tag, r, v) for r in order for k, v in enumerate(vectors)]
         self.n_sim += len(tasks)
-        pool = self._ensure_pool()
+        pool = self._shared.executor()
         if pool is None:
             results = map(_task, tasks)
         else:
@@ -267,3 +321,26 @@ class Residuals:
             ss += np.sum(d * d, axis=0)
             n += d.shape[0]
         return np.sqrt(ss / max(n, 1))
+
+
+class RunSubset:
+    """An evaluator restricted to some of its runs (a fit that left failed runs out).
+
+    ``simulate(vectors, runs)`` takes positions in ``indices``; entries are as the
+    wrapped evaluator's.
+    """
+
+    def __init__(self, evaluator, indices):
+        self.ev = evaluator
+        self.indices = list(indices)
+        self.items = [evaluator.items[i] for i in self.indices]
+
+    @property
+    def n_sim(self) -> int:
+        """Simulations run by the wrapped evaluator."""
+        return self.ev.n_sim
+
+    def simulate(self, vectors, runs=None) -> list[list]:
+        """As the wrapped evaluator's ``simulate``, with ``runs`` positions in ``indices``."""
+        runs = range(len(self.indices)) if runs is None else runs
+        return self.ev.simulate(vectors, [self.indices[r] for r in runs])
