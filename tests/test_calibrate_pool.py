@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pipeline.calibrate import adapter
-from pipeline.calibrate.fitting import _Objective
+from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import (
     Evaluator,
     EvaluatorPool,
@@ -72,7 +72,7 @@ def test_jacobian_of_some_columns_equals_those_of_the_full_one(sets):
     v = np.array([6.5e-6, 120.0, 0.01])
     with Evaluator(items, _base(), NAMES, SOLVER, 1) as ev:
         res = Residuals(items, list(SIG), [5e-6, 1e4, 1e4, 1e4], [1.0] * 4)
-        obj = _Objective(
+        obj = Objective(
             ev,
             res,
             range(len(items)),

@@ -203,7 +203,7 @@ def test_a_fit_stopped_at_max_nfev_keeps_its_best_point():
     point the objective saw. Checked for several budgets, with the Broyden updates."""
     from types import SimpleNamespace
 
-    from pipeline.calibrate.fitting import _minimize, _Objective
+    from pipeline.calibrate.objective import Objective, minimize
     from pipeline.calibrate.problem import Residuals, RunFitData
 
     t = np.linspace(0.0, 1.0, 200)
@@ -219,7 +219,7 @@ def test_a_fit_stopped_at_max_nfev_keeps_its_best_point():
         def simulate(self, vectors, runs=None):
             return [[model(v)] for v in vectors]
 
-    class Recorded(_Objective):  # records the cost of every objective call
+    class Recorded(Objective):  # records the cost of every objective call
         def __call__(self, params):
             r = super().__call__(params)
             self.costs.append(float(r @ r))
@@ -234,7 +234,7 @@ def test_a_fit_stopped_at_max_nfev_keeps_its_best_point():
         res = Residuals([item], ["x"], [0.01], [1.0])
         obj = Recorded(Ev(), res, [0], ["a", "k"], [1e-6, 1e-6], [0.1, 0.1], [10.0, 10.0])
         obj.costs, obj.refresh_every = [], 4
-        out = _minimize(obj, cfg, np.array([1.0, 0.2]), budget)
+        out = minimize(obj, cfg, np.array([1.0, 0.2]), budget)
         r = obj.residual_at(np.array([out.params[n].value for n in ("a", "k")]))
         assert float(r @ r) == pytest.approx(min(obj.costs), rel=1e-12), budget
         worse_last += obj.costs[-1] > min(obj.costs)

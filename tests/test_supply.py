@@ -181,7 +181,7 @@ def test_sensor_gain_columns_are_exact(reference_run):
     """The Jacobian column of a sensor gain (no simulation) equals its finite difference."""
     from types import SimpleNamespace
 
-    from pipeline.calibrate.fitting import _Objective
+    from pipeline.calibrate.objective import Objective
     from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
 
     d = reference_run.data
@@ -192,7 +192,7 @@ def test_sensor_gain_columns_are_exact(reference_run):
     v = np.array([0.01, 6.5e-6, -0.005])
     with Evaluator(items, RIG, names, {"rtol": 1e-7, "atol": 1e-9}, 1) as ev:
         res = Residuals(items, list(sig), [5e-6, 1e4, 1e4, 1e4], [1.0] * 4)
-        obj = _Objective(
+        obj = Objective(
             ev, res, [0], names, [1e-4, 6.5e-9, 1e-4], [-0.03, 1e-6, -0.03], [0.03, 1e-4, 0.03]
         )
         assert obj.gain_signal == {0: "p_a", 2: "p_t"}

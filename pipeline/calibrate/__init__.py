@@ -2,6 +2,13 @@
 
 Public API: ``load_fit_config``, ``fit_campaign``, ``write_params``, ``select_holdout``,
 ``default_holdout_points``.
+
+Modules: ``config`` (the ``fit:`` section of params.yaml), ``problem`` (runs prepared
+for the fit, their simulation in worker processes, scaled residuals), ``objective``
+(residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
+joint fit), ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line
+stage), ``holdout`` (the default split), ``params_file`` (params.json), ``adapter``
+(the model's parameter sets), ``runs_io``, ``cli``.
 """
 
 from pipeline.calibrate.config import FitConfig, load_fit_config

@@ -75,6 +75,22 @@ def prepare_run(
     return RunFitData(run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves)
 
 
+def spread_subset(items: list[RunFitData], k: int) -> list[int]:
+    """``k`` runs spread over the operating points (sorted by ps, pb, vt, every n-th)."""
+    if k <= 0 or k >= len(items):
+        return list(range(len(items)))
+    order = sorted(
+        range(len(items)),
+        key=lambda i: (
+            float(items[i].meta.supply_pressure_bar),
+            float(items[i].meta.critical_pressure_bar),
+            float(items[i].meta.tank_volume_l),
+        ),
+    )
+    picks = np.linspace(0, len(order) - 1, k).round().astype(int)
+    return sorted({order[i] for i in picks})
+
+
 # --- worker side -------------------------------------------------------------------------
 
 #: the default name of an evaluator's set of runs in the worker state

@@ -18,7 +18,8 @@ import numpy as np
 
 from pipeline.calibrate import adapter, uncertainty
 from pipeline.calibrate.config import FitConfig
-from pipeline.calibrate.problem import Residuals, prepare_run
+from pipeline.calibrate.objective import Objective, fd_steps, minimize
+from pipeline.calibrate.problem import Residuals, prepare_run, spread_subset
 from pipeline.errors import FitError
 
 
@@ -58,13 +59,7 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     FitError
         The model fails at the start, or the fit ends with non-finite values.
     """
-    from pipeline.calibrate.fitting import (
-        _minimize,
-        _Objective,
-        _spread_subset,
-        _steps,
-        make_evaluator,
-    )
+    from pipeline.calibrate.fitting import make_evaluator
 
     t0 = time.perf_counter()
     fixed = {k: float(v) for k, v in (scfg.raw.get("set") or {}).items()}
@@ -78,18 +73,18 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     items = [prepare_run(r, sig, scfg.decimate) for r in fit_runs]
     n_runs = int(scfg.raw.get("runs", 0) or 0)
     if 0 < n_runs < len(items):
-        items = [items[i] for i in _spread_subset(items, n_runs)]
+        items = [items[i] for i in spread_subset(items, n_runs)]
     res = Residuals(
         items, list(sig), [s.sigma for s in scfg.signals], [s.weight for s in scfg.signals]
     )
     with make_evaluator(items, base, scfg.names, dict(scfg.solver), scfg.workers) as ev:
-        obj = _Objective(ev, res, range(len(items)), scfg.names, _steps(scfg, start), lower, upper)
+        obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
         obj.label = "supply"
         obj.log = say
         r0 = obj.residual_at(start)
         if r0 is None:
             raise FitError(f"supply stage: the model fails at the start values: {obj.last_error}")
-        out = _minimize(obj, scfg, start, int(scfg.local.get("max_nfev", 30)))
+        out = minimize(obj, scfg, start, int(scfg.local.get("max_nfev", 30)))
         values = np.array([out.params[n].value for n in scfg.names])
         r = obj.residual_at(values)
         if r is None or not np.all(np.isfinite(values)):

@@ -1,0 +1,292 @@
+"""The fit's objective: scaled residuals of a set of runs and their Jacobian, for lmfit.
+
+:class:`Objective` evaluates the residual vector at a parameter vector (cached with
+the simulations behind it), its forward-difference Jacobian with every column
+simulated in parallel (the sensor-gain columns exact, without a simulation), and
+Broyden updates between full Jacobians; :func:`minimize` runs lmfit's trust-region
+least squares on it; :func:`check_jacobian` compares Jacobians at two step sizes.
+"""
+
+from __future__ import annotations
+
+import lmfit
+import numpy as np
+
+from pipeline.calibrate.config import FitConfig
+from pipeline.calibrate.problem import Evaluator, Residuals
+from pipeline.errors import ModelError
+
+#: sensor-gain parameters and the run-table signal each one scales (pipeline.model)
+SENSOR_GAINS = {"g_pa": "p_a", "g_pb": "p_b", "g_pt": "p_t"}
+
+
+class Objective:
+    """Residual and forward-difference Jacobian for lmfit, over a set of runs."""
+
+    def __init__(self, evaluator: Evaluator, resid: Residuals, runs, names, steps, lower, upper):
+        self.ev = evaluator
+        self.resid = resid
+        self.runs = list(runs)
+        self.names = list(names)
+        self.steps = np.asarray(steps, dtype=float)
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.nfev = 0
+        self.n_fail = 0
+        self.last_error = ""
+        self._cache: dict[bytes, np.ndarray] = {}
+        self._raw: dict[bytes, list] = {}  # the simulated signals behind the cached residual
+        # sensor gains act on one output signal only: their Jacobian columns are exact
+        # from the simulation at the point itself (no perturbed simulation)
+        self.gain_signal = {
+            i: SENSOR_GAINS[n]
+            for i, n in enumerate(self.names)
+            if n in SENSOR_GAINS and SENSOR_GAINS[n] in resid.signals
+        }
+        self._n_ref = None
+        self.refresh_every = 1
+        self.log = None
+        self.advance = None
+        self.label = "local"
+        self.n_jac = 0
+        self.n_broyden = 0
+        self._j_last = None
+        self._x_last = None
+        self._r_last = None
+        self._since_full = 0
+        self.best_cost = np.inf  # the lowest cost evaluated in the current minimisation
+        self.best_v = None
+
+    def _vec(self, params) -> np.ndarray:
+        return np.array([params[n].value for n in self.names], dtype=float)
+
+    def _eval_many(self, vectors) -> list[np.ndarray | None]:
+        return self._residuals(self.ev.simulate(vectors, self.runs))
+
+    def _residuals(self, sims) -> list[np.ndarray | None]:
+        """Residual vectors of simulated runs (None for a failed simulation)."""
+        out = []
+        for s in sims:
+            try:
+                out.append(self.resid.vector(s, self.runs))
+            except ModelError as exc:
+                self.last_error = str(exc)
+                out.append(None)
+        return out
+
+    def residual_at(self, v: np.ndarray) -> np.ndarray | None:
+        """Residual vector at free values ``v`` (cached), None when the model failed."""
+        key = np.asarray(v, dtype=float).tobytes()
+        if key not in self._cache:
+            self.seed(v, self.ev.simulate([v], self.runs)[0])
+        return self._cache[key]
+
+    def sims_at(self, v: np.ndarray) -> list:
+        """The simulated signals of the objective's runs at ``v``, cached with its residual
+        (entries as :meth:`Evaluator.simulate` gives them; a str for a failed run)."""
+        self.residual_at(v)
+        return self._raw[np.asarray(v, dtype=float).tobytes()]
+
+    def seed(self, v: np.ndarray, sims: list) -> None:
+        """Take ``sims`` (the objective's runs simulated at ``v``) as the cached point."""
+        key = np.asarray(v, dtype=float).tobytes()
+        self._raw = {key: sims}
+        self._cache = {key: self._residuals([sims])[0]}
+
+    def rescaled(self) -> None:
+        """Recompute the cached residual after the residual scales changed (no simulation)."""
+        self._cache = {k: self._residuals([s])[0] for k, s in self._raw.items()}
+
+    def __call__(self, params):
+        self.nfev += 1
+        r = self.residual_at(self._vec(params))
+        if r is None:
+            # keep the optimiser away from parameter regions where the model fails
+            self.n_fail += 1
+            n = self._n_ref or 1
+            return np.full(n, 1e3)
+        self._n_ref = r.size
+        cost = float(r @ r)
+        if cost < self.best_cost:
+            self.best_cost, self.best_v = cost, self._vec(params)
+        if self.log is not None:
+            self.log(f"{self.label} evaluation {self.nfev}: cost {cost:.6g}")
+        if self.advance is not None:
+            self.advance()
+        return r
+
+    def jacobian_at(
+        self, v: np.ndarray, steps: np.ndarray | None = None, columns=None
+    ) -> np.ndarray:
+        """Forward differences (backward at an upper bound), all columns in parallel.
+
+        ``columns`` (indices) limits the simulations to those columns; the others are
+        returned as zeros.
+        """
+        steps = self.steps if steps is None else steps
+        v = np.asarray(v, dtype=float)
+        wanted = range(v.size) if columns is None else sorted(set(columns))
+        pts, hs, idx = [], [], []
+        for i in wanted:
+            if i in self.gain_signal:
+                continue
+            h = steps[i]
+            if v[i] + h > self.upper[i]:
+                h = -h
+            w = v.copy()
+            w[i] += h
+            pts.append(w)
+            hs.append(h)
+            idx.append(i)
+        base = self.residual_at(v)
+        res = self._eval_many(pts)
+        if base is None or any(r is None for r in res):
+            raise ModelError(f"model failed while differentiating: {self.last_error}")
+        out = np.zeros((base.size, v.size))
+        for i, r, h in zip(idx, res, hs, strict=True):
+            out[:, i] = (r - base) / h
+        raw = self._raw.get(v.tobytes())
+        for i in wanted:
+            if i in self.gain_signal:
+                out[:, i] = self.resid.gain_column(raw, self.runs, self.gain_signal[i], v[i])
+        return out
+
+    def jac(self, params):
+        """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free].
+
+        With ``refresh_every`` > 1, full forward differences are taken every that many
+        calls and in between the Jacobian is updated by Broyden's rank-one formula
+        from the step just taken (one model evaluation instead of n_free); the
+        Jacobian used for the uncertainty is always a fresh full one.
+        """
+        v = self._vec(params)
+        self.n_jac += 1
+        try:
+            r = self.residual_at(v)
+            if (
+                self.refresh_every > 1
+                and self._j_last is not None
+                and r is not None
+                and self._since_full < self.refresh_every - 1
+            ):
+                dx = v - self._x_last
+                if np.any(dx):
+                    dr = r - self._r_last
+                    j = self._j_last
+                    j = j + np.outer(dr - j @ dx, dx) / float(dx @ dx)
+                    self._since_full += 1
+                    self.n_broyden += 1
+                    self._j_last, self._x_last, self._r_last = j, v, r
+                    return j
+            j = self.jacobian_at(v)
+            self._since_full = 0
+            self._j_last, self._x_last, self._r_last = j, v, r
+            return j
+        except ModelError:
+            n = self._n_ref or 1
+            return np.zeros((n, len(self.names)))
+
+
+def minimize(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
+    """lmfit ``least_squares`` (trf, bounds, ``x_scale='jac'``) of ``obj`` from ``start``.
+
+    Tolerances from ``cfg.local`` (``ftol``, ``xtol``, ``gtol``); at most ``max_nfev``
+    evaluations. Returns lmfit's result with the best point evaluated as its values.
+    """
+    params = lmfit.Parameters()
+    for p, v in zip(cfg.free, start, strict=True):
+        params.add(p.name, value=float(np.clip(v, p.min, p.max)), min=p.min, max=p.max)
+    mini = lmfit.Minimizer(obj, params)
+    loc = cfg.local
+    obj.best_cost, obj.best_v = np.inf, None
+    out = mini.least_squares(
+        jac=obj.jac,
+        max_nfev=int(max_nfev),
+        ftol=float(loc.get("ftol", 1e-8)),
+        xtol=float(loc.get("xtol", 1e-8)),
+        gtol=float(loc.get("gtol", 1e-8)),
+        x_scale="jac",
+    )
+    # lmfit stops at max_nfev inside the objective and reports the point it was then
+    # evaluating, often a trial step the trust region was about to reject: take the
+    # best point evaluated instead (at convergence that is the accepted one anyway)
+    v = np.array([out.params[n].value for n in obj.names])
+    r = obj.residual_at(v)
+    if obj.best_v is not None and (r is None or obj.best_cost < float(r @ r)):
+        for n, b in zip(obj.names, obj.best_v, strict=True):
+            out.params[n].value = float(b)
+    return out
+
+
+def fd_steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
+    """Forward-difference steps: ``rel_step`` times |value|, at least times 1 % of the span.
+
+    The floor keeps parameters that start at or cross zero (a sensor gain error, a
+    pressure offset) from getting a step of round-off size.
+    """
+    rel = float(cfg.fd.get("rel_step", 1e-3))
+    floor = float(cfg.fd.get("abs_floor", 1e-12))
+    spans = np.array([p.max - p.min for p in cfg.free])
+    h = rel * np.maximum(np.maximum(np.abs(v), floor), 0.01 * spans)
+    return np.where(h > 0, h, rel * spans)
+
+
+def check_jacobian(obj: Objective, v: np.ndarray, factor: float, tol: float) -> dict:
+    """Compare forward-difference Jacobians at steps h and factor*h, column by column.
+
+    A column whose relative difference exceeds ``tol`` is noise (solver noise larger
+    than the parameter's effect) or strongly nonlinear; its step is raised by
+    ``factor`` and the check repeated once. Returns the report (also stored in
+    params.json).
+    """
+    h = obj.steps.copy()
+    j1 = obj.jacobian_at(v, h)
+    j2 = obj.jacobian_at(v, h * factor)
+    report = {"steps": h.tolist(), "factor": factor, "tol": tol}
+
+    def rel_diff(a, b):
+        na = np.linalg.norm(a, axis=0)
+        nb = np.linalg.norm(b, axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.linalg.norm(a - b, axis=0) / np.maximum(np.maximum(na, nb), 1e-300)
+
+    d = rel_diff(j1, j2)
+    report["rel_diff"] = dict(zip(obj.names, map(float, d), strict=True))
+    report["zero_columns"] = [
+        n for n, c in zip(obj.names, np.linalg.norm(j1, axis=0), strict=True) if c == 0
+    ]
+    bad = d > tol
+    if np.any(bad):
+        h2 = np.where(bad, h * factor, h)
+        # the other columns of j3 are j2's (the same point and step): not simulated again
+        j3 = j2.copy()
+        cols = np.flatnonzero(bad)
+        j3[:, cols] = obj.jacobian_at(v, h2 * factor, columns=cols)[:, cols]
+        d2 = rel_diff(j2, j3)
+        report["raised"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
+        report["rel_diff_after"] = dict(zip(obj.names, map(float, d2), strict=True))
+        obj.steps = h2
+        bad = bad & (d2 > tol)
+    report["noisy"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
+    report["ok"] = not np.any(bad) and not report["zero_columns"]
+    report["steps_used"] = obj.steps.tolist()
+    return report
+
+
+def seeded_objective(ev, v, sims, cfg: FitConfig, steps, lower, upper) -> Objective:
+    """The objective over all of ``ev``'s runs, with ``sims`` (those runs simulated at
+    ``v``) as its cached point and, with ``discrepancy: rms``, each signal's scale
+    raised to sqrt(accuracy^2 + rms^2) of the residual at ``v``."""
+    res = Residuals(
+        ev.items,
+        [s.name for s in cfg.signals],
+        [s.sigma for s in cfg.signals],
+        [s.weight for s in cfg.signals],
+    )
+    obj = Objective(ev, res, range(len(ev.items)), cfg.names, steps, lower, upper)
+    obj.seed(v, sims)
+    if cfg.discrepancy == "rms":
+        res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
+        obj.rescaled()
+    obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
+    return obj
