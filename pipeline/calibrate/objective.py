@@ -21,7 +21,25 @@ SENSOR_GAINS = {"g_pa": "p_a", "g_pb": "p_b", "g_pt": "p_t"}
 
 
 class Objective:
-    """Residual and forward-difference Jacobian for lmfit, over a set of runs."""
+    """Residual and forward-difference Jacobian for lmfit, over a set of runs.
+
+    Parameters
+    ----------
+    evaluator : Evaluator, RunSubset or DaskEvaluator
+        Simulates the runs (``simulate(vectors, runs)``).
+    resid : Residuals
+        Scaled residuals of the evaluator's runs; after its ``scale`` changes,
+        :meth:`rescaled` recomputes the cached residual.
+    runs : sequence of int
+        This objective's runs (indices into the evaluator's).
+    names : list of str
+        The free parameters, in the order of the vectors.
+    steps : ndarray
+        Forward-difference steps [parameter units].
+    lower, upper : ndarray
+        Bounds [parameter units]; a step that would cross the upper bound is taken
+        backwards.
+    """
 
     def __init__(self, evaluator: Evaluator, resid: Residuals, runs, names, steps, lower, upper):
         self.ev = evaluator
