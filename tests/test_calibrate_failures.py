@@ -59,6 +59,23 @@ def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):
     assert "no_load" not in doc["runs"]["fit"]
 
 
+def test_a_screen_run_that_fails_leaves_the_screen_and_the_fit(runs):
+    """With every run on the screen, the broken one fails at the start values: the
+    screen goes on with the others, and the run is left out of the fit and named."""
+    good, broken = runs
+    over = one_parameter_fit(4)
+    over["multistart"] = {**over["multistart"], "screen_runs": 3}
+    lines = []
+    result = fit_campaign(
+        [good[0], broken, good[1]], load_fit_config(overrides=over), log=lines.append
+    )
+    assert any("screen runs the model cannot simulate" in m and "no_load" in m for m in lines)
+    assert result.jacobian_check["runs"] == list(RUNS)  # checked on the screen that is left
+    assert result.runs_fit == list(RUNS)
+    assert [f["run_id"] for f in result.failed_runs] == ["no_load"]
+    assert "load mass must be positive" in result.failed_runs[0]["reason"]
+
+
 def test_no_simulatable_run_is_a_fit_error(runs):
     _good, broken = runs
     with pytest.raises(FitError, match="no fit run can be simulated"):
