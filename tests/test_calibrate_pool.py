@@ -3,7 +3,8 @@
 Real runs of the sample campaign, cut short: the screen-like set (every 20th sample,
 the first cycle) and the fit-like set (every 5th sample) live in the same two worker
 processes; every simulation must equal the one of a serial evaluator of that set alone,
-to the bit (the fit's result must not depend on how its workers are shared).
+to the bit (the fit's result must not depend on how its workers are shared), also
+with two serial evaluators alive at once.
 """
 
 from __future__ import annotations
@@ -54,10 +55,14 @@ def test_shared_pool_equals_one_serial_evaluator_per_set(sets):
         pool.evaluator("screen").close()
         again = pool.evaluator("fit").simulate(vectors[:1], runs=[2])
         sub = RunSubset(pool.evaluator("fit"), [2, 0]).simulate(vectors[1:])
-    for k, items in sets.items():
-        with Evaluator(items, _base(), NAMES, SOLVER, 1) as ev:
-            alone = ev.simulate(vectors)
-        for a, b in zip(alone, shared[k], strict=True):
+    # two serial evaluators alive at once, called in turn: each keeps its own runs
+    with (
+        Evaluator(sets["fit"], _base(), NAMES, SOLVER, 1) as ev_fit,
+        Evaluator(sets["screen"], _base(), NAMES, SOLVER, 1) as ev_screen,
+    ):
+        alone = {"screen": ev_screen.simulate(vectors), "fit": ev_fit.simulate(vectors)}
+    for k in sets:
+        for a, b in zip(alone[k], shared[k], strict=True):
             for x, y in zip(a, b, strict=True):
                 assert isinstance(x, np.ndarray) and np.array_equal(x, y)
     # the two sets really are different runs in the workers (cut and decimated apart)

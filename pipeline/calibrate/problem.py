@@ -99,18 +99,23 @@ RUNS = "runs"
 _W: dict = {}
 
 
-def _init_worker(sets, base_params, names, solver):
-    """Worker state: ``sets`` maps a set name to its runs (a list or dict of RunFitData)."""
-    _W.clear()
-    _W.update(sets=sets, base=base_params, names=names, solver=solver, sims={})
+def _init_worker(sets, base_params, names, solver, state: dict | None = None):
+    """Worker state (``state``, default the worker process's ``_W``): ``sets`` maps a set
+    name to its runs (a list or dict of RunFitData)."""
+    state = _W if state is None else state
+    state.clear()
+    state.update(sets=sets, base=base_params, names=names, solver=solver, sims={})
 
 
-def _simulate_one(run_index: int, vector, tag: str = RUNS) -> np.ndarray | str:
+def _simulate_one(
+    run_index: int, vector, tag: str = RUNS, state: dict | None = None
+) -> np.ndarray | str:
     """Simulate run ``run_index`` of set ``tag`` with free values ``vector``: the signals
     at the run's residual samples (``item.valid`` rows) [SI], or an error message on a
-    failure."""
-    item = _W["sets"][tag][run_index]
-    sims = _W["sims"]
+    failure. ``state`` as for :func:`_init_worker`."""
+    state = _W if state is None else state
+    item = state["sets"][tag][run_index]
+    sims = state["sims"]
     key = (tag, run_index)
     try:
         if key not in sims:
@@ -119,9 +124,9 @@ def _simulate_one(run_index: int, vector, tag: str = RUNS) -> np.ndarray | str:
                 item.valve_table,
                 item.t,
                 mode="replay",
-                solver=_W["solver"],
-                params=_W["base"],
-                names=_W["names"],
+                solver=state["solver"],
+                params=state["base"],
+                names=state["names"],
             )
         out = adapter.run_simulator(sims[key], vector, item.signals)
     except (ModelError, ParameterError) as exc:  # e.g. an operating point the model refuses
@@ -140,9 +145,9 @@ def valid_rows(sim: np.ndarray, item: RunFitData) -> np.ndarray:
     return sim if sim.shape[0] == int(item.valid.sum()) else sim[item.valid]
 
 
-def _task(args):
+def _task(args, state: dict | None = None):
     k, tag, run_index, vector = args
-    return k, run_index, _simulate_one(run_index, vector, tag)
+    return k, run_index, _simulate_one(run_index, vector, tag, state)
 
 
 class EvaluatorPool:
@@ -166,8 +171,10 @@ class EvaluatorPool:
         self.workers = max(1, min(int(workers), os.cpu_count() or 1, longest or 1))
         self._pool = None
         self._args = (self.sets, base_params, list(names), dict(solver or {}))
+        # serial: this pool's own state, so that two serial evaluators never share one
+        self._state: dict = {}
         if self.workers == 1:
-            _init_worker(*self._args)
+            _init_worker(*self._args, state=self._state)
 
     def __enter__(self):
         return self
@@ -181,16 +188,19 @@ class EvaluatorPool:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def executor(self):
-        """The process pool (started on first use), or None when serial."""
-        if self._pool is None and self.workers > 1:
+    def run(self, tasks):
+        """Results ``(k, run_index, simulation)`` of ``tasks`` ``(k, tag, run_index,
+        vector)``, in order: on the process pool (started on first use) or serially."""
+        if self.workers == 1:
+            return (_task(t, self._state) for t in tasks)
+        if self._pool is None:
             self._pool = ProcessPoolExecutor(
                 self.workers,
                 mp_context=get_context("spawn"),
                 initializer=_init_worker,
                 initargs=self._args,
             )
-        return self._pool
+        return self._pool.map(_task, tasks, chunksize=1)
 
     def evaluator(self, tag: str) -> Evaluator:
         """An :class:`Evaluator` of set ``tag`` on these workers (closing it keeps them)."""
@@ -257,12 +267,7 @@ class Evaluator:
         order = sorted(runs, key=lambda r: -self.items[r].t.size)
         tasks = [(k, self.tag, r, v) for r in order for k, v in enumerate(vectors)]
         self.n_sim += len(tasks)
-        pool = self._shared.executor()
-        if pool is None:
-            results = map(_task, tasks)
-        else:
-            results = pool.map(_task, tasks, chunksize=1)
-        for k, r, res in results:
+        for k, r, res in self._shared.run(tasks):
             out[k][pos[r]] = res
         return out
 
