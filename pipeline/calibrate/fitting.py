@@ -154,7 +154,9 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
     log: list[dict] = []
     costs = []
-    for v, r in zip(cands, [obj.residual_at(start), *obj._eval_many(list(cands[1:]))], strict=True):
+    for v, r in zip(
+        cands, [obj.residual_at(start), *obj.residuals_at(list(cands[1:]))], strict=True
+    ):
         c = float(r @ r) if r is not None else np.inf
         costs.append(c)
         log.append({"start": v.tolist(), "screen_cost": c})
@@ -242,9 +244,7 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
         sims = obj.sims_at(optimum)
         if any(isinstance(sm, str) for sm in sims):
             raise FitError(f"model fails at the run-subset optimum: {sims}")
-        res = obj.resid
-        res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
-        obj.rescaled()
+        obj.scale_to_discrepancy(sims)
     record = {
         "runs": [items[i].run_id for i in sub_runs],
         "nfev": int(out.nfev),

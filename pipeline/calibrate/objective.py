@@ -78,7 +78,9 @@ class Objective:
     def _vec(self, params) -> np.ndarray:
         return np.array([params[n].value for n in self.names], dtype=float)
 
-    def _eval_many(self, vectors) -> list[np.ndarray | None]:
+    def residuals_at(self, vectors) -> list[np.ndarray | None]:
+        """Residual vectors at several free-value vectors (simulated together, not
+        cached; None for a point where the model failed)."""
         return self._residuals(self.ev.simulate(vectors, self.runs))
 
     def _residuals(self, sims) -> list[np.ndarray | None]:
@@ -110,6 +112,14 @@ class Objective:
         key = np.asarray(v, dtype=float).tobytes()
         self._raw = {key: sims}
         self._cache = {key: self._residuals([sims])[0]}
+
+    def scale_to_discrepancy(self, sims: list) -> None:
+        """Raise each signal's scale to sqrt(accuracy^2 + rms^2), rms that of the residuals
+        of ``sims`` (the objective's runs simulated at one point), and recompute the
+        cached residual."""
+        res = self.resid
+        res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims, self.runs) ** 2)
+        self.rescaled()
 
     def rescaled(self) -> None:
         """Recompute the cached residual after the residual scales changed (no simulation)."""
@@ -157,7 +167,7 @@ class Objective:
             hs.append(h)
             idx.append(i)
         base = self.residual_at(v)
-        res = self._eval_many(pts)
+        res = self.residuals_at(pts)
         if base is None or any(r is None for r in res):
             raise ModelError(f"model failed while differentiating: {self.last_error}")
         out = np.zeros((base.size, v.size))
@@ -304,7 +314,6 @@ def seeded_objective(ev, v, sims, cfg: FitConfig, steps, lower, upper) -> Object
     obj = Objective(ev, res, range(len(ev.items)), cfg.names, steps, lower, upper)
     obj.seed(v, sims)
     if cfg.discrepancy == "rms":
-        res.scale = np.sqrt(res.sigma**2 + res.rms_by_signal(sims) ** 2)
-        obj.rescaled()
+        obj.scale_to_discrepancy(sims)
     obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
     return obj
