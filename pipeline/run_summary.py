@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.atomic import write_csv, write_text
+from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.run_steps import Layout
 
 SCHEMA = "eer-metrics/1"
@@ -291,7 +292,7 @@ def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str
                 "converged"
                 if f["success"]
                 else f"NOT converged ({f.get('status') or 'failed'}: usable, see params.json)"
-                if f.get("status") == "stopped-at-nfev-limit"
+                if f.get("status") == STATUS_NFEV
                 else f"FAILED ({f.get('status') or 'failed'})"
             )
         )

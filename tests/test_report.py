@@ -542,3 +542,39 @@ def test_failed_runs_lists_each_step_once_with_its_reason(tmp_path):
         ["(all)", "fit", "no convergence"],
         ["c", "validate (predict)", "c: solver stalled"],
     ]
+
+
+def test_fit_stopped_at_its_budget_is_not_a_failed_step_but_said_in_the_summary(tmp_path):
+    """A fit stopped by ``max_nfev`` wrote its best point and the later steps used it:
+    the summary says it did not converge; the failure table does not list it. A fit
+    that failed (any other status) still is listed."""
+    from pipeline.report.inputs import ReportInputs
+    from pipeline.report.sections import failed_runs, summary_section
+
+    inputs = ReportInputs(tmp_path, tmp_path, tmp_path / "p.json", tmp_path / "m.csv")
+    fit = {
+        "success": False,
+        "status": "stopped-at-nfev-limit",
+        "message": "Fit aborted: number of function evaluations > 12",
+        "redchi": 0.1226,
+        "nfev": 12,
+    }
+    inputs.params = {"parameters": {}, "fit": fit}
+    op = pd.DataFrame(
+        {
+            "run_id": ["a"],
+            "supply_pressure_bar": [6.0],
+            "critical_pressure_bar": [1.0],
+            "tank_volume_l": [4.0],
+            "load_mass_kg": [30.0],
+            "recovery": [True],
+        }
+    )
+    assert failed_runs(inputs).rows == []
+    head = dict(summary_section(inputs, {}, op, "0.0")["headline"])
+    assert "NOT converged: stopped at the evaluation limit" in head["Fit quality"]
+    assert "usable" in head["Fit quality"]
+    inputs.params = {"parameters": {}, "fit": {**fit, "status": "failed"}}
+    assert failed_runs(inputs).rows == [["(all)", "fit", fit["message"]]]
+    head = dict(summary_section(inputs, {}, op, "0.0")["headline"])
+    assert "NOT successful" in head["Fit quality"]

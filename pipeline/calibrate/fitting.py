@@ -36,6 +36,7 @@ from pipeline.calibrate.objective import (
     minimize,
     seeded_objective,
 )
+from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
     Evaluator,
     EvaluatorPool,
@@ -74,7 +75,7 @@ class FitResult:
     @property
     def writable(self) -> bool:
         """Converged, or stopped at the evaluation limit with that explicitly allowed."""
-        return self.success or self.stats.get("status") == "stopped-at-nfev-limit"
+        return self.success or self.stats.get("status") == STATUS_NFEV
 
 
 def _sobol_starts(cfg: FitConfig, n: int, seed: int) -> np.ndarray:
@@ -420,7 +421,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
     if not success and finite and "function evaluations" in message:
         # stopped by the evaluation budget: usable only if the config says so, and marked
         if bool(cfg.local.get("accept_nfev_limit", False)):
-            status = "stopped-at-nfev-limit"
+            status = STATUS_NFEV
         else:
             raise FitError(
                 f"fit did not converge within local.max_nfev = {out.nfev} evaluations: {message}"

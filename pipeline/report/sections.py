@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.calibrate.params_file import STATUS_NFEV as STOPPED
 from pipeline.report import figures as fg
 from pipeline.report.campaign import (
     FACTORS,
@@ -73,10 +74,11 @@ def failed_runs(inputs: ReportInputs) -> Table:
             )
         else:
             table.add([str(item), "fit", MISSING], "failed")
-    if params.get("fit") and not truthy(params["fit"].get("success", True)):
-        table.add(
-            ["(all)", "fit", str(params["fit"].get("message", "fit did not succeed"))], "failed"
-        )
+    fit = params.get("fit") or {}
+    # a fit stopped at its evaluation budget wrote its best point, which the other steps
+    # used: the summary says so (not converged), it is not a failed step
+    if fit and not truthy(fit.get("success", True)) and fit.get("status") != STOPPED:
+        table.add(["(all)", "fit", str(fit.get("message", "fit did not succeed"))], "failed")
     if inputs.metrics is not None:
         for row in inputs.metrics.to_dict("records"):
             status = str(row.get("status") or "ok").strip().lower()
@@ -211,9 +213,15 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
             for k in ("redchi", "chisqr", "aic", "bic", "nfev")
             if k in fit
         ]
-        parts.append(
-            "success" if truthy(fit.get("success")) else f"NOT successful: {fit.get('message', '')}"
-        )
+        if truthy(fit.get("success")):
+            parts.append("success")
+        elif fit.get("status") == STOPPED:
+            parts.append(
+                "NOT converged: stopped at the evaluation limit, its best point is the fitted "
+                f"set (usable; {fit.get('message', '')})"
+            )
+        else:
+            parts.append(f"NOT successful: {fit.get('message', '')}")
         if fit.get("status") not in (None, "success"):
             parts.append(f"status {fit['status']}")
         headline.append(("Fit quality", ", ".join(parts)))
