@@ -49,6 +49,10 @@ def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):
     cfg = _cfg()
     result = fit_campaign([good[0], broken, good[1]], cfg)
     assert result.runs_fit == list(RUNS)
+    # every evaluation of the all-runs phase is recorded; the fit keeps the lowest
+    costs = result.stats["cost_history"]
+    assert len(costs) >= result.stats["nfev"] and None not in costs  # lmfit stops on call nfev+1
+    assert min(costs) == pytest.approx(result.stats["chisqr"], rel=1e-12)
     assert [f["run_id"] for f in result.failed_runs] == ["no_load"]
     assert "load mass must be positive" in result.failed_runs[0]["reason"]
     out = tmp_path / "params.json"

@@ -411,6 +411,8 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         "decimate": cfg.decimate,
         "residual_rms": dict(zip(sig_names, map(float, rms_fit), strict=True)),
         "local_subset": subset_log,
+        # the all-runs phase, evaluation by evaluation: how far from converged it stopped
+        "cost_history": list(obj.costs),
     }
     timings["total_s"] = time.perf_counter() - t0
     fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, values), strict=True)))

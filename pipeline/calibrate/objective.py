@@ -73,6 +73,7 @@ class Objective:
         self._r_last = None
         self._since_full = 0
         self.best_cost = np.inf  # the lowest cost evaluated in the current minimisation
+        self.costs: list[float] = []  # the cost of every evaluation (None: model failed)
         self.best_v = None
 
     def _vec(self, params) -> np.ndarray:
@@ -131,10 +132,12 @@ class Objective:
         if r is None:
             # keep the optimiser away from parameter regions where the model fails
             self.n_fail += 1
+            self.costs.append(None)
             n = self._n_ref or 1
             return np.full(n, 1e3)
         self._n_ref = r.size
         cost = float(r @ r)
+        self.costs.append(cost)
         if cost < self.best_cost:
             self.best_cost, self.best_v = cost, self._vec(params)
         if self.log is not None:
