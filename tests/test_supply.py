@@ -201,7 +201,7 @@ def test_sensor_gain_columns_are_exact(reference_run):
         for i, h in ((0, 1e-4), (2, 1e-4)):
             w = v.copy()
             w[i] += h
-            fd = (obj.residuals_at([w])[0] - obj.residual_at(v)) / h
+            fd = (obj.uncached_residuals([w])[0] - obj.residual_at(v)) / h
             assert np.allclose(jac[:, i], fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
     assert n_sim == 2  # the point itself and the A_bo step: the gains cost no simulation
     nv = int(items[0].valid.sum())  # rows: x, p_a, p_b, p_t blocks of nv samples each

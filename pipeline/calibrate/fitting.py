@@ -136,19 +136,7 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     forward-difference steps it settled on (they carry over to the local stage).
     """
     ms = cfg.multistart
-    sims0 = ev.simulate([start])[0]
-    ok = [j for j, sm in enumerate(sims0) if not isinstance(sm, str)]
-    if not ok:
-        raise FitError(
-            f"no fit run can be simulated at the start values: {ev.items[0].run_id}: {sims0[0]}"
-        )
-    if len(ok) < len(sims0):
-        say(
-            "global: screen runs the model cannot simulate at the start values: "
-            + "; ".join(sm for sm in sims0 if isinstance(sm, str))
-        )
-        ev = RunSubset(ev, ok)
-        sims0 = [sims0[j] for j in ok]
+    ev, _kept, sims0, _failed = _simulatable(ev, start, "start values", "global: screen runs", say)
     # signals scaled by the discrepancy at the start, so the screen is not decided by x
     obj = seeded_objective(ev, start, sims0, cfg, fd_steps(cfg, start), lower, upper)
     n_starts = int(ms.get("n_starts", 0))
@@ -156,7 +144,7 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     log: list[dict] = []
     costs = []
     for v, r in zip(
-        cands, [obj.residual_at(start), *obj.residuals_at(list(cands[1:]))], strict=True
+        cands, [obj.residual_at(start), *obj.uncached_residuals(list(cands[1:]))], strict=True
     ):
         c = float(r @ r) if r is not None else np.inf
         costs.append(c)
@@ -197,28 +185,27 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     return winner, log, jcheck, obj.steps.copy()
 
 
-def _simulatable(ev, v, say):
-    """Every run of ``ev`` simulated at ``v``; the ones that fail are left out.
+def _simulatable(ev, v, where: str, label: str, say):
+    """Every run of ``ev`` simulated at ``v`` (``where`` names the point); the ones that
+    fail are left out, and ``say`` names them after ``label``.
 
     Returns ``(evaluator, kept, sims, failed_runs)``: the evaluator of the kept runs,
     their indices in ``ev``, their simulations and one record per run left out.
     FitError when no run is left.
     """
     sims = ev.simulate([v])[0]
+    errors = [sm for sm in sims if isinstance(sm, str)]
+    kept = [i for i, sm in enumerate(sims) if not isinstance(sm, str)]
+    if not errors:
+        return ev, kept, sims, []
+    if not kept:
+        raise FitError(f"no fit run can be simulated at the {where}: {errors[0]}")
+    say(f"{label} the model cannot simulate at the {where}: " + "; ".join(errors))
     failed = [
-        {"run_id": it.run_id, "reason": f"fails to simulate at the global-stage optimum: {sm}"}
+        {"run_id": it.run_id, "reason": f"fails to simulate at the {where}: {sm}"}
         for it, sm in zip(ev.items, sims, strict=True)
         if isinstance(sm, str)
     ]
-    kept = [i for i, sm in enumerate(sims) if not isinstance(sm, str)]
-    if not failed:
-        return ev, kept, sims, failed
-    say(
-        f"left out {len(failed)} run(s) the model cannot simulate: "
-        + ", ".join(f["run_id"] for f in failed)
-    )
-    if not kept:
-        raise FitError("no fit run can be simulated: " + failed[0]["reason"])
     return RunSubset(ev, kept), kept, [sims[i] for i in kept], failed
 
 
@@ -357,7 +344,9 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
 
     # ---- final local fit on every fit run ----------------------------------------------
     t2 = time.perf_counter()
-    ev, kept, sims, failed_runs = _simulatable(evs["fit"], local_best, say)
+    ev, kept, sims, failed_runs = _simulatable(
+        evs["fit"], local_best, "global-stage optimum", "local: left out, fit runs", say
+    )
     fit_runs = [fit_runs[i] for i in kept]
     items = ev.items
     obj = seeded_objective(ev, local_best, sims, cfg, steps, lower, upper)

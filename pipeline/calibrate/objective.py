@@ -79,7 +79,7 @@ class Objective:
     def _vec(self, params) -> np.ndarray:
         return np.array([params[n].value for n in self.names], dtype=float)
 
-    def residuals_at(self, vectors) -> list[np.ndarray | None]:
+    def uncached_residuals(self, vectors) -> list[np.ndarray | None]:
         """Residual vectors at several free-value vectors (simulated together, not
         cached; None for a point where the model failed)."""
         return self._residuals(self.ev.simulate(vectors, self.runs))
@@ -170,7 +170,7 @@ class Objective:
             hs.append(h)
             idx.append(i)
         base = self.residual_at(v)
-        res = self.residuals_at(pts)
+        res = self.uncached_residuals(pts)
         if base is None or any(r is None for r in res):
             raise ModelError(f"model failed while differentiating: {self.last_error}")
         out = np.zeros((base.size, v.size))
