@@ -120,7 +120,9 @@ def test_identifiable_parameters_come_back_within_their_errors(recovered):
         assert err <= N_SIGMA * p["stderr"], (name, p["value"], TRUTH[name], p["stderr"])
         assert err <= REL_TOL * TRUTH[name], (name, p["value"], TRUTH[name])
         assert p["stderr_method"] in ("acf-ess", "run-bootstrap")
-    assert result.jacobian_check["ok"] in (True, False)  # recorded either way
+    # the Jacobian check compared a column of every free parameter at two steps
+    assert set(result.jacobian_check["rel_diff"]) == set(FREE)
+    assert all(np.isfinite(v) for v in result.jacobian_check["rel_diff"].values())
 
 
 def test_poorly_identified_parameter_is_flagged(recovered):
@@ -131,6 +133,23 @@ def test_poorly_identified_parameter_is_flagged(recovered):
     }
     assert frozenset(("h_e", "S_e")) in pairs
     assert not flagged & set(IDENTIFIABLE)
+
+
+def test_profile_intervals_cover_the_truth(recovered):
+    """ci95 (profile likelihood) of each identifiable parameter covers the truth and is
+    identified; the pair h_e, S_e that only their product constrains is not."""
+    _, doc, _ = recovered
+    for name in IDENTIFIABLE:
+        p = doc["parameters"][name]
+        lo, hi = p["ci95"]
+        assert p["ci_method"].startswith("profile-likelihood"), name
+        assert p["identified"] is True, (name, p["reason"])
+        assert lo < TRUTH[name] < hi, (name, lo, TRUTH[name], hi)
+        # an interval, not the whole box: at most +-5 standard errors wide on each side
+        assert hi - lo <= 10 * p["stderr"], (name, lo, hi, p["stderr"])
+    for name in ("h_e", "S_e"):
+        p = doc["parameters"][name]
+        assert p["identified"] is False and p["reason"], name
 
 
 def test_params_file_is_a_loadable_parameter_set(recovered, tmp_path):

@@ -91,7 +91,21 @@ fit:
           gtol: 1.0e-8, accept_nfev_limit: true}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
-  uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000}
+  # boundary_noise: realisations of fresh sensor noise on the measured boundary p_s
+  # whose parameter shifts are added to the standard errors (0 = none; boundary_noise.py).
+  uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000, boundary_noise: 4}
+  # Profile likelihood (ci95, identified): on `runs` runs spread over the campaign, cut
+  # to `cycles` cycles, every `decimate`-th sample; each profile point is a warm-started
+  # refit of the other parameters of at most `max_nfev` evaluations (profile.py).
+  # runs: 0 profiles on every fit run (the deeper, slower analysis).
+  profile: {enabled: true, runs: 4, cycles: 2, decimate: 10, max_nfev: 4, centre_nfev: 8}
+  # Subset consistency: refits of the runs grouped by supply pressure and by tank
+  # volume (at most `max_nfev` evaluations each); where the groups disagree (p < p_min)
+  # the interval is widened by their spread. `weights`: also move each signal's weight
+  # (x4, x1/4) and widen where the optimum moves by more than z_max of its noise
+  # (Gauss-Newton, no simulation; consistency.py).
+  consistency: {enabled: true, max_nfev: 4, min_runs: 2, p_min: 0.01, weights: true,
+                z_max: 2.576}
   # Poor identification: relative stderr above this, or |corr| above corr_max.
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}
   # Held-out runs: `default` (the fixed split below), `none`, or a list of run ids.

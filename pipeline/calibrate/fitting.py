@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import qmc
 
-from pipeline.calibrate import adapter, uncertainty
+from pipeline.calibrate import adapter, boundary_noise, trust, uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.objective import (
     Objective,
@@ -71,6 +71,7 @@ class FitResult:
     message: str = ""
     failed_runs: list[dict] = field(default_factory=list)
     supply: object = None  # supply.SupplyFit of the second stage, or None
+    trust: trust.Trust | None = None  # intervals, identifiability, subset consistency
 
     @property
     def writable(self) -> bool:
@@ -326,14 +327,29 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         )
         for i in spread_subset(items, int(ms.get("screen_runs", 8)))
     ]
+    prof = cfg.raw.get("profile") or {}
+    profile_pick = spread_subset(items, int(prof.get("runs", 4)))
+    profile_items = [
+        prepare_run(
+            fit_runs[i],
+            tuple(sig_names),
+            int(prof.get("decimate", cfg.decimate)),
+            int(prof.get("cycles", 0)) or None,
+            supply=measured_supply,
+        )
+        for i in profile_pick
+    ]
+    noise_sets = boundary_noise.perturbed_items(
+        items,
+        int(cfg.uncertainty.get("boundary_noise", 0)),
+        int(cfg.uncertainty.get("seed", 0)),
+    )
     timings["prepare_s"] = time.perf_counter() - t0
     solver = dict(cfg.solver)
     # one set of workers for every stage (the supply stage has its own runs and set)
-    evs = stack.enter_context(
-        open_evaluators(
-            {"fit": items, "screen": screen_items}, base, cfg.names, solver, cfg.workers
-        )
-    )
+    sets = {"fit": items, "screen": screen_items, "profile": profile_items}
+    sets.update({f"noise{k}": v for k, v in enumerate(noise_sets)})
+    evs = stack.enter_context(open_evaluators(sets, base, cfg.names, solver, cfg.workers))
 
     # ---- global stage ------------------------------------------------------------------
     t1 = time.perf_counter()
@@ -376,6 +392,13 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         max_lag=cfg.uncertainty.get("max_lag"),
     )
     rms_fit = res.rms_by_signal(obj.sims_at(values))
+    at_bound, _ = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
+    t_trust = time.perf_counter()
+    trusted = trust.assess(
+        cfg, evs, ev, kept, obj, values, jac, r, unc, at_bound, lower, upper,
+        [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
+    )
+    timings["trust_s"] = time.perf_counter() - t_trust
     n_sim = ev.n_sim
     at_bound, flags = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
     n = r.size
@@ -458,4 +481,5 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         message=message,
         failed_runs=failed_runs,
         supply=supply_fit,
+        trust=trusted,
     )

@@ -72,6 +72,7 @@ def params_document(result, cfg) -> dict[str, Any]:
             stderr_bootstrap=None if unc.stderr_bootstrap is None else unc.stderr_bootstrap[i],
             at_bound=bool(result.at_bound[i]),
             provenance=f"eer fit {__version__} on {len(result.runs_fit)} runs",
+            **_trust_fields(result, name),
         )
     sup = getattr(result, "supply", None)
     if sup is not None:
@@ -89,6 +90,11 @@ def params_document(result, cfg) -> dict[str, Any]:
                 stderr_method="acf-ess",
                 stage="supply",
                 at_bound=bool(sup.record["at_bound"][i]),
+                **_wald_fields(
+                    float(sup.values[i]), float(sup.stderr[i]), sfree[name],
+                    bool(sup.record["at_bound"][i]),
+                    [f for f in sup.flags if f.get("parameter") == name],
+                ),
                 provenance=f"eer fit {__version__} supply stage on {len(sup.record['runs'])} runs",
             )
     doc["fit"] = {
@@ -107,6 +113,10 @@ def params_document(result, cfg) -> dict[str, Any]:
         "timings_s": dict(getattr(result, "timings", {}) or {}),
         "multistart": result.multistart,
     }
+    trust = getattr(result, "trust", None)
+    if trust is not None:
+        doc["fit"]["trust"] = trust.record()
+        doc["fit"]["trust_summary"] = trust.summary_lines()
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
     doc["flags"] = result.flags
     doc["runs"] = {
@@ -118,6 +128,42 @@ def params_document(result, cfg) -> dict[str, Any]:
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
     return _clean(doc)
+
+
+def _trust_fields(result, name: str) -> dict[str, Any]:
+    """``ci95``, ``ci_method``, ``identified`` and ``reason`` of a fitted rig parameter."""
+    trust = getattr(result, "trust", None)
+    if trust is None:
+        return {}
+    return {
+        "ci95": list(trust.ci95[name]),
+        "ci_method": trust.ci_method[name],
+        "identified": bool(trust.identified[name]),
+        "reason": trust.reason[name],
+    }
+
+
+def _wald_fields(value: float, se: float, free, at_bound: bool, flags: list) -> dict[str, Any]:
+    """The same fields for a supply-stage parameter: a Wald interval +-1.96 stderr within
+    the bounds; not identified at a bound, without a finite stderr, or flagged."""
+    if not math.isfinite(se):
+        lo, hi = free.min, free.max
+    else:
+        lo, hi = max(value - 1.96 * se, free.min), min(value + 1.96 * se, free.max)
+    why = []
+    if at_bound:
+        why.append(f"the fitted value sits at its bound ({value:.6g})")
+    if not math.isfinite(se):
+        why.append("no standard error: the data do not constrain it")
+    for f in flags:
+        if f.get("reason") == "rel_stderr":
+            why.append(f"relative standard error {f['rel_stderr']:.2g}")
+    return {
+        "ci95": [lo, hi],
+        "ci_method": "wald (supply stage)",
+        "identified": not why,
+        "reason": "; ".join(why) or "Wald interval of the supply stage",
+    }
 
 
 def write_params(path: str | Path, result, cfg) -> dict[str, Any]:

@@ -72,7 +72,7 @@ class Uncertainty:
     n_effective: float
 
 
-def _safe_inv(a: np.ndarray) -> np.ndarray:
+def safe_inv(a: np.ndarray) -> np.ndarray:
     """Inverse of a normal matrix, equilibrated first.
 
     Parameters in their own units span many decades (areas ~1e-5 m^2, forces ~1e2 N), so
@@ -131,7 +131,7 @@ def estimate(
     dof = max(n - p, 1)
     s2 = float(resid @ resid) / dof
     info = jac.T @ jac
-    cov_naive = s2 * _safe_inv(info)
+    cov_naive = s2 * safe_inv(info)
 
     tau = {}
     info_ess = np.zeros((p, p))
@@ -145,7 +145,7 @@ def estimate(
         jk = jac[sel]
         info_ess += jk.T @ jk / t_k
         n_eff += sel.sum() / t_k
-    cov_ess = s2 * _safe_inv(info_ess)
+    cov_ess = s2 * safe_inv(info_ess)
     se_naive = _std_from_cov(cov_naive)
     se_ess = _std_from_cov(cov_ess)
 
@@ -169,7 +169,7 @@ def estimate(
             counts = np.bincount(rng.integers(0, runs.size, runs.size), minlength=runs.size)
             a = np.tensordot(counts, a_run, axes=1)
             g = counts @ g_run
-            steps.append(-_safe_inv(a) @ g)
+            steps.append(-safe_inv(a) @ g)
         steps = np.array(steps)
         cov_boot = np.cov(steps, rowvar=False).reshape(p, p)
         se_boot = np.sqrt(np.clip(np.diag(cov_boot), 0, None))

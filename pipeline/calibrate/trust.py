@@ -1,0 +1,253 @@
+"""How far the fitted parameters can be trusted: the fit's last stage.
+
+After the local fit and its standard errors (:mod:`uncertainty`):
+
+1. **Errors the residuals cannot see**, added in quadrature to ``stderr``: the noise
+   of the measured model input ``p_s`` (:mod:`boundary_noise`) and the Gauss-Newton
+   step still open at the final point (a fit stopped by its budget or ``ftol``).
+2. **Profile likelihood** of every free parameter on a few runs (:mod:`profile`):
+   ``ci95`` and ``identified`` with a reason.
+3. **Subset consistency** (:mod:`consistency`): refits of the runs grouped by supply
+   pressure and by tank volume; where the groups disagree beyond their errors the
+   interval is widened by their spread (``ci_method`` says so).
+
+Every step is configured in ``fit.uncertainty``, ``fit.profile`` and
+``fit.consistency`` (defaults.yaml) and recorded in params.json.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.calibrate import boundary_noise, consistency
+from pipeline.calibrate.objective import Objective
+from pipeline.calibrate.problem import Residuals
+from pipeline.calibrate.profile import Z_95, profile_parameters
+from pipeline.errors import ModelError
+from pipeline.progress import progress_bar
+
+
+@dataclass
+class Trust:
+    """Per-parameter intervals and verdicts, and the records behind them."""
+
+    ci95: dict[str, tuple[float, float]]
+    ci_method: dict[str, str]
+    identified: dict[str, bool]
+    reason: dict[str, str]
+    profiles: dict[str, dict] = field(default_factory=dict)
+    splits: list[dict] = field(default_factory=list)
+    widening: dict[str, dict] = field(default_factory=dict)
+    components: dict[str, list] = field(default_factory=dict)
+    weighting: dict = field(default_factory=dict)
+
+    def record(self) -> dict:
+        """The ``fit.trust`` record of params.json."""
+        return {
+            "profiles": self.profiles,
+            "subset_consistency": self.splits,
+            "widening": self.widening,
+            "stderr_components": self.components,
+            "signal_weighting": self.weighting,
+        }
+
+    def summary_lines(self) -> list[str]:
+        """One line in words per parameter that is not identified or was widened."""
+        lines = []
+        for name, ok in self.identified.items():
+            lo, hi = self.ci95[name]
+            if not ok:
+                lines.append(f"{name} is NOT identified by these data: {self.reason[name]}")
+            elif "+" in self.ci_method[name]:
+                lines.append(f"{name}: interval widened to [{lo:.4g}, {hi:.4g}]: "
+                             + self.reason[name].split("; ", 1)[-1])
+        return lines
+
+
+def input_noise_and_convergence(ev_noise, kept, obj, values, jac, r, unc, at_bound, say):
+    """Add the boundary-noise and convergence shifts to ``unc.stderr`` (in place).
+
+    ``ev_noise`` are evaluators of the perturbed copies of the fit's runs (indices
+    ``kept`` are the runs the fit kept). Returns the components [parameter units].
+    """
+    perturbed = []
+    for ev in ev_noise:
+        sims = ev.simulate([values], kept)[0]
+        try:
+            perturbed.append(obj.resid.vector(sims))
+        except ModelError as exc:
+            say(f"uncertainty: a perturbed-boundary run failed and is left out: {exc}")
+    shifts = boundary_noise.parameter_shifts(jac, r, perturbed)
+    se_input = np.sqrt(np.mean(shifts**2, axis=0)) if shifts.size else np.zeros(values.size)
+    se_conv = boundary_noise.convergence_shift(jac, r, at_bound)
+    stat = unc.stderr.copy()
+    unc.stderr = np.sqrt(stat**2 + se_input**2 + se_conv**2)
+    with np.errstate(invalid="ignore"):
+        unc.covariance = unc.correlation * np.outer(unc.stderr, unc.stderr)
+    if perturbed:
+        say(
+            f"uncertainty: boundary noise from {len(perturbed)} perturbed p_s realisations "
+            "added to the standard errors"
+        )
+    return {
+        "statistical": stat.tolist(),
+        "boundary_noise": se_input.tolist(),
+        "convergence": se_conv.tolist(),
+        "n_boundary_realisations": len(perturbed),
+    }
+
+
+def assess(
+    cfg,
+    evs: dict,
+    ev,
+    kept: list[int],
+    obj: Objective,
+    values: np.ndarray,
+    jac: np.ndarray,
+    r: np.ndarray,
+    unc,
+    at_bound: list[bool],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    profile_runs: list[int],
+    say,
+    quiet: bool = True,
+) -> Trust:
+    """Stages 1-3 of this module's docstring; ``unc.stderr`` is updated in place.
+
+    Parameters
+    ----------
+    cfg : FitConfig
+    evs : dict
+        The fit's evaluators by set name (``noise<k>`` and ``profile`` sets included).
+    ev : Evaluator or RunSubset
+        The evaluator of the runs the fit kept; ``kept`` their indices in ``evs["fit"]``.
+    obj : Objective
+        The fit's objective over every kept run.
+    values, jac, r : ndarray
+        Optimum [parameter units], Jacobian and scaled residuals there.
+    unc : Uncertainty
+        Standard errors of the fit.
+    at_bound : list of bool
+    lower, upper : ndarray
+        Bounds [parameter units].
+    profile_runs : list of int
+        Indices into ``evs["profile"]``'s runs to profile on (kept runs only).
+    say : callable
+        Fit log.
+    quiet : bool
+        No progress bar.
+    """
+    names = list(cfg.names)
+    p = len(names)
+    noise_sets = sorted(k for k in evs if k.startswith("noise"))
+    components = input_noise_and_convergence(
+        [evs[k] for k in noise_sets], kept, obj, values, jac, r, unc, at_bound, say
+    )
+    wald = {
+        n: (max(v - Z_95 * s, lo), min(v + Z_95 * s, hi))
+        for n, v, s, lo, hi in zip(names, values, unc.stderr, lower, upper, strict=True)
+    }
+    ci = dict(wald)
+    method = dict.fromkeys(names, "wald")
+    identified = {n: not b for n, b in zip(names, at_bound, strict=True)}
+    reason = {
+        n: (f"the fitted value sits at its bound ({v:.6g})" if b else "Wald interval only")
+        for n, v, b in zip(names, values, at_bound, strict=True)
+    }
+    prof_cfg = cfg.raw.get("profile") or {}
+    cons_cfg = cfg.raw.get("consistency") or {}
+    series, snames, run_of = obj.resid.layout()
+    weighting: dict = {}
+    run_of_row = run_of[series]
+    groups = sum(
+        len([g for g in consistency.group_runs(ev.items, f).values() if len(g) >= 2])
+        for f in consistency.SPLITS
+    )
+    do_prof = bool(prof_cfg.get("enabled", True)) and profile_runs
+    do_cons = bool(cons_cfg.get("enabled", True)) and groups >= 2
+    total = (1 + 4 * p if do_prof else 0) + (groups if do_cons else 0)
+    profiles = {}
+    splits = []
+    widening = {}
+    with progress_bar("eer fit: profiles and subset refits", total or None, quiet) as advance:
+        if do_prof:
+            pev = evs["profile"]
+            pres = Residuals(pev.items, obj.resid.signals, obj.resid.sigma, obj.resid.weight)
+            pres.scale = obj.resid.scale.copy()
+            pobj = Objective(pev, pres, profile_runs, names, obj.steps, lower, upper)
+            pjac = pobj.jacobian_at(values)
+            free = {f.name: f for f in cfg.free}
+            profs = profile_parameters(
+                pobj, pjac, values, unc.stderr, names, lower, upper,
+                [free[n].log for n in names], at_bound,
+                max_nfev=int(prof_cfg.get("max_nfev", 4)),
+                centre_nfev=int(prof_cfg.get("centre_nfev", 8)),
+                advance=advance,
+            )
+            for pr in profs:
+                ci[pr.name] = pr.ci95
+                method[pr.name] = "profile-likelihood"
+                identified[pr.name] = pr.identified
+                reason[pr.name] = pr.reason
+                profiles[pr.name] = pr.record()
+            say(
+                f"profiles: {len(profs)} parameters on {len(profile_runs)} runs, "
+                f"{sum(pr.nfev for pr in profs)} evaluations"
+            )
+        if do_cons:
+            res = consistency.split_refits(
+                lambda runs: Objective(ev, obj.resid, runs, names, obj.steps, lower, upper),
+                ev.items, jac, run_of_row, values, unc.stderr, names, lower, upper,
+                max_nfev=int(cons_cfg.get("max_nfev", 4)),
+                min_runs=int(cons_cfg.get("min_runs", 2)),
+                advance=advance,
+            )
+            splits = [s.record() for s in res]
+            widening = consistency.widen(
+                names, values, ci, res, lower, upper, float(cons_cfg.get("p_min", 0.01))
+            )
+            for n, w in widening.items():
+                if w["widened"]:
+                    ci[n] = w["ci95"]
+                    method[n] += "+subset-spread"
+                    reason[n] += (
+                        f"; widened by the spread of the {consistency.SPLITS[w['by']]} subsets "
+                        f"({w['spread']:.3g}, p = {w['p_value']:.2g})"
+                    )
+                    v = float(values[names.index(n)])
+                    if w["spread"] > abs(v) > 0:
+                        identified[n] = False
+                        reason[n] += ": the subsets disagree by more than the value itself"
+            say(f"subset consistency: {groups} group refits")
+        if bool(cons_cfg.get("weights", True)):
+            shifts = consistency.weight_shifts(
+                jac, r, series, snames, unc.tau, list(obj.resid.signals), names
+            )
+            by_weight = consistency.widen_by_weights(
+                names, values, ci, shifts, lower, upper, float(cons_cfg.get("z_max", 2.576))
+            )
+            for n, w in by_weight.items():
+                if not w["widened"]:
+                    continue
+                ci[n] = w["ci95"]
+                method[n] += "+weight-sensitivity"
+                reason[n] += (
+                    f"; widened by its shift when the weight of {w['by']} "
+                    f"({w['shift']:.3g}, z = {w['z']:.3g}): the model does not fit every "
+                    "signal with the same parameters"
+                )
+                v = float(values[names.index(n)])
+                if w["shift"] > abs(v) > 0:
+                    identified[n] = False
+                    reason[n] += ": the shift exceeds the value itself"
+            weighting = {"shifts": shifts, "widening": by_weight}
+    trust = Trust(
+        ci, method, identified, reason, profiles, splits, widening, components, weighting
+    )
+    for line in trust.summary_lines():
+        say(line)
+    return trust

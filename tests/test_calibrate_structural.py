@@ -1,0 +1,204 @@
+"""Recovery against a truth the fitted model does not know (issue 13, no "inverse crime").
+
+The synthetic campaign comes from a generator that is structurally different from the
+model the fit uses:
+
+* another friction law: Gaussian Stribeck drop (``delta`` = 2) and a wider sign
+  smoothing (``u_tanh`` = 3 mm/s); the fit keeps ``delta`` = 1, ``u_tanh`` = 1 mm/s;
+* pressure sensors with gains *and offsets* (+3 kPa on p_a, -2 kPa on p_b, +1 kPa on
+  p_t) and a first-order lag of 1 ms; the fit knows gains only, and no lag;
+* unequal valve delays: Val1 4 ms, Val2 12 ms, Val3 20 ms; the fit holds Val1's at the
+  start set's 15 ms and Val3's at 15 ms, and fits Val2's;
+* the bench's noise on every sensor, the measured boundary p_s included.
+
+Four runs of the sample campaign (their logged valve events, first two cycles) at two
+supply pressures and two tank volumes, so the subset check has two groups per split.
+
+What is compared: only quantities that mean the same in both models. The wall heat
+transfer coefficients (same geometry, so ``h S`` is the same conductance), the
+effective areas, the gain of the p_a and p_b sensors and Val2's delay, and the friction
+*force* at 0.05, 0.1 and 0.2 m/s (not ``f_s``/``f_c``: with another Stribeck law they are
+other numbers). The assertion is the project's claim about a parameter: its ``ci95``
+covers the generator's value, or the parameter is reported ``identified: false``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from pipeline.calibrate.config import load_fit_config
+from pipeline.calibrate.fitting import fit_campaign
+from pipeline.calibrate.params_file import write_params
+from pipeline.ingest import read_run
+
+RAW = Path(__file__).resolve().parents[1] / "raw_data"
+RUNS = ("ps5_pb1.0_vt2", "ps5_pb1.0_vt4", "ps7_pb1.0_vt2", "ps7_pb1.0_vt4")
+#: bench noise at rest (ps5_pb1.5_vt2, idle 0.35 s), as in test_calibrate_recovery
+NOISE = {"p_a": 440.0, "p_b": 450.0, "p_t": 410.0, "p_s": 420.0, "x": 2.3e-6, "force": 0.41}
+OFFSET = {"p_a": 3.0e3, "p_b": -2.0e3, "p_t": 1.0e3}  # [Pa]
+GAIN = {"p_a": 0.005, "p_b": -0.003, "p_t": 0.002}  # [-]
+LAG_S = 1.0e-3  # pressure sensor time constant [s]
+TRUTH = {
+    "h_a": 40.0,
+    "h_b": 25.0,
+    "h_t": 15.0,
+    "f_s": 140.0,
+    "f_c": 70.0,
+    "beta": 60.0,
+    "delta": 2.0,
+    "u_tanh": 3.0e-3,
+    "A_sa": 3.0e-5,
+    "A_ae": 8.0e-6,
+    "A_bo": 3.0e-5,
+    "d_v1": 0.004,
+    "d_v2": 0.012,
+    "d_v3": 0.020,
+}
+#: what the fitted model holds differently (its own structure)
+FIT_HOLDS = {"delta": 1.0, "u_tanh": 1.0e-3, "d_v1": 0.015, "d_v3": 0.015}
+FREE = {
+    "h_a": {"min": 1.0, "max": 300.0, "log": True, "value": 25.0},
+    "h_b": {"min": 1.0, "max": 300.0, "log": True, "value": 35.0},
+    "h_t": {"min": 1.0, "max": 200.0, "log": True, "value": 22.0},
+    "f_s": {"min": 10.0, "max": 500.0, "value": 110.0},
+    "f_c": {"min": 5.0, "max": 400.0, "value": 90.0},
+    "A_sa": {"min": 2e-6, "max": 3e-4, "log": True, "value": 4e-5},
+    "A_ae": {"min": 2e-7, "max": 1e-4, "log": True, "value": 6e-6},
+    "A_bo": {"min": 1e-6, "max": 3e-4, "log": True, "value": 4e-5},
+    "d_v2": {"min": 0.0, "max": 0.05, "value": 0.015},
+    "g_pa": {"min": -0.03, "max": 0.03, "value": 0.0},
+    "g_pb": {"min": -0.03, "max": 0.03, "value": 0.0},
+}
+#: generator value of each compared parameter (same meaning in both models)
+COMPARED = {
+    "h_a": TRUTH["h_a"],
+    "h_b": TRUTH["h_b"],
+    "h_t": TRUTH["h_t"],
+    "A_sa": TRUTH["A_sa"],
+    "A_ae": TRUTH["A_ae"],
+    "A_bo": TRUTH["A_bo"],
+    "d_v2": TRUTH["d_v2"],
+    "g_pa": GAIN["p_a"],
+    "g_pb": GAIN["p_b"],
+}
+SPEEDS = (0.05, 0.1, 0.2)  # [m/s]
+
+
+def _generator_runs(truth):
+    """The structurally different generator: the model with the generator's friction law
+    and delays, then the sensors' offsets, lag and noise applied to its outputs."""
+    from pipeline.cycles import find_cycles
+    from pipeline.model import OperatingPoint, ValveSchedule, simulate
+
+    rng = np.random.default_rng(20261218)
+    alpha = np.exp(-1e-3 / LAG_S)  # 1 kHz samples
+    runs = []
+    for run_id in RUNS:
+        real = read_run(RAW / f"{run_id}.mcap")
+        cyc = find_cycles(real.data)
+        data = real.data[real.data["t"] <= float(cyc["t_end"].iloc[1])]
+        sim = simulate(
+            OperatingPoint.from_meta(real.meta),
+            truth,
+            valves=ValveSchedule.from_table(data),
+            t=data["t"].to_numpy(),
+            rtol=1e-9,
+            atol=1e-9,
+        )
+        p_amb = float(real.meta.ambient_pressure_pa)
+        for col in ("p_a", "p_b", "p_t"):
+            y = sim[col].to_numpy()
+            lagged = lfilter([1 - alpha], [1, -alpha], y - y[0]) + y[0]
+            sim[col] = p_amb + (1 + GAIN[col]) * (lagged - p_amb) + OFFSET[col]
+        for col, sd in NOISE.items():
+            sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
+        runs.append(SimpleNamespace(meta=real.meta, data=sim))
+    return runs
+
+
+@pytest.fixture(scope="module")
+def structural(tmp_path_factory):
+    from pipeline.model import ParameterSet
+
+    tmp = tmp_path_factory.mktemp("structural")
+    truth = ParameterSet.named().with_values(TRUTH)
+    start = ParameterSet.named().with_values({**TRUTH, **FIT_HOLDS})
+    start_file = tmp / "start.json"
+    start.save(start_file)
+    cfg = load_fit_config(
+        overrides={
+            "start_set": str(start_file),
+            "free": FREE,
+            "signals": {
+                "x": {"sigma": "sensor"},
+                "p_a": {"sigma": "sensor"},
+                "p_b": {"sigma": "sensor"},
+                "p_t": {"sigma": "sensor"},
+            },
+            "decimate": 5,
+            "multistart": {
+                "n_starts": 4,
+                "n_local": 1,
+                "local_max_nfev": 6,
+                "screen_runs": 2,
+                "screen_cycles": 1,
+            },
+            "local": {"subset_runs": 0, "max_nfev": 30},
+            "uncertainty": {"bootstrap": 100},
+            "profile": {"runs": 2},
+            "workers": 2,
+            "supply_stage": {"enabled": False},
+        }
+    )
+    result = fit_campaign(_generator_runs(truth), cfg)
+    out = tmp / "params.json"
+    write_params(out, result, cfg)
+    return json.loads(out.read_text()), truth
+
+
+def test_every_interval_covers_the_generator_or_is_flagged(structural):
+    doc, _ = structural
+    misses = []
+    for name, true in COMPARED.items():
+        p = doc["parameters"][name]
+        lo, hi = p["ci95"]
+        assert p["ci_method"].startswith("profile-likelihood"), (name, p["ci_method"])
+        assert lo <= p["value"] <= hi, name
+        if not (lo <= true <= hi) and p["identified"]:
+            misses.append((name, true, p["value"], lo, hi, p["reason"]))
+    assert not misses, misses
+
+
+def test_friction_force_band_covers_the_generator_or_is_flagged(structural):
+    from pipeline.model.physics import friction
+
+    doc, truth = structural
+    rows = {round(r["v_m_s"], 6): r for r in doc["friction_curve"]}
+    tv = truth.values()
+    identified = all(doc["parameters"][n]["identified"] for n in ("f_s", "f_c"))
+    for v in SPEEDS:
+        f_true = friction(
+            v, tv["f_s"], tv["f_c"], tv["beta"], tv["mu"], tv["u_s"], tv["delta"], tv["u_e"],
+            tv["u_tanh"],
+        )
+        row = rows[v]
+        assert row["lo_n"] <= row["force_n"] <= row["hi_n"], row
+        if identified:
+            assert row["lo_n"] <= f_true <= row["hi_n"], (v, f_true, row)
+
+
+def test_structural_mismatch_shows_in_the_fit_record(structural):
+    """The generator's offsets and lag leave a misfit the fit must not hide: the trust
+    record holds the subset refits of both splits, with a p-value per parameter."""
+    doc, _ = structural
+    splits = doc["fit"]["trust"]["subset_consistency"]
+    assert {s["factor"] for s in splits} == {"supply_pressure_bar", "tank_volume_l"}
+    for s in splits:
+        assert len(s["groups"]) == 2 and s["dof"] == 1
+        assert set(s["p_value"]) == set(FREE)
