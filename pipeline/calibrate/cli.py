@@ -65,10 +65,20 @@ def run(args: argparse.Namespace) -> int:
     write_params(args.out, result, cfg)
     log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
     if not quiet:
+        trust = result.trust
         for name, v, se, m in zip(
             result.names, result.values, result.unc.stderr, result.unc.stderr_method, strict=True
         ):
-            print(f"  {name:>12s} = {v:.6g} +- {se:.3g} ({m})", file=sys.stderr)
+            line = f"  {name:>12s} = {v:.6g} +- {se:.3g} ({m})"
+            if trust is not None:
+                lo, hi = trust.ci95[name]
+                line += f", 95 % [{lo:.6g}, {hi:.6g}] ({trust.ci_method[name]})"
+                if not trust.identified[name]:
+                    line += " NOT identified"
+            print(line, file=sys.stderr)
+        if trust is not None:
+            for sentence in trust.summary_lines():
+                print(f"  {sentence}", file=sys.stderr)
         sup = result.supply
         if sup is not None:
             for name, v, se in zip(sup.names, sup.values, sup.stderr, strict=True):

@@ -207,19 +207,20 @@ def weight_shifts(
     series: np.ndarray,
     series_names: list[str],
     tau: dict[str, float],
-    signals: list[str],
+    groups: dict[str, np.ndarray],
     names: list[str],
     factors: tuple[float, ...] = (4.0, 0.25),
 ) -> list[dict]:
-    """How far the optimum moves when one signal's weight changes (Gauss-Newton, exact
-    for the linearised problem; no simulation).
+    """How far the optimum moves when the weight of one group of residual rows changes
+    (Gauss-Newton, exact for the linearised problem; no simulation).
 
-    For a model that is right, every weighting estimates the same parameters and the
-    shift ``D = theta_W - theta`` is noise of variance ``s^2 sum_k tau_k (w_k C_W - C)
-    G_k (w_k C_W - C)^T`` (``G_k = J_k^T J_k`` of residual series k, ``tau_k`` its
+    For a model that is right, every weighting estimates the same parameters, and the
+    shift ``D = theta_W - theta`` is noise of variance ``s^2 sum_k tau_k M_k M_k^T``,
+    ``M_k = C_W J_k^T W_k - C J_k^T`` over residual series k (``tau_k`` its integrated
     autocorrelation time, ``C = (J^T J)^-1``, ``C_W = (J^T W J)^-1``). Where the model
-    is wrong, the parameters compensate the misfit of each signal differently and the
-    shift is far larger than that: the ``z`` of each parameter says by how much.
+    is wrong, the parameters compensate the misfit of each signal and each phase of the
+    stroke differently, and the shift is far larger than that noise: ``z`` says by
+    how much.
 
     Parameters
     ----------
@@ -231,48 +232,56 @@ def weight_shifts(
         Residual series of each row; ``series_names[k]`` is ``run_id:signal``.
     tau : dict
         Integrated autocorrelation time of each series [samples].
-    signals : list of str
-        The fit's signals.
+    groups : dict of str to ndarray of bool, shape (n,)
+        The row groups whose weight is moved, one at a time (a signal, a phase).
     names : list of str
         Parameter names.
     factors : tuple of float
-        Weight factors on the information of one signal at a time.
+        Weight factors on the information of a group.
 
     Returns
     -------
     list of dict
-        ``{"signal", "factor", "shift": {name: D [unit]}, "z": {name: z [-]}}``.
+        ``{"group", "factor", "shift": {name: D [unit]}, "z": {name: z [-]}}``.
     """
     n, p = jac.shape
     s2 = float(r @ r) / max(n - p, 1)
     c0 = safe_inv(jac.T @ jac)
-    sig_of = np.array([nm.rsplit(":", 1)[1] for nm in series_names])
-    g = [jac[series == k].T @ jac[series == k] for k in range(len(series_names))]
     t = np.array([tau.get(nm, 1.0) for nm in series_names])
+    rows = [np.flatnonzero(series == k) for k in range(len(series_names))]
     step0 = c0 @ (jac.T @ r)
     out = []
-    for s in signals:
+    for label, sel in groups.items():
+        sel = np.asarray(sel, dtype=bool)
+        if not sel.any() or sel.all():
+            continue
         for f in factors:
-            w_series = np.where(sig_of == s, f, 1.0)
-            w = w_series[series]
+            w = np.where(sel, f, 1.0)
             cw = safe_inv(jac.T @ (jac * w[:, None]))
             d = -(cw @ (jac.T @ (w * r))) + step0
             var = np.zeros((p, p))
-            for k in range(len(series_names)):
-                m = w_series[k] * cw - c0
-                var += t[k] * (m @ g[k] @ m.T)
+            for k, idx in enumerate(rows):
+                jk, wk = jac[idx], w[idx]
+                m = cw @ (jk * wk[:, None]).T - c0 @ jk.T  # p x n_k
+                var += t[k] * (m @ m.T)
             sd = np.sqrt(np.clip(np.diag(var) * s2, 0.0, None))
             with np.errstate(invalid="ignore", divide="ignore"):
                 z = np.where(sd > 0, d / sd, 0.0)
             out.append(
                 {
-                    "signal": s,
+                    "group": label,
                     "factor": f,
                     "shift": dict(zip(names, map(float, d), strict=True)),
                     "z": dict(zip(names, map(float, z), strict=True)),
                 }
             )
     return out
+
+
+def bonferroni_z(n_groups: int, alpha: float = 0.01) -> float:
+    """Two-sided z threshold of family-wise level ``alpha`` over ``n_groups`` groups
+    (the two factors of one group move the optimum in mirror: one test per group)."""
+    return float(stats.norm.isf(alpha / (2.0 * max(n_groups, 1))))
 
 
 def widen_by_weights(
@@ -282,10 +291,10 @@ def widen_by_weights(
     shifts: list[dict],
     lower: np.ndarray,
     upper: np.ndarray,
-    z_max: float = 2.576,
+    z_max: float,
 ) -> dict[str, dict]:
-    """Widen the intervals of parameters whose optimum moves with the signal weights
-    by more than ``z_max`` of its noise (two-sided p < 0.01): by the largest such shift,
+    """Widen the intervals of parameters whose optimum moves with a weighting by more
+    than ``z_max`` of its noise (:func:`bonferroni_z`): by the largest such shift,
     in quadrature with the half-widths. Returns per parameter the interval, whether it
     was widened, the shift added [parameter unit] and the weighting that moved it."""
     out = {}
@@ -295,7 +304,7 @@ def widen_by_weights(
         for sh in shifts:
             z, d = sh["z"][name], abs(sh["shift"][name])
             if np.isfinite(z) and abs(z) > z_max and (worst is None or d > worst[0]):
-                worst = (d, f"{sh['signal']} x{sh['factor']:g}", z)
+                worst = (d, f"{sh['group']} x{sh['factor']:g}", z)
         entry = {"ci95": (lo, hi), "widened": False, "shift": 0.0, "by": None, "z": None}
         if worst is not None:
             v = float(values[i])

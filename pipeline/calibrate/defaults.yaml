@@ -101,11 +101,13 @@ fit:
   profile: {enabled: true, runs: 4, cycles: 2, decimate: 10, max_nfev: 4, centre_nfev: 8}
   # Subset consistency: refits of the runs grouped by supply pressure and by tank
   # volume (at most `max_nfev` evaluations each); where the groups disagree (p < p_min)
-  # the interval is widened by their spread. `weights`: also move each signal's weight
-  # (x4, x1/4) and widen where the optimum moves by more than z_max of its noise
-  # (Gauss-Newton, no simulation; consistency.py).
+  # the interval is widened by their spread. `weights`: also move the weight of each
+  # signal and each phase of the stroke (x4, x1/4, Gauss-Newton, no simulation); where
+  # the optimum moves beyond its noise (family-wise level `alpha` per parameter,
+  # Bonferroni over the groups) the interval is widened by the shift and the parameter
+  # is not identified (consistency.py).
   consistency: {enabled: true, max_nfev: 4, min_runs: 2, p_min: 0.01, weights: true,
-                z_max: 2.576}
+                alpha: 0.05}
   # Poor identification: relative stderr above this, or |corr| above corr_max.
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}
   # Held-out runs: `default` (the fixed split below), `none`, or a list of run ids.

@@ -28,6 +28,9 @@ from pipeline.calibrate.profile import Z_95, profile_parameters
 from pipeline.errors import ModelError
 from pipeline.progress import progress_bar
 
+#: a weighting shift above this many standard errors makes a parameter not identified
+MATERIAL = 1.0 / 3.0
+
 
 @dataclass
 class Trust:
@@ -64,6 +67,24 @@ class Trust:
                 lines.append(f"{name}: interval widened to [{lo:.4g}, {hi:.4g}]: "
                              + self.reason[name].split("; ", 1)[-1])
         return lines
+
+
+def row_groups(resid: Residuals, series: np.ndarray, snames: list[str]) -> dict:
+    """Groups of residual rows whose weight the consistency check moves: each signal,
+    and two phases of the stroke by their energised valve (val2: extension, val1:
+    recovery into the tank; bench contract and raw_data/README.md). The retraction
+    (val3) is not a group of its own: its rows are nearly the complement of the
+    extension's, so moving its weight repeats that test.
+    """
+    sig_of = np.array([nm.rsplit(":", 1)[1] for nm in snames])[series]
+    groups = {f"signal {s}": sig_of == s for s in resid.signals}
+    for valve, phase in (("val2", "extension"), ("val1", "recovery")):
+        parts = []
+        for it in resid.items:
+            on = it.valve_table[valve].to_numpy()[it.valid] > 0.5
+            parts.append(np.tile(on, len(resid.signals)))
+        groups[f"{phase} ({valve} on)"] = np.concatenate(parts)
+    return groups
 
 
 def input_noise_and_convergence(ev_noise, kept, obj, values, jac, r, unc, at_bound, say):
@@ -224,27 +245,26 @@ def assess(
                         reason[n] += ": the subsets disagree by more than the value itself"
             say(f"subset consistency: {groups} group refits")
         if bool(cons_cfg.get("weights", True)):
-            shifts = consistency.weight_shifts(
-                jac, r, series, snames, unc.tau, list(obj.resid.signals), names
-            )
-            by_weight = consistency.widen_by_weights(
-                names, values, ci, shifts, lower, upper, float(cons_cfg.get("z_max", 2.576))
-            )
+            groups = row_groups(obj.resid, series, snames)
+            shifts = consistency.weight_shifts(jac, r, series, snames, unc.tau, groups, names)
+            z_max = consistency.bonferroni_z(len(groups), float(cons_cfg.get("alpha", 0.05)))
+            by_weight = consistency.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
             for n, w in by_weight.items():
                 if not w["widened"]:
                     continue
                 ci[n] = w["ci95"]
                 method[n] += "+weight-sensitivity"
                 reason[n] += (
-                    f"; widened by its shift when the weight of {w['by']} "
-                    f"({w['shift']:.3g}, z = {w['z']:.3g}): the model does not fit every "
-                    "signal with the same parameters"
+                    f"; its optimum moves by {w['shift']:.3g} (z = {w['z']:.3g}) when the "
+                    f"weight of {w['by']}: widened by that"
                 )
-                v = float(values[names.index(n)])
-                if w["shift"] > abs(v) > 0:
+                # a material shift: its value depends on how the analysis weights the
+                # data, not on the rig alone (a shift below stderr/3 widens the
+                # interval by under 6 % in quadrature: the interval holds it already)
+                if w["shift"] > MATERIAL * unc.stderr[names.index(n)]:
                     identified[n] = False
-                    reason[n] += ": the shift exceeds the value itself"
-            weighting = {"shifts": shifts, "widening": by_weight}
+                    reason[n] += "; it compensates a model error"
+            weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
     trust = Trust(
         ci, method, identified, reason, profiles, splits, widening, components, weighting
     )

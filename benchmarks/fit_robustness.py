@@ -1,0 +1,100 @@
+"""The same optimum on any machine: the default fit, perturbed, against its own intervals.
+
+The full-campaign version of ``tests/test_calibrate_robustness.py`` (issue 13). Runs the
+default ``eer fit`` configuration on the sample campaign (default holdout) twice in one
+process:
+
+* the baseline: the project's configuration as ``eer fit`` runs it;
+* perturbed: another worker count, solver tolerances jittered by a few percent, another
+  multistart seed.
+
+Prints each free parameter of both fits, the baseline's ``ci95``, whether the perturbed
+value lies inside it (or the baseline says ``identified: false``), the chi-square of
+both, and the time of each fit with their ratio. The exit status is 1 when an
+identified parameter of the perturbed fit lies outside the baseline's interval.
+
+Run: ``.venv/bin/python benchmarks/fit_robustness.py [--runs DIR] [--workers 2]``
+(about twice the time of ``eer fit``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+JITTER = (1.04, 0.97)  # rtol, atol factors of the perturbed fit
+
+
+def _fit(runs, holdout, overrides):
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.fitting import fit_campaign
+    from pipeline.calibrate.params_file import params_document
+
+    config = ROOT / "params.yaml"
+    cfg = load_fit_config(config if config.exists() else None, overrides)
+    t0 = time.perf_counter()
+    result = fit_campaign(runs, cfg, holdout=holdout)
+    return params_document(result, cfg), time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", default=None, help="folder of ingested runs")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.holdout import select_holdout
+    from pipeline.calibrate.runs_io import load_runs
+
+    tmp = None
+    runs_dir = args.runs
+    if runs_dir is None:
+        tmp = tempfile.TemporaryDirectory()
+        runs_dir = tmp.name
+        subprocess.run(
+            [sys.executable, "-m", "pipeline", "ingest", str(ROOT / "raw_data"),
+             "--out", runs_dir, "--quiet"],
+            check=True,
+        )
+    runs = load_runs(runs_dir)
+    holdout = select_holdout([r.meta for r in runs], "default")
+    base = load_fit_config(ROOT / "params.yaml")
+    a, t_a = _fit(runs, holdout, {"workers": args.workers})
+    b, t_b = _fit(
+        runs,
+        holdout,
+        {
+            "workers": max(1, args.workers - 1) if args.workers > 1 else 2,
+            "solver": {"rtol": base.solver["rtol"] * JITTER[0],
+                       "atol": base.solver["atol"] * JITTER[1]},
+            "multistart": {"seed": int(base.multistart.get("seed", 0)) + 1},
+        },
+    )
+    print(f"baseline fit {t_a:.1f} s (chi-square {a['fit']['chisqr']:.6g}); perturbed fit "
+          f"{t_b:.1f} s (chi-square {b['fit']['chisqr']:.6g}); time ratio {t_b / t_a:.2f}")
+    print(f"{'parameter':>10s} {'baseline':>12s} {'ci95 lo':>12s} {'ci95 hi':>12s} "
+          f"{'perturbed':>12s}  verdict")
+    bad = 0
+    for name in a["fit"]["free"]:
+        pa, pb = a["parameters"][name], b["parameters"][name]
+        lo, hi = pa["ci95"]
+        inside = lo <= pb["value"] <= hi
+        verdict = "inside" if inside else ("outside, not identified" if not pa["identified"]
+                                           else "OUTSIDE")
+        bad += verdict == "OUTSIDE"
+        print(f"{name:>10s} {pa['value']:12.5g} {lo:12.5g} {hi:12.5g} {pb['value']:12.5g}  "
+              f"{verdict}")
+    print(f"identified parameters outside the baseline's interval: {bad}")
+    if tmp is not None:
+        tmp.cleanup()
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""The report's section "How far these parameters can be trusted" (issue 13).
+
+Reads only what ``eer fit`` stored: the per-parameter ``ci95``, ``ci_method``,
+``identified`` and ``reason`` and the ``fit.trust`` record of params.json, its
+``friction_curve``, and the measured friction map (``friction_map.csv`` beside
+params.json). Figures are matplotlib (``ax=None`` in, axes out), embedded as PNG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+#: name of the friction map that ``eer fit`` writes beside params.json
+FRICTION_MAP = "friction_map.csv"
+
+
+def trust_rows(params: dict) -> list[dict]:
+    """One row per free parameter: value, interval, method, verdict and reason."""
+    rows = []
+    for name in (params.get("fit") or {}).get("free", []):
+        p = params["parameters"].get(name) or {}
+        if "ci95" not in p:
+            continue
+        lo, hi = p["ci95"]
+        rows.append(
+            {
+                "parameter": name,
+                "value": p.get("value"),
+                "unit": p.get("unit") or "",
+                "ci95_lo": lo,
+                "ci95_hi": hi,
+                "ci_method": p.get("ci_method", ""),
+                "identified": bool(p.get("identified")),
+                "reason": p.get("reason", ""),
+            }
+        )
+    for name, p in params.get("parameters", {}).items():
+        if isinstance(p, dict) and p.get("stage") == "supply" and "ci95" in p:
+            lo, hi = p["ci95"]
+            rows.append(
+                {
+                    "parameter": name,
+                    "value": p.get("value"),
+                    "unit": p.get("unit") or "",
+                    "ci95_lo": lo,
+                    "ci95_hi": hi,
+                    "ci_method": p.get("ci_method", ""),
+                    "identified": bool(p.get("identified")),
+                    "reason": p.get("reason", ""),
+                }
+            )
+    return rows
+
+
+def consistency_table(params: dict) -> pd.DataFrame:
+    """Subset consistency per parameter: each split's group values, spread and p-value."""
+    trust = (params.get("fit") or {}).get("trust") or {}
+    splits = trust.get("subset_consistency") or []
+    names = (params.get("fit") or {}).get("free", [])
+    rows = []
+    for name in names:
+        row = {"parameter": name}
+        for s in splits:
+            f = s["factor"]
+            vals = [g["values"].get(name) for g in s["groups"]]
+            row[f"{f} groups"] = " / ".join(
+                f"{g['level']:g}: {v:.4g}" for g, v in zip(s["groups"], vals, strict=True)
+                if v is not None
+            )
+            row[f"{f} spread"] = s.get("spread", {}).get(name)
+            row[f"{f} p"] = s.get("p_value", {}).get(name)
+        w = (trust.get("widening") or {}).get(name) or {}
+        ww = ((trust.get("signal_weighting") or {}).get("widening") or {}).get(name) or {}
+        row["widened by"] = ", ".join(
+            x for x in (
+                f"subsets ({w['by']})" if w.get("widened") else "",
+                f"weighting ({ww['by']})" if ww.get("widened") else "",
+            ) if x
+        )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def plot_profiles(params: dict, names: list[str] | None = None, ax=None):
+    """Profile of each parameter: delta chi^2 / threshold against the value, 1 = edge of
+    the 95 % interval (one small panel each). Returns the figure's axes array."""
+    import matplotlib.pyplot as plt
+
+    profiles = ((params.get("fit") or {}).get("trust") or {}).get("profiles") or {}
+    names = [n for n in (names or list(profiles)) if profiles.get(n, {}).get("points")]
+    if not names:
+        return None
+    ncol = 4
+    nrow = int(np.ceil(len(names) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.0 * nrow), squeeze=False)
+    for ax_, name in zip(axes.flat, names, strict=False):
+        pr = profiles[name]
+        pts = sorted(pr["points"])
+        v = pr["value"]
+        xs = [v] + [p[0] for p in pts]
+        qs = [0.0] + [p[1] for p in pts]
+        order = np.argsort(xs)
+        ax_.plot(np.array(xs)[order], np.array(qs)[order], "o-", color="C0", ms=3)
+        ax_.axhline(1.0, color="0.5", lw=0.8, ls="--")
+        lo, hi = pr["ci95"]
+        ax_.axvspan(lo, hi, color="C2" if pr["identified"] else "C3", alpha=0.15, lw=0)
+        ax_.axvline(v, color="k", lw=0.8)
+        ax_.set_title(name + ("" if pr["identified"] else " (not identified)"), fontsize=8)
+        ax_.tick_params(labelsize=6)
+        ax_.set_ylim(0, max(2.0, min(max(qs) * 1.1, 10.0)))
+    for ax_ in list(axes.flat)[len(names):]:
+        ax_.set_visible(False)
+    axes[0, 0].set_ylabel(r"$\Delta\chi^2$ / threshold", fontsize=7)
+    fig.tight_layout()
+    return axes
+
+
+def read_friction_map(params_path: str | Path | None) -> pd.DataFrame | None:
+    """The measured friction map beside ``params_path``, or None."""
+    if params_path is None:
+        return None
+    path = Path(params_path).with_name(FRICTION_MAP)
+    return pd.read_csv(path) if path.exists() else None
