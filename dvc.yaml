@@ -27,6 +27,8 @@ stages:
       - fit
     outs:
       - data/fit/params.json
+      - data/fit/friction_map.csv
+      - data/fit/force_checks.json
   validate:
     cmd: >-
       eer validate --runs data/runs --params data/fit/params.json --config params.yaml

@@ -28,6 +28,7 @@ fit:
     g_pa: {min: -0.03, max: 0.03}
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
+    m_p: {min: 0.0, max: 5.0}
   supply: measured
   supply_stage:
     enabled: true
@@ -47,6 +48,7 @@ fit:
     p_a: {sigma: sensor, weight: 1.0}
     p_b: {sigma: sensor, weight: 1.0}
     p_t: {sigma: sensor, weight: 1.0}
+    force: {sigma: sensor, weight: 1.0}
   discrepancy: rms
   decimate: 5
   solver: {rtol: 1.0e-7, atol: 1.0e-9}

@@ -148,10 +148,12 @@ def step_inputs(step: str, lay: Layout) -> list[Path]:
 
 def step_outputs(step: str, lay: Layout) -> list[Path]:
     """Files and folders ``step`` writes (its DVC ``outs``)."""
+    from pipeline.calibrate.force_outputs import output_paths as force_output_paths
+
     return {
         "ingest": [lay.runs],
         "energy": [lay.energy],
-        "fit": [lay.params],
+        "fit": [lay.params, *force_output_paths(lay.params)],
         "validate": [lay.validate],
         "report": [lay.reports / "index.html", lay.reports / "report.pdf"],
         "summary": [lay.metrics_json, lay.status_csv],

@@ -62,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
     holdout = select_holdout([r.meta for r in runs], spec)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log)
-    write_params(args.out, result, cfg)
+    doc = write_params(args.out, result, cfg)
+    from pipeline.calibrate.force_outputs import write_force_outputs
+
+    write_force_outputs(runs, doc, args.out, log)
     log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
     if not quiet:
         for name, v, se, m in zip(

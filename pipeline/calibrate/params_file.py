@@ -108,6 +108,7 @@ def params_document(result, cfg) -> dict[str, Any]:
         "multistart": result.multistart,
     }
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
+    doc["friction_curve"] = friction_curve_of_fit(result)
     doc["flags"] = result.flags
     doc["runs"] = {
         "fit": result.runs_fit,
@@ -118,6 +119,15 @@ def params_document(result, cfg) -> dict[str, Any]:
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
     return _clean(doc)
+
+
+def friction_curve_of_fit(result) -> list[dict[str, Any]]:
+    """``friction_curve`` rows of a fit: |F_f| at 0.02-0.5 m/s with the 95 % band from the
+    fit's stderr and correlations (:mod:`pipeline.calibrate.friction_curve`)."""
+    from pipeline.calibrate.friction_curve import covariance_from_stderr, friction_curve
+
+    cov = covariance_from_stderr(result.unc.stderr, result.unc.correlation)
+    return friction_curve(adapter.parameter_values(result.params), result.names, cov)
 
 
 def write_params(path: str | Path, result, cfg) -> dict[str, Any]:

@@ -19,7 +19,6 @@ from pipeline.model import physics
 from pipeline.model.control import ValveSchedule
 from pipeline.model.layout import (
     G_L,
-    G_M,
     G_P_AMB,
     I_D_V1,
     I_D_V2,
@@ -41,6 +40,7 @@ _PHYSICS_FUNCS = (
     "iso6358_flow",
     "path_flow",
     "friction",
+    "moving_mass",
     "regulator_flows",
     "boundary_inflow",
     "gas_rates",
@@ -158,7 +158,7 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
                 y = sol.y[:, -1].copy()
                 tc = sol.t[-1]
                 if sol.status == 1:  # an end stop: stop the piston there (inelastic)
-                    y[Y_EIMPACT] += 0.5 * G[G_M] * y[Y_V] ** 2
+                    y[Y_EIMPACT] += 0.5 * py.moving_mass(P, G) * y[Y_V] ** 2
                     y[Y_X] = length if sol.t_events[0].size else 0.0
                     y[Y_V] = 0.0
                 elif sol.status != 0:

@@ -28,6 +28,7 @@ PARAM_NAMES = (
     "delta",
     "u_e",
     "u_tanh",
+    "m_p",
     "flow_model",
     "isothermal",
     "r_lam",
@@ -95,6 +96,7 @@ I_U_S = _P["u_s"]
 I_DELTA = _P["delta"]
 I_U_E = _P["u_e"]
 I_U_TANH = _P["u_tanh"]
+I_M_P = _P["m_p"]
 I_FLOW_MODEL = _P["flow_model"]
 I_ISOTHERMAL = _P["isothermal"]
 I_R_LAM = _P["r_lam"]

@@ -214,6 +214,17 @@ def _table1_parameters() -> dict[str, Parameter]:
             0.01,
         ),
         Parameter(
+            "m_p",
+            0.0,
+            "kg",
+            T1 + " (M lumps every moving mass into the load)",
+            "mass of piston and rod: moves with the load but acts on the cylinder side "
+            "of the force sensor (the sensor reads the load's M du/dt, not (M + m_p) du/dt)",
+            0.0,
+            20.0,
+            True,
+        ),
+        Parameter(
             "flow_model",
             0.0,
             "flag",

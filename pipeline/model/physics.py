@@ -51,6 +51,7 @@ from pipeline.model.layout import (
     I_ISOTHERMAL,
     I_K_ST,
     I_KAPPA,
+    I_M_P,
     I_MU,
     I_P_BAND,
     I_P_CRACK,
@@ -303,6 +304,12 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     stribeck = math.exp(-(ur if delta == 1.0 else ur**delta))
     mag = f_c + (f_s - f_c) * stribeck + beta * min(au, u_e) + mu * max(au - u_e, 0.0)
     return mag * math.tanh(u / u_tanh)
+
+
+@njit(cache=True)
+def moving_mass(P, G):
+    """Mass the piston equation accelerates: the load M plus piston and rod m_p [kg]."""
+    return G[G_M] + P[I_M_P]
 
 
 @njit(cache=True)
@@ -614,7 +621,7 @@ def rhs(y, valves, P, G, dy, aux):
     f_fric = friction(
         v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
     )
-    acc = (f_pneu - f_fric) / G[G_M]
+    acc = (f_pneu - f_fric) / moving_mass(P, G)
     if x >= length and v >= 0.0 and acc > 0.0:
         acc = 0.0
     elif x <= 0.0 and v <= 0.0 and acc < 0.0:
@@ -639,8 +646,10 @@ def rhs(y, valves, P, G, dy, aux):
     aux[AUX_Q_TANK] = q_t_meas
     aux[AUX_Q_REG] = q_reg
     aux[AUX_Q_ET] = q_et
-    # the force sensor carries what the rod transmits to the load: M a plus the stop reaction
-    aux[AUX_FORCE] = f_pneu - f_fric
+    # the force sensor sits between the rod and the load: it carries what the rod
+    # transmits to the load, M a plus the stop reaction (the stops act on the load side);
+    # the piston and rod's own m_p a stays on the cylinder side
+    aux[AUX_FORCE] = f_pneu - f_fric - P[I_M_P] * acc
     aux[AUX_F_PNEU] = f_pneu
     aux[AUX_F_FRIC] = f_fric
     aux[AUX_ACC] = acc

@@ -19,7 +19,6 @@ from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model so
 from pipeline.model.layout import (
     CONTROLLED,
     G_L,
-    G_M,
     G_P_AMB,
     G_P_CRIT,
     G_P_SET,
@@ -78,6 +77,7 @@ from pipeline.model.physics import (
     AUX_Q_SUPPLY,
     AUX_Q_TANK,
     N_AUX,
+    moving_mass,
     rhs,
     set_derived,
 )
@@ -253,7 +253,7 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, st
             y[i] = ynew[i]
         stats[0] += 1
         if hit != 0:
-            y[Y_EIMPACT] += 0.5 * G[G_M] * y[Y_V] * y[Y_V]
+            y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
             y[Y_X] = length if hit > 0 else 0.0
             y[Y_V] = 0.0
             rhs(y, valves, P, G, k1, aux)

@@ -1,0 +1,158 @@
+"""What ``eer fit`` writes beside params.json from the force channel, and its fit-log lines.
+
+- ``friction_map.csv``: the measured friction map (:mod:`pipeline.calibrate.friction_map`)
+  three times over, ``gains`` = ``raw`` (pressure readings as logged), ``end-stop`` (the
+  gains measured at the end stops, :func:`force_checks.end_stop_gains`) and ``fit``
+  (the fitted g_pa, g_pb); the piston mass m_p is the direct identification's for
+  ``raw`` and ``end-stop``, the fitted one for ``fit``.
+- ``force_checks.json``: the direct identification per run and its campaign summary
+  (:func:`force_checks.force_checks`), with the fitted values beside it.
+
+Both are data analysis of every run given (fit and held-out runs alike).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import sensors
+from pipeline.atomic import write_text
+from pipeline.calibrate.force_checks import force_checks
+from pipeline.calibrate.friction_map import friction_map, write_friction_map
+
+FRICTION_MAP_FILE = "friction_map.csv"
+FORCE_CHECKS_FILE = "force_checks.json"
+#: Speeds at which the fit log compares the fitted curve with the map [m/s].
+REPORT_SPEEDS = (0.05, 0.1, 0.2, 0.4)
+
+
+def output_paths(params_path: str | Path) -> tuple[Path, Path]:
+    """``friction_map.csv`` and ``force_checks.json`` beside ``params_path``."""
+    p = Path(params_path)
+    return p.with_name(FRICTION_MAP_FILE), p.with_name(FORCE_CHECKS_FILE)
+
+
+def _half_spread(summary: dict, key: str) -> float:
+    return 0.5 * (summary[key]["p84"] - summary[key]["p16"])
+
+
+def corrections(checks: dict, doc: dict) -> dict[str, dict]:
+    """The three pressure corrections of the map from the checks and a params.json ``doc``.
+
+    Uncertainty of the end-stop gains: the half 16-84 % spread over runs and the force
+    sensor's accuracy relative to the median stop force (1.5 N of ~1.7 kN), in
+    quadrature; of the fitted gains and m_p: their stderr in params.json.
+    """
+    s = checks["summary"]
+    rel_force = sensors.FORCE.accuracy / s["abs_force_n"]["median"]
+    m_p = s["m_p_kg"]["median"]
+    se_m_p = _half_spread(s, "m_p_kg")
+    out = {
+        "raw": {"m_p": m_p, "se_m_p": se_m_p},
+        "end-stop": {
+            "g_pa": s["g_pa"]["median"],
+            "g_pb": s["g_pb"]["median"],
+            "se_g_pa": math.hypot(_half_spread(s, "g_pa"), rel_force),
+            "se_g_pb": math.hypot(_half_spread(s, "g_pb"), rel_force),
+            "m_p": m_p,
+            "se_m_p": se_m_p,
+        },
+    }
+    par = doc.get("parameters", {})
+
+    def value(name, default=0.0):
+        return float(par.get(name, {}).get("value", default))
+
+    def stderr(name):
+        se = par.get(name, {}).get("stderr")
+        return float(se) if se is not None and math.isfinite(se) else 0.0
+
+    out["fit"] = {
+        "g_pa": value("g_pa"),
+        "g_pb": value("g_pb"),
+        "se_g_pa": stderr("g_pa"),
+        "se_g_pb": stderr("g_pb"),
+        "m_p": value("m_p"),
+        "se_m_p": stderr("m_p"),
+    }
+    return out
+
+
+def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
+    """Fit-log lines: fitted against directly measured values, curve against map."""
+    par = doc.get("parameters", {})
+    s = checks["summary"]
+    lines = []
+    for name, key, unit, scale in (
+        ("g_pa", "g_pa", "%", 100.0),
+        ("g_pb", "g_pb", "%", 100.0),
+        ("m_p", "m_p_kg", "kg", 1.0),
+    ):
+        if name in par and key in s:
+            lines.append(
+                f"{name}: fitted {scale * par[name]['value']:.3g} {unit}, measured "
+                f"{scale * s[key]['median']:.3g} {unit} (runs 16-84 %: "
+                f"{scale * s[key]['p16']:.3g} to {scale * s[key]['p84']:.3g})"
+            )
+    if "load_mass_kg" in s:
+        lines.append(
+            f"load inertia from the force sensor: {s['load_mass_kg']['median']:.2f} kg "
+            f"(runs 16-84 %: {s['load_mass_kg']['p16']:.2f}-{s['load_mass_kg']['p84']:.2f})"
+        )
+    curve = {round(r["v_m_s"], 6): r for r in doc.get("friction_curve", [])}
+    for v in REPORT_SPEEDS:
+        row = curve.get(round(v, 6))
+        if row is None:
+            continue
+        band = (
+            f" [{row['lo_n']:.1f}, {row['hi_n']:.1f}]" if row.get("lo_n") is not None else ""
+        )
+        meas = []
+        for direction in ("extend", "retract"):
+            sel = fmap[
+                (fmap["gains"] == "end-stop")
+                & (fmap["direction"] == direction)
+                & np.isclose(fmap["v_m_s"], v)
+            ]
+            if len(sel):
+                r = sel.iloc[0]
+                meas.append(f"{direction} {r['force_n']:.1f} +- {r['sys_n']:.1f}")
+        lines.append(
+            f"friction at {v:g} m/s: fitted {row['force_n']:.1f} N{band}; measured "
+            f"(end-stop gains) {', '.join(meas) or 'no samples'} N"
+        )
+    return lines
+
+
+def write_force_outputs(runs, doc: dict, params_path: str | Path, log=None) -> None:
+    """Write ``friction_map.csv`` and ``force_checks.json`` beside ``params_path``.
+
+    Parameters
+    ----------
+    runs : list of Run
+        The campaign's runs.
+    doc : dict
+        The params.json document just written (fitted gains, m_p, friction curve).
+    params_path : str or Path
+        Where params.json is.
+    log : callable or None
+        Takes one line of the fit log.
+    """
+    checks = force_checks(runs)
+    map_path, checks_path = output_paths(params_path)
+    if not checks["runs"]:
+        raise ValueError(f"no run gave a force check: {'; '.join(checks['failed'])}")
+    fmap = friction_map(runs, corrections(checks, doc))
+    write_friction_map(map_path, fmap)
+    par = doc.get("parameters", {})
+    record = {
+        **checks,
+        "fitted": {n: par[n]["value"] for n in ("g_pa", "g_pb", "m_p") if n in par},
+    }
+    write_text(checks_path, json.dumps(record, indent=2, allow_nan=False) + "\n")
+    for line in comparison_lines(doc, checks, fmap) if log else ():
+        log(line)
