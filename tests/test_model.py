@@ -112,18 +112,35 @@ def test_energy_bookkeeping_over_a_run(run_6_1_4, table1):
     assert np.all(np.diff(st[:, 18]) >= -1e-9 * st[-1, 18])
 
 
-def test_mechanical_energy_bookkeeping(run_6_1_4):
-    # M u du/dt = (p_a A_a - p_b A_b) u - p_amb A_r u - F_f u; impacts dissipate 1/2 M u^2
-    sim, res = run_6_1_4
-    st = res.states
+def _check_mechanical_energy(sim, st):
+    # (M + m_p) u du/dt = (p_a A_a - p_b A_b) u - p_amb A_r u - F_f u; impacts dissipate
+    # 1/2 (M + m_p) u^2
     w_gas = st[-1, 17]
     w_amb = 101000.0 * sim.op.area_r * (st[-1, 0] - st[0, 0])
-    e_kin = 0.5 * sim.op.load_mass_kg * st[-1, 1] ** 2
+    e_kin = 0.5 * (sim.op.load_mass_kg + sim.params.values()["m_p"]) * st[-1, 1] ** 2
     assert st[-1, 20] > 0  # the stops took energy
     assert np.all(np.diff(st[:, 20]) >= 0)  # and never gave any back
     assert w_gas - w_amb - st[-1, 18] - st[-1, 20] - e_kin == pytest.approx(
         0.0, abs=ENERGY_RTOL * abs(w_gas) + 1e-3
     )
+
+
+def test_mechanical_energy_bookkeeping(run_6_1_4):
+    sim, res = run_6_1_4
+    _check_mechanical_energy(sim, res.states)
+
+
+def test_mechanical_energy_with_a_piston_mass(table1):
+    # the piston and rod's m_p is accelerated and stopped like the load
+    sim = Simulator(
+        OperatingPoint(6.0, 1.0, 4.0),
+        table1.with_values({"m_p": 1.4}),
+        cycles=2,
+        record_states=True,
+    )
+    res = sim.run_result()
+    assert res.status == 0
+    _check_mechanical_energy(sim, res.states)
 
 
 def test_flow_sensors_lag_but_keep_the_mass(run_6_1_4, table1):

@@ -81,9 +81,10 @@ def pneumatic_force(run, g_pa: float = 0.0, g_pb: float = 0.0) -> np.ndarray:
     geo = Geometry.of(run.meta)
     p_amb = float(run.meta.ambient_pressure_pa)
     d = run.data
-    return corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa) * geo.area_a - corrected_gauge(
-        d["p_b"].to_numpy(), p_amb, g_pb
-    ) * geo.area_b
+    return (
+        corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa) * geo.area_a
+        - corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb) * geo.area_b
+    )
 
 
 def stop_masks(x: np.ndarray, stroke: float) -> tuple[np.ndarray, np.ndarray]:

@@ -108,9 +108,7 @@ def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
         row = curve.get(round(v, 6))
         if row is None:
             continue
-        band = (
-            f" [{row['lo_n']:.1f}, {row['hi_n']:.1f}]" if row.get("lo_n") is not None else ""
-        )
+        band = f" [{row['lo_n']:.1f}, {row['hi_n']:.1f}]" if row.get("lo_n") is not None else ""
         meas = []
         for direction in ("extend", "retract"):
             sel = fmap[
