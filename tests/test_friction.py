@@ -238,3 +238,29 @@ def test_force_is_a_fit_signal_with_the_sensor_accuracy(reference_run):
     r = res.vector([sim]).reshape(len(names), -1)
     assert np.allclose(r[names.index("force")], 2.0)
     assert np.all(np.delete(r, names.index("force"), axis=0) == 0.0)
+
+
+def test_a_run_without_force_channel(reference_run):
+    # the force sensor is an optional channel (bench-log-format.md): a run without it
+    # keeps its other residuals, gives no force check and no map samples
+    from dataclasses import replace
+
+    from pipeline.calibrate.force_checks import force_checks
+    from pipeline.calibrate.problem import Residuals, prepare_run
+
+    data = reference_run.data.copy()
+    data["force"] = np.nan
+    run = replace(reference_run, data=data)
+    names = ("x", "p_a", "force")
+    item = prepare_run(run, names, decimate=5)
+    assert item.present.tolist() == [True, True, False]
+    assert item.valid.sum() > 1000  # the other signals' samples all stay in
+    res = Residuals([item], names, [5e-6, 1e4, 1.5], [1.0, 1.0, 1.0])
+    sim = item.measured[item.valid].copy()
+    sim[:, 2] = 1234.0  # whatever the model says, an absent channel adds no residual
+    sim[:, 1] += 1e4
+    r = res.vector([sim]).reshape(3, -1)
+    assert np.all(r[2] == 0.0) and np.allclose(r[1], 1.0)
+    checks = force_checks([run])
+    assert checks["runs"] == [] and "no force channel" in checks["failed"][0]
+    assert friction_map([run]).empty

@@ -145,6 +145,8 @@ def end_stop_gains(run) -> dict:
     pa = corrected_gauge(d["p_a"].to_numpy(), p_amb) * geo.area_a
     pb = corrected_gauge(d["p_b"].to_numpy(), p_amb) * geo.area_b
     m = (ret | ext) & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
+    if not np.isfinite(force).any():
+        raise ValueError(f"{run.run_id}: no force channel")
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():
         raise ValueError(f"{run.run_id}: too few settled samples at both end stops")
     design = np.column_stack([pa[m], -pb[m]])

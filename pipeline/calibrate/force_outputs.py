@@ -142,9 +142,12 @@ def write_force_outputs(runs, doc: dict, params_path: str | Path, log=None) -> N
     """
     checks = force_checks(runs)
     map_path, checks_path = output_paths(params_path)
-    if not checks["runs"]:
-        raise ValueError(f"no run gave a force check: {'; '.join(checks['failed'])}")
-    fmap = friction_map(runs, corrections(checks, doc))
+    for msg in checks["failed"] if log else ():
+        log(f"force checks: {msg}")
+    if checks["runs"]:
+        fmap = friction_map(runs, corrections(checks, doc))
+    else:  # no run with a force channel: empty outputs, and the log says why
+        fmap = friction_map([], {})
     write_friction_map(map_path, fmap)
     par = doc.get("parameters", {})
     record = {

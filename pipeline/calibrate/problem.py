@@ -24,7 +24,9 @@ class RunFitData:
     """One measured run prepared for the fit (picklable, no simulator inside).
 
     ``t`` [s] and ``measured`` (n_t, n_signals) [SI] are on the fit's (decimated) time
-    base; ``valid`` marks samples whose every fitted signal is finite.
+    base; ``valid`` marks samples whose every fitted signal the run has is finite;
+    ``present`` marks the signals the run has at all (an optional channel, e.g. the
+    force sensor, may be absent: its residuals are then zero for this run).
     """
 
     run_id: str
@@ -34,6 +36,7 @@ class RunFitData:
     measured: np.ndarray
     valid: np.ndarray
     valve_table: pd.DataFrame = field(repr=False)
+    present: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -67,12 +70,16 @@ def prepare_run(
             data = data[data["t"] <= t_cut]
     t = data["t"].to_numpy(dtype=float)
     measured = np.column_stack([data[s].to_numpy(dtype=float) for s in signals])
+    present = np.isfinite(measured).any(axis=0)
+    measured[:, ~present] = 0.0  # absent channel: no residual (Residuals.vector)
     valid = np.all(np.isfinite(measured), axis=1)
     keep = np.zeros(t.size, dtype=bool)
     keep[:: max(1, int(decimate))] = True
     valid &= keep
     valves = data[["t", "val1", "val2", "val3", *(["p_s"] if supply else [])]].copy()
-    return RunFitData(run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves)
+    return RunFitData(
+        run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves, present
+    )
 
 
 def spread_subset(items: list[RunFitData], k: int) -> list[int]:
@@ -311,6 +318,8 @@ class Residuals:
                 raise ModelError(sim)
             item = self.items[r]
             d = (valid_rows(sim, item) - item.measured[item.valid]) * (self.weight / self.scale)
+            if item.present is not None:
+                d[:, ~item.present] = 0.0
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
@@ -335,13 +344,14 @@ class Residuals:
         """RMS of the raw residuals per signal over the given runs [signal units]."""
         runs = list(range(len(self.items))) if runs is None else list(runs)
         ss = np.zeros(len(self.signals))
-        n = 0
+        n = np.zeros(len(self.signals))
         for j, r in enumerate(runs):
             item = self.items[r]
             d = valid_rows(sims[j], item) - item.measured[item.valid]
-            ss += np.sum(d * d, axis=0)
-            n += d.shape[0]
-        return np.sqrt(ss / max(n, 1))
+            has = np.ones(len(self.signals), bool) if item.present is None else item.present
+            ss += np.where(has, np.sum(d * d, axis=0), 0.0)
+            n += np.where(has, d.shape[0], 0)
+        return np.sqrt(ss / np.maximum(n, 1))
 
 
 class RunSubset:
