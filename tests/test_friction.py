@@ -236,7 +236,9 @@ def test_force_is_a_fit_signal_with_the_sensor_accuracy(reference_run):
     assert np.all(res.vector([sim]) == 0.0)
     sim[:, names.index("force")] += 3.0  # 3 N off: 2 sensor accuracies, force rows only
     r = res.vector([sim]).reshape(len(names), -1)
-    assert np.allclose(r[names.index("force")], 2.0)
+    f = r[names.index("force")]
+    # 2 where the force channel counts (force_residual_mask), 0 elsewhere
+    assert np.all(np.isclose(f, 2.0) | (f == 0.0)) and np.isclose(f, 2.0).mean() > 0.8
     assert np.all(np.delete(r, names.index("force"), axis=0) == 0.0)
 
 
@@ -264,3 +266,28 @@ def test_a_run_without_force_channel(reference_run):
     checks = force_checks([run])
     assert checks["runs"] == [] and "no force channel" in checks["failed"][0]
     assert friction_map([run]).empty
+
+
+def test_force_residuals_only_where_the_model_represents_the_sensor(reference_run):
+    # settled stops and free motion count; impacts and valve-switch transients do not
+    from pipeline.calibrate.force_checks import force_residual_mask
+    from pipeline.calibrate.kinematics import valve_switches
+    from pipeline.calibrate.problem import Residuals, prepare_run
+
+    d = reference_run.data
+    counted = force_residual_mask(reference_run)
+    x = d["x"].to_numpy()
+    arrive = np.flatnonzero((x[1:] >= 0.2 - 1e-5) & (x[:-1] < 0.2 - 1e-5)) + 1
+    assert len(arrive) >= 3
+    for i in arrive:  # 10 ms around each impact at the extended stop
+        assert not counted[i - 5 : i + 5].any()
+    assert not counted[valve_switches(d)].any()
+    assert counted.mean() > 0.8  # most of the run still counts
+    names = ("p_a", "force")
+    item = prepare_run(reference_run, names, decimate=1)
+    res = Residuals([item], names, [1e4, 1.5], [1.0, 1.0])
+    sim = item.measured[item.valid].copy()
+    sim[:, 1] += 15.0
+    r = res.vector([sim]).reshape(2, -1)[1]
+    assert np.allclose(r[counted[item.valid]], 10.0) and np.all(r[~counted[item.valid]] == 0.0)
+    assert res.rms_by_signal([sim])[1] == pytest.approx(15.0)

@@ -119,6 +119,28 @@ def free_motion_mask(run, v: np.ndarray) -> np.ndarray:
     return clear & calm & ~gappy & (np.abs(v) > V_MIN)
 
 
+def force_residual_mask(run) -> np.ndarray:
+    """Samples where the fit compares the force channel: settled at a stop, or in free motion.
+
+    These carry what the sensor measures and the model represents: at a stop the
+    pneumatic force (the pressure gains against an absolute force), in free motion
+    the load's inertia and, through the pressures, friction. Left out are the
+    impacts at the stops (the bench's load rings for milliseconds, the model's stop
+    is inelastic: tens to hundreds of N within a few samples), the valve-switch
+    transients and the slow creep and stick phases of a stall, where a timing error
+    of a millisecond is worth hundreds of N. On ps6_pb1.0_vt4 with the fitted
+    parameters of the main branch these 6 % of the samples held 60 % of the force
+    residual's sum of squares.
+    """
+    d = run.data
+    t = d["t"].to_numpy(dtype=float)
+    x = d["x"].to_numpy(dtype=float)
+    v, _a = velocity_acceleration(t, np.nan_to_num(x))
+    retracted, extended = stop_masks(x, Geometry.of(run.meta).stroke)
+    settled = (retracted | extended) & ~near_events(valve_switches(d), SWITCH_HALF_WIDTH)
+    return settled | free_motion_mask(run, v)
+
+
 def end_stop_gains(run) -> dict:
     """Pressure-sensor gains g_pa, g_pb from the force at the settled end stops.
 

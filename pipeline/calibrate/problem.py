@@ -37,6 +37,9 @@ class RunFitData:
     valid: np.ndarray
     valve_table: pd.DataFrame = field(repr=False)
     present: np.ndarray | None = None
+    #: (n_valid, n_signals) 0/1: which residual samples of each signal count (the
+    #: force channel only where the model represents it, force_checks.force_residual_mask)
+    mask: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -77,8 +80,17 @@ def prepare_run(
     keep[:: max(1, int(decimate))] = True
     valid &= keep
     valves = data[["t", "val1", "val2", "val3", *(["p_s"] if supply else [])]].copy()
+    mask = None
+    if "force" in signals and present[list(signals).index("force")]:
+        from types import SimpleNamespace
+
+        from pipeline.calibrate.force_checks import force_residual_mask
+
+        mask = np.ones((int(valid.sum()), len(signals)))
+        counted = force_residual_mask(SimpleNamespace(data=data, meta=run.meta))
+        mask[:, list(signals).index("force")] = counted[valid]
     return RunFitData(
-        run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves, present
+        run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves, present, mask
     )
 
 
@@ -320,6 +332,8 @@ class Residuals:
             d = (valid_rows(sim, item) - item.measured[item.valid]) * (self.weight / self.scale)
             if item.present is not None:
                 d[:, ~item.present] = 0.0
+            if item.mask is not None:
+                d *= item.mask
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
@@ -348,9 +362,11 @@ class Residuals:
         for j, r in enumerate(runs):
             item = self.items[r]
             d = valid_rows(sims[j], item) - item.measured[item.valid]
-            has = np.ones(len(self.signals), bool) if item.present is None else item.present
-            ss += np.where(has, np.sum(d * d, axis=0), 0.0)
-            n += np.where(has, d.shape[0], 0)
+            w = np.ones_like(d) if item.mask is None else item.mask
+            if item.present is not None:
+                w = w * item.present
+            ss += np.sum(w * d * d, axis=0)
+            n += np.sum(w, axis=0)
         return np.sqrt(ss / np.maximum(n, 1))
 
 
