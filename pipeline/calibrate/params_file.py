@@ -118,6 +118,7 @@ def params_document(result, cfg) -> dict[str, Any]:
         doc["fit"]["trust"] = trust.record()
         doc["fit"]["trust_summary"] = trust.summary_lines()
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
+    doc["friction_curve"] = friction_curve_of_fit(result)
     doc["flags"] = result.flags
     doc["runs"] = {
         "fit": result.runs_fit,
@@ -164,6 +165,29 @@ def _wald_fields(value: float, se: float, free, at_bound: bool, flags: list) -> 
         "identified": not why,
         "reason": "; ".join(why) or "Wald interval of the supply stage",
     }
+def friction_curve_of_fit(result) -> list[dict[str, Any]]:
+    """``friction_curve`` rows of a fit: |F_f| at 0.02-0.5 m/s with the 95 % band from the
+    fit's stderr and correlations (:mod:`pipeline.calibrate.friction_curve`)."""
+    from pipeline.calibrate.friction_curve import covariance_from_stderr, friction_curve
+
+    cov = covariance_from_stderr(interval_sigma(result), result.unc.correlation)
+    return friction_curve(adapter.parameter_values(result.params), result.names, cov)
+
+
+def interval_sigma(result) -> np.ndarray:
+    """Per free parameter the larger of ``stderr`` and the half-width of its ``ci95`` over
+    1.96 [parameter units]: a derived quantity's band carries the widening of the
+    intervals (subset spread, weight sensitivity) as well as the standard error."""
+    sigma = np.asarray(result.unc.stderr, dtype=float).copy()
+    trust = getattr(result, "trust", None)
+    if trust is None:
+        return sigma
+    for i, name in enumerate(result.names):
+        lo, hi = trust.ci95[name]
+        half = 0.5 * (hi - lo) / 1.96
+        if np.isfinite(half) and half > sigma[i]:
+            sigma[i] = half
+    return sigma
 
 
 def write_params(path: str | Path, result, cfg) -> dict[str, Any]:

@@ -24,7 +24,9 @@ class RunFitData:
     """One measured run prepared for the fit (picklable, no simulator inside).
 
     ``t`` [s] and ``measured`` (n_t, n_signals) [SI] are on the fit's (decimated) time
-    base; ``valid`` marks samples whose every fitted signal is finite.
+    base; ``valid`` marks samples whose every fitted signal the run has is finite;
+    ``present`` marks the signals the run has at all (an optional channel, e.g. the
+    force sensor, may be absent: its residuals are then zero for this run).
     """
 
     run_id: str
@@ -34,6 +36,10 @@ class RunFitData:
     measured: np.ndarray
     valid: np.ndarray
     valve_table: pd.DataFrame = field(repr=False)
+    present: np.ndarray | None = None
+    #: (n_valid, n_signals) 0/1: which residual samples of each signal count (the
+    #: force channel only where the model represents it, force_checks.force_residual_mask)
+    mask: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -67,12 +73,25 @@ def prepare_run(
             data = data[data["t"] <= t_cut]
     t = data["t"].to_numpy(dtype=float)
     measured = np.column_stack([data[s].to_numpy(dtype=float) for s in signals])
+    present = np.isfinite(measured).any(axis=0)
+    measured[:, ~present] = 0.0  # absent channel: no residual (Residuals.vector)
     valid = np.all(np.isfinite(measured), axis=1)
     keep = np.zeros(t.size, dtype=bool)
     keep[:: max(1, int(decimate))] = True
     valid &= keep
     valves = data[["t", "val1", "val2", "val3", *(["p_s"] if supply else [])]].copy()
-    return RunFitData(run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves)
+    mask = None
+    if "force" in signals and present[list(signals).index("force")]:
+        from types import SimpleNamespace
+
+        from pipeline.calibrate.force_checks import force_residual_mask
+
+        mask = np.ones((int(valid.sum()), len(signals)))
+        counted = force_residual_mask(SimpleNamespace(data=data, meta=run.meta))
+        mask[:, list(signals).index("force")] = counted[valid]
+    return RunFitData(
+        run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves, present, mask
+    )
 
 
 def spread_subset(items: list[RunFitData], k: int) -> list[int]:
@@ -311,6 +330,10 @@ class Residuals:
                 raise ModelError(sim)
             item = self.items[r]
             d = (valid_rows(sim, item) - item.measured[item.valid]) * (self.weight / self.scale)
+            if item.present is not None:
+                d[:, ~item.present] = 0.0
+            if item.mask is not None:
+                d *= item.mask
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
@@ -335,13 +358,16 @@ class Residuals:
         """RMS of the raw residuals per signal over the given runs [signal units]."""
         runs = list(range(len(self.items))) if runs is None else list(runs)
         ss = np.zeros(len(self.signals))
-        n = 0
+        n = np.zeros(len(self.signals))
         for j, r in enumerate(runs):
             item = self.items[r]
             d = valid_rows(sims[j], item) - item.measured[item.valid]
-            ss += np.sum(d * d, axis=0)
-            n += d.shape[0]
-        return np.sqrt(ss / max(n, 1))
+            w = np.ones_like(d) if item.mask is None else item.mask
+            if item.present is not None:
+                w = w * item.present
+            ss += np.sum(w * d * d, axis=0)
+            n += np.sum(w, axis=0)
+        return np.sqrt(ss / np.maximum(n, 1))
 
 
 class RunSubset:
