@@ -43,6 +43,10 @@ _PHYSICS_FUNCS = (
     "friction",
     "regulator_flows",
     "boundary_inflow",
+    "junction_temperature",
+    "series_balance",
+    "series_junction",
+    "exhaust_junction",
     "gas_rates",
     "chamber_volumes",
     "tank_wall_area",
@@ -87,7 +91,7 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
     py = pure_physics()
     schedule = schedule or sim.valves
     P = sim.parameter_vector()
-    G = sim._g
+    G = sim._g.copy()  # rhs writes the exhaust junction's warm start into G
     t = sim.t
     length = G[G_L]
     atol_vec = atol * state_scale.py_func(G)

@@ -151,6 +151,9 @@ G_NAMES = (
     "nz_choked",  # nozzle choked-flow coefficient [sqrt(K) s/m]
     "nz_subsonic",  # nozzle subsonic-flow coefficient [sqrt(K) s/m]
     "S_t",  # tank wall area [m^2] (physics.tank_wall_area)
+    # warm start of the quasi-steady exhaust junction (V_e = 0), written by physics.rhs
+    "pe_guess",  # last junction pressure solved [Pa abs] (0.0: none yet)
+    "pe_slope",  # last slope of its flow balance d(q_in - q_out)/dp_e [kg/(s Pa)] (0.0: none)
 )
 (
     G_P_SET,
@@ -171,7 +174,9 @@ G_NAMES = (
     G_NZ_CHOKED,
     G_NZ_SUBSONIC,
     G_S_T,
-) = range(18)
+    G_PE_GUESS,
+    G_PE_SLOPE,
+) = range(20)
 N_G = len(G_NAMES)
 
 #: Controller vector K (ControllerSettings, in this order).
@@ -276,6 +281,10 @@ N_STATE = len(STATE_NAMES)
 #: flow-sensor lags and the receiver (the bookkeeping integrals follow along)
 CONTROLLED = (*range(12), 21, 22, 23)
 N_CONTROLLED = len(CONTROLLED)
+#: the states the linearly implicit step at an end stop treats implicitly: the
+#: controlled states without the (held) piston's x and v
+IMPLICIT = (*range(2, 12), 21, 22, 23)
+N_IMPLICIT = len(IMPLICIT)
 
 #: Output row: the run-table columns after ``t``.
 SIGNAL_NAMES = RUN_TABLE_COLUMNS[1:]

@@ -146,6 +146,8 @@ class OperatingPoint:
                 0.0,
                 0.0,
                 0.0,
+                0.0,  # pe_guess, pe_slope: warm start of the exhaust junction (physics.rhs)
+                0.0,
             ],
             dtype=np.float64,
         )

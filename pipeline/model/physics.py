@@ -28,6 +28,7 @@ from pipeline.model.layout import (
     G_NZ_SUBSONIC,
     G_P_AMB,
     G_P_SET,
+    G_PE_GUESS,
     G_PS_SLOPE,
     G_S_T,
     G_SUPPLY_INPUT,
@@ -116,7 +117,18 @@ AUX_F_FRIC = 4  # friction force [N]
 AUX_ACC = 5  # piston acceleration [m/s^2]
 AUX_Q_REG = 6  # regulator mass flow itself (before the sensor's lag) [kg/s]
 AUX_Q_ET = 7  # check-valve mass flow itself [kg/s]
-N_AUX = 8
+AUX_P_E = 8  # exhaust-line pressure [Pa abs] (the junction's when quasi-steady)
+AUX_T_E = 9  # exhaust-line temperature [K] (the junction's when quasi-steady)
+N_AUX = 10
+
+#: quasi-steady exhaust junction (V_e = 0): the root find stops when the flow balance
+#: is met to this fraction of the through-flow (plus JUNCTION_QTOL) or the bracket is
+#: this fraction of the upstream pressure wide [-]
+JUNCTION_RTOL = 1e-13
+#: absolute floor of the junction's flow-balance tolerance [kg/s]
+JUNCTION_QTOL = 1e-16
+#: iteration limit of the junction's root find (bisection-safeguarded secant)
+JUNCTION_MAXIT = 80
 
 
 @njit(cache=True)
@@ -272,6 +284,73 @@ def path_flow(p1, t1, p2, t2, path, P, nz):
 
 
 @njit(cache=True)
+def forward_flow_slopes(p_h, t_h, p_l, path, P, nz):
+    """Flow from the high to the low side of one path and its pressure derivatives.
+
+    The same flow as :func:`path_flow` for ``p_h >= p_l`` (nozzle or ISO 6358 form,
+    laminar regularisation included), with its partial derivatives, used by the
+    Newton iteration of the exhaust junction.
+
+    Parameters
+    ----------
+    p_h, p_l : float
+        Upstream and downstream pressure, absolute [Pa], ``p_h >= p_l``.
+    t_h : float
+        Upstream temperature [K].
+    path : int
+        Path index (layout.PATH_*).
+    P : ndarray
+        Parameter vector.
+    nz : tuple
+        :func:`nozzle_constants`.
+
+    Returns
+    -------
+    (float, float, float)
+        q [kg/s], dq/dp_h and dq/dp_l [kg/(s Pa)].
+    """
+    if p_h <= 0.0 or not p_l < p_h:
+        return 0.0, 0.0, 0.0
+    r = p_l / p_h
+    r_lam = P[I_R_LAM]
+    if P[I_FLOW_MODEL] > 0.5:
+        b = P[I_B0 + path]
+        coef = P[I_C0 + path] * RHO0 * math.sqrt(T0 / t_h)
+        if coef <= 0.0:
+            return 0.0, 0.0, 0.0
+        if r <= b:
+            return coef * p_h, coef, 0.0
+        if r > r_lam and r_lam > b:
+            s = (r_lam - b) / (1.0 - b)
+            c = coef * math.sqrt(max(1.0 - s * s, 0.0)) / (1.0 - r_lam)
+            return c * (p_h - p_l), c, -c
+        s = (r - b) / (1.0 - b)
+        phi = math.sqrt(max(1.0 - s * s, 1e-300))
+        dphi = -s / ((1.0 - b) * phi)
+    else:
+        area = P[I_A0 + path]
+        if area <= 0.0:
+            return 0.0, 0.0, 0.0
+        b, d, bb = nz
+        kappa = P[I_KAPPA]
+        coef = area / math.sqrt(t_h)
+        if r <= b:
+            return coef * p_h * d, coef * d, 0.0
+        if r > r_lam and r_lam > b:
+            f = r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa)
+            c = coef * bb * math.sqrt(max(f, 0.0)) / (1.0 - r_lam)
+            return c * (p_h - p_l), c, -c
+        q1 = r ** (1.0 / kappa)
+        f = q1 * (q1 - r)
+        sf = math.sqrt(max(f, 1e-300))
+        phi = bb * sf
+        # f'(r) = (2/kappa) r^(2/kappa - 1) - ((kappa + 1)/kappa) r^(1/kappa)
+        df = (2.0 / kappa) * q1 * q1 / r - ((kappa + 1.0) / kappa) * q1
+        dphi = bb * df / (2.0 * sf)
+    return coef * p_h * phi, coef * (phi - r * dphi), coef * dphi
+
+
+@njit(cache=True)
 def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     """Friction force of the cylinder, Eq. 10 made continuous and smooth [N].
 
@@ -385,6 +464,167 @@ def boundary_inflow(dp_dt, p, temp, vol, h_out, q_out, heat, t_in, r_gas, kappa,
         return q_in, c_p * (t_in if q_in > 0.0 else temp) * q_in
     h_in = vol * dp_dt / (kappa - 1.0) + h_out - heat
     return h_in / (c_p * (t_in if h_in > 0.0 else temp)), h_in
+
+
+@njit(cache=True)
+def junction_temperature(q_in, t_in, wall, c_p, t_amb):
+    """Temperature of the air leaving a zero-volume junction, from its energy balance [K].
+
+    c_p T_in q_in + h S (T_amb - T) = c_p T q_out with q_out = q_in (no storage), so
+    T = (c_p T_in q_in + h S T_amb) / (c_p q_in + h S).
+
+    Parameters
+    ----------
+    q_in : float
+        Mass flow into the junction [kg/s] (>= 0).
+    t_in : float
+        Temperature of the inflowing air [K].
+    wall : float
+        Wall conductance h S of the junction [W/K].
+    c_p : float
+        Specific heat at constant pressure [J/(kg K)].
+    t_amb : float
+        Wall (ambient) temperature [K].
+    """
+    den = c_p * q_in + wall
+    if den > 0.0:
+        return (c_p * t_in * q_in + wall * t_amb) / den
+    return t_amb  # no flow, no wall: zero mass, the value does not enter any balance
+
+
+@njit(cache=True)
+def series_balance(p, p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, nz):
+    """Flow balance of a zero-volume junction between two restrictions in series.
+
+    Parameters
+    ----------
+    p : float
+        Junction pressure [Pa abs], p_l + crack <= p <= p_h.
+    p_h, t_h : float
+        Upstream pressure [Pa abs] and temperature [K].
+    p_l : float
+        Downstream pressure [Pa abs].
+    crack : float
+        Cracking pressure of a check valve in the outflow path [Pa] (0: none).
+    path_in, path_out : int
+        Flow paths into and out of the junction (layout.PATH_*).
+    wall, c_p, t_amb : float
+        h S [W/K], c_p [J/(kg K)], ambient temperature [K] (:func:`junction_temperature`).
+    P, nz : ndarray, tuple
+        Parameter vector and nozzle constants.
+
+    Returns
+    -------
+    (float, float, float, float)
+        q_in - q_out [kg/s] (decreasing in p), its derivative in p at the junction
+        temperature held [kg/(s Pa)], q_in [kg/s], junction temperature [K].
+    """
+    q_in, _, dqin = forward_flow_slopes(p_h, t_h, p, path_in, P, nz)
+    t_j = junction_temperature(q_in, t_h, wall, c_p, t_amb)
+    q_out = 0.0
+    dqout = 0.0
+    if p - crack > p_l:
+        q_out, dqout, _ = forward_flow_slopes(p - crack, t_j, p_l, path_out, P, nz)
+    return q_in - q_out, dqin - dqout, q_in, t_j
+
+
+@njit(cache=True)
+def series_junction(p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, G, nz):
+    """Pressure of a zero-volume junction between two restrictions: q_in(p) = q_out(p).
+
+    Newton's method on the monotone balance of :func:`series_balance` in
+    [p_l + crack, p_h], safeguarded by bisection of the bracket it keeps, warm-started
+    from the last root (G slot ``pe_guess``, updated here). Converged to JUNCTION_RTOL
+    of the through-flow; the same q flows in and out, so mass and energy are conserved
+    exactly whatever the residual.
+
+    Returns
+    -------
+    (float, float, float)
+        Junction pressure [Pa abs], through-flow [kg/s] (>= 0), temperature [K].
+    """
+    lo = p_l + crack
+    hi = p_h
+    tol_p = JUNCTION_RTOL * p_h
+    p0 = G[G_PE_GUESS]
+    if not (lo < p0 < hi):
+        p0 = 0.5 * (lo + hi)
+    f0, df0, q0, t0 = series_balance(
+        p0, p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, nz
+    )
+    for _ in range(JUNCTION_MAXIT):
+        if abs(f0) <= JUNCTION_RTOL * q0 + JUNCTION_QTOL or hi - lo <= tol_p:
+            break
+        if f0 > 0.0:
+            lo = p0
+        else:
+            hi = p0
+        p1 = p0 - f0 / df0 if df0 < 0.0 else 0.5 * (lo + hi)
+        if not (lo < p1 < hi):
+            p1 = 0.5 * (lo + hi)
+        p0 = p1
+        f0, df0, q0, t0 = series_balance(
+            p0, p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, nz
+        )
+    G[G_PE_GUESS] = p0
+    return p0, q0, t0
+
+
+@njit(cache=True)
+def exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p):
+    """The exhaust line as a quasi-steady junction (V_e = 0): its pressure and flows.
+
+    The line between Val2's exhaust port, Val1 and the check valve stores no air: the
+    flow from chamber a (through the meter-out restrictor, or back through its check)
+    equals the flow to the tank (through the check valve) or to the silencer, and its
+    energy balance gives the temperature (:func:`junction_temperature`).
+
+    Parameters
+    ----------
+    pa, ta : float
+        Chamber a pressure [Pa abs] and temperature [K].
+    pt : float
+        Tank pressure [Pa abs].
+    valves : ndarray
+        Physical valve states val1..3.
+    P, G : ndarray
+        Parameter and operating-point vectors (G's warm-start slots are updated).
+    nz : tuple
+        Nozzle constants.
+    c_p : float
+        Specific heat at constant pressure [J/(kg K)].
+
+    Returns
+    -------
+    (float, float, float, float, float)
+        p_e [Pa abs], T_e [K], q_ae (a -> line, negative back into a), q_et (line ->
+        tank), q_eo (line -> silencer, negative from it) [kg/s].
+    """
+    p_amb = G[G_P_AMB]
+    t_amb = G[G_T_AMB]
+    wall = P[I_H_E] * P[I_S_E]
+    crack = P[I_P_CRACK]
+    if valves[1] > 0.5:  # Val2 feeds chamber a: the line is cut off from it
+        if valves[0] > 0.5:
+            pe = G[G_PE_GUESS] if G[G_PE_GUESS] > 0.0 else pt + crack
+            return min(pe, pt + crack), t_amb, 0.0, 0.0, 0.0  # trapped, zero mass
+        return p_amb, t_amb, 0.0, 0.0, 0.0
+    if valves[0] > 0.5:
+        if pa <= pt + crack:  # the check valve holds: the line is at p_a, no flow
+            return pa, t_amb, 0.0, 0.0, 0.0
+        pe, q, te = series_junction(pa, ta, pt, crack, PATH_AE, PATH_ET, wall, c_p, t_amb, P, G, nz)
+        return pe, te, q, q, 0.0
+    if pa > p_amb:
+        pe, q, te = series_junction(
+            pa, ta, p_amb, 0.0, PATH_AE, PATH_EO, wall, c_p, t_amb, P, G, nz
+        )
+        return pe, te, q, 0.0, q
+    if pa < p_amb:  # chamber a below ambient: air in from the silencer, through the check
+        pe, q, te = series_junction(
+            p_amb, t_amb, pa, 0.0, PATH_EO, PATH_EA, wall, c_p, t_amb, P, G, nz
+        )
+        return pe, te, -q, 0.0, -q
+    return pa, t_amb, 0.0, 0.0, 0.0
 
 
 @njit(cache=True)
@@ -519,12 +759,18 @@ def rhs(y, valves, P, G, dy, aux):
     # Val2: supply line -> a, else a -> exhaust line through the one-way restrictor
     q_sa = 0.0
     q_ae = 0.0
+    q_et = 0.0
+    q_eo = 0.0
+    quasi_steady_e = not P[I_V_E] > 0.0  # V_e = 0: the exhaust line is a junction
     if valves[1] > 0.5:
         q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P, nz)
-    elif pa >= pe:
-        q_ae = path_flow(pa, ta, pe, te, PATH_AE, P, nz)  # metered out
-    else:
-        q_ae = path_flow(pa, ta, pe, te, PATH_EA, P, nz)  # free flow back into a
+    if quasi_steady_e:
+        pe, te, q_ae, q_et, q_eo = exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p)
+    elif valves[1] < 0.5:
+        if pa >= pe:
+            q_ae = path_flow(pa, ta, pe, te, PATH_AE, P, nz)  # metered out
+        else:
+            q_ae = path_flow(pa, ta, pe, te, PATH_EA, P, nz)  # free flow back into a
     h_sa = c_p * (ts if q_sa > 0.0 else ta) * q_sa
     h_ae = c_p * (ta if q_ae > 0.0 else te) * q_ae
 
@@ -553,9 +799,9 @@ def rhs(y, valves, P, G, dy, aux):
     h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
 
     # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
-    q_et = 0.0
-    q_eo = 0.0
-    if valves[0] > 0.5:
+    if quasi_steady_e:
+        pass
+    elif valves[0] > 0.5:
         p_up = pe - P[I_P_CRACK]
         if p_up > pt:
             q_et = path_flow(p_up, te, pt, tt, PATH_ET, P, nz)
@@ -584,9 +830,12 @@ def rhs(y, valves, P, G, dy, aux):
         pb, tb, vb, dvb, q_sb - q_bo, h_sb - h_bo, q_wb, r_gas, kappa, iso
     )
     dy[Y_PT], dy[Y_TT] = gas_rates(pt, tt, v_t, 0.0, q_et, h_et, q_wt, r_gas, kappa, iso)
-    dy[Y_PE], dy[Y_TE] = gas_rates(
-        pe, te, P[I_V_E], 0.0, q_ae - q_et - q_eo, h_ae - h_et - h_eo, q_we, r_gas, kappa, iso
-    )
+    if quasi_steady_e:  # no storage: in = out for mass and energy (junction_temperature)
+        dy[Y_PE], dy[Y_TE] = 0.0, 0.0
+    else:
+        dy[Y_PE], dy[Y_TE] = gas_rates(
+            pe, te, P[I_V_E], 0.0, q_ae - q_et - q_eo, h_ae - h_et - h_eo, q_we, r_gas, kappa, iso
+        )
     # the receiver is a large steel vessel: isothermal at ambient
     dy[Y_PU] = r_gas * t_amb * (q_main - q_u) / P[I_V_U] if P[I_REGULATOR] > 0.5 else 0.0
     if supply_input:
@@ -644,3 +893,5 @@ def rhs(y, valves, P, G, dy, aux):
     aux[AUX_F_PNEU] = f_pneu
     aux[AUX_F_FRIC] = f_fric
     aux[AUX_ACC] = acc
+    aux[AUX_P_E] = pe
+    aux[AUX_T_E] = te

@@ -23,6 +23,8 @@ from pipeline.model.layout import (
     G_P_AMB,
     G_P_CRIT,
     G_P_SET,
+    G_PE_GUESS,
+    G_PE_SLOPE,
     G_PS_SLOPE,
     G_RECOVERY,
     G_SUPPLY_INPUT,
@@ -32,6 +34,8 @@ from pipeline.model.layout import (
     I_D_V3,
     I_G_P0,
     I_P_MAIN,
+    I_V_E,
+    IMPLICIT,
     K_CONV_CYCLES,
     K_DWELL,
     K_EXTRA_CYCLES,
@@ -50,6 +54,7 @@ from pipeline.model.layout import (
     K_X_EXT,
     K_X_RET,
     N_CONTROLLED,
+    N_IMPLICIT,
     N_SIGNALS,
     N_STATE,
     STATUS_MAX_DURATION,
@@ -75,8 +80,10 @@ from pipeline.model.layout import (
 )
 from pipeline.model.physics import (
     AUX_FORCE,
+    AUX_P_E,
     AUX_Q_SUPPLY,
     AUX_Q_TANK,
+    AUX_T_E,
     N_AUX,
     rhs,
     set_derived,
@@ -194,15 +201,161 @@ def _error_norm(y, ynew, err, rtol, atol_vec):
     return math.sqrt(acc / N_CONTROLLED)
 
 
+# Rosenbrock-W method of Shampine and Reichelt (MATLAB's ode23s): order 2, L-stable,
+# with an error estimate of order 3 that passes through W^-1 (stiff components damped);
+# a W-method: its order holds for any matrix in W = I - h d J, so a lagged Jacobian
+# (and an LU factorisation made for a slightly different h) keeps it.
+ROS_D = 1.0 / (2.0 + math.sqrt(2.0))
+ROS_E32 = 6.0 + math.sqrt(2.0)
+#: accepted implicit steps after which the Jacobian is renewed anyway
+JAC_MAX_AGE = 200
+#: an LU factorisation is reused while the step is within this factor of its own
+LU_H_RATIO = 1.25
+
+
 @njit(cache=True)
-def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, k1_ready):
+def _lu_factor(a, piv):
+    """In-place LU factorisation with partial pivoting of the square ``a``; False if singular."""
+    n = a.shape[0]
+    for k in range(n):
+        m = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                m = i
+        if not big > 0.0:
+            return False
+        piv[k] = m
+        if m != k:
+            for j in range(n):
+                a[k, j], a[m, j] = a[m, j], a[k, j]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] *= inv
+            f = a[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+    return True
+
+
+@njit(cache=True)
+def _lu_solve(lu, piv, b):
+    """Solve in place with the factors of :func:`_lu_factor`."""
+    n = lu.shape[0]
+    for k in range(n):
+        m = piv[k]
+        if m != k:
+            b[k], b[m] = b[m], b[k]
+    for i in range(1, n):
+        acc = b[i]
+        for j in range(i):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc / lu[i, i]
+
+
+@njit(cache=True)
+def held_at_stop(y, f, length):
+    """The piston rests on an end stop and the stop carries the net force (f = dy/dt)."""
+    return y[Y_V] == 0.0 and f[Y_V] == 0.0 and (y[Y_X] <= 0.0 or y[Y_X] >= length)
+
+
+@njit(cache=True)
+def _jacobian(y, f0, valves, P, G, scale, jac, ytmp, ftmp, aux):
+    """Forward-difference Jacobian of the implicit states (layout.IMPLICIT) at ``y``."""
+    for c in range(N_IMPLICIT):
+        j = IMPLICIT[c]
+        for i in range(y.shape[0]):
+            ytmp[i] = y[i]
+        d = 1.5e-8 * max(abs(y[j]), scale[j])
+        ytmp[j] = y[j] + d
+        d = ytmp[j] - y[j]
+        rhs(ytmp, valves, P, G, ftmp, aux)
+        for r in range(N_IMPLICIT):
+            jac[r, c] = (ftmp[IMPLICIT[r]] - f0[IMPLICIT[r]]) / d
+
+
+@njit(cache=True)
+def _w_solve(lu, piv, v, tmp):
+    """v <- W^-1 v on the implicit states (the other rows of W are the identity)."""
+    for r in range(N_IMPLICIT):
+        tmp[r] = v[IMPLICIT[r]]
+    _lu_solve(lu, piv, tmp)
+    for r in range(N_IMPLICIT):
+        v[IMPLICIT[r]] = tmp[r]
+
+
+@njit(cache=True)
+def _ros_step(y, h, f0, valves, P, G, rw, lu, piv, ynew, aux):
+    """One Rosenbrock-W step (ode23s) from ``y`` with f0 = f(y) and the factors of W.
+
+    ``rw`` rows: 0 k1, 1 f1, 2 k2, 3 f2 = f(ynew), 4 k3 / error, 5 scratch.
+    Returns False if the piston left its stop within the step (the step is void).
+    """
+    n = y.shape[0]
+    k1, f1, k2, f2, k3, tmp = rw[0], rw[1], rw[2], rw[3], rw[4], rw[5]
+    for i in range(n):
+        k1[i] = f0[i]
+    _w_solve(lu, piv, k1, tmp)
+    for i in range(n):
+        ynew[i] = y[i] + 0.5 * h * k1[i]
+    rhs(ynew, valves, P, G, f1, aux)
+    for i in range(n):
+        k2[i] = f1[i] - k1[i]
+    _w_solve(lu, piv, k2, tmp)
+    for i in range(n):
+        k2[i] += k1[i]
+        ynew[i] = y[i] + h * k2[i]
+    rhs(ynew, valves, P, G, f2, aux)
+    for i in range(n):
+        k3[i] = f2[i] - ROS_E32 * (k2[i] - f1[i]) - 2.0 * (k1[i] - f0[i])
+    _w_solve(lu, piv, k3, tmp)
+    for i in range(n):
+        k3[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])  # the error estimate
+    return f1[Y_V] == 0.0 and f2[Y_V] == 0.0
+
+
+#: slots of the implicit step's memory vector
+MEM_JAC_OK, MEM_JAC_AGE, MEM_H_LU, MEM_V1 = 0, 1, 2, 3
+N_MEM = 6
+
+
+@njit(cache=True)
+def implicit_memory():
+    """Jacobian, LU factors, pivots and bookkeeping of the linearly implicit step."""
+    return (
+        np.zeros((N_IMPLICIT, N_IMPLICIT)),
+        np.zeros((N_IMPLICIT, N_IMPLICIT)),
+        np.zeros(N_IMPLICIT, dtype=np.int64),
+        np.zeros(N_MEM),
+    )
+
+
+@njit(cache=True)
+def integrate_interval(
+    y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, k1_ready, implicit
+):
     """Integrate ``y`` in place from t0 to t1 with constant valves.
 
     ``h`` is the proposed step [s]; returns (next proposed step, status).
-    ``work`` is a (11, n_state) scratch array whose row 0 already holds f(y) when
+    ``work`` is a (17, n_state) scratch array whose row 0 already holds f(y) when
     ``k1_ready``, ``aux`` the right-hand side's output scratch; ``stats`` counts
-    accepted, rejected steps and right-hand-side calls.
+    accepted, rejected steps, right-hand-side calls (Jacobian columns included),
+    implicit steps and Jacobians. ``implicit`` is the linearly implicit step's memory
+    (:func:`implicit_memory`), carried from interval to interval.
+
+    While the piston rests on an end stop (:func:`held_at_stop`) the step is the
+    Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
+    small one at the stop relaxes through an open port in microseconds (stiff);
+    in motion it is Dormand-Prince 5(4).
     """
+    jac, lu, piv, mem = implicit
     length = G[G_L]
     k1 = work[0]
     ks = work[1:9]
@@ -221,6 +374,60 @@ def integrate_interval(y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, st
         if t + h >= t1 - 1e-12:
             h = t1 - t
             last = True
+        if held_at_stop(y, k1, length):
+            if (
+                mem[MEM_JAC_OK] == 0.0
+                or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
+                or mem[MEM_V1] != valves[0]
+                or mem[MEM_V1 + 1] != valves[1]
+                or mem[MEM_V1 + 2] != valves[2]
+            ):
+                _jacobian(y, k1, valves, P, G, atol_vec, jac, ytmp, ynew, aux)
+                stats[2] += N_IMPLICIT
+                stats[4] += 1
+                mem[MEM_JAC_OK] = 1.0
+                mem[MEM_JAC_AGE] = 0.0
+                mem[MEM_H_LU] = 0.0
+                for j in range(3):
+                    mem[MEM_V1 + j] = valves[j]
+            if not (mem[MEM_H_LU] > 0.0 and 1.0 / LU_H_RATIO <= h / mem[MEM_H_LU] <= LU_H_RATIO):
+                for r in range(N_IMPLICIT):
+                    for c in range(N_IMPLICIT):
+                        lu[r, c] = -h * ROS_D * jac[r, c]
+                    lu[r, r] += 1.0
+                if not _lu_factor(lu, piv):
+                    return h, STATUS_NONFINITE
+                mem[MEM_H_LU] = h
+            rw = work[11:17]
+            if _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
+                stats[2] += 2
+                err = _error_norm(y, ynew, rw[4], rtol, atol_vec)
+                if not (err <= 1.0):
+                    if not math.isfinite(err):
+                        h *= 0.1
+                    else:
+                        h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+                    if mem[MEM_JAC_AGE] > 0.0:
+                        mem[MEM_JAC_OK] = 0.0  # renew a lagged Jacobian before retrying
+                    stats[1] += 1
+                    continue
+                t = t1 if last else t + h
+                for i in range(n):
+                    y[i] = ynew[i]
+                    k1[i] = rw[3][i]
+                stats[0] += 1
+                stats[3] += 1
+                mem[MEM_JAC_AGE] += 1.0
+                for i in CONTROLLED:
+                    if not math.isfinite(y[i]):
+                        return h, STATUS_NONFINITE
+                fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+                if not last:
+                    h *= fac
+                else:
+                    h = max(h_prop, h * fac)
+                continue
+            stats[2] += 2  # the piston left its stop within the step: explicit step instead
         _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
         stats[2] += 6
         err = _error_norm(y, ynew, ks[7], rtol, atol_vec)
@@ -530,13 +737,15 @@ def run_kernel(
     status : int
         layout.STATUS_*.
     stats : ndarray
-        accepted steps, rejected steps, rhs calls.
+        accepted steps, rejected steps, rhs calls (Jacobian columns included),
+        implicit steps (at the end stops), Jacobians.
     """
     n_t = tk.shape[0]
     out = np.full((n_t, N_SIGNALS), np.nan)
     states = np.full((n_t if record_states else 1, N_STATE), np.nan)
-    stats = np.zeros(3, dtype=np.int64)
-    work = np.zeros((11, N_STATE))
+    stats = np.zeros(5, dtype=np.int64)
+    work = np.zeros((17, N_STATE))
+    implicit = implicit_memory()
     aux = np.empty(N_AUX)
     G = G.copy()  # the supply-input slots are written per tick
     gain = np.empty(4)
@@ -547,6 +756,8 @@ def run_kernel(
         ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB]) / gain[3]
     G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
     G[G_PS_SLOPE] = 0.0
+    G[G_PE_GUESS] = 0.0  # the exhaust junction starts without a warm start
+    G[G_PE_SLOPE] = 0.0
     set_derived(P, G)
     atol_vec = atol * state_scale(G)
 
@@ -588,6 +799,9 @@ def run_kernel(
         # sensors at the tick boundary; the derivative goes where the tick's first
         # step takes it from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
         rhs(y, phys, P, G, work[0], aux)
+        if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
+            y[Y_PE] = aux[AUX_P_E]
+            y[Y_TE] = aux[AUX_T_E]
         # pressure sensors (gauge readings with their gain errors), as logged and as
         # the controller sees them
         out[k, 0] = p_amb + gain[0] * (y[Y_PA] - p_amb)
@@ -665,7 +879,20 @@ def run_kernel(
                     t_next = pend_t[j]
             if t_next > tc:
                 h, st = integrate_interval(
-                    y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, k1_ready
+                    y,
+                    tc,
+                    t_next,
+                    h,
+                    phys,
+                    P,
+                    G,
+                    rtol,
+                    atol_vec,
+                    work,
+                    aux,
+                    stats,
+                    k1_ready,
+                    implicit,
                 )
                 k1_ready = False
                 if st != STATUS_OK:
