@@ -15,6 +15,7 @@ import pandas as pd
 from pipeline.atomic import write_csv
 from pipeline.cycles import find_cycles
 from pipeline.errors import EERError, InputError
+from pipeline.ingest.profile import Profile, load_profile
 from pipeline.ingest.reader import read_run, run_files
 from pipeline.ingest.store import write_table
 from pipeline.parallel import map_runs
@@ -39,6 +40,7 @@ RUNS_COLUMNS = (
     "gap_details",
     "date",
     "rig",
+    "profile",
 )
 
 
@@ -76,25 +78,27 @@ def _row(run, n_cycles: int) -> dict:
         "gap_details": "; ".join(map(str, run.gaps)),
         "date": m.date,
         "rig": m.rig,
+        "profile": run.profile,
     }
 
 
-def ingest_file(task: tuple[str, str, bool]) -> IngestResult:
+def ingest_file(task: tuple) -> IngestResult:
     """Read one bench log and write ``<out>/<run_id>.parquet``.
 
     Parameters
     ----------
-    task : (str, str, bool)
-        Input file, output folder, salvage flag.
+    task : (str, str, bool) or (str, str, bool, Profile or None)
+        Input file, output folder, salvage flag and the bench profile, if any.
 
     Returns
     -------
     IngestResult
         The runs.csv row, or the error (``FILE: defect``) - never raises for bad input.
     """
-    path, out_dir, salvage = task
+    path, out_dir, salvage, *rest = task
+    profile = rest[0] if rest else None
     try:
-        run = read_run(path, salvage=salvage)
+        run = read_run(path, salvage=salvage, profile=profile)
         cycles = find_cycles(run.data, stroke=run.meta.stroke_mm * 1e-3)
         write_table(run, Path(out_dir) / f"{run.run_id}.parquet")
         return IngestResult(path, _row(run, len(cycles)))
@@ -123,8 +127,14 @@ def ingest(
     scheduler: str | None = None,
     quiet: bool = False,
     client=None,
+    profile=None,
 ) -> tuple[pd.DataFrame, list[IngestResult]]:
     """Ingest files and folders into ``out_dir``; write ``out_dir/runs.csv``.
+
+    With a bench ``profile`` (a :class:`~pipeline.ingest.profile.Profile` or
+    its file) the folders' TDMS, LVM and CSV logs are read through it; MCAP
+    files are read as always. An invalid profile raises ProfileError before
+    any file is read.
 
     Returns
     -------
@@ -136,7 +146,9 @@ def ingest(
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = run_files(paths)
+    if profile is not None and not isinstance(profile, Profile):
+        profile = load_profile(profile)
+    files = run_files(paths, (".mcap", *profile.suffixes()) if profile else (".mcap", ".csv"))
     # One input per run id: an MCAP and its CSV export share the stem; MCAP wins.
     by_stem: dict[str, Path] = {}
     skipped: list[IngestResult] = []
@@ -150,7 +162,7 @@ def ingest(
     chosen = [f for f in files if by_stem.get(f.stem) == f]
     results = map_runs(
         ingest_file,
-        [(str(f), str(out_dir), salvage) for f in chosen],
+        [(str(f), str(out_dir), salvage, profile) for f in chosen],
         workers=workers,
         scheduler=scheduler,
         description="ingest",

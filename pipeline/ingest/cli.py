@@ -1,4 +1,4 @@
-"""``eer ingest PATH... [--out DIR]``: bench logs to run tables and runs.csv."""
+"""``eer ingest PATH... [--out DIR] [--profile bench.yaml]``: bench logs to run tables and runs.csv."""
 
 from __future__ import annotations
 
@@ -9,11 +9,23 @@ from pipeline.ingest.batch import ingest
 
 def add_arguments(parser) -> None:
     parser.add_argument(
-        "paths", nargs="+", metavar="PATH", help="MCAP or CSV files, or folders of them"
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="MCAP or CSV files (with --profile also TDMS, LVM), or folders of them",
+    )
+    parser.add_argument(
+        "--profile",
+        default=None,
+        metavar="FILE",
+        help="bench profile (YAML) mapping another bench's TDMS/LVM/CSV logs onto the "
+        "run table (docs/ingest.md; `eer profile LOG` writes a first one)",
     )
     parser.add_argument("--out", default="data/runs", help="output folder (default data/runs)")
     parser.add_argument(
-        "--salvage", action="store_true", help="keep what can be read of a truncated MCAP file"
+        "--salvage",
+        action="store_true",
+        help="keep what can be read of a truncated MCAP or TDMS file",
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: the number of cores)"
@@ -33,6 +45,7 @@ def run(args) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         quiet=args.quiet,
+        profile=args.profile,
     )
     failed = 0
     for res in results:

@@ -12,16 +12,22 @@ from pipeline.ingest.store import load_table
 
 #: File endings read as runs.
 RUN_SUFFIXES = (".mcap", ".csv", ".parquet")
+#: File endings that only a bench profile reads.
+PROFILE_SUFFIXES = (".tdms", ".lvm")
 
 
-def read_run(path: str | Path, salvage: bool = False) -> Run:
-    """Read one run: an MCAP file, a CSV export (+ JSON sidecar) or an ingested Parquet.
+def read_run(path: str | Path, salvage: bool = False, profile=None) -> Run:
+    """Read one run: an MCAP file, a CSV export (+ JSON sidecar) or an ingested Parquet;
+    with a bench profile also a TDMS, LVM or CSV log of another bench.
 
     Parameters
     ----------
     path : str or Path
     salvage : bool
-        Keep what can be read of a truncated MCAP file.
+        Keep what can be read of a truncated MCAP or TDMS file.
+    profile : Profile, str or Path, optional
+        Bench profile (``pipeline.ingest.profile``) through which logs other
+        than MCAP and Parquet are read; CSV files are then read through it too.
 
     Returns
     -------
@@ -32,12 +38,24 @@ def read_run(path: str | Path, salvage: bool = False) -> Run:
     suffix = path.suffix.lower()
     if suffix == ".mcap":
         return read_mcap(path, salvage=salvage)
-    if suffix == ".csv":
-        return read_csv(path)
     if suffix == ".parquet":
         return load_table(path)
+    if profile is not None:
+        from pipeline.ingest.profile import Profile, load_profile
+        from pipeline.ingest.profile_reader import read_profiled
+
+        prof = profile if isinstance(profile, Profile) else load_profile(profile)
+        return read_profiled(path, prof, salvage=salvage)
+    if suffix == ".csv":
+        return read_csv(path)
     if not path.exists():
         raise InputError(path, "no such file")
+    if suffix in PROFILE_SUFFIXES:
+        raise InputError(
+            path,
+            f"a {suffix} log of another bench needs a bench profile (--profile bench.yaml; "
+            "`eer profile LOG` writes a first one)",
+        )
     raise InputError(path, f"unknown file type {path.suffix!r} (expected .mcap, .csv or .parquet)")
 
 

@@ -89,6 +89,9 @@ class Run:
     warnings : list of str
         Data-quality notes (sensor at the end of its range, missing optional
         channel, jitter, salvaged truncated file, ...).
+    profile : str
+        Name of the bench profile the log was read through ('' for the bench's
+        own MCAP and CSV files).
     """
 
     data: pd.DataFrame
@@ -96,6 +99,7 @@ class Run:
     source: str
     gaps: list[Gap] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    profile: str = ""
 
     @property
     def run_id(self) -> str:
@@ -145,7 +149,8 @@ def assemble(
     channels : dict
         Channel name (keys of :data:`CHANNEL_COLUMNS`) to ``(times_ns, {column:
         values})`` with values already in SI (absolute [Pa], [m], [N], [kg/s]).
-        A missing optional channel is simply absent.
+        A missing optional channel is simply absent; so is a column a channel
+        does not carry (its column is NaN and not counted as a gap).
     valves : (ndarray of int64, ndarray of bool, shape (n, 3))
         Valve event times [ns] and states (val1, val2, val3).
     source : str
@@ -195,6 +200,9 @@ def assemble(
         present = np.zeros(n, dtype=bool)
         present[uniq] = True
         for col in columns:
+            if col not in values:
+                table[col] = np.full(n, np.nan)
+                continue
             col_values = np.full(n, np.nan)
             col_values[uniq] = np.asarray(values[col], dtype=float)[inside][first]
             table[col] = col_values

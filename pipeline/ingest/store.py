@@ -29,6 +29,7 @@ def write_table(run: Run, path: str | Path) -> Path:
                 "source": run.source,
                 "gaps": [g.__dict__ for g in run.gaps],
                 "warnings": run.warnings,
+                "profile": run.profile,
             }
         ).encode(),
     }
@@ -63,4 +64,5 @@ def load_table(path: str | Path) -> Run:
         source=info.get("source", str(path)),
         gaps=[Gap(**g) for g in info.get("gaps", [])],
         warnings=list(info.get("warnings", [])),
+        profile=str(info.get("profile", "")),
     )

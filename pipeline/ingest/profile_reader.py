@@ -1,0 +1,274 @@
+"""Read another bench's log (TDMS, LVM, CSV) through a bench profile into a :class:`Run`.
+
+Open (``tdms_reader``, ``lvm_reader``, ``profile_csv_reader``), map (the
+profile's group, channels, time base and metadata), convert (voltage scaling
+and units to SI, gauge to absolute), then validate and assemble exactly as the
+MCAP reader does (:func:`pipeline.ingest.run.assemble`): same run table, same
+gaps, same end-of-range flags, plus ``out of range`` for a sensor voltage
+beyond its span.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError, TruncatedFileError
+from pipeline.ingest import profile as pf
+from pipeline.ingest.log_file import LogChannel, LogFile
+from pipeline.ingest.meta import RIG_DEFAULTS, MetaError, parse_meta
+from pipeline.ingest.run import CHANNEL_COLUMNS, VALVES, AssemblyError, Run, assemble
+
+
+def read_log(path: str | Path, profile: pf.Profile) -> LogFile:
+    """Open a log in the format the profile reads it (:meth:`Profile.format_of`)."""
+    fmt = profile.format_of(path)
+    if not Path(path).exists():
+        raise InputError(path, "no such file")
+    if fmt == "tdms":
+        from pipeline.ingest.tdms_reader import read_tdms
+
+        return read_tdms(path)
+    if fmt == "lvm":
+        from pipeline.ingest.lvm_reader import read_lvm
+
+        return read_lvm(path)
+    from pipeline.ingest.profile_csv_reader import read_profile_csv
+
+    o = profile.csv
+    return read_profile_csv(path, o.delimiter, o.decimal, o.encoding, o.skip_rows)
+
+
+def _where(profile: pf.Profile) -> str:
+    return f"profile {Path(profile.path).name or profile.name}"
+
+
+def select_group(log: LogFile, profile: pf.Profile) -> dict[str, LogChannel]:
+    """The channels the profile reads: its ``group``, or the file's only group."""
+    path = log.path
+    if profile.group is None:
+        if len(log.groups) == 1:
+            return next(iter(log.groups.values()))
+        raise InputError(
+            path,
+            f"has {len(log.groups)} groups ({', '.join(map(repr, log.groups))}); "
+            f"name the one to read with group: in {_where(profile)}",
+        )
+    if log.format != "tdms":
+        return next(iter(log.groups.values()))
+    if profile.group not in log.groups:
+        raise InputError(
+            path,
+            f"{_where(profile)} reads group {profile.group!r}, which the file lacks"
+            f"{pf.nearest(profile.group, log.groups)}; groups: {', '.join(map(repr, log.groups))}",
+        )
+    return log.groups[profile.group]
+
+
+def _channel(path, group: dict[str, LogChannel], name: str, what: str, profile) -> LogChannel:
+    if name not in group:
+        raise InputError(
+            path,
+            f"{_where(profile)} maps {what} to channel {name!r}, which the file lacks"
+            f"{pf.nearest(name, group)}",
+        )
+    ch = group[name]
+    if ch.data.dtype == object:
+        raise InputError(path, f"channel {name!r} ({what}) holds text, not numbers")
+    return ch
+
+
+def _seconds(ch: LogChannel) -> np.ndarray:
+    if np.issubdtype(ch.data.dtype, np.datetime64):
+        return (ch.data - ch.data[0]) / np.timedelta64(1, "ns") * 1e-9
+    return np.asarray(ch.data, dtype=float)
+
+
+def _time_base(path, profile, group, used: dict[str, LogChannel]) -> tuple[np.ndarray, str | None]:
+    """Times of the samples [s] and the channel that gave them (None: waveform or rate)."""
+    tspec = profile.time
+    n = len(next(iter(used.values())))
+    if tspec.channel is not None:
+        ch = _channel(path, group, tspec.channel, "time", profile)
+        t = _seconds(ch)
+        bad = np.flatnonzero(~np.isfinite(t))
+        if len(bad):
+            raise InputError(path, f"time channel {ch.name!r}: sample {int(bad[0])} has no time")
+        back = np.flatnonzero(np.diff(t) < 0)
+        if len(back):
+            i = int(back[0])
+            raise InputError(
+                path,
+                f"time channel {ch.name!r}: times go backwards at sample {i + 1} "
+                f"({t[i + 1]:.6f} s after {t[i]:.6f} s)",
+            )
+        return t, ch.name
+    if tspec.rate_hz is not None:
+        return np.arange(n) / tspec.rate_hz, None
+    timing = {name: (ch.t0 or 0.0, ch.dt) for name, ch in used.items()}
+    lacking = [ch.name for name, ch in used.items() if not ch.dt or ch.dt <= 0]
+    if lacking:
+        raise InputError(
+            path,
+            f"time: waveform, but channel(s) {', '.join(map(repr, lacking))} have no "
+            "waveform timing (wf_increment / Delta_X); use time: {channel: ...} or {rate_hz: ...}",
+        )
+    ref_name = next(iter(used))
+    t0, dt = timing[ref_name]
+    differ = [
+        used[s].name
+        for s, (a, b) in timing.items()
+        if abs(b - dt) > 1e-9 * dt or abs(a - t0) > 0.5 * dt
+    ]
+    if differ:
+        raise InputError(
+            path,
+            f"channel(s) {', '.join(map(repr, differ))} have other waveform timing than "
+            f"{used[ref_name].name!r} (wf_start_offset {t0:g} s, wf_increment {dt:g} s)",
+        )
+    return t0 + np.arange(n) * dt, None
+
+
+def _equal_lengths(path, log: LogFile, used: dict[str, LogChannel], salvage: bool, warnings):
+    """All mapped channels must be equally long; a salvaged truncated file is cut to the shortest."""
+    lengths = {ch.name: len(ch) for ch in used.values()}
+    if len(set(lengths.values())) <= 1:
+        return used
+    if log.truncation and salvage:
+        n = min(lengths.values())
+        warnings.append(
+            f"salvaged: channels cut to the {n} sample(s) all of them hold "
+            f"(the longest had {max(lengths.values())})"
+        )
+        return {
+            s: LogChannel(c.name, c.data[:n], c.unit, c.t0, c.dt, c.start) for s, c in used.items()
+        }
+    longest = max(lengths.values())
+    short = ", ".join(f"{k!r} {v}" for k, v in lengths.items() if v != longest)
+    raise InputError(
+        path,
+        f"channels of unequal length: {short} sample(s), the others {longest}",
+    )
+
+
+def run_meta(path, profile: pf.Profile, log: LogFile) -> tuple[dict, dict]:
+    """The ``eer.run`` and ``eer.rig`` strings of one log, later sources winning.
+
+    Sources: the profile's ``meta:``; the log's start time as ``date``; TDMS
+    root properties named like a key; the fields of ``run_id_pattern`` in the
+    file's stem. ``run_id`` is the stem.
+    """
+    stem = Path(path).stem
+    merged: dict = dict(profile.meta)
+    if log.start:
+        merged["date"] = log.start
+    if log.format == "tdms":
+        merged.update({k: v for k, v in log.properties.items() if k in pf.META_KEYS})
+    if profile.run_id_pattern:
+        m = pf.compile_pattern(profile.run_id_pattern).fullmatch(stem)
+        if m is None:
+            raise InputError(
+                path,
+                f"file name {stem!r} does not match run_id_pattern "
+                f"{profile.run_id_pattern!r} of {_where(profile)}",
+            )
+        merged.update(m.groupdict())
+    run = {k: v for k, v in merged.items() if k not in RIG_DEFAULTS}
+    run["run_id"] = stem
+    rig = {k: v for k, v in merged.items() if k in RIG_DEFAULTS}
+    return run, rig
+
+
+def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) -> Run:
+    """Read one log through ``profile`` into a :class:`Run` (SI, absolute pressures).
+
+    Parameters
+    ----------
+    path : str or Path
+        A TDMS, LVM or CSV log.
+    profile : Profile
+    salvage : bool
+        Accept a TDMS file a crashed logger left truncated: keep the samples
+        every mapped channel holds (the run's warnings say how many).
+
+    Raises
+    ------
+    InputError
+        The log breaks the profile or the bench contract (``FILE: defect``).
+    TruncatedFileError
+        The file ends early and ``salvage`` is False.
+    """
+    path = Path(path)
+    log = read_log(path, profile)
+    warnings = list(log.warnings)
+    if log.truncation:
+        what = f"truncated TDMS (a crashed logger?): npTDMS: {log.truncation}"
+        if not salvage:
+            raise TruncatedFileError(path, what + "; use --salvage to keep what was read")
+        warnings.append("salvaged " + what)
+    group = select_group(log, profile)
+    mapped = profile.mapped()
+    used = {s: _channel(path, group, sig.channel, s, profile) for s, sig in mapped.items()}
+    if profile.time.channel is not None:
+        used["time"] = _channel(path, group, profile.time.channel, "time", profile)
+    used = _equal_lengths(path, log, used, salvage, warnings)
+    time_ch = used.pop("time", None)
+    if time_ch is not None:
+        group = {**group, time_ch.name: time_ch}
+    n = len(next(iter(used.values())))
+    if n < 2:
+        raise InputError(path, f"has {n} sample(s); a run needs at least 2")
+    t, _ = _time_base(path, profile, group, used)
+    try:
+        run, rig = run_meta(path, profile, log)
+        meta, meta_warnings = parse_meta(run, rig)
+    except MetaError as exc:
+        raise InputError(path, f"{exc} (from {_where(profile)}, the file and its name)") from None
+    warnings.extend(meta_warnings)
+    values = {}
+    for s, sig in mapped.items():
+        raw = np.asarray(used[s].data, dtype=float)
+        if pf.KIND[s] == "valve":
+            values[s] = raw
+            continue
+        if sig.volts is not None:
+            out = pf.volts_outside(sig, raw)
+            if out.any():
+                i = int(np.flatnonzero(out)[0])
+                warnings.append(
+                    f"{s}: sensor voltage out of range (outside {sig.volts[0]:g} to "
+                    f"{sig.volts[1]:g} V by more than {pf.VOLTS_TOLERANCE:.0%} of the span) "
+                    f"for {int(out.sum())} sample(s), first at {t[i] - t[0]:.3f} s"
+                )
+        scale, offset = pf.linear(sig, meta.ambient_pressure_pa)
+        values[s] = raw * scale + offset
+    t_ns = np.rint(t * 1e9).astype(np.int64)
+    channels = {}
+    for name, cols in CHANNEL_COLUMNS.items():
+        present = {c: values[c] for c in cols if c in values}
+        if present:
+            channels[name] = (t_ns, present)
+    for s in pf.OPTIONAL_SIGNALS:
+        if s not in mapped:
+            warnings.append(f"{s} is not mapped by {_where(profile)}; its column is NaN")
+    states = np.column_stack([_valve(path, values[v], mapped[v], used[v].name) for v in VALVES])
+    change = np.concatenate(([True], (np.diff(states, axis=0) != 0).any(axis=1)))
+    try:
+        out = assemble(meta, t_ns, channels, (t_ns[change], states[change]), str(path), warnings)
+    except AssemblyError as exc:
+        raise InputError(path, str(exc)) from None
+    out.profile = profile.name
+    return out
+
+
+def _valve(path, raw: np.ndarray, sig: pf.Signal, name: str) -> np.ndarray:
+    """Energised where the channel is above the threshold; a missing value keeps the last state."""
+    if np.isnan(raw).all():
+        raise InputError(path, f"valve channel {name!r} has no values")
+    threshold = pf.VALVE_THRESHOLD if sig.threshold is None else sig.threshold
+    state = np.where(np.isnan(raw), np.nan, raw > threshold)
+    filled = np.flatnonzero(~np.isnan(state))
+    idx = np.maximum.accumulate(np.where(~np.isnan(state), np.arange(len(state)), 0))
+    idx[: filled[0]] = filled[0]
+    return state[idx].astype(bool)
