@@ -17,6 +17,10 @@ from pipeline.errors import EERError
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "ingest": ("pipeline.ingest.cli", "read bench logs (MCAP, CSV) into run tables and runs.csv"),
+    "profile": (
+        "pipeline.ingest.profile_cli",
+        "list a TDMS/LVM/CSV log's channels and write a bench profile skeleton",
+    ),
     "energy": ("pipeline.energy.cli", "recovered energy and efficiency per cycle and run"),
     "simulate": ("pipeline.model.cli", "simulate the EER rig for an operating point"),
     "fit": ("pipeline.calibrate.cli", "calibrate the model on a campaign (lmfit)"),

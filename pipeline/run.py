@@ -57,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="params.yaml of the fit and validation (default ./params.yaml if present)",
     )
     parser.add_argument(
+        "--profile",
+        default=None,
+        metavar="FILE",
+        help="bench profile for TDMS/LVM/CSV logs of another bench (docs/ingest.md)",
+    )
+    parser.add_argument(
         "--workers",
         type=int,
         default=None,
@@ -146,8 +152,12 @@ def _layout(args) -> rs.Layout:
     config = args.config
     if config is None:
         config = "params.yaml" if Path("params.yaml").exists() else None
+    profile = getattr(args, "profile", None)
     return rs.Layout(
-        raw=Path(args.raw), root=Path(args.out), config=Path(config) if config else None
+        raw=Path(args.raw),
+        root=Path(args.out),
+        config=Path(config) if config else None,
+        profile=Path(profile) if profile else None,
     )
 
 
@@ -190,6 +200,7 @@ def run_pipeline(
             raw=lay.raw.resolve(),
             root=lay.root.resolve(),
             config=lay.config.resolve() if lay.config else None,
+            profile=lay.profile.resolve() if lay.profile else None,
         )
     if lay.raw.exists() and "ingest" in steps and not lay.raw.is_dir() and not lay.raw.is_file():
         raise EERError(f"{lay.raw}: not a file or folder")

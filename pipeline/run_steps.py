@@ -44,11 +44,15 @@ class Layout:
         Output root: ``root/data/...`` and ``root/reports/``.
     config : Path or None
         The ``params.yaml`` the fit and validation read (None: packaged defaults).
+    profile : Path or None
+        Bench profile through which ingest reads another bench's TDMS, LVM or
+        CSV logs (None: the bench's own MCAP files and CSV exports).
     """
 
     raw: Path = Path("raw_data")
     root: Path = Path(".")
     config: Path | None = Path("params.yaml")
+    profile: Path | None = None
 
     @property
     def data(self) -> Path:
@@ -99,7 +103,8 @@ def step_argv(step: str, lay: Layout) -> list[str]:
     """The ``eer`` arguments of ``step`` for layout ``lay`` (what dvc.yaml runs)."""
     cfg = ["--config", str(lay.config)] if lay.config is not None else []
     if step == "ingest":
-        return ["ingest", str(lay.raw), "--out", str(lay.runs)]
+        prof = ["--profile", str(lay.profile)] if lay.profile is not None else []
+        return ["ingest", str(lay.raw), "--out", str(lay.runs), *prof]
     if step == "energy":
         return ["energy", "--runs", str(lay.runs), "--out", str(lay.energy)]
     if step == "fit":
@@ -137,7 +142,7 @@ def step_argv(step: str, lay: Layout) -> list[str]:
 def step_inputs(step: str, lay: Layout) -> list[Path]:
     """Files and folders ``step`` reads (its DVC ``deps`` besides ``pipeline/``)."""
     return {
-        "ingest": [lay.raw],
+        "ingest": [lay.raw, *([lay.profile] if lay.profile is not None else [])],
         "energy": [lay.runs],
         "fit": [lay.runs],
         "validate": [lay.runs, lay.params],

@@ -155,6 +155,7 @@ def write_tdms(path: Path, run, *, segment=2000, time_channel=False, waveform=Tr
     root = RootObject(
         {
             "ambient_pressure_pa": str(run.meta.ambient_pressure_pa),
+            "date": run.meta.date,
             "author": "nilab logger",
         }
     )

@@ -60,6 +60,8 @@ class LogFile:
     truncation : str or None
         Why the file ends early (a crashed logger), None for a complete file.
     warnings : list of str
+    dialect : dict of str to str
+        CSV only: the ``delimiter``, ``decimal`` and ``encoding`` it was read with.
     """
 
     path: str
@@ -69,3 +71,4 @@ class LogFile:
     start: str | None = None
     truncation: str | None = None
     warnings: list[str] = field(default_factory=list)
+    dialect: dict[str, str] = field(default_factory=dict)

@@ -376,6 +376,9 @@ def load_profile(path: str | Path) -> Profile:
         raise ProfileError(path, "bench profile is not a YAML mapping of keys")
     if "path" in doc:
         raise ProfileError(path, "unknown key 'path'")
+    for key in ("meta", "csv"):  # a section with every line commented out
+        if key in doc and doc[key] is None:
+            del doc[key]
     try:
         return Profile.model_validate({**doc, "path": str(path)})
     except ValidationError as exc:

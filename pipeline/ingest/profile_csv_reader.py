@@ -91,7 +91,8 @@ def read_profile_csv(
     for raw_name, name in zip(frame.columns, names, strict=True):
         values = _numbers(path, frame[raw_name], name, decimal, skip_rows)
         group[name] = LogChannel(name, values, unit=header_unit(name))
-    return LogFile(path=str(path), format="csv", groups={"": group})
+    dialect = {"delimiter": delimiter, "decimal": decimal, "encoding": encoding}
+    return LogFile(path=str(path), format="csv", groups={"": group}, dialect=dialect)
 
 
 def _numbers(path: Path, column: pd.Series, name: str, decimal: str, skip_rows: int) -> np.ndarray:

@@ -34,14 +34,24 @@ class _Collect(logging.Handler):
 
 @contextlib.contextmanager
 def _npTDMS_warnings():
-    """Collect npTDMS's warnings (and keep them off the console)."""
+    """Collect npTDMS's warnings and keep them off the console.
+
+    npTDMS's module loggers (``nptdms.reader`` ...) print through one console
+    handler of its own (``nptdms.log.log_manager``); it is silenced meanwhile
+    and the messages are caught on the parent ``nptdms`` logger.
+    """
+    from nptdms.log import log_manager
+
     log = logging.getLogger(_NPTDMS_LOGGER)
     handler, propagate = _Collect(), log.propagate
+    console, level = log_manager.console_handler, log_manager.console_handler.level
     log.addHandler(handler)
     log.propagate = False
+    console.setLevel(logging.CRITICAL + 1)
     try:
         yield handler.messages
     finally:
+        console.setLevel(level)
         log.removeHandler(handler)
         log.propagate = propagate
 
