@@ -6,7 +6,14 @@ same process, of the straightforward reader (``mcap``'s
 assembly onto the time base), the ratio (target >= 3x), and the peak memory
 of reading the longest run against the size of its decoded table (target < 20x).
 
-Run: ``.venv/bin/python benchmarks/ingest.py [--repeat N]``
+TDMS through a bench profile (issue 16): the 36 runs converted into TDMS files
+as an NI logger writes them (sensor voltages, 16-bit quantisation;
+``tests/bench_logs.py``), read with ``pipeline.read_run(..., profile=...)`` and,
+in the same process, with a naive reader (npTDMS, then one Python conversion
+per sample and channel, the same assembly): samples/s of both, the ratio
+(target >= 2x) and the peak memory against the decoded table (target < 20x).
+
+Run: ``.venv/bin/python benchmarks/ingest.py [--repeat N] [--only mcap|tdms]``
 """
 
 from __future__ import annotations
@@ -26,7 +33,8 @@ from pipeline.ingest import units
 from pipeline.ingest.meta import parse_meta
 from pipeline.ingest.run import assemble
 
-RAW = Path(__file__).resolve().parents[1] / "raw_data"
+ROOT = Path(__file__).resolve().parents[1]
+RAW = ROOT / "raw_data"
 
 
 class _JsonDecoder(DecoderFactory):
@@ -93,10 +101,105 @@ def count_messages(path: Path) -> int:
         return make_reader(fh).get_summary().statistics.message_count
 
 
+def naive_tdms_read(path: Path, profile):
+    """The naive profile reader: npTDMS, then a Python loop over every sample of every channel."""
+    from nptdms import TdmsFile
+
+    from pipeline.ingest import profile as pf
+    from pipeline.ingest.profile_reader import run_meta
+    from pipeline.ingest.log_file import LogFile
+    from pipeline.ingest.run import CHANNEL_COLUMNS, VALVES
+
+    tdms = TdmsFile.read(path)
+    group = tdms[profile.group]
+    props = {k: str(v) for k, v in tdms.properties.items()}
+    meta, _ = parse_meta(*run_meta(path, profile, LogFile(str(path), "tdms", {}, props)))
+    values, n, dt = {}, None, None
+    for s, sig in profile.mapped().items():
+        ch = group[sig.channel]
+        dt = ch.properties["wf_increment"]
+        if pf.KIND[s] == "valve":
+            thr = sig.threshold if sig.threshold is not None else pf.VALVE_THRESHOLD
+            values[s] = np.array([float(v) > thr for v in ch[:]])
+        else:
+            a, b = pf.linear(sig, meta.ambient_pressure_pa)
+            values[s] = np.array([a * float(v) + b for v in ch[:]])
+        n = len(values[s])
+    t_ns = np.rint(np.arange(n) * dt * 1e9).astype(np.int64)
+    channels = {
+        name: (t_ns, {c: values[c] for c in cols if c in values})
+        for name, cols in CHANNEL_COLUMNS.items()
+        if any(c in values for c in cols)
+    }
+    states = np.column_stack([values[v] for v in VALVES])
+    change = np.concatenate(([True], (np.diff(states, axis=0) != 0).any(axis=1)))
+    return assemble(meta, t_ns, channels, (t_ns[change], states[change]), str(path))
+
+
+def bench_tdms(repeat: int) -> None:
+    """TDMS through a profile against the naive per-sample reader, same process."""
+    import sys
+    import tempfile
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from bench_logs import profile_doc, write_profile, write_tdms
+
+    from pipeline.ingest.profile import load_profile
+
+    files = sorted(RAW.glob("*.mcap"))
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        runs = [read_run(f) for f in files]
+        tdms = [write_tdms(tmp / f"{r.run_id}.tdms", r) for r in runs]
+        doc = profile_doc("tdms", runs[0], group="Bench")
+        doc["meta"]["notes"] = ""
+        profile = load_profile(write_profile(tmp / "bench.yaml", doc))
+        n_samples = sum(len(r.data) for r in runs)
+        read = lambda f: read_run(f, profile=profile)  # noqa: E731
+        naive = lambda f: naive_tdms_read(f, profile)  # noqa: E731
+        a, b = read(tdms[0]).data, naive(tdms[0]).data
+        assert all(
+            np.allclose(a[c].to_numpy(float), b[c].to_numpy(float), equal_nan=True, atol=1e-9)
+            for c in a.columns
+        )
+        best = {"profile": np.inf, "naive": np.inf}
+        for _ in range(repeat):
+            for name, fn in (("profile", read), ("naive", naive)):
+                t0 = time.perf_counter()
+                for f in tdms:
+                    fn(f)
+                best[name] = min(best[name], time.perf_counter() - t0)
+        rate = {k: n_samples / v for k, v in best.items()}
+        print(f"TDMS campaign   : {len(tdms)} runs, {n_samples} samples x 11 channels")
+        print(f"profile reader  : {best['profile']:.3f} s  {rate['profile']:,.0f} samples/s")
+        print(f"naive reader    : {best['naive']:.3f} s  {rate['naive']:,.0f} samples/s")
+        print(f"speed-up        : {rate['profile'] / rate['naive']:.2f}x (target >= 2x)")
+        longest = max(tdms, key=lambda f: f.stat().st_size)
+        table = read(longest).data
+        size = int(table.memory_usage(deep=True).sum())
+        tracemalloc.start()
+        read(longest)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        print(
+            f"longest TDMS    : {longest.name}, table {size / 1e6:.2f} MB, "
+            f"peak while reading {peak / 1e6:.2f} MB = {peak / size:.1f}x the table (target < 20x)"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", choices=("mcap", "tdms"), default=None)
     args = ap.parse_args()
+    if args.only != "tdms":
+        bench_mcap(args.repeat)
+    if args.only != "mcap":
+        bench_tdms(args.repeat)
+
+
+def bench_mcap(repeat: int) -> None:
+    """The MCAP reader against the json.loads-per-message reader, same process."""
     files = sorted(RAW.glob("*.mcap"))
     n_msgs = sum(count_messages(f) for f in files)
     # correctness first: both readers give the same table
@@ -106,7 +209,7 @@ def main() -> None:
         for c in a.columns
     )
     best = {"pipeline": np.inf, "baseline": np.inf}
-    for _ in range(args.repeat):  # interleaved, best of N: the machine is shared and noisy
+    for _ in range(repeat):  # interleaved, best of N: the machine is shared and noisy
         for name, fn in (("pipeline", read_run), ("baseline", baseline_read)):
             t0 = time.perf_counter()
             for f in files:
