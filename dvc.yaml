@@ -3,6 +3,9 @@
 # that they agree). `eer` must be on PATH: `make run` / `.venv/bin/activate`.
 # Every stage depends on the whole `pipeline/` package; the parameters of a stage are
 # its section of params.yaml. A fresh clone needs no remote: `dvc repro` runs it all.
+# Logs of another bench (TDMS, LVM, CSV) are read through a bench profile
+# (docs/ingest.md): add `--profile bench.yaml` to the ingest cmd and `bench.yaml` to its
+# deps, so that a changed profile re-runs ingest (`eer run --profile` does the same).
 stages:
   ingest:
     cmd: eer ingest raw_data --out data/runs

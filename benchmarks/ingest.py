@@ -106,8 +106,8 @@ def naive_tdms_read(path: Path, profile):
     from nptdms import TdmsFile
 
     from pipeline.ingest import profile as pf
-    from pipeline.ingest.profile_reader import run_meta
     from pipeline.ingest.log_file import LogFile
+    from pipeline.ingest.profile_reader import run_meta
     from pipeline.ingest.run import CHANNEL_COLUMNS, VALVES
 
     tdms = TdmsFile.read(path)
