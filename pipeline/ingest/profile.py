@@ -43,9 +43,12 @@ KIND = {
 }
 #: Mass-flow units [kg/s] (need no reference state).
 MASS_FLOW_UNITS = {"kg/s": 1.0, "g/s": 1.0e-3}
+#: Pressure units of a profile [Pa]: the bench's, and psi (lbf/in^2, NIST SP 811),
+#: which bench profiles allow and the bench's own MCAP contract does not.
+PRESSURE_UNITS = {**units.PRESSURE_UNITS, "psi": 6894.757293168361}
 #: Units a signal of each kind accepts.
 UNITS = {
-    "pressure": tuple(units.PRESSURE_UNITS),
+    "pressure": tuple(PRESSURE_UNITS),
     "length": tuple(units.LENGTH_UNITS),
     "force": tuple(units.FORCE_UNITS),
     "flow": tuple(units.FLOW_UNITS) + tuple(MASS_FLOW_UNITS),
@@ -408,8 +411,8 @@ def linear(sig: Signal, p_amb: float) -> tuple[float, float]:
     else:
         a, b = 1.0, 0.0
     unit = sig.unit
-    if unit in units.PRESSURE_UNITS:
-        s, off = units.pressure_to_pa_abs(unit, sig.reference, p_amb)
+    if unit in PRESSURE_UNITS:
+        s, off = PRESSURE_UNITS[unit], (p_amb if sig.reference == "gauge" else 0.0)
     elif unit in units.LENGTH_UNITS:
         s, off = units.length_to_m(unit), 0.0
     elif unit in units.FORCE_UNITS:

@@ -20,7 +20,14 @@ import numpy as np
 
 from pipeline.ingest import units
 from pipeline.ingest.log_file import LogChannel, LogFile
-from pipeline.ingest.profile import FORMATS, KIND, META_KEYS, REQUIRED_SIGNALS, SIGNALS
+from pipeline.ingest.profile import (
+    FORMATS,
+    KIND,
+    META_KEYS,
+    PRESSURE_UNITS,
+    REQUIRED_SIGNALS,
+    SIGNALS,
+)
 
 #: Usual names of each signal (lower case, without units).
 ALIASES = {
@@ -106,7 +113,7 @@ def _kind_of_unit(unit: str) -> str | None:
     if u.lower() in _VOLT_UNITS:
         return "volt"
     for kind, table in (
-        ("pressure", units.PRESSURE_UNITS),
+        ("pressure", PRESSURE_UNITS),
         ("length", units.LENGTH_UNITS),
         ("force", units.FORCE_UNITS),
         ("flow", units.FLOW_UNITS),

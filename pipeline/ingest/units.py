@@ -9,14 +9,7 @@ from __future__ import annotations
 from pipeline.constants import RHO_ANR
 
 #: Pressure units to [Pa].
-PRESSURE_UNITS = {
-    "Pa": 1.0,
-    "kPa": 1.0e3,
-    "MPa": 1.0e6,
-    "bar": 1.0e5,
-    "mbar": 1.0e2,
-    "psi": 6894.757293168361,  # lbf/in^2 (NIST SP 811)
-}
+PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1.0e3, "MPa": 1.0e6, "bar": 1.0e5, "mbar": 1.0e2}
 #: Length units to [m].
 LENGTH_UNITS = {"m": 1.0, "mm": 1.0e-3, "um": 1.0e-6, "µm": 1.0e-6, "cm": 1.0e-2}
 #: Force units to [N].
