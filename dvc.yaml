@@ -4,8 +4,8 @@
 # Every stage depends on the whole `pipeline/` package; the parameters of a stage are
 # its section of params.yaml. A fresh clone needs no remote: `dvc repro` runs it all.
 # Logs of another bench (TDMS, LVM, CSV) are read through a bench profile
-# (docs/ingest.md): add `--profile bench.yaml` to the ingest cmd and `bench.yaml` to its
-# deps, so that a changed profile re-runs ingest (`eer run --profile` does the same).
+# (docs/ingest.md): raw_data/bench.yaml, when present, is the profile of raw_data's logs,
+# and as part of the raw_data dependency a changed profile re-runs ingest.
 stages:
   ingest:
     cmd: eer ingest raw_data --out data/runs

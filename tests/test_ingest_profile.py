@@ -79,7 +79,9 @@ def logs(tmp_path_factory, mcap_runs):
                 doc["meta"]["ambient_pressure_pa"] = ref.meta.ambient_pressure_pa
         doc["meta"]["notes"] = ""
         doc = {k: v for k, v in doc.items() if v is not None}
-        out[fmt] = (folder, write_profile(base / f"{fmt}.yaml", doc))
+        # the LVM folder carries its profile as bench.yaml (read without --profile)
+        where = folder / "bench.yaml" if fmt == "lvm" else base / f"{fmt}.yaml"
+        out[fmt] = (folder, write_profile(where, doc))
     return out
 
 
@@ -99,7 +101,9 @@ def compare(got: pd.DataFrame, want: pd.DataFrame) -> dict[str, float]:
 @pytest.mark.parametrize("fmt", ["tdms", "lvm", "csv"])
 def test_profile_logs_give_the_mcap_run_tables(fmt, logs, mcap_runs, tmp_path):
     folder, prof = logs[fmt]
-    runs, results = ingest([folder], tmp_path / "runs", profile=prof, workers=1, quiet=True)
+    runs, results = ingest(
+        [folder], tmp_path / "runs", profile=None if fmt == "lvm" else prof, workers=1, quiet=True
+    )
     assert all(r.ok for r in results), [r.error for r in results]
     mcap_csv, _ = ingest(
         [RAW / f"{r}.mcap" for r in RUNS], tmp_path / "mcap", workers=1, quiet=True

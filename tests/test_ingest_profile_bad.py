@@ -245,3 +245,11 @@ def test_eer_run_passes_the_profile_and_reingests_when_it_changes(tmp_path, good
     prof.write_text(yaml.safe_dump({**good_doc, "name": "renamed"}), "utf-8")
     assert rs.fingerprint("ingest", lay, "code")["inputs"] != before["inputs"]
     assert "--profile" not in rs.step_argv("ingest", rs.Layout())
+    # a raw folder's own bench.yaml: part of the raw folder, an input of ingest (DVC: raw_data)
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    lay = rs.Layout(raw=raw, root=tmp_path, config=None)
+    write_profile(raw / "bench.yaml", good_doc)
+    before = rs.fingerprint("ingest", lay, "code")
+    write_profile(raw / "bench.yaml", {**good_doc, "name": "renamed"})
+    assert rs.fingerprint("ingest", lay, "code")["inputs"] != before["inputs"]

@@ -20,6 +20,8 @@ from pipeline.ingest.reader import read_run, run_files
 from pipeline.ingest.store import write_table
 from pipeline.parallel import map_runs
 
+#: A folder's own bench profile (read when no --profile is given).
+FOLDER_PROFILE = "bench.yaml"
 #: Columns of runs.csv (issue 2), then the ones we add.
 RUNS_COLUMNS = (
     "run_id",
@@ -110,6 +112,33 @@ def ingest_file(task: tuple) -> IngestResult:
         return IngestResult(path, error=f"{path}: unexpected {type(exc).__name__}: {exc}")
 
 
+def profiled_files(paths, profile=None) -> dict[Path, Profile | None]:
+    """The run files of ``paths`` and the bench profile each is read through.
+
+    ``profile`` (a Profile or its file) applies to every input; without it a
+    folder holding a ``bench.yaml`` (:data:`FOLDER_PROFILE`) is read through that
+    profile: the profile lives with the logs it describes, and is a dependency of
+    whatever depends on the folder (DVC's ``raw_data``). A folder is searched for
+    MCAP files and the profile's log endings (without a profile: MCAP and CSV).
+
+    Raises
+    ------
+    ProfileError
+        A profile that breaks the schema (before any file is read).
+    """
+    if profile is not None and not isinstance(profile, Profile):
+        profile = load_profile(profile)
+    out: dict[Path, Profile | None] = {}
+    for p in map(Path, paths):
+        prof = profile
+        if prof is None and p.is_dir() and (p / FOLDER_PROFILE).is_file():
+            prof = load_profile(p / FOLDER_PROFILE)
+        suffixes = (".mcap", *prof.suffixes()) if prof else (".mcap", ".csv")
+        for f in run_files([p], suffixes):
+            out.setdefault(f, prof)
+    return out
+
+
 def _failed_row(res: IngestResult) -> dict:
     row = dict.fromkeys(RUNS_COLUMNS, "")
     row.update(run_id=Path(res.path).stem, source=res.path, status="failed", error=res.error)
@@ -132,9 +161,10 @@ def ingest(
     """Ingest files and folders into ``out_dir``; write ``out_dir/runs.csv``.
 
     With a bench ``profile`` (a :class:`~pipeline.ingest.profile.Profile` or
-    its file) the folders' TDMS, LVM and CSV logs are read through it; MCAP
-    files are read as always. An invalid profile raises ProfileError before
-    any file is read.
+    its file) the folders' TDMS, LVM and CSV logs are read through it; without
+    one, a folder's own ``bench.yaml`` is its profile (:func:`profiled_files`).
+    MCAP files are read as always. An invalid profile raises ProfileError
+    before any file is read.
 
     Returns
     -------
@@ -146,9 +176,8 @@ def ingest(
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if profile is not None and not isinstance(profile, Profile):
-        profile = load_profile(profile)
-    files = run_files(paths, (".mcap", *profile.suffixes()) if profile else (".mcap", ".csv"))
+    inputs = profiled_files(paths, profile)
+    files = list(inputs)
     # One input per run id: an MCAP and its CSV export share the stem; MCAP wins.
     by_stem: dict[str, Path] = {}
     skipped: list[IngestResult] = []
@@ -162,7 +191,7 @@ def ingest(
     chosen = [f for f in files if by_stem.get(f.stem) == f]
     results = map_runs(
         ingest_file,
-        [(str(f), str(out_dir), salvage, profile) for f in chosen],
+        [(str(f), str(out_dir), salvage, inputs[f]) for f in chosen],
         workers=workers,
         scheduler=scheduler,
         description="ingest",
