@@ -133,12 +133,18 @@ def write_profile(path: Path, doc: dict) -> Path:
     return path
 
 
-def write_tdms(path: Path, run, *, segment=2000, time_channel=False, waveform=True) -> Path:
-    """``run`` as a TDMS file of two groups (``Bench``: the sensors, ``Environment``)."""
+def write_tdms(
+    path: Path, run, *, segment=2000, time_channel=False, waveform=True, oversample=1
+) -> Path:
+    """``run`` as a TDMS file of two groups (``Bench``: the sensors, ``Environment``).
+
+    ``oversample`` k logs every sample k times at k kHz (``wf_increment`` 1/k ms).
+    """
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-    sig = logged_signals(run)
-    n = len(run.data)
+    sig = {k: np.repeat(v, oversample) for k, v in logged_signals(run).items()}
+    n = len(run.data) * oversample
+    segment *= oversample
     units = {
         "p_a": "V",
         "p_b": "V",
@@ -166,7 +172,7 @@ def write_tdms(path: Path, run, *, segment=2000, time_channel=False, waveform=Tr
             for s, name in TDMS_NAMES.items():
                 props = {"unit_string": units[s]}
                 if waveform:
-                    props.update(wf_increment=0.001, wf_start_offset=0.0, wf_samples=n)
+                    props.update(wf_increment=0.001 / oversample, wf_start_offset=0.0, wf_samples=n)
                 objs.append(ChannelObject("Bench", name, sig[s][sl], properties=props))
             if time_channel:
                 objs.append(

@@ -155,6 +155,17 @@ def test_tdms_time_channel_and_fixed_rate(tmp_path, mcap_runs):
         read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
 
 
+def test_a_10_khz_log_is_put_on_the_1_khz_clock(tmp_path, mcap_runs):
+    """Each sample logged 10 times at 10 kHz: the 1 ms tick means give the 1 kHz table back."""
+    run = mcap_runs[RUNS[0]]
+    f = write_tdms(tmp_path / f"{RUNS[0]}.tdms", run, oversample=10)
+    doc = profile_doc("tdms", run, group="Bench")
+    doc["meta"]["notes"] = ""
+    got = read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
+    compare(got.data, run.data)
+    assert got.gaps == [] and got.warnings == []
+
+
 def test_metadata_sources_later_wins(tmp_path, mcap_runs):
     run = mcap_runs[RUNS[0]]
     f = write_tdms(tmp_path / f"{RUNS[0]}.tdms", run)

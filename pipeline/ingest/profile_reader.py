@@ -20,6 +20,9 @@ from pipeline.ingest.log_file import LogChannel, LogFile
 from pipeline.ingest.meta import RIG_DEFAULTS, MetaError, parse_meta
 from pipeline.ingest.run import CHANNEL_COLUMNS, VALVES, AssemblyError, Run, assemble
 
+#: The run table's clock: the 1 kHz of the bench's logger [s].
+CLOCK_S = 1e-3
+
 
 def read_log(path: str | Path, profile: pf.Profile) -> LogFile:
     """Open a log in the format the profile reads it (:meth:`Profile.format_of`)."""
@@ -243,6 +246,8 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
                 )
         scale, offset = pf.linear(sig, meta.ambient_pressure_pa)
         values[s] = raw * scale + offset
+    states = np.column_stack([_valve(path, values.pop(v), mapped[v], used[v].name) for v in VALVES])
+    t, values, states = to_clock(t, values, states)
     t_ns = np.rint(t * 1e9).astype(np.int64)
     channels = {}
     for name, cols in CHANNEL_COLUMNS.items():
@@ -252,7 +257,6 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
     for s in pf.OPTIONAL_SIGNALS:
         if s not in mapped:
             warnings.append(f"{s} is not mapped by {_where(profile)}; its column is NaN")
-    states = np.column_stack([_valve(path, values[v], mapped[v], used[v].name) for v in VALVES])
     change = np.concatenate(([True], (np.diff(states, axis=0) != 0).any(axis=1)))
     try:
         out = assemble(meta, t_ns, channels, (t_ns[change], states[change]), str(path), warnings)
@@ -260,6 +264,48 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
         raise InputError(path, str(exc)) from None
     out.profile = profile.name
     return out
+
+
+def to_clock(
+    t: np.ndarray, values: dict[str, np.ndarray], states: np.ndarray
+) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """Put a log sampled faster than the 1 kHz clock on that clock.
+
+    A log whose sample interval is below 0.75 of :data:`CLOCK_S` is binned into
+    ticks of 1 ms from its first sample: a sensor's value at a tick is the mean
+    of its samples in ``[t, t + 1 ms)`` (NaN ones left out), a valve's state is
+    its state at the tick's first sample. A tick without samples is missing (a
+    gap). Slower logs are returned unchanged (their own clock, as for MCAP).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s], non-decreasing.
+    values : dict of str to ndarray
+        Sensor columns (SI).
+    states : ndarray of bool, shape (n, 3)
+        Valve states per sample.
+
+    Returns
+    -------
+    t, values, states
+        On the 1 kHz clock (times [s] of the ticks that hold samples).
+    """
+    steps = np.diff(t)
+    positive = steps[steps > 0]
+    if not len(positive) or float(np.median(positive)) >= 0.75 * CLOCK_S:
+        return t, values, states
+    tick = np.floor((t - t[0]) / CLOCK_S + 1e-6).astype(np.int64)
+    ticks, first = np.unique(tick, return_index=True)
+    n = int(ticks[-1]) + 1
+    out = {}
+    for col, v in values.items():
+        ok = ~np.isnan(v)
+        total = np.bincount(tick[ok], weights=v[ok], minlength=n)
+        count = np.bincount(tick[ok], minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[col] = np.where(count > 0, total / np.maximum(count, 1), np.nan)[ticks]
+    return t[0] + ticks * CLOCK_S, out, states[first]
 
 
 def _valve(path, raw: np.ndarray, sig: pf.Signal, name: str) -> np.ndarray:
