@@ -7,6 +7,7 @@ other files of the batch are still ingested (as for MCAP, tests/test_ingest_bad_
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from bench_logs import logged_signals, profile_doc, write_profile, write_tdms
@@ -253,3 +254,98 @@ def test_eer_run_passes_the_profile_and_reingests_when_it_changes(tmp_path, good
     before = rs.fingerprint("ingest", lay, "code")
     write_profile(raw / "bench.yaml", {**good_doc, "name": "renamed"})
     assert rs.fingerprint("ingest", lay, "code")["inputs"] != before["inputs"]
+
+
+def _short(run, n=2000):
+    """The first 2 s of a run (idle and the first extension): enough for a log's checks."""
+    return type(run)(run.data.iloc[:n].reset_index(drop=True), run.meta, run.source)
+
+
+def test_bad_text_logs_in_a_batch_of_two_folders(tmp_path, run, capsys):
+    """A German CSV folder and an LVM folder, each with its own bench.yaml, in one ingest."""
+    from bench_logs import GERMAN_NAMES, german_profile_doc, write_german_csv, write_lvm
+
+    short = _short(run)
+    csv_dir, lvm_dir = tmp_path / "csv", tmp_path / "lvm"
+    csv_dir.mkdir()
+    lvm_dir.mkdir()
+    doc = german_profile_doc(short)
+    doc["meta"]["notes"] = ""
+    write_profile(csv_dir / "bench.yaml", doc)
+    good_csv = write_german_csv(csv_dir / "ps6_pb1.0_vt4.csv", short)
+    text = good_csv.read_bytes().decode("cp1252").splitlines()
+    bad_number = csv_dir / "ps5_pb1.0_vt4.csv"
+    row = text[812].split(";")
+    row[1] = "1.234,5"  # a thousands separator: refused, never read as 1234.5 or 1.234
+    bad_number.write_bytes("\n".join([*text[:812], ";".join(row), *text[813:]]).encode("cp1252"))
+    backwards = csv_dir / "ps7_pb1.0_vt4.csv"
+    backwards.write_bytes(
+        "\n".join([*text[:500], text[501], text[500], *text[502:]]).encode("cp1252")
+    )
+    lacking = csv_dir / "ps7_pb1.5_vt4.csv"
+    header = text[0].split(";")
+    drop = header.index(GERMAN_NAMES["x"])
+    lacking.write_bytes(
+        "\n".join(
+            ";".join(c for i, c in enumerate(line.split(";")) if i != drop) for line in text
+        ).encode("cp1252")
+    )
+    lvm_doc = profile_doc("lvm", short)
+    lvm_doc["meta"].update(notes="", ambient_pressure_pa=short.meta.ambient_pressure_pa)
+    write_profile(lvm_dir / "bench.yaml", lvm_doc)
+    good_lvm = write_lvm(lvm_dir / "ps5_pb0.5_vt2.lvm", short, decimal=",")
+    not_lvm = lvm_dir / "ps5_pb0.5_vt3.lvm"
+    not_lvm.write_text("time,p\n0,1\n", "utf-8")
+    lvm_lacking = lvm_dir / "ps5_pb0.5_vt4.lvm"
+    lvm_lacking.write_bytes(good_lvm.read_bytes().replace(b"PT3 tank", b"PT3 Tank"))
+    out = tmp_path / "out"
+    rc = main(
+        ["ingest", str(csv_dir), str(lvm_dir), "--out", str(out), "--quiet", "--workers", "1"]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1
+    expected = {
+        bad_number: ["row 813, column 'Druck Kammer A [V]': '1.234,5' is not a number"],
+        backwards: ["time channel 'Zeit [s]': times go backwards at sample 500"],
+        lacking: ["maps x to channel 'Weg [V]', which the file lacks"],
+        not_lvm: ["not an LVM file"],
+        lvm_lacking: ["maps p_t to channel 'PT3 tank'", "did you mean 'PT3 Tank'"],
+    }
+    assert len(err) == len(expected), err
+    for f, words in expected.items():
+        line = next(line for line in err if line.startswith(f"{f}: "))
+        for w in words:
+            assert w in line, line
+        assert not (out / f"{f.stem}.parquet").exists()
+    runs = pd.read_csv(out / "runs.csv", keep_default_na=False)
+    ok = runs[runs.status == "ok"].set_index("run_id")["profile"].to_dict()
+    assert ok == {"ps6_pb1.0_vt4": "test-csv", "ps5_pb0.5_vt2": "test-lvm"}
+
+
+def test_several_groups_need_a_group(tmp_path, run, good_doc):
+    f = write_tdms(tmp_path / f"{RID}.tdms", _short(run))
+    del good_doc["group"]
+    prof = load_profile(write_profile(tmp_path / "b.yaml", good_doc))
+    with pytest.raises(InputError, match="has 2 groups \\('Bench', 'Environment'\\)"):
+        read_run(f, profile=prof)
+    good_doc["group"] = "bench"
+    prof = load_profile(write_profile(tmp_path / "b.yaml", good_doc))
+    with pytest.raises(InputError, match=r"reads group 'bench'.*did you mean 'Bench'"):
+        read_run(f, profile=prof)
+
+
+def test_labview_crash_segment_of_unknown_size(tmp_path, run, good_doc):
+    """LabVIEW crashed while writing: the last segment's length is 0xFFFF... and cut short."""
+    full = write_tdms(tmp_path / "full.tdms", _short(run, 6000))
+    raw = bytearray(full.read_bytes())
+    last = raw.rfind(b"TDSm")
+    raw[last + 12 : last + 20] = b"\xff" * 8
+    raw_offset = int.from_bytes(raw[last + 20 : last + 28], "little")
+    cut = tmp_path / f"{RID}.tdms"
+    cut.write_bytes(bytes(raw[: last + 28 + raw_offset + 5000]))
+    prof = load_profile(write_profile(tmp_path / "b.yaml", good_doc))
+    with pytest.raises(InputError, match=r"truncated TDMS.*use --salvage"):
+        read_run(cut, profile=prof)
+    got = read_run(cut, profile=prof, salvage=True)
+    # the two complete 2000-sample segments and some samples of the first channels' third
+    assert 4000 <= len(got.data) < 6000
