@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 from bench_logs import (
     P_TOL_PA,
     TDMS_NAMES,
@@ -180,8 +181,8 @@ def test_metadata_sources_later_wins(tmp_path, mcap_runs):
         read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
 
 
-@pytest.mark.parametrize("fmt", ["tdms", "csv"])
-def test_eer_profile_lists_the_log_and_matches_every_signal(fmt, logs, tmp_path, capsys):
+@pytest.mark.parametrize("fmt", ["tdms", "lvm", "csv"])
+def test_eer_profile_lists_the_log_and_matches_every_signal(fmt, logs, mcap_runs, tmp_path, capsys):
     """The skeleton maps each signal to the channel the converter wrote it to."""
     from bench_logs import GERMAN_NAMES
 
@@ -192,7 +193,7 @@ def test_eer_profile_lists_the_log_and_matches_every_signal(fmt, logs, tmp_path,
     out = tmp_path / "bench.yaml"
     assert main(["profile", str(log), "--out", str(out)]) == 0
     listing = capsys.readouterr().out
-    names = TDMS_NAMES if fmt == "tdms" else {k: v for k, v in GERMAN_NAMES.items() if k != "t"}
+    names = TDMS_NAMES if fmt != "csv" else {k: v for k, v in GERMAN_NAMES.items() if k != "t"}
     for name in names.values():
         assert repr(name) in listing
     assert "12077 samples" in listing
@@ -201,8 +202,18 @@ def test_eer_profile_lists_the_log_and_matches_every_signal(fmt, logs, tmp_path,
         assert "[kPa]" in listing and "[V]" in listing
     prof = load_profile(out)  # the skeleton is a valid profile
     assert {s: sig.channel for s, sig in prof.mapped().items()} == names
-    assert prof.time.waveform if fmt == "tdms" else prof.time.channel == GERMAN_NAMES["t"]
+    if fmt == "csv":
+        assert prof.time.channel == GERMAN_NAMES["t"]
+    else:  # TDMS wf_increment, LVM Delta_X
+        assert prof.time.waveform
     assert prof.signals.p_a.volts is not None and prof.signals.p_s.unit == "kPa"
     if fmt == "csv":
         assert (prof.csv.delimiter, prof.csv.decimal) == (";", ",")
     assert main(["profile", str(log), "--out", str(out)]) == 1  # kept unless --force
+    if fmt == "tdms":  # the user fills in meta: and the skeleton reads the run
+        doc = yaml.safe_load(out.read_text("utf-8"))
+        ref = profile_doc("tdms", mcap_runs[RUNS[0]])
+        doc["meta"] = {**ref["meta"], "notes": ""}
+        doc["run_id_pattern"] = ref["run_id_pattern"]
+        got = read_run(log, profile=write_profile(tmp_path / "filled.yaml", doc))
+        compare(got.data, mcap_runs[RUNS[0]].data)
