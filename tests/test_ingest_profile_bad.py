@@ -62,6 +62,7 @@ def _edit(doc, dotted, value):
         ("signals.p_s", ..., ["signals.p_s is missing"]),
         ("signals.p_a.volts", [1.0, 1.0], ["empty span"]),
         ("signals.p_a.range", ..., ["'volts' and 'range' go together"]),
+        ("signals.p_b.channel", "PT1 chamber a", ["signals.p_b.channel", "already mapped to p_a"]),
         ("fromat", "tdms", ["unknown key 'fromat'", "did you mean 'format'"]),
         ("format", "tdmss", ["format", "'tdmss'", "did you mean 'tdms'"]),
         ("time", {"waveform": True, "rate_hz": 1000}, ["exactly one of"]),
@@ -93,6 +94,17 @@ def test_bad_profile_stops_the_ingest_before_any_file(tmp_path, run, good_doc, c
     assert rc == 1 and len(err) == 1
     assert err[0].startswith(f"eer ingest: {prof}: signals.forse: unknown signal 'forse'")
     assert not (out / f"{RID}.parquet").exists()
+
+
+def test_unquoted_yaml_date_is_an_iso_string(tmp_path, good_doc):
+    text = yaml.safe_dump(good_doc, sort_keys=False)
+    good_doc["meta"]["date"] = "2020-11-03T10:12:00+08:00"
+    text = yaml.safe_dump(good_doc, sort_keys=False).replace(
+        "'2020-11-03T10:12:00+08:00'", "2020-11-03T10:12:00+08:00"
+    )
+    assert "date: 2020-11-03T10:12:00+08:00" in text
+    (tmp_path / "b.yaml").write_text(text, "utf-8")
+    assert load_profile(tmp_path / "b.yaml").meta["date"] == "2020-11-03T10:12:00+08:00"
 
 
 def test_not_yaml_and_missing_profile(tmp_path):

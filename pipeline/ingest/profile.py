@@ -15,6 +15,7 @@ the nearest valid name (``signals.forse: unknown signal 'forse' (did you mean
 
 from __future__ import annotations
 
+import datetime
 import difflib
 import re
 from pathlib import Path
@@ -138,10 +139,18 @@ class Signals(_Strict):
 
     @model_validator(mode="after")
     def _units(self):
+        owner: dict[str, str] = {}
         for name in SIGNALS:
             sig = getattr(self, name)
-            if sig is not None:
-                _check_signal(name, sig)
+            if sig is None:
+                continue
+            _check_signal(name, sig)
+            if sig.channel in owner:
+                raise ValueError(
+                    f"signals.{name}.channel: {sig.channel!r} is already mapped to "
+                    f"{owner[sig.channel]}"
+                )
+            owner[sig.channel] = name
         return self
 
 
@@ -382,6 +391,11 @@ def load_profile(path: str | Path) -> Profile:
     for key in ("meta", "csv"):  # a section with every line commented out
         if key in doc and doc[key] is None:
             del doc[key]
+    if isinstance(doc.get("meta"), dict):  # YAML reads an unquoted date as a datetime
+        doc["meta"] = {
+            k: v.isoformat() if isinstance(v, (datetime.date, datetime.datetime)) else v
+            for k, v in doc["meta"].items()
+        }
     try:
         return Profile.model_validate({**doc, "path": str(path)})
     except ValidationError as exc:
