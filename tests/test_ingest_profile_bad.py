@@ -361,3 +361,22 @@ def test_labview_crash_segment_of_unknown_size(tmp_path, run, good_doc):
     got = read_run(cut, profile=prof, salvage=True)
     # the two complete 2000-sample segments and some samples of the first channels' third
     assert 4000 <= len(got.data) < 6000
+
+
+def test_eer_run_steps_ingest_with_a_profile(tmp_path, run, good_doc, capsys):
+    """``eer run RAW --profile`` ingests through it, and again only when the profile changes."""
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    write_tdms(raw / f"{RID}.tdms", _short(run))
+    prof = write_profile(tmp_path / "bench.yaml", good_doc)
+    argv = ["run", str(raw), "--out", str(tmp_path), "--steps", "ingest", "--profile", str(prof)]
+    assert main(argv) == 0
+    runs = pd.read_csv(tmp_path / "data/runs/runs.csv")
+    assert runs["profile"].tolist() == ["test-tdms"] and runs["status"].tolist() == ["ok"]
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert "ingest: up to date" in capsys.readouterr().err
+    write_profile(prof, {**good_doc, "name": "nilab-2"})
+    assert main(argv) == 0
+    assert "ingest: up to date" not in capsys.readouterr().err
+    assert pd.read_csv(tmp_path / "data/runs/runs.csv")["profile"].tolist() == ["nilab-2"]
