@@ -88,8 +88,8 @@ def _seconds(ch: LogChannel) -> np.ndarray:
     return np.asarray(ch.data, dtype=float)
 
 
-def _time_base(path, profile, group, used: dict[str, LogChannel]) -> tuple[np.ndarray, str | None]:
-    """Times of the samples [s] and the channel that gave them (None: waveform or rate)."""
+def _time_base(path, profile, group, used: dict[str, LogChannel]) -> np.ndarray:
+    """Times of the samples [s]: the time channel, the fixed rate or the waveform timing."""
     tspec = profile.time
     n = len(next(iter(used.values())))
     if tspec.channel is not None:
@@ -106,9 +106,9 @@ def _time_base(path, profile, group, used: dict[str, LogChannel]) -> tuple[np.nd
                 f"time channel {ch.name!r}: times go backwards at sample {i + 1} "
                 f"({t[i + 1]:.6f} s after {t[i]:.6f} s)",
             )
-        return t, ch.name
+        return t
     if tspec.rate_hz is not None:
-        return np.arange(n) / tspec.rate_hz, None
+        return np.arange(n) / tspec.rate_hz
     timing = {name: (ch.t0 or 0.0, ch.dt) for name, ch in used.items()}
     lacking = [ch.name for name, ch in used.items() if not ch.dt or ch.dt <= 0]
     if lacking:
@@ -130,7 +130,7 @@ def _time_base(path, profile, group, used: dict[str, LogChannel]) -> tuple[np.nd
             f"channel(s) {', '.join(map(repr, differ))} have other waveform timing than "
             f"{used[ref_name].name!r} (wf_start_offset {t0:g} s, wf_increment {dt:g} s)",
         )
-    return t0 + np.arange(n) * dt, None
+    return t0 + np.arange(n) * dt
 
 
 def _equal_lengths(path, log: LogFile, used: dict[str, LogChannel], salvage: bool, warnings):
@@ -205,14 +205,18 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
     path = Path(path)
     log = read_log(path, profile)
     warnings = list(log.warnings)
-    if log.truncation:
-        what = f"truncated TDMS (a crashed logger?): npTDMS: {log.truncation}"
-        if not salvage:
-            raise TruncatedFileError(path, what + "; use --salvage to keep what was read")
-        warnings.append("salvaged " + what)
     group = select_group(log, profile)
     mapped = profile.mapped()
     used = {s: _channel(path, group, sig.channel, s, profile) for s, sig in mapped.items()}
+    if log.truncation:
+        n_read = min(len(c) for c in used.values())
+        what = (
+            f"truncated TDMS (a crashed logger?): {n_read} sample(s) of every mapped channel "
+            f"could be read, the rest is lost (npTDMS: {log.truncation.split(',')[0]})"
+        )
+        if not salvage:
+            raise TruncatedFileError(path, what + "; use --salvage to keep what was read")
+        warnings.append("salvaged " + what)
     if profile.time.channel is not None:
         used["time"] = _channel(path, group, profile.time.channel, "time", profile)
     used = _equal_lengths(path, log, used, salvage, warnings)
@@ -222,7 +226,7 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
     n = len(next(iter(used.values())))
     if n < 2:
         raise InputError(path, f"has {n} sample(s); a run needs at least 2")
-    t, _ = _time_base(path, profile, group, used)
+    t = _time_base(path, profile, group, used)
     try:
         run, rig = run_meta(path, profile, log)
         meta, meta_warnings = parse_meta(run, rig)
