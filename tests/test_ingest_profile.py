@@ -137,7 +137,7 @@ def test_profile_logs_give_the_mcap_run_tables(fmt, logs, mcap_runs, tmp_path):
 def test_max_differences_are_within_quantisation():
     """Printed for the record (``pytest -s``): the largest difference of each column."""
     for fmt, diffs in MAX_DIFF.items():
-        print(fmt, {k: f"{v:.3g}" for k, v in diffs.items() if v})
+        print(fmt, {k: f"{v:.3g}" for k, v in diffs.items()})
         assert diffs["p_a"] > 0  # the voltages really were quantised
         assert diffs["p_a"] <= TOL["p_a"] and diffs["x"] <= TOL["x"]
 
