@@ -3,6 +3,9 @@
 # that they agree). `eer` must be on PATH: `make run` / `.venv/bin/activate`.
 # Every stage depends on the whole `pipeline/` package; the parameters of a stage are
 # its section of params.yaml. A fresh clone needs no remote: `dvc repro` runs it all.
+# Logs of another bench (TDMS, LVM, CSV) are read through a bench profile
+# (docs/ingest.md): raw_data/bench.yaml, when present, is the profile of raw_data's logs,
+# and as part of the raw_data dependency a changed profile re-runs ingest.
 stages:
   ingest:
     cmd: eer ingest raw_data --out data/runs
