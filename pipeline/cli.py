@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("pipeline.model.cli", "simulate the EER rig for an operating point"),
     "fit": ("pipeline.calibrate.cli", "calibrate the model on a campaign (lmfit)"),
     "validate": ("pipeline.validate.cli", "validation metrics of a parameter set"),
+    "design": ("pipeline.design.cli", "settings to run: Pareto front and recommendation from the model"),
     "report": ("pipeline.report.cli", "HTML and PDF validation report"),
     "run": ("pipeline.run", "the whole pipeline: ingest, energy, fit, validate, report"),
 }

@@ -73,3 +73,22 @@ def save_figure(fig, stem: str | Path, formats: tuple[str, ...] = ("svg", "png")
     finally:
         plt.close(fig)
     return written
+
+
+def figure_bytes(fig, formats: tuple[str, ...] = ("svg", "png")) -> dict[str, bytes]:
+    """``fig`` rendered to bytes per format, deterministically (as :func:`save_figure`).
+
+    For outputs written together later (all atomically, after every step succeeded).
+    The figure is closed afterwards.
+    """
+    import io
+
+    out = {}
+    try:
+        for fmt in formats:
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, metadata=_METADATA.get(fmt))
+            out[fmt] = buf.getvalue()
+    finally:
+        plt.close(fig)
+    return out

@@ -1,0 +1,134 @@
+"""The campaign a parameter set was fitted on: its runs' metadata (operating points, ambient).
+
+``params.json`` lists the fit's runs (``runs.fit``); their metadata is in the
+ingest's Parquet files (``<runs>/<run_id>.parquet``, key-value metadata
+``eer.run`` / ``eer.rig``), read here without loading the tables. A parameter
+file without a run list (a named set, a hand-made file) stands for the whole
+folder.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError
+
+#: operating-point factors a design can vary, in bench units (the ``eer.run`` keys)
+FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l", "load_mass_kg")
+#: factors of the issue's SPEC and of recommendation.json's "point"
+SETTINGS = FACTORS[:3]
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """The recovery runs a parameter set was fitted on.
+
+    Attributes
+    ----------
+    metas : tuple of RunMeta
+        Their metadata (bench units: bar gauge, L, kg; ambient [Pa abs], [K]).
+    source : str
+        Where they were read from (for messages).
+    """
+
+    metas: tuple
+    source: str
+
+    def values(self, factor: str) -> np.ndarray:
+        """Distinct values of ``factor`` in the campaign, increasing [its unit]."""
+        return np.unique([float(getattr(m, factor)) for m in self.metas])
+
+    def span(self, factor: str) -> tuple[float, float]:
+        """Smallest and largest value of ``factor`` the model was fitted on [its unit]."""
+        v = self.values(factor)
+        return float(v[0]), float(v[-1])
+
+    def base(self) -> dict:
+        """What a design point takes from the campaign: ambient, load, geometry, rig.
+
+        The median over the runs (the sample campaign has one value of each);
+        ``load_mass_kg`` is the default of a design that does not vary it.
+        """
+        out = {}
+        for key in (
+            "ambient_pressure_pa",
+            "ambient_temperature_k",
+            "load_mass_kg",
+            "bore_mm",
+            "rod_mm",
+            "stroke_mm",
+        ):
+            out[key] = float(np.median([float(getattr(m, key)) for m in self.metas]))
+        out["rig"] = str(self.metas[0].rig)
+        return out
+
+
+def read_meta(path: Path):
+    """The ``RunMeta`` of an ingested run table, from its Parquet metadata only."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from pipeline.ingest.meta import MetaError, parse_meta
+
+    try:
+        kv = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowInvalid) as exc:
+        raise InputError(path, f"not a readable Parquet run table ({exc})") from None
+    if b"eer.run" not in kv:
+        raise InputError(path, "Parquet file has no eer.run metadata (not written by eer ingest)")
+    try:
+        meta, _ = parse_meta(json.loads(kv[b"eer.run"]), json.loads(kv.get(b"eer.rig", b"{}")))
+    except MetaError as exc:
+        raise InputError(path, str(exc)) from None
+    return meta
+
+
+def fit_campaign(record: dict, runs_dir: str | Path, params_path: str = "") -> Campaign:
+    """The recovery runs ``record`` (a params.json document) was fitted on.
+
+    Parameters
+    ----------
+    record : dict
+        The parameter file's JSON; ``record["runs"]["fit"]`` lists the run ids.
+    runs_dir : str or Path
+        Folder of the ingest's ``<run_id>.parquet`` files.
+    params_path : str
+        The parameter file's name, for messages.
+
+    Raises
+    ------
+    InputError
+        The folder is missing or holds none of the fit's runs.
+    """
+    folder = Path(runs_dir)
+    if not folder.is_dir():
+        raise InputError(folder, "runs folder not found (run `eer ingest` first, or give --runs)")
+    ids = list((record.get("runs") or {}).get("fit") or [])
+    if ids:
+        files = [folder / f"{rid}.parquet" for rid in ids]
+        missing = [f.stem for f in files if not f.exists()]
+        if len(missing) == len(files):
+            raise InputError(
+                folder,
+                f"holds none of the {len(ids)} runs {params_path or 'the fit'} was fitted on",
+            )
+        if missing:
+            print(
+                f"eer design: {folder}: {len(missing)} fit run(s) missing ({', '.join(missing[:3])}"
+                f"{' ...' if len(missing) > 3 else ''}): ranges from the others",
+                file=sys.stderr,
+            )
+        files = [f for f in files if f.exists()]
+    else:
+        files = sorted(folder.glob("*.parquet"))
+        if not files:
+            raise InputError(folder, "no run table (.parquet) found")
+    metas = tuple(m for m in (read_meta(f) for f in files) if m.recovery)
+    if not metas:
+        raise InputError(folder, "none of the fit's runs is a recovery run")
+    return Campaign(metas=metas, source=str(folder))

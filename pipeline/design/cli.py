@@ -1,0 +1,308 @@
+"""``eer design``: predict a space of operating points, mark the Pareto front, recommend one.
+
+Every input is checked before the first simulation; a bad one (malformed SPEC,
+unknown column, a range outside the fitted campaign without ``--extrapolate``)
+is one line on stderr, exit status 2, and nothing written. All outputs are
+computed in memory and then written, each atomically: an error or Ctrl-C leaves
+no half-written file. Exit status 1 when no point meets the constraints (the
+design is still written; recommendation.json says why there is no point).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_RUNS = "data/runs"
+DEFAULT_CONFIG = "params.yaml"
+#: files of a design folder
+OUTPUTS = (
+    "design.csv",
+    "design_draws.csv",
+    "recommendation.json",
+    "design.json",
+    "design.html",
+    "pareto.png",
+    "pareto.svg",
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``eer design``."""
+    parser.add_argument("--params", required=True, help="params.json of `eer fit` (or a set)")
+    parser.add_argument("--out", required=True, help="folder for the design's files")
+    parser.add_argument(
+        "--space",
+        default=None,
+        help="factor=start:stop:step,... over supply_pressure_bar, critical_pressure_bar, "
+        "tank_volume_l, load_mass_kg (a single value holds one fixed; default: the "
+        "fitted campaign's ranges, at least 100 points)",
+    )
+    parser.add_argument("--load", type=float, default=None, help="moving mass [kg], held fixed")
+    parser.add_argument(
+        "--constraint",
+        action="append",
+        default=[],
+        metavar="EXPR",
+        help='"COL<=VALUE" or "COL>=VALUE" on a design.csv column (repeatable)',
+    )
+    goal = parser.add_mutually_exclusive_group()
+    goal.add_argument("--maximize", metavar="COL", default=None, help="column to maximise")
+    goal.add_argument("--minimize", metavar="COL", default=None, help="column to minimise")
+    parser.add_argument(
+        "--objectives",
+        action="append",
+        default=[],
+        metavar="COL:SENSE,...",
+        help="another Pareto front, e.g. efficiency:max,air_nl_per_cycle:min (repeatable; "
+        "column pareto_<...>); `pareto` is always efficiency:max,t_3cycles_s:min",
+    )
+    parser.add_argument(
+        "--samples", type=int, default=32, help="parameter draws for the 95 %% bands (0: none)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the parameter draws")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes")
+    parser.add_argument(
+        "--extrapolate",
+        action="store_true",
+        help="allow points outside the fitted ranges (marked in design.csv)",
+    )
+    parser.add_argument(
+        "--search", default="grid", help="grid (every point of the SPEC) or nsga2 (pymoo)"
+    )
+    parser.add_argument("--population", type=int, default=24, help="NSGA-II population size")
+    parser.add_argument("--generations", type=int, default=8, help="NSGA-II generations")
+    parser.add_argument("--runs", default=DEFAULT_RUNS, help="folder of the ingested runs")
+    parser.add_argument(
+        "--config",
+        default=None,
+        help=f"params.yaml whose validate: section gives solver and controller "
+        f"(default: ./{DEFAULT_CONFIG} if present)",
+    )
+
+
+def _fail(message: str) -> int:
+    print(f"eer design: {message}", file=sys.stderr)
+    return 2
+
+
+def prepare(args: argparse.Namespace) -> dict:
+    """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
+    from pipeline.calibrate.adapter import load_parameter_set
+    from pipeline.calibrate.config import cli_config_and_overrides
+    from pipeline.calibrate.params_file import read_fit_record
+    from pipeline.design.campaign import fit_campaign
+    from pipeline.design.draws import fit_uncertainty
+    from pipeline.design.pareto import DEFAULT_OBJECTIVES, check_column, parse_objectives
+    from pipeline.design.recommend import parse_constraint
+    from pipeline.design.search import SEARCHES
+    from pipeline.design.space import (
+        MAX_GRID_POINTS,
+        describe_outside,
+        design_space,
+    )
+    from pipeline.design.table import numeric_columns
+    from pipeline.errors import ParameterError
+    from pipeline.validate.config import load_validate_config
+
+    valid = numeric_columns()
+    if args.search not in SEARCHES:
+        raise ParameterError(f"--search {args.search!r}: expected one of {', '.join(SEARCHES)}")
+    if args.samples < 0:
+        raise ParameterError(f"--samples {args.samples}: must be 0 or more")
+    constraints = [parse_constraint(c, valid) for c in args.constraint]
+    if args.minimize:
+        objective, sense = check_column(args.minimize, valid, "--minimize"), "min"
+    else:
+        objective = check_column(args.maximize or "efficiency", valid, "--maximize")
+        sense = "max"
+    extra = [parse_objectives(o, valid) for o in args.objectives]
+    params_path = str(args.params)
+    if Path(params_path).suffix.lower() == ".json" or Path(params_path).exists():
+        record = read_fit_record(params_path)
+    else:
+        record = {}
+    pset = load_parameter_set(params_path)
+    if not record:
+        from pipeline.calibrate.adapter import parameter_set_dict
+
+        record = parameter_set_dict(pset)
+    campaign = fit_campaign(record, args.runs, params_path)
+    space = design_space(campaign, args.space, args.load)
+    outside = space.outside()
+    if outside and not args.extrapolate:
+        raise ParameterError(
+            "--space: "
+            + describe_outside(outside, space.spans)
+            + " (the model was fitted there only; --extrapolate to predict anyway)"
+        )
+    if args.search == "grid" and space.n_points > MAX_GRID_POINTS:
+        raise ParameterError(
+            f"--space: {space.n_points} grid points (most {MAX_GRID_POINTS}); "
+            "use a coarser step or --search nsga2"
+        )
+    if args.search == "nsga2" and not space.varied:
+        raise ParameterError("--search nsga2: the space varies no factor")
+    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
+    cfg = load_validate_config(config, overrides)
+    return {
+        "params": params_path,
+        "record": record,
+        "pset": pset,
+        "campaign": campaign,
+        "space": space,
+        "constraints": constraints,
+        "objective": objective,
+        "sense": sense,
+        "objective_sets": [DEFAULT_OBJECTIVES, *extra],
+        "uncertainty": fit_uncertainty(record, pset),
+        "solver": cfg.solver,
+        "controller": cfg.controller,
+        "workers": args.workers if args.workers is not None else cfg.workers,
+    }
+
+
+def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> list[dict]:
+    """``evaluate_point`` of every row of ``points``, on the worker pool."""
+    from pipeline.design.evaluate import evaluate_point
+    from pipeline.parallel import map_runs
+
+    base = plan["campaign"].base()
+    tasks = [
+        (dict(p), base, plan["params"], draws, plan["solver"], plan["controller"])
+        for p in points.to_dict("records")
+    ]
+    return map_runs(
+        evaluate_point, tasks, workers=plan["workers"], description=description, quiet=quiet
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the design and write its files (see the module docstring)."""
+    from pipeline.design.draws import draw_sets
+    from pipeline.errors import EERError
+
+    quiet = bool(getattr(args, "quiet", False))
+    try:
+        plan = prepare(args)
+    except EERError as exc:
+        return _fail(str(exc))
+    t0 = time.perf_counter()
+    space = plan["space"]
+    draws = draw_sets(plan["uncertainty"], args.samples, args.seed)
+    if args.samples and not plan["uncertainty"].names:
+        draws = []
+        print(
+            f"eer design: {plan['params']}: no parameter has a stderr or ci95: no bands",
+            file=sys.stderr,
+        )
+    if args.search == "nsga2":
+        from pipeline.design.search import nsga2_points
+
+        points = nsga2_points(
+            space,
+            lambda pts: evaluate(pts, plan, [], True, "nsga2"),
+            plan["objective_sets"][0],
+            plan["constraints"],
+            population=args.population,
+            generations=args.generations,
+            seed=args.seed,
+        )
+    else:
+        points = space.grid()
+    results = evaluate(points, plan, draws, quiet, "designing")
+    elapsed = time.perf_counter() - t0
+    files, status, message = build_outputs(points, results, plan, args, elapsed)
+    write_outputs(Path(args.out), files)
+    n_failed = int(sum(r["status"] != "ok" for r in results))
+    if n_failed:
+        print(
+            f"eer design: {n_failed} of {len(results)} points did not simulate "
+            "(status/error in design.csv)",
+            file=sys.stderr,
+        )
+    if message:
+        print(f"eer design: {message}", file=sys.stderr)
+    elif not quiet:
+        rec = json.loads(files["recommendation.json"])
+        print(
+            f"eer design: {len(results)} points in {elapsed:.1f} s; recommended "
+            f"{rec['point_id']}: {rec['why']}",
+            file=sys.stderr,
+        )
+    return status
+
+
+def build_outputs(points, results, plan: dict, args, elapsed: float) -> tuple[dict, int, str]:
+    """Every output file's content (bytes or text), the exit status and a message."""
+    from pipeline.design.figures import pareto_figure_bytes
+    from pipeline.design.html import design_html
+    from pipeline.design.pareto import pareto_column, pareto_mask
+    from pipeline.design.recommend import NoFeasiblePoint, no_recommendation, recommend
+    from pipeline.design.table import design_table, draws_table
+
+    space = plan["space"]
+    frame, draws = design_table(points, results, space.extrapolated(points))
+    for objs in plan["objective_sets"]:
+        frame[pareto_column(objs)] = pareto_mask(frame, objs)
+    tail = ["status", "error"]
+    frame = frame[[c for c in frame.columns if c not in tail] + tail]
+    status, message = 0, ""
+    try:
+        rec = recommend(frame, draws, plan["objective"], plan["sense"], plan["constraints"])
+    except NoFeasiblePoint as exc:
+        status, message = 1, str(exc)
+        rec = no_recommendation(
+            message, plan["objective"], plan["sense"], plan["constraints"], len(frame)
+        )
+    unc = plan["uncertainty"]
+    info = {
+        "params": plan["params"],
+        "runs": plan["campaign"].source,
+        "fit_runs": len(plan["campaign"].metas),
+        "search": args.search,
+        "n_points": len(frame),
+        "samples": int(args.samples),
+        "seed": int(args.seed),
+        "extrapolate": bool(args.extrapolate),
+        "levels": {f: [float(v) for v in space.levels[f]] for f in space.levels},
+        "fitted_spans": {f: list(space.spans[f]) for f in space.spans},
+        "base": plan["campaign"].base(),
+        "uncertainty": {"parameters": list(unc.names), "marginal": unc.method},
+        "objectives": [[list(o) for o in objs] for objs in plan["objective_sets"]],
+        "solver": plan["solver"],
+        "controller": plan["controller"],
+        "elapsed_s": round(elapsed, 2),
+    }
+    from pipeline import __version__
+
+    info["software_version"] = __version__
+    shown = {k: info[k] for k in ("params", "search", "n_points", "samples", "seed")}
+    figs = pareto_figure_bytes(frame, plan["objective_sets"][0], rec)
+    files = {
+        "design.csv": frame.to_csv(index=False, float_format="%.6g"),
+        "design_draws.csv": draws_table(frame, draws).to_csv(index=False, float_format="%.6g"),
+        "recommendation.json": json.dumps(rec, indent=2, allow_nan=False) + "\n",
+        "design.json": json.dumps(info, indent=2, allow_nan=False) + "\n",
+        "design.html": design_html(
+            frame, rec if rec.get("point") else None, shown, plan["objective_sets"][0]
+        ),
+        "pareto.png": figs["png"],
+        "pareto.svg": figs["svg"],
+    }
+    return files, status, message
+
+
+def write_outputs(out: Path, files: dict) -> None:
+    """Write every file of a design into ``out``, each atomically."""
+    from pipeline.atomic import write_bytes, write_text
+
+    for name in OUTPUTS:
+        content = files[name]
+        if isinstance(content, bytes):
+            write_bytes(out / name, content)
+        else:
+            write_text(out / name, content)

@@ -1,0 +1,175 @@
+"""Parameter sets drawn from a fit's uncertainty, for the design's 95 % bands.
+
+Each free parameter of ``params.json`` contributes a marginal:
+
+* its profile interval ``ci95: [lo, hi]`` where the fit gives one (a split
+  normal: one sigma below the value is ``(value - lo) / 1.96``, above it
+  ``(hi - value) / 1.96``, so an asymmetric profile stays asymmetric);
+* otherwise its ``stderr`` (a normal);
+* neither (a fixed parameter, or ``stderr: null``): held at its value.
+
+The marginals are joined by the fit's correlation matrix (``correlation.names``,
+``correlation.matrix``; parameters outside it, such as the supply stage's, are
+uncorrelated with the rest): standard normals with that correlation are drawn
+and mapped through each marginal. Draws are clipped to the parameter's bounds
+(``min``/``max``), and seeded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: two-sided 95 % quantile of the standard normal [-]
+Z95 = 1.959963984540054
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The fit's uncertainty in the form the sampler needs.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Parameters that vary.
+    value : ndarray
+        Fitted values [each parameter's unit].
+    sigma_lo, sigma_hi : ndarray
+        One sigma below and above the value [unit].
+    lower, upper : ndarray
+        Bounds (-inf/inf where none) [unit].
+    corr : ndarray
+        Correlation matrix, positive semi-definite [-].
+    method : dict
+        ``name -> "ci95"`` or ``"stderr"``: where the marginal came from.
+    """
+
+    names: tuple
+    value: np.ndarray
+    sigma_lo: np.ndarray
+    sigma_hi: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    corr: np.ndarray
+    method: dict
+
+
+def _finite(x) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _ci95(entry: dict) -> tuple[float | None, float | None]:
+    ci = entry.get("ci95")
+    if isinstance(ci, dict):
+        return _finite(ci.get("lo", ci.get("lower"))), _finite(ci.get("hi", ci.get("upper")))
+    if isinstance(ci, list | tuple) and len(ci) == 2:
+        return _finite(ci[0]), _finite(ci[1])
+    return None, None
+
+
+def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
+    """Read the marginals and the correlation of a params.json document.
+
+    Parameters
+    ----------
+    record : dict
+        The parameter file's JSON (``parameters``, optional ``correlation``).
+    pset : ParameterSet, optional
+        The set loaded from it: its bounds apply where an entry gives none.
+    """
+    names, value, lo_s, hi_s, lower, upper, method = [], [], [], [], [], [], {}
+    for name, entry in (record.get("parameters") or {}).items():
+        if not isinstance(entry, dict) or not entry.get("vary", False):
+            continue
+        v = _finite(entry.get("value"))
+        if v is None:
+            continue
+        se = _finite(entry.get("stderr"))
+        lo, hi = _ci95(entry)
+        s_lo = (v - lo) / Z95 if lo is not None and lo <= v else se
+        s_hi = (hi - v) / Z95 if hi is not None and hi >= v else se
+        if s_lo is None or s_hi is None or (s_lo <= 0 and s_hi <= 0):
+            continue
+        names.append(name)
+        value.append(v)
+        lo_s.append(max(s_lo, 0.0))
+        hi_s.append(max(s_hi, 0.0))
+        bmin, bmax = _finite(entry.get("min")), _finite(entry.get("max"))
+        if pset is not None and name in pset:
+            bmin = _finite(pset[name].min) if bmin is None else bmin
+            bmax = _finite(pset[name].max) if bmax is None else bmax
+        lower.append(-np.inf if bmin is None else bmin)
+        upper.append(np.inf if bmax is None else bmax)
+        method[name] = "ci95" if (lo is not None or hi is not None) else "stderr"
+    corr = np.eye(len(names))
+    c = record.get("correlation") or {}
+    cnames = list(c.get("names") or [])
+    matrix = c.get("matrix") or []
+    pos = {n: i for i, n in enumerate(cnames)}
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            if i != j and a in pos and b in pos:
+                try:
+                    r = _finite(matrix[pos[a]][pos[b]])
+                except (IndexError, TypeError):
+                    r = None
+                corr[i, j] = 0.0 if r is None else max(-1.0, min(1.0, r))
+    return Uncertainty(
+        names=tuple(names),
+        value=np.array(value, dtype=float),
+        sigma_lo=np.array(lo_s, dtype=float),
+        sigma_hi=np.array(hi_s, dtype=float),
+        lower=np.array(lower, dtype=float),
+        upper=np.array(upper, dtype=float),
+        corr=nearest_correlation(corr),
+        method=method,
+    )
+
+
+def nearest_correlation(corr: np.ndarray) -> np.ndarray:
+    """``corr`` made positive semi-definite (negative eigenvalues to zero), unit diagonal.
+
+    A correlation matrix estimated from a Jacobian, rounded to JSON and symmetrised,
+    can be a little indefinite; this is the usual eigenvalue clip (Higham's first step).
+    """
+    corr = 0.5 * (corr + corr.T)
+    if corr.size == 0:
+        return corr
+    w, v = np.linalg.eigh(corr)
+    fixed = (v * np.clip(w, 0.0, None)) @ v.T
+    d = np.sqrt(np.clip(np.diag(fixed), 1e-300, None))
+    fixed = fixed / np.outer(d, d)
+    np.fill_diagonal(fixed, 1.0)
+    return fixed
+
+
+def draw_sets(unc: Uncertainty, n: int, seed: int = 0) -> list[dict[str, float]]:
+    """``n`` parameter sets from the fit's uncertainty, correlations kept, clipped to bounds.
+
+    Parameters
+    ----------
+    unc : Uncertainty
+    n : int
+        Number of sets (0: none).
+    seed : int
+        Seed of numpy's default generator (PCG64): the same seed gives the same sets.
+
+    Returns
+    -------
+    list of dict
+        ``{name: value}`` of the varied parameters [their units]; the others keep the
+        fitted set's values.
+    """
+    if n <= 0 or not unc.names:
+        return [{} for _ in range(max(n, 0))]
+    rng = np.random.default_rng(seed)
+    z = rng.multivariate_normal(np.zeros(len(unc.names)), unc.corr, size=n, method="eigh")
+    x = unc.value + np.where(z < 0, z * unc.sigma_lo, z * unc.sigma_hi)
+    x = np.clip(x, unc.lower, unc.upper)
+    return [dict(zip(unc.names, map(float, row), strict=True)) for row in x]

@@ -1,0 +1,265 @@
+"""The recommended point: best feasible objective, and how sure that choice is.
+
+Constraints (``--constraint "COL<=VALUE"`` / ``"COL>=VALUE"``) and the objective
+(``--maximize`` / ``--minimize COL``, default: maximise ``efficiency``) act on the
+nominal predictions. The choice is then checked against the fit's uncertainty with
+the parameter draws: every draw is a plausible rig, the same at every point, so in
+each draw the constraints and the objective pick a winner of their own. ``why``
+says in how many draws the recommended point is still the best feasible one and
+still meets the constraints; below :data:`SURE_SHARE` of the draws it says the
+choice is unsure and names the points that win in the other draws. Without draws
+(``--samples 0``) the check is not possible and ``why`` says so.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pipeline.design.campaign import SETTINGS
+from pipeline.design.evaluate import OUTCOMES
+from pipeline.design.pareto import check_column
+from pipeline.errors import EERError, ParameterError
+
+#: share of the draws in which the chosen point must stay best to call the choice sure [-]
+SURE_SHARE = 0.8
+_CONSTRAINT = re.compile(
+    r"^\s*([A-Za-z_]\w*)\s*(<=|>=)\s*([-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)\s*$"
+)
+
+
+class NoFeasiblePoint(EERError):
+    """No point of the design meets the constraints."""
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``column <= value`` or ``column >= value`` [the column's unit]."""
+
+    column: str
+    op: str
+    value: float
+
+    def __str__(self) -> str:
+        return f"{self.column}{self.op}{self.value:g}"
+
+    def holds(self, x) -> np.ndarray:
+        """Where ``x`` meets the constraint (NaN never does)."""
+        x = np.asarray(x, dtype=float)
+        with np.errstate(invalid="ignore"):
+            return x <= self.value if self.op == "<=" else x >= self.value
+
+
+def parse_constraint(text: str, valid) -> Constraint:
+    """Parse ``"t_3cycles_s<=5.4"``.
+
+    Raises
+    ------
+    ParameterError
+        Not ``COL<=VALUE`` / ``COL>=VALUE``, or an unknown column (nearest name given).
+    """
+    m = _CONSTRAINT.match(text or "")
+    if not m:
+        raise ParameterError(
+            f"--constraint {text!r}: expected COL<=VALUE or COL>=VALUE (e.g. t_3cycles_s<=5.4)"
+        )
+    col = check_column(m.group(1), valid, f"--constraint {text!r}")
+    return Constraint(col, m.group(2), float(m.group(3)))
+
+
+def feasible(frame: pd.DataFrame, constraints) -> np.ndarray:
+    """Points that simulated and meet every constraint at their nominal prediction."""
+    ok = (frame["status"] == "ok").to_numpy().copy()
+    for c in constraints:
+        ok &= c.holds(frame[c.column])
+    return ok
+
+
+def _closest_miss(frame: pd.DataFrame, constraints) -> str:
+    """What the design can reach for each constraint (for the no-feasible message)."""
+    good = frame[frame["status"] == "ok"]
+    parts = []
+    for c in constraints:
+        v = pd.to_numeric(good[c.column], errors="coerce")
+        if v.notna().any():
+            i = v.idxmin() if c.op == "<=" else v.idxmax()
+            word = "smallest" if c.op == "<=" else "largest"
+            parts.append(f"the {word} {c.column} is {v[i]:.4g} ({frame.at[i, 'point_id']})")
+    return "; ".join(parts)
+
+
+def _values(frame, draws, column, k):
+    """``column`` in draw ``k`` at every point (factors and bands are the same in every draw)."""
+    if column in OUTCOMES:
+        return draws[:, k, list(OUTCOMES).index(column)]
+    return frame[column].to_numpy(dtype=float)
+
+
+def draw_winners(frame, draws, objective, sense, constraints) -> list[int | None]:
+    """Per draw, the row that is best and feasible under that draw's predictions."""
+    winners = []
+    status_ok = (frame["status"] == "ok").to_numpy()
+    for k in range(draws.shape[1]):
+        ok = status_ok.copy()
+        for c in constraints:
+            ok &= c.holds(_values(frame, draws, c.column, k))
+        y = _values(frame, draws, objective, k)
+        ok &= np.isfinite(y)
+        if not ok.any():
+            winners.append(None)
+            continue
+        idx = np.flatnonzero(ok)
+        best = idx[np.argmax(y[idx]) if sense == "max" else np.argmin(y[idx])]
+        winners.append(int(best))
+    return winners
+
+
+def _fmt(frame, i, col) -> str:
+    v, lo, hi = (frame.at[i, c] if c in frame else np.nan for c in (col, f"{col}_lo", f"{col}_hi"))
+    band = f" [{lo:.4g}, {hi:.4g}]" if np.isfinite(lo) and np.isfinite(hi) else ""
+    return f"{v:.4g}{band}"
+
+
+def recommend(
+    frame: pd.DataFrame,
+    draws: np.ndarray,
+    objective: str = "efficiency",
+    sense: str = "max",
+    constraints=(),
+) -> dict:
+    """The recommendation.json document.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The design table.
+    draws : ndarray
+        ``(n_points, n_draws, len(OUTCOMES))`` predictions of the parameter draws.
+    objective : str
+        Column to optimise.
+    sense : {"max", "min"}
+    constraints : sequence of Constraint
+
+    Raises
+    ------
+    NoFeasiblePoint
+        No point that simulated meets the constraints (the message says what the
+        design can reach).
+    """
+    word = "maximize" if sense == "max" else "minimize"
+    ok = feasible(frame, constraints) & np.isfinite(frame[objective].to_numpy(dtype=float))
+    n_ok = int((frame["status"] == "ok").sum())
+    if not ok.any():
+        cons = " and ".join(map(str, constraints)) or "(none)"
+        reach = _closest_miss(frame, constraints)
+        raise NoFeasiblePoint(
+            f"no point of the {len(frame)} ({n_ok} simulated) meets {cons}"
+            + (f": {reach}" if reach else "")
+        )
+    idx = np.flatnonzero(ok)
+    y = frame[objective].to_numpy(dtype=float)
+    best = int(idx[np.argmax(y[idx]) if sense == "max" else np.argmin(y[idx])])
+    row = frame.loc[best]
+    cons_text = " and ".join(map(str, constraints))
+    why = [
+        f"{'Highest' if sense == 'max' else 'Lowest'} predicted {objective} "
+        f"({_fmt(frame, best, objective)}) among the {len(idx)} of {len(frame)} points"
+        + (f" that meet {cons_text}" if constraints else "")
+        + "."
+    ]
+    # the runner-up at nominal, for scale
+    rest = idx[idx != best]
+    if rest.size:
+        second = int(rest[np.argmax(y[rest]) if sense == "max" else np.argmin(y[rest])])
+        why.append(
+            f"Next best: {frame.at[second, 'point_id']} ({objective} {_fmt(frame, second, objective)})."
+        )
+    confidence: dict = {"n_draws": int(draws.shape[1])}
+    alternatives = []
+    if draws.shape[1]:
+        winners = draw_winners(frame, draws, objective, sense, constraints)
+        valid = [w for w in winners if w is not None]
+        n = len(winners)
+        wins = sum(1 for w in valid if w == best)
+        meets = np.ones(n, dtype=bool)
+        for c in constraints:
+            meets &= np.array(
+                [bool(c.holds(_values(frame, draws, c.column, k)[best])) for k in range(n)]
+            )
+        confidence.update(best_in_draws=wins, meets_constraints_in_draws=int(meets.sum()))
+        counts = pd.Series(valid, dtype=int).value_counts() if valid else pd.Series(dtype=int)
+        for i, k in counts.items():
+            if int(i) != best:
+                alternatives.append(
+                    {
+                        "point_id": str(frame.at[int(i), "point_id"]),
+                        "point": {f: float(frame.at[int(i), f]) for f in SETTINGS},
+                        "best_in_draws": int(k),
+                        objective: float(frame.at[int(i), objective]),
+                    }
+                )
+        share = wins / n if n else 0.0
+        if share >= SURE_SHARE:
+            why.append(f"It stays the best feasible point in {wins} of {n} parameter draws")
+        else:
+            others = ", ".join(f"{a['point_id']} ({a['best_in_draws']})" for a in alternatives[:4])
+            why.append(
+                f"The choice is unsure: the uncertainty band of {objective} overlaps the "
+                f"other top points'; this point is the best feasible one in only {wins} of "
+                f"{n} parameter draws (others: {others}). Choose among them by another "
+                "criterion, or measure them"
+            )
+        if constraints:
+            why[-1] += f" and meets {cons_text} in {int(meets.sum())} of {n}."
+            if meets.sum() < n:
+                why.append(
+                    "Its prediction is close to a constraint: in the other draws it misses it."
+                )
+        else:
+            why[-1] += "."
+    else:
+        why.append(
+            "No parameter draws (--samples 0, or a parameter file without stderr or ci95): "
+            "how sure the choice is was not checked."
+        )
+    if bool(row.get("extrapolated", False)):
+        why.append("The point lies outside the ranges the model was fitted on (--extrapolate).")
+    predicted = {c: _num(row[c]) for c in OUTCOMES}
+    for c in OUTCOMES:
+        predicted[f"{c}_lo"], predicted[f"{c}_hi"] = _num(row[f"{c}_lo"]), _num(row[f"{c}_hi"])
+    return {
+        "point": {f: float(row[f]) for f in SETTINGS},
+        "predicted": predicted,
+        "objective": f"{word} {objective}",
+        "constraints": [str(c) for c in constraints],
+        "why": " ".join(why),
+        "point_id": str(row["point_id"]),
+        "load_mass_kg": float(row["load_mass_kg"]),
+        "n_points": len(frame),
+        "n_feasible": len(idx),
+        "confidence": confidence,
+        "alternatives": alternatives,
+        "extrapolated": bool(row.get("extrapolated", False)),
+    }
+
+
+def _num(v):
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def no_recommendation(message: str, objective: str, sense: str, constraints, n_points: int) -> dict:
+    """recommendation.json when no point meets the constraints: no point, the reason."""
+    word = "maximize" if sense == "max" else "minimize"
+    return {
+        "point": None,
+        "predicted": {},
+        "objective": f"{word} {objective}",
+        "constraints": [str(c) for c in constraints],
+        "why": message[:1].upper() + message[1:] + ". Relax a constraint or widen --space.",
+        "n_points": n_points,
+        "n_feasible": 0,
+    }
