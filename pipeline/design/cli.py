@@ -271,7 +271,7 @@ def build_outputs(points, results, plan: dict, args, elapsed: float) -> tuple[di
         "levels": {f: [float(v) for v in space.levels[f]] for f in space.levels},
         "fitted_spans": {f: list(space.spans[f]) for f in space.spans},
         "base": plan["campaign"].base(),
-        "uncertainty": {"parameters": list(unc.names), "marginal": unc.method},
+        "uncertainty": {"drawn": unc.method, "held": unc.held},
         "objectives": [[list(o) for o in objs] for objs in plan["objective_sets"]],
         "solver": plan["solver"],
         "controller": plan["controller"],

@@ -6,7 +6,14 @@ Each free parameter of ``params.json`` contributes a marginal:
   normal: one sigma below the value is ``(value - lo) / 1.96``, above it
   ``(hi - value) / 1.96``, so an asymmetric profile stays asymmetric);
 * otherwise its ``stderr`` (a normal);
-* neither (a fixed parameter, or ``stderr: null``): held at its value.
+* neither (a fixed parameter, or ``stderr: null``): held at its value;
+* a ``stderr`` larger than the value's magnitude on a parameter outside the
+  correlation matrix (the supply stage's, fitted without one): held too, and
+  listed with the reason. A linearised standard error that large says the
+  parameter is not identified on its own (the linear approximation does not hold
+  over the interval); the data fix a combination of such parameters, and drawing
+  each independently across its bounds would invent an uncertainty the fit does
+  not have. A profile interval (``ci95``), where the fit gives one, is used instead.
 
 The marginals are joined by the fit's correlation matrix (``correlation.names``,
 ``correlation.matrix``; parameters outside it, such as the supply stage's, are
@@ -44,6 +51,8 @@ class Uncertainty:
         Correlation matrix, positive semi-definite [-].
     method : dict
         ``name -> "ci95"`` or ``"stderr"``: where the marginal came from.
+    held : dict
+        ``name -> reason`` for fitted parameters that are not drawn.
     """
 
     names: tuple
@@ -54,6 +63,7 @@ class Uncertainty:
     upper: np.ndarray
     corr: np.ndarray
     method: dict
+    held: dict
 
 
 def _finite(x) -> float | None:
@@ -83,7 +93,8 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
     pset : ParameterSet, optional
         The set loaded from it: its bounds apply where an entry gives none.
     """
-    names, value, lo_s, hi_s, lower, upper, method = [], [], [], [], [], [], {}
+    names, value, lo_s, hi_s, lower, upper, method, held = [], [], [], [], [], [], {}, {}
+    in_corr = set((record.get("correlation") or {}).get("names") or [])
     for name, entry in (record.get("parameters") or {}).items():
         if not isinstance(entry, dict) or not entry.get("vary", False):
             continue
@@ -95,6 +106,13 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         s_lo = (v - lo) / Z95 if lo is not None and lo <= v else se
         s_hi = (hi - v) / Z95 if hi is not None and hi >= v else se
         if s_lo is None or s_hi is None or (s_lo <= 0 and s_hi <= 0):
+            held[name] = "no stderr or ci95"
+            continue
+        if lo is None and hi is None and name not in in_corr and se > abs(v):
+            held[name] = (
+                f"stderr {se:.3g} exceeds the value {v:.3g} and the fit gives no correlation "
+                "for it: not identified on its own"
+            )
             continue
         names.append(name)
         value.append(v)
@@ -129,6 +147,7 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         upper=np.array(upper, dtype=float),
         corr=nearest_correlation(corr),
         method=method,
+        held=held,
     )
 
 

@@ -89,7 +89,7 @@ def design_table(
 def draws_table(frame: pd.DataFrame, draws: np.ndarray) -> pd.DataFrame:
     """Long table of the draws' predictions (design_draws.csv): point_id, draw, outcomes."""
     n_points, n_draws, _ = draws.shape
-    out = pd.DataFrame(draws.reshape(n_points * n_draws, -1), columns=list(OUTCOMES))
+    out = pd.DataFrame(draws.reshape(n_points * n_draws, len(OUTCOMES)), columns=list(OUTCOMES))
     out.insert(0, "draw", np.tile(np.arange(n_draws), n_points))
     out.insert(0, "point_id", np.repeat(frame["point_id"].to_numpy(), n_draws))
     return out
