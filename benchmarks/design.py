@@ -14,6 +14,11 @@ Prints, in one process:
    ratio to the baseline (with 1 + samples simulations per point, the ideal
    ratio on one core is 1 + samples; on W cores (1 + samples) / W).
 
+The machine may be shared: besides wall times it prints CPU times (the baseline's
+process time; the design's parent plus worker processes, from ``getrusage``), whose
+ratio does not depend on what else runs, and the wall time the design would take on
+``--workers`` free cores (CPU time / workers).
+
 Target (issue 15): the default design in at most 2 min on 2 cores. ``--out``
 keeps the design's files (default: a temporary folder).
 """
@@ -29,6 +34,15 @@ from pathlib import Path
 import numpy as np
 
 TARGET_S = 120.0
+
+
+def _cpu() -> float:
+    """CPU time of this process and its finished children (the worker pool) [s]."""
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def main(argv=None) -> int:
@@ -54,13 +68,17 @@ def main(argv=None) -> int:
     run = next(r for r in load_runs(a.runs) if r.meta.run_id == "ps6_pb1.0_vt4")
     params = load_parameter_set(a.params)
     simulate_run(run, params, "predict", cfg.solver, cfg.controller)  # warm-up (kernel cache)
-    times = []
+    times, cpus = [], []
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         simulate_run(run, params, "predict", cfg.solver, cfg.controller)
         times.append(time.perf_counter() - t0)
-    base = min(times)
-    print(f"baseline: one eer validate predict simulation (ps6_pb1.0_vt4): {base:.3f} s")
+        cpus.append(time.process_time() - c0)
+    base, base_cpu = min(times), min(cpus)
+    print(
+        f"baseline: one eer validate predict simulation (ps6_pb1.0_vt4): {base:.3f} s wall, "
+        f"{base_cpu:.3f} s CPU"
+    )
 
     out = a.out or tempfile.mkdtemp(prefix="eer-design-bench-")
     parser = argparse.ArgumentParser()
@@ -81,9 +99,9 @@ def main(argv=None) -> int:
         + [x for c in a.constraint for x in ("--constraint", c)]
     )
     args.quiet = True
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     status = cli.run(args)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
     import pandas as pd
 
     frame = pd.read_csv(Path(out) / "design.csv")
@@ -99,6 +117,11 @@ def main(argv=None) -> int:
         f"per point: {per_point:.3f} s = {per_point / base:.2f} x one validate predict "
         f"simulation (ideal {sims / a.workers:.1f} x: {sims} simulations on {a.workers} "
         f"worker(s)); per simulation {per_point * a.workers / sims:.3f} s of one core"
+    )
+    print(
+        f"CPU: {cpu:.1f} s in all = {cpu / n:.3f} s per point = {cpu / n / base_cpu:.1f} x the "
+        f"baseline's CPU (ideal {sims}); on {a.workers} free core(s): about "
+        f"{cpu / a.workers:.0f} s wall"
     )
     failed = int((frame["status"] != "ok").sum())
     print(

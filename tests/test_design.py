@@ -384,3 +384,18 @@ def test_html_renders_in_chromium_with_its_points(corners):
     points = len(re.findall(r'<path class="point[" ]', dom))
     assert points == n * (1 + 2 * 3) + 1, points
     assert "Pareto front" in dom and "plotly" in dom
+
+
+def test_report_section_shows_the_stored_design(corners):
+    """`eer report`'s design section: the stored pareto.png, the pick, one row per front point."""
+    from pipeline.report.render import render_html
+    from pipeline.report.sections import design_section
+
+    section = design_section(corners)
+    des = pd.read_csv(corners / "design.csv")
+    rec = json.loads((corners / "recommendation.json").read_text())
+    assert len(section["front"]) == int(des["pareto"].sum()) >= 1
+    assert section["figure"]["uri"].startswith("data:image/png;base64,")
+    html = render_html({"design": section, "runs": []})
+    assert 'id="design"' in html and f"Recommended: {rec['point_id']}" in html
+    assert design_section(corners / "nothing-here") is None

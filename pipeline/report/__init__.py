@@ -44,6 +44,7 @@ def build_context(
     workers: int | None = None,
     scheduler: str | None = None,
     quiet: bool = True,
+    design_dir: str | Path | None = None,
 ) -> dict:
     """Build the template context of a report.
 
@@ -66,6 +67,8 @@ def build_context(
         Dask scheduler address for the per-run sections (``pipeline.parallel``).
     quiet : bool
         No progress bar.
+    design_dir : str or Path, optional
+        Output folder of ``eer design``: a design section when it holds one.
     """
     from pipeline import __version__
     from pipeline.parallel import map_runs
@@ -106,6 +109,7 @@ def build_context(
         "validation": sec.validation_section(inputs, op),
         "runs": runs,
         "methods": sec.methods_section(docs, Path(out_dir) if out_dir else None),
+        "design": sec.design_section(design_dir),  # eer design hook (issue 15)
     }
 
 
@@ -122,6 +126,7 @@ def build_report(
     workers: int | None = None,
     scheduler: str | None = None,
     quiet: bool = True,
+    design_dir: str | Path | None = None,
 ) -> tuple[Path, Path]:
     """Read the stored results and write ``out_dir/index.html`` and ``out_dir/report.pdf``.
 
@@ -145,5 +150,6 @@ def build_report(
         workers=workers,
         scheduler=scheduler,
         quiet=quiet,
+        design_dir=design_dir,
     )
     return write_report(context, out_dir)

@@ -57,6 +57,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDR",
         help="Dask scheduler for the per-run sections (default $EER_SCHEDULER; none: local)",
     )
+    # eer design hook (issue 15): a section when DIR holds a design
+    parser.add_argument(
+        "--design",
+        default="data/design",
+        metavar="DIR",
+        help="output folder of `eer design`; a section when it holds design.csv "
+        "(default: %(default)s)",
+    )
     parser.add_argument(
         "--out",
         default="reports",
@@ -81,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         quiet=args.quiet,
+        design_dir=args.design,
     )
     if not args.quiet:
         print(

@@ -698,3 +698,15 @@ def methods_section(docs_dir: Path | None, out_dir: Path | None) -> dict:
 
 def _relpath(path: Path, start: Path) -> str:
     return os.path.relpath(path.resolve(), start.resolve())
+
+
+# --- eer design hook (issue 15): the content comes from pipeline.design.report_section ---
+def design_section(design_dir) -> dict | None:
+    """The design section (figure, recommendation, Pareto-front table), or None."""
+    from pipeline.design.report_section import design_section as content
+
+    out = content(design_dir)
+    if out is not None:
+        f = out["front"]
+        out["front"] = Table(f["columns"], f["rows"], f["row_classes"])
+    return out
