@@ -7,18 +7,18 @@ Each free parameter of ``params.json`` contributes a marginal:
   ``(hi - value) / 1.96``, so an asymmetric profile stays asymmetric);
 * otherwise its ``stderr`` (a normal);
 * neither (a fixed parameter, or ``stderr: null``): held at its value;
-* a ``stderr`` larger than the value's magnitude on a parameter outside the
-  correlation matrix (the supply stage's, fitted without one): held too, and
-  listed with the reason. A linearised standard error that large says the
-  parameter is not identified on its own (the linear approximation does not hold
-  over the interval); the data fix a combination of such parameters, and drawing
-  each independently across its bounds would invent an uncertainty the fit does
-  not have. A profile interval (``ci95``), where the fit gives one, is used instead.
+* a ``stderr`` larger than the value's magnitude without a ``ci95``: held too,
+  and listed with the reason (``eer fit`` flags these ``rel_stderr``). A linearised
+  standard error that large says the parameter is not identified on its own: the
+  linear approximation does not hold over the interval, a normal draw would cross
+  zero and be clipped to a bound, and the combination the data do fix (the sample
+  fit's A_reg and p_band, correlated 0.999999) would be lost. A profile interval
+  (``ci95``), where the fit gives one, is used instead.
 
-The marginals are joined by the fit's correlation matrix (``correlation.names``,
-``correlation.matrix``; parameters outside it, such as the supply stage's, are
-uncorrelated with the rest): standard normals with that correlation are drawn
-and mapped through each marginal. Draws are clipped to the parameter's bounds
+The marginals are joined by the fit's correlation matrices (``correlation`` of the
+rig parameters and ``fit.supply_stage.correlation`` of the regulator's; the two
+stages are uncorrelated with each other): standard normals with that correlation are
+drawn and mapped through each marginal. Draws are clipped to the parameter's bounds
 (``min``/``max``), and seeded.
 """
 
@@ -94,7 +94,6 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         The set loaded from it: its bounds apply where an entry gives none.
     """
     names, value, lo_s, hi_s, lower, upper, method, held = [], [], [], [], [], [], {}, {}
-    in_corr = set((record.get("correlation") or {}).get("names") or [])
     for name, entry in (record.get("parameters") or {}).items():
         if not isinstance(entry, dict) or not entry.get("vary", False):
             continue
@@ -108,10 +107,9 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         if s_lo is None or s_hi is None or (s_lo <= 0 and s_hi <= 0):
             held[name] = "no stderr or ci95"
             continue
-        if lo is None and hi is None and name not in in_corr and se > abs(v):
+        if lo is None and hi is None and se > abs(v):
             held[name] = (
-                f"stderr {se:.3g} exceeds the value {v:.3g} and the fit gives no correlation "
-                "for it: not identified on its own"
+                f"stderr {se:.3g} exceeds the value {v:.3g} (no ci95): not identified on its own"
             )
             continue
         names.append(name)
@@ -126,18 +124,23 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         upper.append(np.inf if bmax is None else bmax)
         method[name] = "ci95" if (lo is not None or hi is not None) else "stderr"
     corr = np.eye(len(names))
-    c = record.get("correlation") or {}
-    cnames = list(c.get("names") or [])
-    matrix = c.get("matrix") or []
-    pos = {n: i for i, n in enumerate(cnames)}
-    for i, a in enumerate(names):
-        for j, b in enumerate(names):
-            if i != j and a in pos and b in pos:
-                try:
-                    r = _finite(matrix[pos[a]][pos[b]])
-                except (IndexError, TypeError):
-                    r = None
-                corr[i, j] = 0.0 if r is None else max(-1.0, min(1.0, r))
+    blocks = [
+        record.get("correlation"),
+        ((record.get("fit") or {}).get("supply_stage") or {}).get("correlation"),
+    ]
+    for c in blocks:
+        if not isinstance(c, dict):
+            continue
+        matrix = c.get("matrix") or []
+        pos = {n: i for i, n in enumerate(c.get("names") or [])}
+        for i, a in enumerate(names):
+            for j, b in enumerate(names):
+                if i != j and a in pos and b in pos:
+                    try:
+                        r = _finite(matrix[pos[a]][pos[b]])
+                    except (IndexError, TypeError):
+                        r = None
+                    corr[i, j] = 0.0 if r is None else max(-1.0, min(1.0, r))
     return Uncertainty(
         names=tuple(names),
         value=np.array(value, dtype=float),
