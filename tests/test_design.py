@@ -399,3 +399,59 @@ def test_report_section_shows_the_stored_design(corners):
     html = render_html({"design": section, "runs": []})
     assert 'id="design"' in html and f"Recommended: {rec['point_id']}" in html
     assert design_section(corners / "nothing-here") is None
+
+
+def test_ctrl_c_leaves_no_output(campaign, tmp_path, monkeypatch):
+    """An interrupt in the middle of the points: exit 130, the folder is not created."""
+    from pipeline.design import evaluate
+
+    real, calls = evaluate.predict, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(evaluate, "predict", interrupted)
+    out = tmp_path / "interrupted"
+    assert (
+        design(
+            campaign,
+            out,
+            "--samples",
+            "0",
+            "--space",
+            "supply_pressure_bar=5:7:1,critical_pressure_bar=1,tank_volume_l=4",
+        )
+        == 130
+    )
+    assert not out.exists()
+
+
+def test_nsga2_search_proposes_settings_on_the_step_grid(campaign, tmp_path):
+    """pymoo's NSGA-II over the box: the final population, rounded to the SPEC's steps."""
+    out = tmp_path / "nsga2"
+    assert (
+        design(
+            campaign,
+            out,
+            "--search",
+            "nsga2",
+            "--population",
+            "4",
+            "--generations",
+            "2",
+            "--samples",
+            "0",
+            "--space",
+            "supply_pressure_bar=5:7:0.5,critical_pressure_bar=1,tank_volume_l=2:5:0.5",
+        )
+        == 0
+    )
+    des = pd.read_csv(out / "design.csv")
+    assert 1 <= len(des) <= 4 and (des["status"] == "ok").all()
+    for col, lo, step in (("supply_pressure_bar", 5.0, 0.5), ("tank_volume_l", 2.0, 0.5)):
+        k = (des[col] - lo) / step
+        np.testing.assert_allclose(k, np.round(k), atol=1e-9)
+    assert des["pareto"].any()

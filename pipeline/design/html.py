@@ -95,10 +95,6 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
         specs=[[{"colspan": n}, *([None] * (n - 1))], [{}] * n, [{}] * n],
         row_heights=[0.5, 0.25, 0.25],
         vertical_spacing=0.08,
-        subplot_titles=[
-            f"{_label(ycol)[0]} against {_label(xcol)[0]} (95 % bars)",
-            *[""] * (2 * n),
-        ],
     )
     custom = np.arange(len(ok)).reshape(-1, 1)
     hover = _hover(ok)
@@ -141,7 +137,7 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             customdata=custom,
             hovertext=hover,
             hoverinfo="text",
-            name="design points",
+            name="design points (bars: 95 % from the fit's uncertainty)",
             meta="points",
             selected={"marker": {"color": "crimson", "size": 11}},
             unselected={"marker": {"opacity": 0.25}},
