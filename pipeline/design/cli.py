@@ -66,6 +66,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the parameter draws")
     parser.add_argument("--workers", type=int, default=None, help="worker processes")
     parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler for the points' simulations (default $EER_SCHEDULER; none: local)",
+    )
+    parser.add_argument(
         "--extrapolate",
         action="store_true",
         help="allow points outside the fitted ranges (marked in design.csv)",
@@ -121,12 +126,10 @@ def prepare(args: argparse.Namespace) -> dict:
         sense = "max"
     extra = [parse_objectives(o, valid) for o in args.objectives]
     params_path = str(args.params)
-    if Path(params_path).suffix.lower() == ".json" or Path(params_path).exists():
-        record = read_fit_record(params_path)
-    else:
-        record = {}
     pset = load_parameter_set(params_path)
-    if not record:
+    if Path(params_path).suffix.lower() == ".json":
+        record = read_fit_record(params_path)  # a fit's file: its runs and uncertainty
+    else:  # a named set or a YAML file: no run list, no uncertainty
         from pipeline.calibrate.adapter import parameter_set_dict
 
         record = parameter_set_dict(pset)
@@ -184,7 +187,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the design and write its files (see the module docstring)."""
     from pipeline.design.draws import draw_sets
     from pipeline.errors import EERError
+    from pipeline.parallel import use_scheduler
 
+    use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
     try:
         plan = prepare(args)

@@ -296,7 +296,7 @@ def design_html(
         "air_nl_per_cycle",
         "setting_cycle",
     ]
-    front = frame[frame.get("pareto", False) == True]  # noqa: E712 (a boolean column)
+    front = frame[frame["pareto"].astype(bool)] if "pareto" in frame else frame.iloc[:0]
     front = front.sort_values("t_3cycles_s")
     meta = " &middot; ".join(f"{_html.escape(k)}: {_html.escape(str(v))}" for k, v in info.items())
     return f"""<!DOCTYPE html>
