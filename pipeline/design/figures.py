@@ -97,7 +97,7 @@ def plot_pareto(
             marker="o",
             ms=4,
             mfc="none",
-            label=f"Pareto front ({len(front)} point{"s" if len(front) != 1 else ""})",
+            label=f"Pareto front ({len(front)} point{'s' if len(front) != 1 else ''})",
         )
     if recommendation and recommendation.get("point_id") in set(ok["point_id"]):
         r = ok[ok["point_id"] == recommendation["point_id"]]

@@ -153,7 +153,7 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
                 y=front[ycol] * _label(ycol)[1],
                 mode="lines",
                 line={"color": "crimson", "width": 1.5},
-                name=f"Pareto front ({len(front)} point{"s" if len(front) != 1 else ""})",
+                name=f"Pareto front ({len(front)} point{'s' if len(front) != 1 else ''})",
                 hoverinfo="skip",
             ),
             row=1,
@@ -314,7 +314,7 @@ th {{ background: #f3f3f3; }}
 <p class="meta">Click or box-select points in any panel to see them in all; double-click clears.
 The dropdown colours the points by a factor.</p>
 {div}
-<h2>Pareto front ({len(front)} point{"s" if len(front) != 1 else ""})</h2>
+<h2>Pareto front ({len(front)} point{'s' if len(front) != 1 else ''})</h2>
 {_table(front, [c for c in front_cols if c in frame])}
 </body></html>
 """
