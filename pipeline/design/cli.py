@@ -204,13 +204,19 @@ def run(args: argparse.Namespace) -> int:
             f"eer design: {plan['params']}: no parameter has a stderr or ci95: no bands",
             file=sys.stderr,
         )
+    if draws and plan["uncertainty"].held and not quiet:
+        print(
+            "eer design: held at their fitted values (see design.json): "
+            + ", ".join(plan["uncertainty"].held),
+            file=sys.stderr,
+        )
     if args.search == "nsga2":
         from pipeline.design.search import nsga2_points
 
         points = nsga2_points(
             space,
             lambda pts: evaluate(pts, plan, [], True, "nsga2"),
-            plan["objective_sets"][0],
+            plan["objective_sets"][1 if len(plan["objective_sets"]) > 1 else 0],
             plan["constraints"],
             population=args.population,
             generations=args.generations,
