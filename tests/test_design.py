@@ -455,3 +455,38 @@ def test_nsga2_search_proposes_settings_on_the_step_grid(campaign, tmp_path):
         k = (des[col] - lo) / step
         np.testing.assert_allclose(k, np.round(k), atol=1e-9)
     assert des["pareto"].any()
+
+
+def test_reuse_recommends_again_without_simulating(corners, tmp_path, monkeypatch):
+    """--reuse: new constraints on an earlier design's stored predictions, no simulation."""
+    from pipeline.design import evaluate
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("--reuse must not simulate")
+
+    monkeypatch.setattr(evaluate, "predict", no_simulation)
+    out = tmp_path / "again"
+    assert (
+        main(
+            [
+                "design",
+                "--quiet",
+                "--reuse",
+                str(corners),
+                "--out",
+                str(out),
+                "--minimize",
+                "air_nl_per_cycle",
+                "--constraint",
+                "efficiency>=0.3",
+            ]
+        )
+        == 0
+    )
+    des = pd.read_csv(corners / "design.csv")
+    rec = json.loads((out / "recommendation.json").read_text())
+    feas = des[des["efficiency"] >= 0.3]
+    assert rec["point_id"] == feas.loc[feas["air_nl_per_cycle"].idxmin(), "point_id"]
+    assert rec["objective"] == "minimize air_nl_per_cycle"
+    again = pd.read_csv(out / "design.csv")
+    assert again["pareto"].tolist() == des["pareto"].tolist()

@@ -32,7 +32,7 @@ OUTPUTS = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer design``."""
-    parser.add_argument("--params", required=True, help="params.json of `eer fit` (or a set)")
+    parser.add_argument("--params", default=None, help="params.json of `eer fit` (or a set)")
     parser.add_argument("--out", required=True, help="folder for the design's files")
     parser.add_argument(
         "--space",
@@ -80,6 +80,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--population", type=int, default=24, help="NSGA-II population size")
     parser.add_argument("--generations", type=int, default=8, help="NSGA-II generations")
+    parser.add_argument(
+        "--reuse",
+        default=None,
+        metavar="DIR",
+        help="recommend again from an earlier design in DIR (its design.csv, "
+        "design_draws.csv, design.json) with new --constraint/--maximize/--objectives, "
+        "without simulating",
+    )
     parser.add_argument("--runs", default=DEFAULT_RUNS, help="folder of the ingested runs")
     parser.add_argument(
         "--config",
@@ -94,30 +102,13 @@ def _fail(message: str) -> int:
     return 2
 
 
-def prepare(args: argparse.Namespace) -> dict:
-    """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
-    from pipeline.calibrate.adapter import load_parameter_set
-    from pipeline.calibrate.config import cli_config_and_overrides
-    from pipeline.calibrate.params_file import read_fit_record
-    from pipeline.design.campaign import fit_campaign
-    from pipeline.design.draws import fit_uncertainty
+def parse_goals(args: argparse.Namespace) -> dict:
+    """Constraints, objective and Pareto objective sets, checked against design.csv's columns."""
     from pipeline.design.pareto import DEFAULT_OBJECTIVES, check_column, parse_objectives
     from pipeline.design.recommend import parse_constraint
-    from pipeline.design.search import SEARCHES
-    from pipeline.design.space import (
-        MAX_GRID_POINTS,
-        describe_outside,
-        design_space,
-    )
     from pipeline.design.table import numeric_columns
-    from pipeline.errors import ParameterError
-    from pipeline.validate.config import load_validate_config
 
     valid = numeric_columns()
-    if args.search not in SEARCHES:
-        raise ParameterError(f"--search {args.search!r}: expected one of {', '.join(SEARCHES)}")
-    if args.samples < 0:
-        raise ParameterError(f"--samples {args.samples}: must be 0 or more")
     constraints = [parse_constraint(c, valid) for c in args.constraint]
     if args.minimize:
         objective, sense = check_column(args.minimize, valid, "--minimize"), "min"
@@ -125,6 +116,35 @@ def prepare(args: argparse.Namespace) -> dict:
         objective = check_column(args.maximize or "efficiency", valid, "--maximize")
         sense = "max"
     extra = [parse_objectives(o, valid) for o in args.objectives]
+    return {
+        "constraints": constraints,
+        "objective": objective,
+        "sense": sense,
+        "objective_sets": [DEFAULT_OBJECTIVES, *extra],
+    }
+
+
+def prepare(args: argparse.Namespace) -> dict:
+    """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
+    from pipeline.calibrate.adapter import load_parameter_set
+    from pipeline.calibrate.config import cli_config_and_overrides
+    from pipeline.calibrate.params_file import read_fit_record
+    from pipeline.design.campaign import fit_campaign
+    from pipeline.design.draws import fit_uncertainty
+    from pipeline.design.search import SEARCHES
+    from pipeline.design.space import (
+        MAX_GRID_POINTS,
+        describe_outside,
+        design_space,
+    )
+    from pipeline.errors import ParameterError
+    from pipeline.validate.config import load_validate_config
+
+    if args.search not in SEARCHES:
+        raise ParameterError(f"--search {args.search!r}: expected one of {', '.join(SEARCHES)}")
+    if args.samples < 0:
+        raise ParameterError(f"--samples {args.samples}: must be 0 or more")
+    goals = parse_goals(args)
     params_path = str(args.params)
     pset = load_parameter_set(params_path)
     if Path(params_path).suffix.lower() == ".json":
@@ -157,10 +177,7 @@ def prepare(args: argparse.Namespace) -> dict:
         "pset": pset,
         "campaign": campaign,
         "space": space,
-        "constraints": constraints,
-        "objective": objective,
-        "sense": sense,
-        "objective_sets": [DEFAULT_OBJECTIVES, *extra],
+        **goals,
         "uncertainty": fit_uncertainty(record, pset),
         "solver": cfg.solver,
         "controller": cfg.controller,
@@ -191,6 +208,10 @@ def run(args: argparse.Namespace) -> int:
 
     use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
+    if args.reuse:
+        return run_reuse(args, quiet)
+    if not args.params:
+        return _fail("--params FILE is required (or --reuse DIR)")
     try:
         plan = prepare(args)
     except EERError as exc:
@@ -226,12 +247,21 @@ def run(args: argparse.Namespace) -> int:
         points = space.grid()
     results = evaluate(points, plan, draws, quiet, "designing")
     elapsed = time.perf_counter() - t0
-    files, status, message = build_outputs(points, results, plan, args, elapsed)
+    from pipeline.design.table import design_table
+
+    frame, draw_values = design_table(points, results, space.extrapolated(points))
+    info = design_info(plan, args, elapsed, len(frame))
+    return finish(frame, draw_values, plan, info, args, quiet)
+
+
+def finish(frame, draw_values, plan: dict, info: dict, args, quiet: bool) -> int:
+    """Build, write and announce the outputs; return the exit status."""
+    files, status, message = build_outputs(frame, draw_values, plan, info)
     write_outputs(Path(args.out), files)
-    n_failed = int(sum(r["status"] != "ok" for r in results))
+    n_failed = int((frame["status"] != "ok").sum())
     if n_failed:
         print(
-            f"eer design: {n_failed} of {len(results)} points did not simulate "
+            f"eer design: {n_failed} of {len(frame)} points did not simulate "
             "(status/error in design.csv)",
             file=sys.stderr,
         )
@@ -240,42 +270,41 @@ def run(args: argparse.Namespace) -> int:
     elif not quiet:
         rec = json.loads(files["recommendation.json"])
         print(
-            f"eer design: {len(results)} points in {elapsed:.1f} s; recommended "
-            f"{rec['point_id']}: {rec['why']}",
+            f"eer design: {len(frame)} points; recommended {rec['point_id']}: {rec['why']}",
             file=sys.stderr,
         )
     return status
 
 
-def build_outputs(points, results, plan: dict, args, elapsed: float) -> tuple[dict, int, str]:
-    """Every output file's content (bytes or text), the exit status and a message."""
-    from pipeline.design.figures import pareto_figure_bytes
-    from pipeline.design.html import design_html
-    from pipeline.design.pareto import pareto_column, pareto_mask
-    from pipeline.design.recommend import NoFeasiblePoint, no_recommendation, recommend
-    from pipeline.design.table import design_table, draws_table
+def run_reuse(args: argparse.Namespace, quiet: bool) -> int:
+    """Recommend again from an earlier design's files (no simulation)."""
+    from pipeline.design.table import read_design
+    from pipeline.errors import EERError
 
-    space = plan["space"]
-    frame, draws = design_table(points, results, space.extrapolated(points))
-    for objs in plan["objective_sets"]:
-        frame[pareto_column(objs)] = pareto_mask(frame, objs)
-    tail = ["status", "error"]
-    frame = frame[[c for c in frame.columns if c not in tail] + tail]
-    status, message = 0, ""
     try:
-        rec = recommend(frame, draws, plan["objective"], plan["sense"], plan["constraints"])
-    except NoFeasiblePoint as exc:
-        status, message = 1, str(exc)
-        rec = no_recommendation(
-            message, plan["objective"], plan["sense"], plan["constraints"], len(frame)
-        )
-    unc = plan["uncertainty"]
+        goals = parse_goals(args)
+        frame, draw_values, info = read_design(args.reuse)
+    except EERError as exc:
+        return _fail(str(exc))
     info = {
+        **info,
+        "reused_from": str(args.reuse),
+        "objectives": [[list(o) for o in objs] for objs in goals["objective_sets"]],
+    }
+    return finish(frame, draw_values, goals, info, args, quiet)
+
+
+def design_info(plan: dict, args, elapsed: float, n_points: int) -> dict:
+    """design.json: what the design was made from and with."""
+    from pipeline import __version__
+
+    space, unc = plan["space"], plan["uncertainty"]
+    return {
         "params": plan["params"],
         "runs": plan["campaign"].source,
         "fit_runs": len(plan["campaign"].metas),
         "search": args.search,
-        "n_points": len(frame),
+        "n_points": n_points,
         "samples": int(args.samples),
         "seed": int(args.seed),
         "extrapolate": bool(args.extrapolate),
@@ -287,20 +316,44 @@ def build_outputs(points, results, plan: dict, args, elapsed: float) -> tuple[di
         "solver": plan["solver"],
         "controller": plan["controller"],
         "elapsed_s": round(elapsed, 2),
+        "software_version": __version__,
     }
-    from pipeline import __version__
 
-    info["software_version"] = __version__
-    shown = {k: info[k] for k in ("params", "search", "n_points", "samples", "seed")}
-    figs = pareto_figure_bytes(frame, plan["objective_sets"][0], rec)
+
+def build_outputs(frame, draw_values, goals: dict, info: dict) -> tuple[dict, int, str]:
+    """Every output file's content (bytes or text), the exit status and a message.
+
+    ``goals``: ``constraints``, ``objective``, ``sense``, ``objective_sets``.
+    """
+    from pipeline.design.figures import pareto_figure_bytes
+    from pipeline.design.html import design_html
+    from pipeline.design.pareto import pareto_column, pareto_mask
+    from pipeline.design.recommend import NoFeasiblePoint, no_recommendation, recommend
+    from pipeline.design.table import draws_table
+
+    frame = frame.drop(columns=[c for c in frame.columns if c.startswith("pareto")])
+    for objs in goals["objective_sets"]:
+        frame[pareto_column(objs)] = pareto_mask(frame, objs)
+    tail = ["status", "error"]
+    frame = frame[[c for c in frame.columns if c not in tail] + tail]
+    status, message = 0, ""
+    args = (goals["objective"], goals["sense"], goals["constraints"])
+    try:
+        rec = recommend(frame, draw_values, *args)
+    except NoFeasiblePoint as exc:
+        status, message = 1, str(exc)
+        rec = no_recommendation(message, *args, len(frame))
+    shown = {k: info[k] for k in ("params", "search", "n_points", "samples", "seed") if k in info}
+    first = goals["objective_sets"][0]
+    figs = pareto_figure_bytes(frame, first, rec)
     files = {
         "design.csv": frame.to_csv(index=False, float_format="%.6g"),
-        "design_draws.csv": draws_table(frame, draws).to_csv(index=False, float_format="%.6g"),
+        "design_draws.csv": draws_table(frame, draw_values).to_csv(
+            index=False, float_format="%.6g"
+        ),
         "recommendation.json": json.dumps(rec, indent=2, allow_nan=False) + "\n",
         "design.json": json.dumps(info, indent=2, allow_nan=False) + "\n",
-        "design.html": design_html(
-            frame, rec if rec.get("point") else None, shown, plan["objective_sets"][0]
-        ),
+        "design.html": design_html(frame, rec if rec.get("point") else None, shown, first),
         "pareto.png": figs["png"],
         "pareto.svg": figs["svg"],
     }

@@ -314,7 +314,7 @@ th {{ background: #f3f3f3; }}
 <p class="meta">Click or box-select points in any panel to see them in all; double-click clears.
 The dropdown colours the points by a factor.</p>
 {div}
-<h2>Pareto front ({len(front)} point{'s' if len(front) != 1 else ''})</h2>
+<h2>Pareto front ({len(front)} point{"s" if len(front) != 1 else ""})</h2>
 {_table(front, [c for c in front_cols if c in frame])}
 </body></html>
 """

@@ -117,6 +117,37 @@ def draw_winners(frame, draws, objective, sense, constraints) -> list[int | None
     return winners
 
 
+#: predicted counts whose change between draws explains a jump of the others
+DISCRETE = ("n_cycles", "setting_cycle")
+
+
+def _discrete_changes(frame, draws, i, objective) -> list[str]:
+    """Sentences on draws in which point ``i`` runs another number of cycles."""
+    out = []
+    cols = list(OUTCOMES)
+    for c in DISCRETE:
+        nominal = frame.at[i, c]
+        vals = draws[i, :, cols.index(c)]
+        ok = np.isfinite(vals)
+        other = ok & (vals != nominal)
+        if not other.any() or not np.isfinite(nominal):
+            continue
+        alt = pd.Series(vals[other]).mode().iloc[0]
+        sel = other & (vals == alt)
+        y = draws[i, sel, cols.index(objective)] if objective in OUTCOMES else np.array([])
+        moved = f", {objective} {np.nanmean(y):.4g} in those" if y.size else ""
+        word = "the bench controller runs" if c == "n_cycles" else "the setting is reached in"
+        unit = " cycles" if c == "n_cycles" else f" cycle {alt:g} instead of {nominal:g}"
+        if c == "n_cycles":
+            out.append(
+                f"In {int(sel.sum())} of {int(ok.sum())} draws {word} {alt:g}{unit} "
+                f"instead of {nominal:g}{moved}."
+            )
+        else:
+            out.append(f"In {int(sel.sum())} of {int(ok.sum())} draws {word}{unit}{moved}.")
+    return out
+
+
 def _fmt(frame, i, col) -> str:
     v, lo, hi = (frame.at[i, c] if c in frame else np.nan for c in (col, f"{col}_lo", f"{col}_hi"))
     band = f" [{lo:.4g}, {hi:.4g}]" if np.isfinite(lo) and np.isfinite(hi) else ""
@@ -202,24 +233,40 @@ def recommend(
                     }
                 )
         share = wins / n if n else 0.0
-        if share >= SURE_SHARE:
-            why.append(f"It stays the best feasible point in {wins} of {n} parameter draws")
+        if objective not in OUTCOMES:
+            why.append(
+                f"{objective} is the same in every parameter draw (a factor or a band), so "
+                "the draws do not test the choice."
+            )
+        elif share >= SURE_SHARE:
+            why.append(f"It stays the best feasible point in {wins} of {n} parameter draws.")
         else:
             others = ", ".join(f"{a['point_id']} ({a['best_in_draws']})" for a in alternatives[:4])
+            rival = "it is"
+            if alternatives:
+                alt = alternatives[0]["point_id"]
+                j = frame.index[frame["point_id"] == alt][0]
+                rival = (
+                    f"its {objective} band ({_fmt(frame, best, objective)}) overlaps that of "
+                    f"{alt} ({_fmt(frame, j, objective)}), and it is"
+                )
             why.append(
-                f"The choice is unsure: the uncertainty band of {objective} overlaps the "
-                f"other top points'; this point is the best feasible one in only {wins} of "
-                f"{n} parameter draws (others: {others}). Choose among them by another "
-                "criterion, or measure them"
+                f"The choice is unsure: {rival} the best feasible point in only {wins} of {n} "
+                f"parameter draws (best in the others: {others or 'no feasible point'}). "
+                "Choose among them by another criterion, or measure them"
+                + (
+                    f"; --maximize {objective}_lo picks the best worst case."
+                    if sense == "max" and f"{objective}_lo" in frame
+                    else "."
+                )
             )
+        why += _discrete_changes(frame, draws, best, objective)
         if constraints:
-            why[-1] += f" and meets {cons_text} in {int(meets.sum())} of {n}."
+            why.append(f"It meets {cons_text} in {int(meets.sum())} of {n} draws.")
             if meets.sum() < n:
                 why.append(
                     "Its prediction is close to a constraint: in the other draws it misses it."
                 )
-        else:
-            why[-1] += "."
     else:
         why.append(
             "No parameter draws (--samples 0, or a parameter file without stderr or ci95): "

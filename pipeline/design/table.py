@@ -93,3 +93,35 @@ def draws_table(frame: pd.DataFrame, draws: np.ndarray) -> pd.DataFrame:
     out.insert(0, "draw", np.tile(np.arange(n_draws), n_points))
     out.insert(0, "point_id", np.repeat(frame["point_id"].to_numpy(), n_draws))
     return out
+
+
+def read_design(folder) -> tuple[pd.DataFrame, np.ndarray, dict]:
+    """An earlier design: its table, its draws' predictions, its design.json.
+
+    The numbers are design.csv's (6 significant digits). Raises ``InputError`` when a
+    file is missing or the draws do not match the table's points.
+    """
+    import json
+    from pathlib import Path
+
+    from pipeline.errors import InputError
+
+    folder = Path(folder)
+    try:
+        frame = pd.read_csv(folder / "design.csv", keep_default_na=True)
+        long = pd.read_csv(folder / "design_draws.csv")
+        info = json.loads((folder / "design.json").read_text("utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(folder, f"not a complete eer design folder ({exc})") from None
+    missing = [c for c in ("point_id", *FACTORS, *OUTCOMES, "status") if c not in frame]
+    if missing:
+        raise InputError(folder / "design.csv", f"lacks column(s) {', '.join(missing)}")
+    frame["error"] = frame["error"].astype(object).fillna("") if "error" in frame else ""
+    n_draws = int(long["draw"].max()) + 1 if len(long) else 0
+    draws = np.full((len(frame), n_draws, len(OUTCOMES)), np.nan)
+    pos = {p: i for i, p in enumerate(frame["point_id"])}
+    if not set(long["point_id"]) <= set(pos):
+        raise InputError(folder / "design_draws.csv", "names points design.csv does not have")
+    i = long["point_id"].map(pos).to_numpy()
+    draws[i, long["draw"].to_numpy(dtype=int)] = long[list(OUTCOMES)].to_numpy(dtype=float)
+    return frame, draws, info
