@@ -33,6 +33,17 @@ def _scaled(frame: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray, np.n
     return v, lo, hi
 
 
+def axis_constraints(recommendation: dict | None, columns) -> list:
+    """The recommendation's constraints on any of ``columns`` (``Constraint`` objects)."""
+    from pipeline.design.recommend import parse_constraint
+    from pipeline.design.table import numeric_columns
+
+    texts = (recommendation or {}).get("constraints") or []
+    return [
+        c for c in (parse_constraint(t, numeric_columns()) for t in texts) if c.column in columns
+    ]
+
+
 def plot_pareto(
     frame: pd.DataFrame,
     objectives=DEFAULT_OBJECTIVES,
@@ -113,6 +124,10 @@ def plot_pareto(
             zorder=4,
             label=f"recommended: {recommendation['point_id']}",
         )
+    for c in axis_constraints(recommendation, (xcol, ycol)):
+        line = ax.axvline if c.column == xcol else ax.axhline
+        k = 100.0 if c.column in PERCENT else 1.0
+        line(c.value * k, color="0.3", ls="--", lw=0.8, zorder=0, label=f"constraint {c}")
     n_failed = int((frame["status"] != "ok").sum())
     title = f"{len(ok)} predicted points" + (f", {n_failed} not simulated" if n_failed else "")
     ax.set_title(title + "; bars: 95 % from the fit's uncertainty")

@@ -178,6 +178,24 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             row=1,
             col=1,
         )
+    from pipeline.design.figures import axis_constraints
+
+    for c in axis_constraints(recommendation, (xcol, ycol)):
+        where = (
+            {"x": c.value * _label(xcol)[1]}
+            if c.column == xcol
+            else {"y": c.value * _label(ycol)[1]}
+        )
+        add = fig.add_vline if c.column == xcol else fig.add_hline
+        add(
+            **where,
+            line_dash="dash",
+            line_color="gray",
+            row=1,
+            col=1,
+            annotation_text=f"constraint {c}",
+            annotation_font_size=10,
+        )
     for i, col in enumerate((ycol, xcol)):
         yv, ye = vals(col)
         for j, f in enumerate(varied):
