@@ -287,6 +287,7 @@ def design_html(
     div = fig.to_html(
         full_html=False,
         include_plotlyjs=True,
+        div_id="eer-design",
         post_script=LINK_JS,
         config={"displaylogo": False, "responsive": True},
     )
