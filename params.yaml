@@ -28,7 +28,7 @@ fit:
     g_pa: {min: -0.03, max: 0.03}
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
-    m_p: {min: 0.0, max: 5.0}
+    m_p: {min: 0.5, max: 3.0}
   supply: measured
   supply_stage:
     enabled: true

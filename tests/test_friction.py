@@ -194,9 +194,10 @@ def test_friction_curve_band_by_hand():
     assert row["force_n"] == pytest.approx(66.001816, abs=1e-5)
     assert row["hi_n"] - row["force_n"] == pytest.approx(3.394603, abs=1e-5)
     assert row["force_n"] - row["lo_n"] == pytest.approx(3.394603, abs=1e-5)
-    # without the correlation the band would be wider: 1.959964 sqrt(5) = 4.382613
+    # without the correlation the band is wider: var = 3.9996368 + 1 = 4.9996368 N^2,
+    # 1.959964 * 2.235987 = 4.382454 N
     (wide,) = friction_curve(VALUES, ["f_c", "beta"], np.diag([4.0, 100.0]), speeds=[0.2])
-    assert wide["hi_n"] - wide["force_n"] == pytest.approx(4.382613, abs=1e-5)
+    assert wide["hi_n"] - wide["force_n"] == pytest.approx(4.382454, abs=1e-5)
 
 
 def test_friction_gradient_is_the_derivative():

@@ -30,7 +30,9 @@ fit:
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
     # piston and rod mass: the force sensor reads the load's M du/dt only (docs/model.md)
-    m_p: {min: 0.0, max: 5.0}
+    # bounded to what a 63/20 mm piston with a 0.3 m rod can weigh (0.74 kg of steel rod
+    # plus the piston): unbounded, the fit used it to absorb other dynamics (5 kg)
+    m_p: {min: 0.5, max: 3.0}
   # Supply line during the replay of stages 1-5: `measured` (the logged p_s is the
   # boundary, like the logged valve events, so regulator errors stay out of the rig
   # parameters; the regulator is then fitted in supply_stage) or `model`.
@@ -62,7 +64,8 @@ fit:
     p_b: {sigma: sensor, weight: 1.0}
     p_t: {sigma: sensor, weight: 1.0}
     # force: the rod force on the load; at the end stops the pneumatic force itself,
-    # which ties the pressure gains (and so friction) to an absolute force (docs/calibration.md)
+    # which ties the pressure gains (and so friction) to an absolute force; compared only
+    # settled at a stop and in free motion (force_checks.force_residual_mask; docs/calibration.md)
     force: {sigma: sensor, weight: 1.0}
   # Model discrepancy: after the global stage each signal's scale becomes
   # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
