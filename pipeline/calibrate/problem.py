@@ -86,9 +86,13 @@ def prepare_run(
 
         from pipeline.calibrate.force_checks import force_residual_mask
 
-        mask = np.ones((int(valid.sum()), len(signals)))
-        counted = force_residual_mask(SimpleNamespace(data=data, meta=run.meta))
-        mask[:, list(signals).index("force")] = counted[valid]
+        try:
+            counted = force_residual_mask(SimpleNamespace(data=data, meta=run.meta))
+        except ParameterError:
+            counted = None  # an operating point the model refuses: the run fails, named
+        if counted is not None:
+            mask = np.ones((int(valid.sum()), len(signals)))
+            mask[:, list(signals).index("force")] = counted[valid]
     return RunFitData(
         run.meta.run_id, run.meta, t, tuple(signals), measured, valid, valves, present, mask
     )
