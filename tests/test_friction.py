@@ -292,3 +292,20 @@ def test_force_residuals_only_where_the_model_represents_the_sensor(reference_ru
     r = res.vector([sim]).reshape(2, -1)[1]
     assert np.allclose(r[counted[item.valid]], 10.0) and np.all(r[~counted[item.valid]] == 0.0)
     assert res.rms_by_signal([sim])[1] == pytest.approx(15.0)
+
+
+def test_hold_direct_takes_the_gains_and_m_p_out_of_the_fit(runs, gains):
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.force_outputs import hold_direct
+    from pipeline.errors import ParameterError
+
+    cfg = load_fit_config(overrides={"hold_direct": ["g_pa", "g_pb", "m_p"]})
+    held = hold_direct(cfg, runs)
+    assert not {"g_pa", "g_pb", "m_p"} & set(held.names)
+    assert len(held.names) == len(cfg.names) - 3
+    assert held.held["g_pa"] == pytest.approx(np.median([g["g_pa"] for g in gains]))
+    assert held.held["g_pb"] == pytest.approx(np.median([g["g_pb"] for g in gains]))
+    assert M_P_RANGE[0] < held.held["m_p"] < M_P_RANGE[1]
+    assert hold_direct(load_fit_config(), runs).held == {}  # default: nothing held
+    with pytest.raises(ParameterError, match="valid: g_pa, g_pb, m_p"):
+        load_fit_config(overrides={"hold_direct": ["f_s"]})

@@ -60,6 +60,10 @@ def run(args: argparse.Namespace) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
+    if cfg.hold_direct:
+        from pipeline.calibrate.force_outputs import hold_direct
+
+        cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log)
     doc = write_params(args.out, result, cfg)

@@ -18,6 +18,8 @@ import yaml
 from pipeline.errors import ParameterError
 
 DEFAULTS_FILE = "defaults.yaml"
+#: parameters ``fit.hold_direct`` can hold at the force sensor's direct identification
+HOLDABLE = ("g_pa", "g_pb", "m_p")
 #: how the supply line is driven in REPLAY: the measured p_s as boundary, or the model
 SUPPLY_MODES = ("measured", "model")
 
@@ -94,6 +96,10 @@ class FitConfig:
     supply: str = "measured"
     supply_stage: FitConfig | None = None
     raw: dict[str, Any] = field(default_factory=dict)
+    #: names of HOLDABLE to hold at the direct identification (``fit.hold_direct``)
+    hold_direct: list[str] = field(default_factory=list)
+    #: values held fixed in the start set, with their provenance (set by eer fit)
+    held: dict[str, float] = field(default_factory=dict)
 
     @property
     def names(self) -> list[str]:
@@ -160,7 +166,14 @@ def _parse(section: dict[str, Any], where: str) -> FitConfig:
             workers=max(1, int(section.get("workers", 1))),
             supply=str(section.get("supply", "measured")),
             raw=copy.deepcopy(section),
+            hold_direct=[str(n) for n in section.get("hold_direct") or []],
         )
+        bad = [n for n in cfg.hold_direct if n not in HOLDABLE]
+        if bad:
+            raise ParameterError(
+                f"{where}: fit.hold_direct: {', '.join(bad)} cannot be held "
+                f"(valid: {', '.join(HOLDABLE)})"
+            )
         stage = section.get("supply_stage") or {}
         if cfg.supply == "measured" and stage.get("enabled", True) and stage.get("free"):
             cfg.supply_stage = _parse(

@@ -67,6 +67,9 @@ fit:
     # which ties the pressure gains (and so friction) to an absolute force; compared only
     # settled at a stop and in free motion (force_checks.force_residual_mask; docs/calibration.md)
     force: {sigma: sensor, weight: 1.0}
+  # Hold any of g_pa, g_pb, m_p at the force sensor's direct identification on the fit
+  # runs (end-stop gains, piston mass; docs/calibration.md) instead of fitting them.
+  hold_direct: []
   # Model discrepancy: after the global stage each signal's scale becomes
   # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
   # others (the sensor accuracy stays the floor). `none` keeps the sensor accuracy.

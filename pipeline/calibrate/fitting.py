@@ -293,6 +293,8 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
     if not fit_runs:
         raise FitError("no run left to fit (all held out or none given)")
     base = adapter.load_parameter_set(cfg.start_set)
+    if cfg.held:  # fit.hold_direct: values measured by the force sensor (force_outputs)
+        base = adapter.with_values(base, cfg.held)
     known = adapter.parameter_names(base)
     unknown = [n for n in cfg.names if n not in known]
     if unknown:

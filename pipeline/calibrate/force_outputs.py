@@ -82,6 +82,35 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     return out
 
 
+#: force_checks summary key of each holdable parameter
+_DIRECT_KEY = {"g_pa": "g_pa", "g_pb": "g_pb", "m_p": "m_p_kg"}
+
+
+def hold_direct(cfg, runs, log=None):
+    """``cfg`` with ``fit.hold_direct`` applied: those parameters measured on ``runs``.
+
+    The end-stop gains and m_p (:func:`force_checks.force_checks`, medians over the
+    runs) replace the start set's values and leave the free list; without any force
+    channel the configuration is returned unchanged (and the log says so).
+    """
+    from dataclasses import replace
+
+    if not cfg.hold_direct:
+        return cfg
+    checks = force_checks(runs)
+    if not checks["runs"]:
+        if log:
+            log("fit.hold_direct: no run has a force channel; nothing held")
+        return cfg
+    held = {n: float(checks["summary"][_DIRECT_KEY[n]]["median"]) for n in cfg.hold_direct}
+    if log:
+        log(
+            "held at the direct identification: "
+            + ", ".join(f"{n} = {v:.4g}" for n, v in held.items())
+        )
+    return replace(cfg, free=[p for p in cfg.free if p.name not in held], held={**cfg.held, **held})
+
+
 def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
     """Fit-log lines: fitted against directly measured values, curve against map."""
     par = doc.get("parameters", {})

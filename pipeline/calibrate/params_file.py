@@ -57,6 +57,8 @@ def params_document(result, cfg) -> dict[str, Any]:
         if name not in free:
             entry["vary"] = False
             entry.setdefault("stderr", None)
+            if name in getattr(cfg, "held", {}):
+                entry["provenance"] = "eer fit: held at the force sensor's direct identification"
             continue
         i = result.names.index(name)
         entry.update(
