@@ -309,3 +309,18 @@ def test_hold_direct_takes_the_gains_and_m_p_out_of_the_fit(runs, gains):
     assert hold_direct(load_fit_config(), runs).held == {}  # default: nothing held
     with pytest.raises(ParameterError, match="valid: g_pa, g_pb, m_p"):
         load_fit_config(overrides={"hold_direct": ["f_s"]})
+
+
+def test_plot_friction_map_draws_map_and_band(runs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pipeline.calibrate.figures import plot_friction_map
+
+    fmap = friction_map(runs[:1], {"raw": {"m_p": 1.4}})
+    curve = friction_curve(VALUES, ["f_c"], np.array([[4.0]]))
+    ax = plot_friction_map(fmap, curve, "raw")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "fitted friction_curve" in labels and "95 % band" in labels
+    assert any("raw readings" in t for t in labels)
+    assert ax.get_xlabel() == "piston speed |u| [m/s]"

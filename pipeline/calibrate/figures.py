@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Legend text of each pressure correction of the map.
+_GAINS_TEXT = {"raw": "raw readings", "end-stop": "end-stop gains", "fit": "fitted gains"}
 #: Marker and colour per stroke direction.
 _DIRECTION_STYLE = {
     "extend": {"marker": "o", "color": "tab:blue"},
@@ -57,7 +59,7 @@ def plot_friction_map(fmap, curve=None, gains: str = "end-stop", ax=None, title:
             yerr=err,
             linestyle="none",
             capsize=2,
-            label=f"measured, {direction} ({gains} gains)",
+            label=f"measured, {direction} ({_GAINS_TEXT.get(gains, gains)})",
             **style,
         )
         for lo, hi, fv, s in zip(d["v_lo_m_s"], d["v_hi_m_s"], f, d["sys_n"], strict=True):
