@@ -194,9 +194,10 @@ def test_friction_curve_band_by_hand():
     assert row["force_n"] == pytest.approx(66.001816, abs=1e-5)
     assert row["hi_n"] - row["force_n"] == pytest.approx(3.394603, abs=1e-5)
     assert row["force_n"] - row["lo_n"] == pytest.approx(3.394603, abs=1e-5)
-    # without the correlation the band would be wider: 1.959964 sqrt(5) = 4.382613
+    # without the correlation the band is wider: var = 3.9996368 + 1 = 4.9996368 N^2,
+    # 1.959964 * 2.235987 = 4.382454 N
     (wide,) = friction_curve(VALUES, ["f_c", "beta"], np.diag([4.0, 100.0]), speeds=[0.2])
-    assert wide["hi_n"] - wide["force_n"] == pytest.approx(4.382613, abs=1e-5)
+    assert wide["hi_n"] - wide["force_n"] == pytest.approx(4.382454, abs=1e-5)
 
 
 def test_friction_gradient_is_the_derivative():
@@ -291,3 +292,35 @@ def test_force_residuals_only_where_the_model_represents_the_sensor(reference_ru
     r = res.vector([sim]).reshape(2, -1)[1]
     assert np.allclose(r[counted[item.valid]], 10.0) and np.all(r[~counted[item.valid]] == 0.0)
     assert res.rms_by_signal([sim])[1] == pytest.approx(15.0)
+
+
+def test_hold_direct_takes_the_gains_and_m_p_out_of_the_fit(runs, gains):
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.force_outputs import hold_direct
+    from pipeline.errors import ParameterError
+
+    cfg = load_fit_config(overrides={"hold_direct": ["g_pa", "g_pb", "m_p"]})
+    held = hold_direct(cfg, runs)
+    assert not {"g_pa", "g_pb", "m_p"} & set(held.names)
+    assert len(held.names) == len(cfg.names) - 3
+    assert held.held["g_pa"] == pytest.approx(np.median([g["g_pa"] for g in gains]))
+    assert held.held["g_pb"] == pytest.approx(np.median([g["g_pb"] for g in gains]))
+    assert M_P_RANGE[0] < held.held["m_p"] < M_P_RANGE[1]
+    assert hold_direct(load_fit_config(), runs).held == {}  # default: nothing held
+    with pytest.raises(ParameterError, match="valid: g_pa, g_pb, m_p"):
+        load_fit_config(overrides={"hold_direct": ["f_s"]})
+
+
+def test_plot_friction_map_draws_map_and_band(runs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pipeline.calibrate.figures import plot_friction_map
+
+    fmap = friction_map(runs[:1], {"raw": {"m_p": 1.4}})
+    curve = friction_curve(VALUES, ["f_c"], np.array([[4.0]]))
+    ax = plot_friction_map(fmap, curve, "raw")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "fitted friction_curve" in labels and "95 % band" in labels
+    assert any("raw readings" in t for t in labels)
+    assert ax.get_xlabel() == "piston speed |u| [m/s]"
