@@ -211,6 +211,11 @@ ROS_E32 = 6.0 + math.sqrt(2.0)
 JAC_MAX_AGE = 200
 #: an LU factorisation is reused while the step is within this factor of its own
 LU_H_RATIO = 1.25
+#: the implicit step at the stops is used only at relative tolerances from this one up:
+#: at tighter ones its order 2 takes more steps than Dormand-Prince's order 5 (the fit's
+#: rtol 1e-7 replay of ps6_pb1.0_vt3: 173 against 90 ms at the fitted values, 1 605
+#: against 548 ms at the start values; docs/model.md "Numerics")
+IMPLICIT_MIN_RTOL = 1e-6
 
 
 @njit(cache=True)
@@ -356,6 +361,7 @@ def integrate_interval(
     in motion it is Dormand-Prince 5(4).
     """
     jac, lu, piv, mem = implicit
+    use_implicit = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
     length = G[G_L]
     k1 = work[0]
     ks = work[1:9]
@@ -374,7 +380,7 @@ def integrate_interval(
         if t + h >= t1 - 1e-12:
             h = t1 - t
             last = True
-        if held_at_stop(y, k1, length):
+        if use_implicit and held_at_stop(y, k1, length):
             if (
                 mem[MEM_JAC_OK] == 0.0
                 or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
