@@ -15,7 +15,9 @@ Prints, in one process:
 3. the cost of the JIT compile: a fresh process with an empty numba cache
    against a second process that loads the cache (the ``eer simulate`` path).
 
-Targets (issue 4): ratio >= 50, error < 0.01 mm and < 0.05 kPa.
+Targets (issue 14, was 50x in issue 4): ratio >= 800, error < 0.01 mm and < 0.05 kPa.
+The step counts (accepted / rejected / right-hand sides / implicit steps / Jacobians)
+are printed too.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ import numpy as np
 from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
 from pipeline.model.baseline import simulate_solve_ivp
 
+#: ratio of the solve_ivp baseline to the compiled REPLAY that issue 14 asks for
+TARGET_RATIO = 800.0
 RTOL = 1e-6
 ATOL = 1e-6
 REF_TOL = 1e-10
@@ -119,7 +123,8 @@ def main(argv=None) -> int:
         f"\n3-cycle run 6 bar / 1 bar / 4 L, {t[-1]:.3f} s simulated, rtol {RTOL:g}, atol {ATOL:g} (scaled)"
     )
     print(
-        f"  steps accepted / rejected / rhs calls (compiled): {stats[0]} / {stats[1]} / {stats[2]}"
+        "  steps accepted / rejected / rhs calls / implicit steps / Jacobians (compiled): "
+        + " / ".join(str(int(v)) for v in stats)
     )
     print(f"  compiled PREDICT (controller)   {t_pred * 1e3:9.2f} ms")
     print(
@@ -128,8 +133,10 @@ def main(argv=None) -> int:
     print(
         f"  solve_ivp RK45, Python RHS      {t_ivp * 1e3:9.2f} ms   error vs ref: x {ex_i:.2e} mm, p {ep_i:.2e} kPa"
     )
-    print(f"  ratio solve_ivp / compiled REPLAY: {t_ivp / t_rep:.0f}x   (target >= 50x)")
-    ok = t_ivp / t_rep >= 50 and ex < 0.01 and ep < 0.05
+    print(
+        f"  ratio solve_ivp / compiled REPLAY: {t_ivp / t_rep:.0f}x   (target >= {TARGET_RATIO:.0f}x)"
+    )
+    ok = t_ivp / t_rep >= TARGET_RATIO and ex < 0.01 and ep < 0.05
 
     # 2. the campaign
     t_all = {}

@@ -1,0 +1,119 @@
+"""The kernel's numerics: the quasi-steady exhaust junction and the implicit step at the stops.
+
+Tolerances:
+
+- JUNCTION_RTOL 1e-9: the junction's root find stops at 1e-13 of the through-flow
+  (physics.JUNCTION_RTOL); the flows here are recomputed independently with
+  ``path_flow`` from the pressure it returned, so they agree to that plus the
+  round-off of two nozzle formulas (1e-15), far inside 1e-9 of the flow.
+- REF_X_MM 0.01 mm and REF_P_KPA 0.05 kPa: the accuracy targets of issue 4/14 for the
+  default tolerances against a reference at rtol = atol = 1e-10.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
+from pipeline.model.layout import (
+    G_NZ_B,
+    G_NZ_CHOKED,
+    G_NZ_SUBSONIC,
+    I_KAPPA,
+    I_R,
+    PATH_AE,
+    PATH_EA,
+    PATH_EO,
+    PATH_ET,
+    Y_PA,
+    Y_PT,
+    Y_TA,
+)
+from pipeline.model.physics import exhaust_junction, nozzle_constants, path_flow
+
+JUNCTION_RTOL = 1e-9
+REF_X_MM = 0.01
+REF_P_KPA = 0.05
+
+
+@pytest.fixture(scope="module")
+def table1():
+    return ParameterSet.named("yu2021-table1")
+
+
+@pytest.fixture(scope="module")
+def two_cycles(table1):
+    op = OperatingPoint(6.0, 1.0, 3.0)
+    pred = simulate(op, table1, cycles=2)
+    sched = ValveSchedule.from_table(pred)
+    sim = Simulator(op, table1, valves=sched, t=pred["t"].to_numpy(), record_states=True)
+    return sim, sim.run_result()
+
+
+def test_named_set_has_a_quasi_steady_exhaust_line(table1):
+    assert table1.values()["V_e"] == 0.0
+
+
+@pytest.mark.parametrize("val1", [0.0, 1.0])
+def test_exhaust_junction_balances_its_flows(two_cycles, table1, val1):
+    """At every tick's chamber and tank state, the junction pressure passes the same
+    air through the restrictor and through the outflow path, and the temperature
+    closes its energy balance c_p T_in q + h S (T_amb - T_e) = c_p T_e q."""
+    sim, res = two_cycles
+    P = sim.parameter_vector()
+    G = sim.op.vector()
+    nz = nozzle_constants(P[I_KAPPA], P[I_R])
+    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC] = nz
+    pv = table1.values()
+    c_p = pv["kappa"] * pv["R"] / (pv["kappa"] - 1.0)
+    wall = pv["h_e"] * pv["S_e"]
+    p_amb, t_amb = sim.op.ambient_pressure_pa, sim.op.ambient_temperature_k
+    valves = np.array([val1, 0.0, 1.0])
+    n_flow = 0
+    for y in res.states[::5]:
+        pa, ta, pt = y[Y_PA], y[Y_TA], y[Y_PT]
+        pe, te, q_ae, q_et, q_eo = exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p)
+        path_a = PATH_AE if pa >= pe else PATH_EA
+        q_in = path_flow(pa, ta, pe, te, path_a, P, nz)
+        if val1 > 0.5:
+            up = pe - pv["p_crack"]
+            q_out = path_flow(up, te, pt, te, PATH_ET, P, nz) if up > pt else 0.0
+        else:
+            q_out = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
+        scale = max(abs(q_in), 1e-3)  # 1e-12 kg/s floor: the bracket stop, slope x 1e-13 p
+        assert q_in == pytest.approx(q_out, abs=JUNCTION_RTOL * scale)
+        assert q_ae == pytest.approx(q_in, abs=JUNCTION_RTOL * scale)
+        assert q_et + q_eo == pytest.approx(q_ae, rel=1e-15, abs=1e-300)
+        if abs(q_ae) > 1e-6:
+            n_flow += 1
+            t_in = ta if q_ae > 0 else t_amb
+            q = abs(q_ae)
+            assert c_p * t_in * q + wall * (t_amb - te) == pytest.approx(c_p * te * q, rel=1e-12)
+    assert n_flow > 50  # the strokes exhaust through the junction
+
+
+def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1):
+    """The hybrid stepper (Dormand-Prince in motion, Rosenbrock-W at the stops) at the
+    default tolerances against the same kernel at rtol = atol = 1e-10."""
+    sim, res = two_cycles
+    assert res.stats[3] > 0  # implicit steps were taken at the stops
+    ref = Simulator(sim.op, table1, valves=sim.valves, t=sim.t, rtol=1e-10, atol=1e-10).run()
+    sig = sim.run()
+    assert np.max(np.abs(sig[:, 4] - ref[:, 4])) * 1e3 < REF_X_MM
+    assert np.max(np.abs(sig[:, :4] - ref[:, :4])) / 1e3 < REF_P_KPA
+
+
+def test_a_dynamic_exhaust_line_still_runs(two_cycles, table1):
+    """V_e > 0 keeps the exhaust line a dynamic volume (p_e, T_e states)."""
+    sim, _ = two_cycles
+    res = Simulator(
+        sim.op,
+        table1.with_values({"V_e": 3e-5}),
+        valves=sim.valves,
+        t=sim.t,
+        record_states=True,
+    ).run_result()
+    assert res.status == 0
+    pe = res.states[:, 8]
+    assert pe.max() > 2e5  # the line fills while chamber a exhausts through it
