@@ -117,3 +117,29 @@ def test_a_dynamic_exhaust_line_still_runs(two_cycles, table1):
     assert res.status == 0
     pe = res.states[:, 8]
     assert pe.max() > 2e5  # the line fills while chamber a exhausts through it
+
+
+def test_mass_balances_close_to_1e9_at_tight_tolerance(table1):
+    """Tank node (air in through the check valve = its mass gain) and all volumes
+    (supplied - vented = the mass gain of a, b, tank, supply line; the junction holds
+    none) over a 3-cycle run at rtol = atol = 1e-9. The states are p and T, so the
+    masses p V / (R T) follow the flow integrals to the integration accuracy: measured
+    1e-13 (tank) and 7e-10 (all) at rtol 1e-8, 1e-14 and 1e-11 at 1e-10; 1e-9 is the
+    issue-14 bound."""
+    op = OperatingPoint(6.0, 1.0, 4.0)
+    pv = table1.values()
+    res = Simulator(op, table1, cycles=3, rtol=1e-9, atol=1e-9, record_states=True).run_result()
+    s = res.states
+    mass = [
+        s[:, 2] * (pv["V0_a"] + op.area_a * s[:, 0]) / (pv["R"] * s[:, 3]),
+        s[:, 4] * (pv["V0_b"] + op.area_b * (op.stroke_mm * 1e-3 - s[:, 0])) / (pv["R"] * s[:, 5]),
+        s[:, 6] * op.tank_volume_l * 1e-3 / (pv["R"] * s[:, 7]),
+        s[:, 10] * pv["V_s"] / (pv["R"] * s[:, 11]),
+    ]
+    into_tank = s[-1, 19] - s[0, 19]
+    assert into_tank > 1e-3  # grams of air recovered
+    assert mass[2][-1] - mass[2][0] == pytest.approx(into_tank, rel=1e-9)
+    supplied = s[-1, 12] - s[0, 12]
+    vented = s[-1, 13] - s[0, 13]
+    gain = sum(m[-1] - m[0] for m in mass)
+    assert gain == pytest.approx(supplied - vented, abs=1e-9 * supplied)
