@@ -43,7 +43,8 @@ class Result:
     status : int
         0 ok, else see layout.STATUS_TEXT.
     stats : ndarray
-        Accepted steps, rejected steps, right-hand-side calls.
+        Accepted steps, rejected steps, right-hand-side calls (Jacobian columns
+        included), implicit steps at the end stops, Jacobians.
     """
 
     t: np.ndarray
