@@ -39,7 +39,6 @@ def build_context(
     *,
     out_dir: str | Path | None = None,
     sim_dir: str | Path | None = None,
-    simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -54,10 +53,8 @@ def build_context(
     out_dir : str or Path, optional
         Where the report goes (links to ``docs/`` are made relative to it).
     sim_dir : str or Path, optional
-        Stored simulated traces; default ``sim/`` beside ``metrics.csv``.
-    simulate : bool
-        Simulate runs without stored traces from ``params.json``
-        (:mod:`pipeline.report.simulation`).
+        Simulated traces stored by ``eer validate``; default ``sim/`` beside
+        ``metrics.csv``. A run without them shows its measured signals only.
     docs_dir : str or Path, optional
         The project's documentation folder; default :func:`default_docs_dir`.
     workers : int, optional
@@ -70,6 +67,7 @@ def build_context(
     from pipeline import __version__
     from pipeline.parallel import map_runs
     from pipeline.report import campaign as cmp
+    from pipeline.report import interactive as ia
     from pipeline.report import run_page
     from pipeline.report import sections as sec
 
@@ -79,8 +77,9 @@ def build_context(
     sim_dir = Path(sim_dir) if sim_dir else inputs.metrics_path.parent / "sim"
     summary = sec.summary_section(inputs, metas, op, __version__)
     op_rows = {r["run_id"]: r for r in op.to_dict("records")}
+    n_points = ia.points_per_trace(len(op_rows))
     tasks = [
-        (inputs, rid, op_rows[rid], metas.get(rid, {}), split.get(rid), sim_dir, simulate)
+        (inputs, rid, op_rows[rid], metas.get(rid, {}), split.get(rid), sim_dir, n_points)
         for rid in op_rows
     ]
     runs = map_runs(
@@ -117,7 +116,6 @@ def build_report(
     params_path: str | Path = "data/fit/params.json",
     metrics_path: str | Path = "data/validate/metrics.csv",
     sim_dir: str | Path | None = None,
-    simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -140,7 +138,6 @@ def build_report(
         inputs,
         out_dir=out_dir,
         sim_dir=sim_dir,
-        simulate=simulate,
         docs_dir=docs_dir,
         workers=workers,
         scheduler=scheduler,

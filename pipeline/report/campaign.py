@@ -162,3 +162,22 @@ def factorial_grid(op: pd.DataFrame, values: pd.Series, split: dict[str, str]):
             grid.iat[i, j] = values[r["run_id"]]
         mask.iat[i, j] = split.get(r["run_id"]) == "holdout"
     return grid, mask
+
+
+def factorial_runs(op: pd.DataFrame, split: dict[str, str]):
+    """The run id and split of each cell of :func:`factorial_grid` ("" where no run).
+
+    Returns
+    -------
+    (DataFrame, DataFrame)
+        Run ids and splits, shaped and labelled as ``factorial_grid``'s values.
+    """
+    grid, _ = factorial_grid(op, pd.Series(dtype=float), split)
+    ids = pd.DataFrame("", index=grid.index, columns=grid.columns)
+    where = ids.copy()
+    for r in op.dropna(subset=list(FACTORS)).to_dict("records"):
+        i = f"{r['supply_pressure_bar']:g} / {r['critical_pressure_bar']:g}"
+        j = f"{r['tank_volume_l']:g}"
+        ids.loc[i, j] = r["run_id"]
+        where.loc[i, j] = split.get(r["run_id"], "")
+    return ids, where

@@ -37,13 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--sim",
         default=None,
         metavar="DIR",
-        help="stored simulated traces (default: sim/ beside --metrics)",
+        help="simulated traces stored by `eer validate` (default: sim/ beside --metrics)",
     )
     parser.add_argument(
         "--no-simulate",
         dest="simulate",
         action="store_false",
-        help="do not simulate runs that have no stored traces (measured signals only)",
+        help="no effect, kept for old scripts: the report never simulates, it draws the "
+        "traces `eer validate` stored",
     )
     parser.add_argument(
         "--workers",
@@ -77,7 +78,6 @@ def run(args: argparse.Namespace) -> int:
         params_path=args.params,
         metrics_path=args.metrics,
         sim_dir=args.sim,
-        simulate=args.simulate,
         workers=args.workers,
         scheduler=args.scheduler,
         quiet=args.quiet,

@@ -423,3 +423,55 @@ def plot_predicted_vs_measured(
     ax.set_ylabel(f"simulated {label}")
     ax.legend(frameon=False, fontsize=7)
     return ax
+
+
+def interactive_run(
+    run,
+    sim_dir=None,
+    *,
+    simulated: dict | None = None,
+    n_points: int | None = None,
+    title: str | None = None,
+):
+    """The interactive (plotly) figure of one run, as ``index.html`` shows it.
+
+    For notebooks: ``interactive_run("data/runs/ps6_pb1.0_vt4.parquet",
+    "data/validate/sim").show()``. Panels: x [mm], p_a, p_b, p_t, p_s [bar gauge],
+    force [N] and the valve commands against t [s], and the residuals (simulated −
+    measured: [mm], [bar], [N]) on the right; one time axis for all panels; legend
+    groups toggle measured, replay, predict and their cycle-aligned views.
+
+    Parameters
+    ----------
+    run : str, Path or MeasuredRun
+        The run's Parquet file written by ``eer ingest`` (run table: ``t`` [s],
+        ``x`` [m], pressures absolute [Pa], ``force`` [N], ``val1..3``), or a
+        :class:`~pipeline.report.traces.MeasuredRun`.
+    sim_dir : str or Path, optional
+        Folder of the simulated run tables ``eer validate`` stored
+        (``<run_id>.<mode>.parquet``, e.g. ``data/validate/sim``).
+    simulated : dict of str to DataFrame, optional
+        Simulated run tables by mode (``replay``, ``predict``; same columns and units
+        as the run table), instead of or on top of ``sim_dir``'s.
+    n_points : int, optional
+        Points per trace after MinMaxLTTB decimation; default every sample.
+    title : str, optional
+        Figure title; default the run id.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    from pipeline.report.interactive import run_figure
+    from pipeline.report.traces import MeasuredRun, read_measured, read_simulated
+
+    measured = run if isinstance(run, MeasuredRun) else read_measured(run)
+    traces = read_simulated(sim_dir, measured.run_id) if sim_dir is not None else {}
+    traces.update(simulated or {})
+    return run_figure(
+        measured.data,
+        traces,
+        measured.ambient_pressure_pa,
+        n_points=n_points,
+        title=measured.run_id if title is None else title,
+    )

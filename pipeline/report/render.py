@@ -1,9 +1,14 @@
-"""Render the report: one Jinja2 template to HTML, the same HTML to PDF (WeasyPrint).
+"""Render the report: one Jinja2 template to HTML twice, and the static one to PDF (WeasyPrint).
+
+``index.html`` is the interactive rendering (plotly.js inlined once, each figure a
+``<div>`` and its JSON, drawn when it scrolls into view); the PDF is WeasyPrint's
+rendering of the same template and context with the static PNG figures.
 
 Same inputs, same bytes: the HTML carries no wall-clock time (the report's
-date is the last run's date), figures are PNG without a software stamp, and
-the PDF gets fixed metadata (creation date = that date, no producer version)
-and a fixed file identifier derived from the HTML's hash.
+date is the last run's date) and no random id (every plot's id is its section's),
+figures are PNG without a software stamp, and the PDF gets fixed metadata
+(creation date = that date, no producer version) and a fixed file identifier
+derived from its HTML's hash.
 """
 
 from __future__ import annotations
@@ -30,9 +35,30 @@ def environment() -> jinja2.Environment:
     )
 
 
-def render_html(context: dict) -> str:
-    """Return the report's HTML for a context built by :mod:`pipeline.report.sections`."""
-    return environment().get_template(TEMPLATE).render(**context)
+def render_html(context: dict, interactive: bool = False) -> str:
+    """Return the report's HTML for a context built by :mod:`pipeline.report.sections`.
+
+    Parameters
+    ----------
+    context : dict
+        From :func:`pipeline.report.build_context`.
+    interactive : bool
+        The page with plotly figures (``index.html``), else the static one (the PDF's).
+    """
+    extra = {"interactive": interactive}
+    if interactive:
+        from pipeline.report import interactive as ia
+
+        extra.update(
+            plotly_js=ia.plotly_js(),
+            plotly_template=ia.template_json(),
+            plotly_config=ia.config_json(),
+        )
+    from pipeline.report.sections import FIG11_CAPTION
+
+    return (
+        environment().get_template(TEMPLATE).render(**context, **extra, fig11_caption=FIG11_CAPTION)
+    )
 
 
 def write_pdf(html: str, path: str | Path, base_url: str | Path | None = None) -> None:
@@ -66,8 +92,7 @@ def _strip_producer(document, pdf) -> None:
 def write_report(context: dict, out_dir: str | Path) -> tuple[Path, Path]:
     """Write ``index.html`` and ``report.pdf`` into ``out_dir``; return their paths."""
     out_dir = Path(out_dir)
-    html = render_html(context)
     html_path, pdf_path = out_dir / "index.html", out_dir / "report.pdf"
-    write_text(html_path, html)
-    write_pdf(html, pdf_path, base_url=out_dir)
+    write_text(html_path, render_html(context, interactive=True))
+    write_pdf(render_html(context), pdf_path, base_url=out_dir)
     return html_path, pdf_path

@@ -1,4 +1,9 @@
-"""One section per run: operating point, measured vs simulated traces, metrics, data quality."""
+"""One section per run: operating point, measured vs simulated traces, metrics, data quality.
+
+The traces are read, never computed: measured from ``eer ingest``'s run table, simulated
+from the run tables ``eer validate`` stored (``sim/`` beside ``metrics.csv``). Each run
+gets a static figure (PNG, for the PDF) and an interactive one (plotly, for the HTML).
+"""
 
 from __future__ import annotations
 
@@ -7,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.errors import EERError
 from pipeline.report import figures as fg
+from pipeline.report import interactive as ia
 from pipeline.report.campaign import METRIC_SIGNALS, anchor, records
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, num, num_u, text
-from pipeline.report.traces import MODES, read_measured, read_simulated
+from pipeline.report.traces import MODES, read_measured, read_simulated_file, sim_paths
 from pipeline.sensors import PRESSURE, PRESSURE_COLUMNS
 
 #: A pressure sample within this distance of the sensor's full scale counts as
@@ -113,7 +118,7 @@ def run_section(
     meta: dict,
     split: str | None,
     sim_dir: Path,
-    simulate: bool = False,
+    n_points: int | None = None,
 ) -> dict:
     """One run: operating point, traces vs simulation with residuals, metrics, data quality.
 
@@ -130,10 +135,9 @@ def run_section(
     split : str or None
         ``fit``, ``holdout`` or None.
     sim_dir : Path
-        Folder of stored simulated traces.
-    simulate : bool
-        When no trace is stored and ``params.json`` exists, simulate the run
-        (:mod:`pipeline.report.simulation`).
+        Folder of the simulated traces stored by ``eer validate``.
+    n_points : int, optional
+        Points per trace of the interactive figure (default: every sample).
     """
     runs_row = (records(inputs.runs, run_id) or [{}])[0]
     notes: list[str] = []
@@ -150,27 +154,16 @@ def run_section(
         notes.append(f"no run table: {path} does not exist")
     if isinstance(error, str) and error.strip():
         notes.append(f"ingest: {error}")
-    simulated = read_simulated(sim_dir, run_id) if measured is not None else {}
-    if measured is not None and not simulated:
-        if simulate and inputs.params is not None:
-            from pipeline.report.simulation import simulate_traces
-
-            try:
-                simulated, errors = simulate_traces(path, inputs.params_path)
-            except EERError as exc:
-                simulated, errors = {}, [f"simulation not possible: {exc}"]
-            notes.extend(errors)
-            if simulated:
-                notes.append(
-                    "simulated traces computed by the report from params.json "
-                    "(eer validate stored none)"
-                )
-        else:
-            notes.append("no simulated traces for this run; measured signals only")
-    fig_uri = None
+    simulated = _stored_traces(sim_dir, run_id, notes) if measured is not None else {}
+    fig_uri = plot = None
     if measured is not None:
-        axes = fg.plot_run_traces(measured.data, simulated, measured.ambient_pressure_pa)
+        p_amb = measured.ambient_pressure_pa
+        axes = fg.plot_run_traces(measured.data, simulated, p_amb)
         fig_uri = fg.png_data_uri(axes.flat[0].figure)
+        fig = ia.run_figure(measured.data, simulated, p_amb, n_points=n_points)
+        grids = {"measured": ia.time_grid(measured.data["t"])}
+        grids.update({mode: ia.time_grid(sim["t"]) for mode, sim in simulated.items()})
+        plot = ia.spec_json(ia.page_spec(fig, grids))
     er = (records(inputs.energy_runs, run_id) or [{}])[0]
     eff = num_u(er.get("efficiency"), er.get("efficiency_u"), ".1f", 100.0)
     facts = [
@@ -199,6 +192,7 @@ def run_section(
         "failed": measured is None,
         "facts": facts,
         "fig_uri": fig_uri,
+        "plot": plot,
         "metrics": _metrics_table(mrows),
         "quality": quality_notes(measured.data if measured else None, meta, runs_row),
         "notes": notes,
@@ -207,6 +201,26 @@ def run_section(
             runs_row.get("source") or (measured.ingest.get("source") if measured else "") or ""
         ),
     }
+
+
+def _stored_traces(sim_dir: Path, run_id: str, notes: list[str]) -> dict[str, pd.DataFrame]:
+    """The run's simulated tables stored by ``eer validate``, by mode; notes what is missing."""
+    found = sim_paths(sim_dir, run_id)
+    traces = {}
+    for mode, p in found.items():
+        try:
+            traces[mode] = read_simulated_file(p)
+        except (OSError, ValueError) as exc:
+            notes.append(f"{mode} trace not readable: {p}: {exc}")
+    missing = [m for m in MODES if m not in found]
+    if missing and not found:
+        notes.append(
+            f"no simulated traces stored for this run in {sim_dir} (`eer validate` writes "
+            "them there); measured signals only"
+        )
+    elif missing:
+        notes.append(f"no stored {' or '.join(missing)} trace in {sim_dir}")
+    return traces
 
 
 def run_section_task(task: tuple) -> dict:

@@ -17,11 +17,14 @@ import pandas as pd
 
 from pipeline.calibrate.params_file import STATUS_NFEV as STOPPED
 from pipeline.report import figures as fg
+from pipeline.report import interactive as ia
 from pipeline.report.campaign import (
     FACTORS,
     METRIC_SIGNALS,
+    anchor,
     date_range,
     factorial_grid,
+    factorial_runs,
     is_missing,
     levels_text,
     params_runs,
@@ -381,9 +384,10 @@ def parameters_section(inputs: ReportInputs) -> dict:
         if not isinstance(v, dict | list):
             stats.add([str(k), text(v)])
     corr = correlation_matrix(params)
-    corr_uri = None
+    corr_uri = corr_plot = None
     if corr is not None and len(corr[0]) >= 2:
         corr_uri = fg.png_data_uri(fg.plot_correlation(*corr).figure)
+        corr_plot = ia.spec_json(ia.page_spec(ia.correlation_figure(*corr)))
     notes = list(inputs.notes["parameters"])
     if corr is None:
         notes.append("params.json has no correlation matrix.")
@@ -395,6 +399,7 @@ def parameters_section(inputs: ReportInputs) -> dict:
         "stats": stats,
         "flags": flags,
         "corr_uri": corr_uri,
+        "corr_plot": corr_plot,
         "name": params.get("name", ""),
         "notes": notes,
     }
@@ -446,6 +451,7 @@ def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
             )
         out["runs"] = table
     out["figures"] = energy_figures(inputs.energy_dir, notes)
+    out["plot"] = _energy_plot(er, op) if er is not None else None
     if er is not None and not out["figures"]:
         uri = _fig11(er, op)
         if uri:
@@ -454,6 +460,7 @@ def energy_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
                     "uri": uri,
                     "caption": FIG11_CAPTION + " Redrawn from "
                     "energy_runs.csv (the energy step stored no figure).",
+                    "fig11": True,
                 }
             ]
     if inputs.paper_tables is not None:
@@ -521,16 +528,31 @@ def energy_figures(energy_dir: Path, notes: list[str]) -> list[dict]:
             {
                 "uri": "data:image/png;base64," + base64.b64encode(data).decode("ascii"),
                 "caption": ENERGY_CAPTIONS.get(path.stem, path.name) + f" ({path.name})",
+                "fig11": path.stem.startswith("fig11"),
             }
         )
     return figs
 
 
-def _fig11(er: pd.DataFrame, op: pd.DataFrame) -> str | None:
+def _recovery_runs(er: pd.DataFrame, op: pd.DataFrame) -> pd.DataFrame:
+    """``energy_runs.csv`` rows of the recovery runs with their operating point."""
     merged = er.drop(columns=[c for c in (*FACTORS, "recovery") if c in er], errors="ignore")
     merged = merged.merge(op[["run_id", *FACTORS, "recovery"]], on="run_id", how="left")
-    merged = merged[merged["recovery"]]
-    merged = merged.dropna(subset=["critical_pressure_bar", "supply_pressure_bar"])
+    merged = merged[merged["recovery"].fillna(False).astype(bool)]
+    return merged.dropna(subset=["critical_pressure_bar", "supply_pressure_bar"])
+
+
+def _energy_plot(er: pd.DataFrame, op: pd.DataFrame) -> str | None:
+    """The interactive Fig. 11 (all tank volumes) of the HTML, or None."""
+    rows = _recovery_runs(er, op)
+    if rows.empty or "efficiency" not in rows:
+        return None
+    rows = rows.assign(anchor=rows["run_id"].map(anchor))
+    return ia.spec_json(ia.page_spec(ia.energy_figure(rows)))
+
+
+def _fig11(er: pd.DataFrame, op: pd.DataFrame) -> str | None:
+    merged = _recovery_runs(er, op)
     if merged.empty:
         return None
     volumes = sorted(merged["tank_volume_l"].dropna().unique())
@@ -582,9 +604,11 @@ def _tank_figure(cycles: pd.DataFrame, op: pd.DataFrame) -> str | None:
 # --------------------------------------------------------------------------- validation
 
 
-def _heatmap_figure(
+def _heatmap_grids(
     metrics: pd.DataFrame, op: pd.DataFrame, split: dict, mode: str, prefix: str
-) -> str | None:
+) -> tuple[list, list[str], float] | None:
+    """Per signal: NRMSE [%] over the factorial and its holdout mask; the signals; the
+    colour scale's top (95th percentile [%]). None when there is nothing to draw."""
     m = metrics[metrics["mode"] == mode].drop_duplicates("run_id").set_index("run_id")
     cols = [s for s in METRIC_SIGNALS if f"{prefix}{s}" in m]
     if m.empty or not cols or op.dropna(subset=list(FACTORS)).empty:
@@ -593,6 +617,10 @@ def _heatmap_figure(
     finite = np.concatenate([g.to_numpy(float).ravel() for g, _ in grids])
     finite = finite[np.isfinite(finite)]
     vmax = float(np.percentile(finite, 95)) if finite.size else 1.0
+    return grids, cols, vmax
+
+
+def _heatmap_figure(grids: list, cols: list[str], vmax: float) -> str:
     fig, axes = fg.new_figure(1, len(cols), width=6.8, height=3.6, sharey=True, squeeze=False)
     image = None
     for ax, s, (grid, mask) in zip(axes[0], cols, grids, strict=True):
@@ -601,6 +629,13 @@ def _heatmap_figure(
     axes[0, 0].set_ylabel("p_s / p_b [bar]")
     fig.colorbar(image, ax=list(axes[0]), shrink=0.9, label="NRMSE [%]", extend="max")
     return fg.png_data_uri(fig)
+
+
+def _heatmap_plot(grids: list, cols: list[str], vmax: float, op: pd.DataFrame, split) -> str:
+    ids, where = factorial_runs(op, split)
+    panels = [(grid, ids, where) for grid, _ in grids]
+    fig = ia.heatmap_figure(panels, cols, vmax, "NRMSE [%]")
+    return ia.spec_json(ia.page_spec(fig))
 
 
 def validation_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
@@ -616,11 +651,12 @@ def validation_section(inputs: ReportInputs, op: pd.DataFrame) -> dict:
     heatmaps = []
     for mode in MODES:
         for prefix, what in (("nrmse_", "pointwise"), ("nrmse_cyc_", "cycle-aligned")):
-            uri = _heatmap_figure(m, op, split, mode, prefix)
-            if uri:
+            found = _heatmap_grids(m, op, split, mode, prefix)
+            if found:
                 heatmaps.append(
                     {
-                        "uri": uri,
+                        "uri": _heatmap_figure(*found),
+                        "plot": _heatmap_plot(*found, op, split),
                         "caption": f"NRMSE per run and signal, {mode} mode, "
                         f"{what}, over supply / critical pressure (rows) and tank volume "
                         f"(columns); held-out runs outlined in red.",

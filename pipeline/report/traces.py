@@ -109,6 +109,17 @@ def sim_paths(sim_dir: str | Path, run_id: str) -> dict[str, Path]:
     return found
 
 
+def read_simulated_file(path: str | Path) -> pd.DataFrame:
+    """Read one stored simulated run table (``t`` [s], ``x`` [m], pressures absolute [Pa]).
+
+    Raises ValueError naming the file when it lacks the time column.
+    """
+    table = pd.read_parquet(path)
+    if "t" not in table:
+        raise ValueError(f"{path}: no column 't' (columns: {', '.join(map(str, table.columns))})")
+    return table
+
+
 def read_simulated(sim_dir: str | Path, run_id: str) -> dict[str, pd.DataFrame]:
     """Return the stored simulated run tables of a run, by mode (may be empty)."""
-    return {mode: pd.read_parquet(p) for mode, p in sim_paths(sim_dir, run_id).items()}
+    return {mode: read_simulated_file(p) for mode, p in sim_paths(sim_dir, run_id).items()}

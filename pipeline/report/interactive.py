@@ -1,0 +1,735 @@
+"""Interactive figures of the HTML report (plotly) and their compact encoding in the page.
+
+Each figure is a plotly :class:`~plotly.graph_objects.Figure` built here from stored
+results; :func:`run_figure` is the one of a run (``pipeline.report.figures.interactive_run``
+opens it from a run file for notebook users). In ``index.html`` a figure is a ``<div>``
+and a JSON ``<script>`` (:func:`page_spec`), turned into a plot by the page's script
+(``templates/interactive.js``) when it scrolls into view; plotly.js is inlined once.
+
+Traces are decimated with MinMaxLTTB (tsdownsample): every local minimum and maximum
+of a window survives, so no spike, valve switch or watchdog stop disappears from the
+full view; below the budget a trace keeps every sample. In the page the values are
+16-bit integers with a per-trace scale (1/65532 of the trace's range: 0.1 mbar on a
+7 bar trace, 3 µm on the 200 mm stroke) and the times indices into the run's sample
+grid, so the bytes per point are 4 before base64.
+
+Display units: time [s], position [mm], pressures [bar gauge], force [N].
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+import pandas as pd
+
+from pipeline.report.figures import COLORS, to_display
+
+#: Signals of a run's figure, top to bottom (run-table columns); then the valves.
+RUN_SIGNALS = ("x", "p_a", "p_b", "p_t", "p_s", "force")
+#: Valve command columns, drawn as steps in the bottom panel.
+VALVES = ("val1", "val2", "val3")
+#: Axis title and hover unit of each signal (display units) and of its residual.
+UNITS = {"x": "mm", "p_a": "bar g", "p_b": "bar g", "p_t": "bar g", "p_s": "bar g", "force": "N"}
+RESIDUAL_UNITS = {"x": "mm", "force": "N"}  # pressures: bar (a difference has no gauge)
+#: Hover number formats (d3-format) per display unit.
+HOVER_FORMAT = {"mm": ".2f", "bar g": ".4f", "bar": ".4f", "N": ".1f"}
+DASH = {"measured": "solid", "replay": "solid", "predict": "dash"}
+#: Bytes the traces of all runs may take in index.html: with plotly.js (4.8 MB), the
+#: campaign figures and tables (about 1 MB) the page stays under the issue's 15 MB.
+TRACE_BUDGET_BYTES = 8_500_000
+#: Fewest points a decimated trace keeps, whatever the budget [-].
+MIN_POINTS = 400
+#: Arrays of one run's figure that carry data in the page: 6 measured signals, 6 per
+#: simulation mode and 6 residuals per mode (the valve steps are a few hundred bytes).
+ARRAYS_PER_RUN = len(RUN_SIGNALS) * 5
+#: Bytes per stored point: a 16-bit index and a 16-bit value, base64 (4/3).
+BYTES_PER_POINT = 4 * 4 / 3
+#: Integer code of a missing value (NaN) in the page's 16-bit values.
+NAN_CODE = -32768
+_Q_HALF = 32766
+#: Height of a run's figure [px].
+RUN_HEIGHT = 1020
+#: Plotly options of every figure in the page (no logo, no link to plotly's cloud).
+CONFIG = {"displaylogo": False, "responsive": True, "scrollZoom": False}
+
+
+def points_per_trace(n_runs: int, budget: float = TRACE_BUDGET_BYTES) -> int:
+    """Points each trace of a run keeps so that ``n_runs`` runs fit ``budget`` [bytes]."""
+    per_run = budget / max(1, n_runs)
+    return max(MIN_POINTS, int(per_run / (ARRAYS_PER_RUN * BYTES_PER_POINT)))
+
+
+def decimate(t: np.ndarray, y: np.ndarray, n_points: int | None) -> np.ndarray:
+    """Indices of the samples of ``y(t)`` a plot keeps (MinMaxLTTB, NaN gaps kept).
+
+    Parameters
+    ----------
+    t : ndarray
+        Time [s], increasing.
+    y : ndarray
+        Values (any unit; NaN for missing samples).
+    n_points : int or None
+        Points to keep; None or at least ``len(y)``: every sample.
+    """
+    n = len(y)
+    if n_points is None or n <= n_points or n < 4:
+        return np.arange(n)
+    from tsdownsample import NaNMinMaxLTTBDownsampler
+
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    if not np.isfinite(y).any():
+        return np.array([0, n - 1])
+    idx = NaNMinMaxLTTBDownsampler().downsample(
+        np.ascontiguousarray(t, dtype=np.float64), y, n_out=max(4, int(n_points))
+    )
+    return np.unique(np.asarray(idx, dtype=np.int64))
+
+
+def _steps(values: np.ndarray) -> np.ndarray:
+    """Indices where a step signal changes (with the first and last sample)."""
+    v = np.asarray(values)
+    if not len(v):
+        return np.arange(0)
+    change = np.flatnonzero(v[1:] != v[:-1]) + 1
+    return np.unique(np.concatenate([[0], change - 1, change, [len(v) - 1]]))
+
+
+def _residual_on(t: np.ndarray, y: np.ndarray, sim_t: np.ndarray, sim_y: np.ndarray):
+    from pipeline.report.figures import residual
+
+    return residual(t, y, sim_t, sim_y)
+
+
+def cycle_windows(measured: pd.DataFrame, sim: pd.DataFrame) -> list[list[float]]:
+    """Where each simulated cycle goes in the cycle-aligned view.
+
+    Simulated cycle k is shifted in time so that it starts with measured cycle k
+    (the alignment of the ``nrmse_cyc_*`` metrics, ``pipeline.validate.metrics``) and
+    is cut at the measured cycle's length.
+
+    Returns
+    -------
+    list of [t_lo, t_hi, shift]
+        Simulated time window [s] of cycle k and the shift [s] to subtract from it;
+        cycles present in both only.
+    """
+    from pipeline.cycles import find_cycles
+
+    try:
+        c_exp, c_sim = find_cycles(measured), find_cycles(sim)
+    except (KeyError, ValueError):
+        return []
+    out = []
+    for k in range(min(len(c_exp), len(c_sim))):
+        t0e, t1e = float(c_exp["t_start"].iloc[k]), float(c_exp["t_end"].iloc[k])
+        t0s = float(c_sim["t_start"].iloc[k])
+        if np.isfinite([t0e, t1e, t0s]).all():
+            out.append([t0s, t0s + (t1e - t0e), t0s - t0e])
+    return out
+
+
+def align_cycles(t: np.ndarray, y: np.ndarray, windows: list[list[float]]):
+    """The points of ``y(t)`` inside each window, shifted; NaN between the cycles.
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Simulated time [s] and values.
+    windows : list of [t_lo, t_hi, shift]
+        From :func:`cycle_windows`.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Aligned time [s] and values. ``templates/interactive.js`` does the same in the page.
+    """
+    ts, ys = [], []
+    for lo, hi, shift in windows:
+        sel = (t >= lo) & (t < hi)
+        ts += [t[sel] - shift, [np.nan]]
+        ys += [y[sel], [np.nan]]
+    if not ts:
+        return np.array([]), np.array([])
+    return np.concatenate(ts), np.concatenate(ys)
+
+
+def _color(source: str) -> str:
+    """The static figures' colour of a source (``figures.COLORS``) as CSS hex."""
+    from matplotlib.colors import to_hex
+
+    return to_hex(COLORS.get(source, "tab:green"))
+
+
+def _hover(name: str, unit: str) -> str:
+    fmt = HOVER_FORMAT.get(unit, ".4g")
+    return f"%{{y:{fmt}}} {unit}<extra>{name}</extra>"
+
+
+def run_figure(
+    data: pd.DataFrame,
+    simulated: dict[str, pd.DataFrame] | None,
+    p_amb: float,
+    *,
+    n_points: int | None = None,
+    title: str = "",
+):
+    """The interactive figure of one run: signals, valves and residuals on one time axis.
+
+    Left column, top to bottom: x, p_a, p_b, p_t, p_s, force and the valve commands;
+    right column: the residuals (simulated − measured, on the measured time base) of
+    the six signals. Every panel shares the time axis (zoom one, all follow). Legend
+    groups toggle measured, each simulation mode and its cycle-aligned view (each
+    simulated cycle shifted to start with its measured cycle; hidden at first).
+
+    Parameters
+    ----------
+    data : DataFrame
+        Measured run table: ``t`` [s], ``x`` [m], pressures absolute [Pa],
+        ``force`` [N], ``val1..3`` (bool).
+    simulated : dict of str to DataFrame, optional
+        Simulated run tables by mode (``replay``, ``predict``), same columns.
+    p_amb : float
+        Ambient pressure, absolute [Pa] (pressures are shown gauge).
+    n_points : int, optional
+        Points per trace (MinMaxLTTB); default every sample.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+        Traces carry ``meta`` = ``{"base": source}`` (their sample grid) and the
+        cycle-aligned ones ``{"source": i, "windows": [...]}``, used by :func:`page_spec`.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    simulated = simulated or {}
+    rows = len(RUN_SIGNALS) + 1
+    specs = [[{}, {}] for _ in RUN_SIGNALS] + [[{}, None]]
+    fig = make_subplots(
+        rows=rows,
+        cols=2,
+        shared_xaxes="all",
+        column_widths=[0.62, 0.38],
+        row_heights=[1.0] * len(RUN_SIGNALS) + [0.6],
+        vertical_spacing=0.012,
+        horizontal_spacing=0.07,
+        specs=specs,
+    )
+    t = data["t"].to_numpy(float)
+    shown: set[str] = set()
+
+    index: dict[tuple[str, int], int] = {}
+
+    def add(
+        x,
+        y,
+        row,
+        col,
+        source,
+        name,
+        unit,
+        *,
+        base,
+        group=None,
+        dash=None,
+        shape="linear",
+        hover=None,
+        **extra,
+    ):
+        group = group or source
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=y,
+                mode="lines",
+                name=name,
+                legendgroup=group,
+                showlegend=group not in shown,
+                line={"color": _color(source), "width": 1.1, "dash": dash, "shape": shape},
+                hovertemplate=hover or _hover(name if col == 1 else f"Δ {name}", unit),
+                meta={"base": base},
+                **extra,
+            ),
+            row=row,
+            col=col,
+        )
+        shown.add(group)
+        index[(group, row, col)] = len(fig.data) - 1
+
+    for mode_sim in [("measured", data), *simulated.items()]:
+        source, table = mode_sim
+        if "t" not in table:
+            continue
+        ts = table["t"].to_numpy(float)
+        legend = source if source == "measured" else f"simulated ({source})"
+        for row, sig in enumerate(RUN_SIGNALS, start=1):
+            if sig not in table:
+                continue
+            y = to_display(sig, table[sig], p_amb) if sig != "force" else table[sig].to_numpy(float)
+            keep = decimate(ts, y, n_points)
+            add(
+                ts[keep],
+                y[keep],
+                row,
+                1,
+                source,
+                legend,
+                UNITS[sig],
+                base=source,
+                dash=DASH.get(source),
+            )
+            if source != "measured" and sig in data:
+                ym = (
+                    to_display(sig, data[sig], p_amb)
+                    if sig != "force"
+                    else data[sig].to_numpy(float)
+                )
+                r = _residual_on(t, ym, ts, y)
+                keep_r = decimate(t, r, n_points)
+                add(
+                    t[keep_r],
+                    r[keep_r],
+                    row,
+                    2,
+                    source,
+                    legend,
+                    RESIDUAL_UNITS.get(sig, "bar"),
+                    base="measured",
+                    dash=DASH.get(source),
+                )
+        if source != "measured":
+            windows = cycle_windows(data, table)
+            for row, sig in enumerate(RUN_SIGNALS, start=1):
+                if sig not in table or not windows:
+                    continue
+                y = (
+                    to_display(sig, table[sig], p_amb)
+                    if sig != "force"
+                    else table[sig].to_numpy(float)
+                )
+                keep = decimate(ts, y, n_points)
+                xa, ya = align_cycles(ts[keep], y[keep], windows)
+                src = index[(source, row, 1)]
+                add(
+                    xa,
+                    ya,
+                    row,
+                    1,
+                    source,
+                    f"{legend}, cycle-aligned",
+                    UNITS[sig],
+                    base=source,
+                    group=f"{source}-cycles",
+                    dash="dot",
+                    visible="legendonly",
+                )
+                fig.data[-1].meta = {"base": source, "source": src, "windows": windows}
+        # valve commands: steps, val1 at 0-0.8, val2 at 1-1.8, val3 at 2-2.8
+        for k, v in enumerate(VALVES):
+            if v not in table or (source == "replay"):  # replay runs the logged valves
+                continue
+            vals = table[v].to_numpy(bool)
+            keep = _steps(vals)
+            add(
+                ts[keep],
+                k + 0.8 * vals[keep].astype(float),
+                rows,
+                1,
+                source,
+                legend,
+                "",
+                base=source,
+                dash=DASH.get(source),
+                shape="hv",
+                hover=f"{v} %{{customdata}}<extra>{legend}</extra>",
+                customdata=np.where(vals[keep], "on", "off"),
+            )
+    _run_layout(fig, rows, title)
+    return fig
+
+
+def _run_layout(fig, rows: int, title: str) -> None:
+    for row, sig in enumerate(RUN_SIGNALS, start=1):
+        fig.update_yaxes(title_text=f"{sig} [{UNITS[sig]}]", row=row, col=1)
+        fig.update_yaxes(title_text=f"Δ{sig} [{RESIDUAL_UNITS.get(sig, 'bar')}]", row=row, col=2)
+    fig.update_yaxes(
+        title_text="valves",
+        tickvals=[0.4, 1.4, 2.4],
+        ticktext=list(VALVES),
+        range=[-0.2, 3.0],
+        fixedrange=True,
+        row=rows,
+        col=1,
+    )
+    fig.update_xaxes(title_text="t [s]", row=rows, col=1)
+    fig.update_xaxes(title_text="t [s]", row=rows - 1, col=2)
+    fig.update_xaxes(showticklabels=True, row=rows - 1, col=2)
+    fig.update_layout(
+        title={"text": title, "x": 0.01, "font": {"size": 13}} if title else None,
+        height=RUN_HEIGHT,
+        margin={"l": 60, "r": 15, "t": 95 if title else 70, "b": 40},
+        hovermode="x unified",
+        legend={
+            "orientation": "h",
+            "x": 0.0,
+            "y": 1.035,
+            "yanchor": "bottom",
+            "font": {"size": 11},
+        },
+        template=TEMPLATE,
+        annotations=[
+            {
+                "text": "residual (simulated − measured)",
+                "xref": "x2 domain",
+                "yref": "paper",
+                "x": 0.5,
+                "y": 1.0,
+                "yanchor": "bottom",
+                "showarrow": False,
+                "font": {"size": 11},
+            }
+        ],
+    )
+
+
+# --------------------------------------------------------------------------- campaign
+
+
+#: The page's plotly template: white, light grid, the report's font.
+TEMPLATE = {
+    "layout": {
+        "font": {"family": "DejaVu Sans, Liberation Sans, Arial, sans-serif", "size": 11},
+        "paper_bgcolor": "white",
+        "plot_bgcolor": "white",
+        "xaxis": {
+            "gridcolor": "#e4e4e4",
+            "linecolor": "#888",
+            "zeroline": False,
+            "ticks": "outside",
+        },
+        "yaxis": {
+            "gridcolor": "#e4e4e4",
+            "linecolor": "#888",
+            "zeroline": False,
+            "ticks": "outside",
+        },
+        "hoverlabel": {"font": {"size": 11}},
+        "colorway": ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"],
+    }
+}
+
+
+def energy_figure(rows: pd.DataFrame):
+    """E_rec and η against the critical pressure, one line per supply pressure, one
+    column per tank volume (the paper's Fig. 11); hover names the run.
+
+    Parameters
+    ----------
+    rows : DataFrame
+        Recovery runs: ``run_id``, ``anchor``, ``supply_pressure_bar``,
+        ``critical_pressure_bar``, ``tank_volume_l`` [bar, bar, L], ``E_rec_J`` [J],
+        ``efficiency`` [-] and their ``_u`` standard uncertainties.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    volumes = sorted(rows["tank_volume_l"].dropna().unique())
+    fig = make_subplots(
+        rows=2,
+        cols=len(volumes),
+        shared_xaxes=True,
+        shared_yaxes=True,
+        subplot_titles=[f"V_t = {v:g} L" for v in volumes],
+        vertical_spacing=0.08,
+        horizontal_spacing=0.03,
+    )
+    supplies = sorted(rows["supply_pressure_bar"].dropna().unique())
+    colors = TEMPLATE["layout"]["colorway"]
+    panels = (("E_rec_J", "E_rec", "J", 1.0, ".0f"), ("efficiency", "η", "%", 100.0, ".1f"))
+    legend: set = set()
+    for j, vt in enumerate(volumes, start=1):
+        for i, ps in enumerate(supplies):
+            g = rows[(rows["tank_volume_l"] == vt) & (rows["supply_pressure_bar"] == ps)]
+            g = g.sort_values("critical_pressure_bar")
+            for r, (col, name, unit, scale, fmt) in enumerate(panels, start=1):
+                if col not in g or g.empty:
+                    continue
+                err = g[f"{col}_u"].to_numpy(float) * scale if f"{col}_u" in g else None
+                fig.add_trace(
+                    go.Scatter(
+                        x=g["critical_pressure_bar"].to_numpy(float),
+                        y=g[col].to_numpy(float) * scale,
+                        error_y={"type": "data", "array": err, "visible": err is not None},
+                        mode="lines+markers",
+                        name=f"p_s {ps:g} bar",
+                        legendgroup=f"ps{ps:g}",
+                        showlegend=r == 1 and ps not in legend,
+                        marker={"color": colors[i % len(colors)], "size": 7},
+                        line={"color": colors[i % len(colors)], "width": 1.2},
+                        customdata=np.stack(
+                            [g["run_id"], g["anchor"], err if err is not None else g[col] * 0],
+                            axis=-1,
+                        ),
+                        hovertemplate=f"<b>%{{customdata[0]}}</b><br>{name} %{{y:{fmt}}} ± "
+                        f"%{{customdata[2]:{fmt}}} {unit}<br>p_b %{{x:g}} bar<extra></extra>",
+                    ),
+                    row=r,
+                    col=j,
+                )
+                legend.add(ps)
+    fig.update_xaxes(title_text="critical pressure p_b [bar]", row=2)
+    fig.update_yaxes(title_text="E_rec [J]", row=1, col=1)
+    fig.update_yaxes(title_text="η [%]", row=2, col=1)
+    fig.update_layout(
+        height=560,
+        template=TEMPLATE,
+        margin={"l": 60, "r": 15, "t": 50, "b": 45},
+        legend={"orientation": "h", "y": 1.08, "x": 0.0},
+    )
+    return fig
+
+
+def heatmap_figure(grids: list, titles: list[str], vmax: float, colorbar: str):
+    """Heat maps over the factorial (one per signal), hover and click naming the run.
+
+    Parameters
+    ----------
+    grids : list of (DataFrame, DataFrame, DataFrame)
+        Per panel: values (rows: supply / critical pressure, columns: tank volume),
+        run ids of the cells and their split (same shape; "" where no run).
+    titles : list of str
+        Panel titles.
+    vmax : float
+        Top of the shared colour scale (same unit as the values).
+    colorbar : str
+        Colour bar title with its unit.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(
+        rows=1,
+        cols=len(grids),
+        shared_yaxes=True,
+        subplot_titles=titles,
+        horizontal_spacing=0.02,
+    )
+    for j, (grid, ids, split) in enumerate(grids, start=1):
+        z = grid.to_numpy(float)
+        text = np.where(np.isfinite(z), np.char.mod("%.1f", np.nan_to_num(z)), "–")
+        fig.add_trace(
+            go.Heatmap(
+                z=z,
+                x=[f"{c} L" for c in grid.columns],
+                y=list(grid.index),
+                zmin=0.0,
+                zmax=vmax,
+                colorscale="Viridis",
+                showscale=j == len(grids),
+                colorbar={"title": {"text": colorbar}},
+                text=text,
+                texttemplate="%{text}",
+                customdata=np.stack([ids.to_numpy(str), split.to_numpy(str)], axis=-1),
+                hovertemplate="<b>%{customdata[0]}</b> (%{customdata[1]})<br>"
+                + titles[j - 1]
+                + " %{z:.2f}"
+                + f" {colorbar.split('[')[-1].rstrip(']')}"
+                + "<br>p_s / p_b %{y} bar, V_t %{x}<extra></extra>",
+                xgap=1,
+                ygap=1,
+            ),
+            row=1,
+            col=j,
+        )
+        # held-out runs outlined in red, as in the static figure
+        rows_, cols_ = np.nonzero(split.to_numpy(str) == "holdout")
+        suffix = "" if j == 1 else str(j)
+        for i, k in zip(rows_, cols_, strict=True):
+            fig.add_shape(
+                type="rect",
+                x0=k - 0.46,
+                x1=k + 0.46,
+                y0=i - 0.46,
+                y1=i + 0.46,
+                xref=f"x{suffix}",
+                yref=f"y{suffix}",
+                line={"color": "red", "width": 2.5},
+            )
+    fig.update_yaxes(title_text="p_s / p_b [bar]", autorange="reversed", row=1, col=1)
+    fig.update_layout(height=380, template=TEMPLATE, margin={"l": 80, "r": 10, "t": 40, "b": 40})
+    return fig
+
+
+def correlation_figure(names: list[str], matrix):
+    """Correlation matrix of the fitted parameters, hover naming both parameters.
+
+    Parameters
+    ----------
+    names : list of str
+        Parameter names.
+    matrix : array_like, shape (n, n)
+        Correlation coefficients [-], NaN where unknown.
+    """
+    import plotly.graph_objects as go
+
+    m = np.asarray(matrix, dtype=float)
+    n = len(names)
+    text = np.where(np.isfinite(m), np.char.mod("%+.2f", np.nan_to_num(m)), "")
+    fig = go.Figure(
+        go.Heatmap(
+            z=m,
+            x=list(names),
+            y=list(names),
+            zmin=-1.0,
+            zmax=1.0,
+            colorscale="RdBu_r",
+            text=text,
+            texttemplate="%{text}" if n <= 20 else None,
+            colorbar={"title": {"text": "correlation [-]"}},
+            hovertemplate="%{y} × %{x}: %{z:+.3f}<extra></extra>",
+            xgap=1,
+            ygap=1,
+        )
+    )
+    size = min(720, 160 + 34 * n)
+    fig.update_yaxes(autorange="reversed", scaleanchor="x")
+    fig.update_layout(
+        height=size,
+        width=size + 120,
+        template=TEMPLATE,
+        margin={"l": 90, "r": 10, "t": 20, "b": 90},
+    )
+    return fig
+
+
+# --------------------------------------------------------------------------- page encoding
+
+
+def _b64(array: np.ndarray) -> str:
+    return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
+
+
+def encode_values(y) -> dict:
+    """Values as 16-bit integers with a scale: ``{"q": base64 int16, "s": scale, "o": offset}``.
+
+    Decoded as ``y = (q + 32766) * s + o``; ``q = -32768`` is NaN. The step ``s`` is
+    1/65532 of the finite range.
+    """
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    lo = float(y[ok].min()) if ok.any() else 0.0
+    hi = float(y[ok].max()) if ok.any() else 0.0
+    scale = (hi - lo) / (2 * _Q_HALF) if hi > lo else 1.0
+    q = np.full(y.shape, NAN_CODE, dtype="<i2")
+    q[ok] = np.rint((y[ok] - lo) / scale).astype(np.int64) - _Q_HALF
+    return {"q": _b64(q), "s": scale, "o": lo}
+
+
+def encode_times(x, base: dict | None) -> dict:
+    """Times as indices into a uniform grid ``{"i": base64 uint16/uint32}``, or float32.
+
+    Parameters
+    ----------
+    x : array_like
+        Times [s] (NaN allowed only without a grid).
+    base : dict, optional
+        ``{"t0": [s], "dt": [s], "n": samples}`` of the grid ``x`` was taken from.
+    """
+    x = np.asarray(x, dtype=float)
+    if base is not None and np.isfinite(x).all():
+        idx = np.rint((x - base["t0"]) / base["dt"]).astype(np.int64)
+        if np.allclose(base["t0"] + idx * base["dt"], x, rtol=0.0, atol=base["dt"] * 1e-3):
+            dtype = "<u2" if base["n"] < 65536 else "<u4"
+            return {"i": _b64(idx.astype(dtype)), "w": 2 if dtype == "<u2" else 4}
+    return {"f": _b64(x.astype("<f4"))}
+
+
+def time_grid(t) -> dict | None:
+    """``{"t0", "dt", "n"}`` when ``t`` [s] is a uniform grid (to 0.1 % of a step), else None."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2 or not np.isfinite(t).all():
+        return None
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    if dt <= 0 or np.abs(t - (t[0] + dt * np.arange(len(t)))).max() > 1e-3 * dt:
+        return None
+    return {"t0": float(t[0]), "dt": float(dt), "n": len(t)}
+
+
+def _plain(obj):
+    """JSON-ready copy of a plotly JSON dict (numpy arrays and scalars to lists/floats)."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_plain(v) for v in obj.tolist()]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def page_spec(fig, grids: dict | None = None) -> dict:
+    """A figure as the page stores it: layout without template, compact trace arrays.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        From :func:`run_figure` or a campaign figure.
+    grids : dict of str to dict, optional
+        Sample grids by source (:func:`time_grid`); traces whose ``meta["base"]``
+        names one store their times as indices into it.
+
+    Returns
+    -------
+    dict
+        ``{"data": [...], "layout": {...}}`` ready for ``json.dumps``; line traces carry
+        ``x``/``y`` as :func:`encode_times` / :func:`encode_values` records, and the
+        cycle-aligned traces only their source trace and windows (the page rebuilds them).
+    """
+    spec = fig.to_plotly_json()
+    layout = _plain(spec["layout"])
+    layout.pop("template", None)
+    data = []
+    for obj, trace in zip(fig.data, spec["data"], strict=True):
+        meta = obj.meta if isinstance(obj.meta, dict) else {}
+        # other arrays stay plotly's typed-array records, which plotly.js decodes
+        out = _plain({k: v for k, v in trace.items() if k != "meta"})
+        if "source" in meta:
+            out.pop("x", None)
+            out.pop("y", None)
+            out["derive"] = {"source": meta["source"], "windows": _plain(meta["windows"])}
+        elif obj.type == "scatter" and "base" in meta:
+            out["x"] = encode_times(obj.x, (grids or {}).get(meta["base"]))
+            out["y"] = encode_values(obj.y)
+            out["grid"] = meta["base"]
+        data.append(out)
+    return {"data": data, "layout": layout, "grids": _plain(grids or {})}
+
+
+def spec_json(spec: dict) -> str:
+    """Compact, deterministic JSON of a page spec, safe inside ``<script>``."""
+    text = json.dumps(spec, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return text.replace("</", "<\\/").replace("<!--", "<\\!--")
+
+
+def plotly_js() -> str:
+    """The plotly.js bundle shipped with the plotly package (minified, offline)."""
+    from plotly.offline import get_plotlyjs
+
+    return get_plotlyjs()
+
+
+def template_json() -> str:
+    """The page's shared plotly template as JSON (applied to every figure by the page)."""
+    return spec_json(TEMPLATE)
+
+
+def config_json() -> str:
+    """The page's plotly config as JSON."""
+    return spec_json(CONFIG)
