@@ -17,6 +17,7 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -243,6 +244,20 @@ def test_pdf_opens_is_a4_numbered_with_sections_and_one_per_run(report):
         assert len(re.findall(rb"/\S+ Do\b", content)) == 1, run_id
 
 
+def test_pdf_runs_heading_shares_its_page_with_the_first_run(report):
+    reader = _pdf(report)
+    texts = [page.extract_text() for page in reader.pages]
+    heading = [i for i, t in enumerate(texts) if re.search(r"^\s*5\. Runs\s*$", t, re.M)]
+    assert len(heading) == 1, heading
+    page = texts[heading[0]]
+    # the HTML-only sentences are not in the PDF; the first run starts on this page
+    assert "Click a run" not in "\n".join(texts) and "scrolls into view" not in page
+    first = RUNS[0]  # runs follow the operating points: 5 bar, 0.5 bar, 2 L comes first
+    assert re.search(rf"^\s*{re.escape(first)}\s*$", page, re.M), page[:300]
+    content = reader.pages[heading[0]].get_contents().get_data()
+    assert len(re.findall(rb"/\S+ Do\b", content)) == 1  # and its figure
+
+
 def test_pdf_content_summary_params_failed_runs(report):
     text = "\n".join(p.extract_text() for p in _pdf(report).pages)
     assert FAILED_RUN in text and FAILED_REASON in text
@@ -284,10 +299,20 @@ def _parse(report: Path) -> tuple[str, _Refs]:
 
 def test_html_has_no_external_references_and_every_image_decodes(report):
     html, p = _parse(report)
-    assert "script" not in p.tags and "link" not in p.tags and "iframe" not in p.tags
-    assert not re.search(r"@import|url\(", html)
+    assert "link" not in p.tags and "iframe" not in p.tags
+    # scripts are inline: plotly.js once, the page's loader, and one JSON per figure
+    assert not [v for tag, key, v in p.refs if tag == "script"]
+    assert html.count("<script>") == 2
+    from pipeline.report.interactive import plotly_js
+
+    bundle = plotly_js()
+    assert html.count(bundle) == 1  # plotly.js inlined once
+    # no stylesheet or resource reference outside plotly.js (whose SVG code has url(#id))
+    assert not re.search(r"@import|url\(", html.replace(bundle, ""))
     images = [v for tag, key, v in p.refs if tag == "img"]
-    assert len(images) >= len(RUNS) + 3  # per-run figures + heat maps, timing, energy
+    # static figures left in the HTML: the timing scatter, the campaign tank-pressure
+    # figure and the energy step's tank figure (Fig. 11, heat maps, runs are interactive)
+    assert len(images) >= 3
     for tag, key, value in p.refs:
         assert not re.match(r"(?i)\s*(https?:|//|ftp:|file:)", value), (tag, key, value[:80])
         if tag == "img":
@@ -311,6 +336,15 @@ def test_html_toc_anchors_and_collapsible_runs(report):
     for run_anchor in p.details:
         assert run_anchor in links and p.ids.count(run_anchor) == 1
     assert anchor("ps6_pb1.0_vt4") in p.details
+    # every run that has a table gets its plot: a div and its JSON, on ids of its anchor
+    for run_id in RUNS:
+        assert p.ids.count(f"plot-{anchor(run_id)}") == 1
+        assert p.ids.count(f"spec-{anchor(run_id)}") == 1
+    assert f"plot-{anchor(FAILED_RUN)}" not in p.ids
+    # the campaign figures: correlation matrix, Fig. 11, four NRMSE heat maps
+    assert {"plot-correlation", "plot-energy", *(f"plot-nrmse-{i}" for i in range(1, 5))} <= set(
+        p.ids
+    )
 
 
 def test_same_inputs_same_bytes(campaign, report):
@@ -445,53 +479,31 @@ def test_residual_of_stored_trace_is_its_offset():
     np.testing.assert_allclose(np.delete(r, 10), 0.1, atol=1e-12)
 
 
-def test_run_without_stored_traces_is_simulated_from_params(campaign, tmp_path):
-    # the report's one computation: no trace stored, so it simulates with eer validate's
-    # function from the parameter set (here the paper's Table 1 set, saved as a file)
-    from pipeline.model import ParameterSet
-    from pipeline.report.simulation import simulate_traces
-
-    params = tmp_path / "table1.json"
-    ParameterSet.named("yu2021-table1").save(params)
-    run_file = campaign / "runs" / f"{RUNS[0]}.parquet"
-    traces, errors = simulate_traces(run_file, params)
-    assert errors == []
-    assert set(traces) == {"replay", "predict"}
-    measured = pd.read_parquet(run_file)
-    # replay runs on the measured time base; both modes give the run-table signals
-    np.testing.assert_array_equal(traces["replay"]["t"].to_numpy(), measured["t"].to_numpy())
-    for mode, sim in traces.items():
-        assert {"t", "x", "p_a", "p_b", "p_t", "p_s"} <= set(sim.columns), mode
-        assert np.isfinite(sim["p_a"].to_numpy()).all(), mode
-
-    runs = tmp_path / "runs"
-    runs.mkdir()
-    shutil.copy(run_file, runs)
+def test_run_without_stored_traces_is_drawn_measured_only_with_no_model_code(campaign, tmp_path):
+    # the report reads what eer validate stored and never simulates: a run without
+    # stored traces says so, and building the report loads no model or validate code
     out = tmp_path / "out"
-    assert (
-        main(
-            [
-                "report",
-                "-q",
-                "--runs",
-                str(runs),
-                "--energy",
-                str(tmp_path / "none"),
-                "--params",
-                str(params),
-                "--metrics",
-                str(tmp_path / "none.csv"),
-                "--workers",
-                "1",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
+    code = (
+        "import sys\n"
+        "from pipeline.report import build_report\n"
+        f"build_report({str(out)!r}, runs_dir={str(campaign / 'runs')!r},"
+        f" energy_dir={str(campaign / 'energy')!r},"
+        f" params_path={str(campaign / 'fit' / 'params.json')!r},"
+        f" metrics_path={str(campaign / 'validate' / 'metrics.csv')!r}, workers=1)\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith(('pipeline.model',"
+        " 'pipeline.validate')) or m == 'numba')\n"
+        "print('LOADED', loaded)\n"
     )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "LOADED []" in done.stdout, done.stdout
     html = (out / "index.html").read_text(encoding="utf-8")
-    assert "simulated traces computed by the report from params.json" in html
-    assert "simulation failed" not in html
+    # RUNS[2:] have no stored traces in the fixture; RUNS[:2] have replay only
+    sim_dir = campaign / "validate" / "sim"
+    assert html.count(f"no simulated traces stored for this run in {sim_dir}") == 2
+    assert html.count(f"no stored predict trace in {sim_dir}") == 2
 
 
 def test_unusable_inputs_are_named_in_notes(tmp_path):

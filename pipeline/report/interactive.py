@@ -11,7 +11,9 @@ of a window survives, so no spike, valve switch or watchdog stop disappears from
 full view; below the budget a trace keeps every sample. In the page the values are
 16-bit integers with a per-trace scale (1/65532 of the trace's range: 0.1 mbar on a
 7 bar trace, 3 µm on the 200 mm stroke) and the times indices into the run's sample
-grid, so the bytes per point are 4 before base64.
+grid, both stored as steps from the previous point and gzip-packed into one block per
+figure (about 2 bytes a point; the page inflates it with the browser's
+``DecompressionStream``).
 
 Display units: time [s], position [mm], pressures [bar gauge], force [N].
 """
@@ -38,14 +40,17 @@ HOVER_FORMAT = {"mm": ".2f", "bar g": ".4f", "bar": ".4f", "N": ".1f"}
 DASH = {"measured": "solid", "replay": "solid", "predict": "dash"}
 #: Bytes the traces of all runs may take in index.html: with plotly.js (4.8 MB), the
 #: campaign figures and tables (about 1 MB) the page stays under the issue's 15 MB.
-TRACE_BUDGET_BYTES = 8_500_000
+TRACE_BUDGET_BYTES = 6_500_000
 #: Fewest points a decimated trace keeps, whatever the budget [-].
 MIN_POINTS = 400
 #: Arrays of one run's figure that carry data in the page: 6 measured signals, 6 per
 #: simulation mode and 6 residuals per mode (the valve steps are a few hundred bytes).
 ARRAYS_PER_RUN = len(RUN_SIGNALS) * 5
-#: Bytes per stored point: a 16-bit index and a 16-bit value, base64 (4/3).
-BYTES_PER_POINT = 4 * 4 / 3
+#: Bytes per stored point: a 16-bit index step and a 16-bit value step, gzip-packed
+#: (2.0 bytes on the 36-run sample campaign at 1 600 points), base64 (4/3).
+BYTES_PER_POINT = 2.0 * 4 / 3
+#: Bytes of a run's figure besides its points: layout, trace styles, hover texts [bytes].
+RUN_OVERHEAD_BYTES = 25_000
 #: Integer code of a missing value (NaN) in the page's 16-bit values.
 NAN_CODE = -32768
 _Q_HALF = 32766
@@ -57,7 +62,7 @@ CONFIG = {"displaylogo": False, "responsive": True, "scrollZoom": False}
 
 def points_per_trace(n_runs: int, budget: float = TRACE_BUDGET_BYTES) -> int:
     """Points each trace of a run keeps so that ``n_runs`` runs fit ``budget`` [bytes]."""
-    per_run = budget / max(1, n_runs)
+    per_run = budget / max(1, n_runs) - RUN_OVERHEAD_BYTES
     return max(MIN_POINTS, int(per_run / (ARRAYS_PER_RUN * BYTES_PER_POINT)))
 
 
@@ -613,39 +618,73 @@ def _b64(array: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
 
 
-def encode_values(y) -> dict:
-    """Values as 16-bit integers with a scale: ``{"q": base64 int16, "s": scale, "o": offset}``.
+def quantize(y) -> tuple[np.ndarray, float, float]:
+    """Values as 16-bit integers: ``(q, scale, offset)`` with ``y = (q + 32766) * scale + offset``.
 
-    Decoded as ``y = (q + 32766) * s + o``; ``q = -32768`` is NaN. The step ``s`` is
-    1/65532 of the finite range.
+    The step ``scale`` is 1/65532 of the finite range; ``q = -32768`` is NaN.
     """
     y = np.asarray(y, dtype=float)
     ok = np.isfinite(y)
     lo = float(y[ok].min()) if ok.any() else 0.0
     hi = float(y[ok].max()) if ok.any() else 0.0
     scale = (hi - lo) / (2 * _Q_HALF) if hi > lo else 1.0
-    q = np.full(y.shape, NAN_CODE, dtype="<i2")
+    q = np.full(y.shape, NAN_CODE, dtype=np.int64)
     q[ok] = np.rint((y[ok] - lo) / scale).astype(np.int64) - _Q_HALF
-    return {"q": _b64(q), "s": scale, "o": lo}
+    return q, scale, lo
 
 
-def encode_times(x, base: dict | None) -> dict:
-    """Times as indices into a uniform grid ``{"i": base64 uint16/uint32}``, or float32.
-
-    Parameters
-    ----------
-    x : array_like
-        Times [s] (NaN allowed only without a grid).
-    base : dict, optional
-        ``{"t0": [s], "dt": [s], "n": samples}`` of the grid ``x`` was taken from.
-    """
+def grid_indices(x, grid: dict | None) -> np.ndarray | None:
+    """Indices of the times ``x`` [s] in a uniform ``grid`` (:func:`time_grid`), or None
+    when ``x`` is not on it or a step between kept points exceeds 16 bits."""
     x = np.asarray(x, dtype=float)
-    if base is not None and np.isfinite(x).all():
-        idx = np.rint((x - base["t0"]) / base["dt"]).astype(np.int64)
-        if np.allclose(base["t0"] + idx * base["dt"], x, rtol=0.0, atol=base["dt"] * 1e-3):
-            dtype = "<u2" if base["n"] < 65536 else "<u4"
-            return {"i": _b64(idx.astype(dtype)), "w": 2 if dtype == "<u2" else 4}
-    return {"f": _b64(x.astype("<f4"))}
+    if grid is None or not len(x) or not np.isfinite(x).all():
+        return None
+    idx = np.rint((x - grid["t0"]) / grid["dt"]).astype(np.int64)
+    steps = np.diff(idx, prepend=0)
+    on_grid = np.allclose(grid["t0"] + idx * grid["dt"], x, rtol=0.0, atol=grid["dt"] * 1e-3)
+    return idx if on_grid and steps.min() >= 0 and steps.max() < 65536 else None
+
+
+class Pack:
+    """Arrays of 16-bit steps (each value minus the previous one, mod 2^16) in one block.
+
+    ``add`` returns the ``[start, count]`` of an array in 16-bit words; ``block()`` is
+    the gzip of all of them, base64 (fixed gzip header: same arrays, same bytes).
+    """
+
+    def __init__(self) -> None:
+        self._parts: list[bytes] = []
+        self._words = 0
+
+    def add(self, values: np.ndarray, signed: bool) -> list[int]:
+        steps = np.diff(np.asarray(values, dtype=np.int64), prepend=0)
+        self._parts.append(steps.astype("<i2" if signed else "<u2").tobytes())
+        start, self._words = self._words, self._words + len(steps)
+        return [start, len(steps)]
+
+    def block(self) -> str | None:
+        if not self._parts:
+            return None
+        import gzip
+
+        return _b64(np.frombuffer(gzip.compress(b"".join(self._parts), 9, mtime=0), np.uint8))
+
+
+def encode_line(x, y, grid: dict | None, pack: Pack) -> tuple[dict, dict]:
+    """The page's ``x`` and ``y`` records of a line trace (see ``templates/interactive.js``).
+
+    ``x``: ``{"d": [start, count]}`` index steps into ``grid`` in ``pack``, or
+    ``{"f": base64 float32}`` [s] off a grid. ``y``: ``{"d": [start, count], "s": scale,
+    "o": offset}`` (:func:`quantize`).
+    """
+    idx = grid_indices(x, grid)
+    xrec = (
+        {"d": pack.add(idx, signed=False)}
+        if idx is not None
+        else {"f": _b64(np.asarray(x, dtype="<f4"))}
+    )
+    q, scale, offset = quantize(y)
+    return xrec, {"d": pack.add(q, signed=True), "s": scale, "o": offset}
 
 
 def time_grid(t) -> dict | None:
@@ -688,14 +727,16 @@ def page_spec(fig, grids: dict | None = None) -> dict:
     Returns
     -------
     dict
-        ``{"data": [...], "layout": {...}}`` ready for ``json.dumps``; line traces carry
-        ``x``/``y`` as :func:`encode_times` / :func:`encode_values` records, and the
-        cycle-aligned traces only their source trace and windows (the page rebuilds them).
+        ``{"data": [...], "layout": {...}, "grids": {...}, "block": ...}`` ready for
+        ``json.dumps``; line traces carry ``x``/``y`` as :func:`encode_line` records
+        into ``block``, and the cycle-aligned traces only their source trace and windows
+        (the page rebuilds them).
     """
     spec = fig.to_plotly_json()
     layout = _plain(spec["layout"])
     layout.pop("template", None)
     data = []
+    pack = Pack()
     for obj, trace in zip(fig.data, spec["data"], strict=True):
         meta = obj.meta if isinstance(obj.meta, dict) else {}
         # other arrays stay plotly's typed-array records, which plotly.js decodes
@@ -705,11 +746,14 @@ def page_spec(fig, grids: dict | None = None) -> dict:
             out.pop("y", None)
             out["derive"] = {"source": meta["source"], "windows": _plain(meta["windows"])}
         elif obj.type == "scatter" and "base" in meta:
-            out["x"] = encode_times(obj.x, (grids or {}).get(meta["base"]))
-            out["y"] = encode_values(obj.y)
+            out["x"], out["y"] = encode_line(obj.x, obj.y, (grids or {}).get(meta["base"]), pack)
             out["grid"] = meta["base"]
         data.append(out)
-    return {"data": data, "layout": layout, "grids": _plain(grids or {})}
+    out = {"data": data, "layout": layout, "grids": _plain(grids or {})}
+    block = pack.block()
+    if block:
+        out["block"] = block
+    return out
 
 
 def spec_json(spec: dict) -> str:

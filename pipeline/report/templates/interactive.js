@@ -1,9 +1,12 @@
 /* eer report: build each interactive figure from its JSON when it comes into view.
  * A figure is <div class="eer-plot" data-spec="ID"> and <script type="application/json" id="ID">
- * holding {data, layout, grids} as written by pipeline/report/interactive.py:page_spec.
- * Encoded arrays: x = {i: base64 uint16/uint32 indices, w: bytes} into grids[trace.meta base]
- * or {f: base64 float32}; y = {q: base64 int16, s: scale, o: offset}, q = -32768 is NaN.
- * A trace with `derive` is the cycle-aligned copy of trace `source` (windows [lo, hi, shift]).
+ * holding {data, layout, grids, block} as written by pipeline/report/interactive.py:page_spec.
+ * block: base64 of the gzip of 16-bit words (little-endian), each array stored as steps
+ * from its previous value (mod 2^16). Line traces: x = {d: [start, count]} unsigned index
+ * steps into grids[trace.grid] (t = t0 + i dt), or {f: base64 float32 times};
+ * y = {d: [start, count], s: scale, o: offset} signed steps of q, y = (q + 32766) s + o,
+ * q = -32768 is NaN. A trace with `derive` is the cycle-aligned copy of trace `source`
+ * (windows [lo, hi, shift]: its points with lo <= t < hi, moved to t - shift).
  */
 (function () {
   "use strict";
@@ -15,16 +18,25 @@
     for (var i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
     return out.buffer;
   }
-  function times(enc, grid) {
+  function inflate(b64) {
+    if (!b64) return Promise.resolve(null);
+    var stream = new Blob([bytes(b64)]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).arrayBuffer();
+  }
+  function times(enc, grid, block) {
     if (enc.f !== undefined) return new Float64Array(new Float32Array(bytes(enc.f)));
-    var idx = enc.w === 4 ? new Uint32Array(bytes(enc.i)) : new Uint16Array(bytes(enc.i));
-    var out = new Float64Array(idx.length);
-    for (var i = 0; i < idx.length; i++) out[i] = grid.t0 + idx[i] * grid.dt;
+    var steps = new Uint16Array(block, enc.d[0] * 2, enc.d[1]);
+    var out = new Float64Array(steps.length), i = 0;
+    for (var k = 0; k < steps.length; k++) { i += steps[k]; out[k] = grid.t0 + i * grid.dt; }
     return out;
   }
-  function values(enc) {
-    var q = new Int16Array(bytes(enc.q)), out = new Float64Array(q.length);
-    for (var i = 0; i < q.length; i++) out[i] = q[i] === -32768 ? NaN : (q[i] + 32766) * enc.s + enc.o;
+  function values(enc, block) {
+    var steps = new Int16Array(block, enc.d[0] * 2, enc.d[1]);
+    var out = new Float64Array(steps.length), q = 0;
+    for (var k = 0; k < steps.length; k++) {
+      q = ((q + steps[k]) << 16) >> 16;
+      out[k] = q === -32768 ? NaN : (q + 32766) * enc.s + enc.o;
+    }
     return out;
   }
   function aligned(src, windows) {
@@ -37,11 +49,11 @@
     });
     return { x: xs, y: ys };
   }
-  function decode(spec) {
+  function decode(spec, block) {
     var data = spec.data.map(function (tr) {
-      if (tr.x && typeof tr.x === "object" && (tr.x.i !== undefined || tr.x.f !== undefined)) {
-        tr.x = times(tr.x, spec.grids[tr.grid]);
-        tr.y = values(tr.y);
+      if (tr.grid !== undefined) {
+        tr.x = times(tr.x, spec.grids[tr.grid], block);
+        tr.y = values(tr.y, block);
       }
       return tr;
     });
@@ -65,24 +77,45 @@
     }
   }
   function build(el) {
-    if (el.dataset.rendered) return;
+    if (el.dataset.rendered) return Promise.resolve();
     el.dataset.rendered = "pending";
-    var fig = decode(JSON.parse(document.getElementById(el.dataset.spec).textContent));
-    Plotly.newPlot(el, fig.data, fig.layout, CONFIG).then(function () {
+    var spec = JSON.parse(document.getElementById(el.dataset.spec).textContent);
+    return inflate(spec.block).then(function (block) {
+      var fig = decode(spec, block);
+      return Plotly.newPlot(el, fig.data, fig.layout, CONFIG);
+    }).then(function () {
       el.dataset.rendered = "yes";
       if (el.dataset.clickable) el.on("plotly_click", jump);
+    }).catch(function (err) {
+      el.dataset.rendered = "failed";
+      el.textContent = "This figure could not be drawn: " + err;
+      console.error("eer report: " + el.id + ": " + err);
     });
+  }
+  /* one figure at a time, the one nearest the middle of the viewport first */
+  var queue = [], busy = false;
+  function distance(el) {
+    var r = el.getBoundingClientRect();
+    return Math.abs((r.top + r.bottom) / 2 - window.innerHeight / 2);
+  }
+  function next() {
+    if (busy || !queue.length) return;
+    queue.sort(function (a, b) { return distance(a) - distance(b); });
+    busy = true;
+    build(queue.shift()).then(function () { busy = false; next(); });
   }
   var plots = document.querySelectorAll("div.eer-plot");
   if ("IntersectionObserver" in window) {
     var seen = new IntersectionObserver(function (entries) {
       entries.forEach(function (e) {
-        if (e.isIntersecting) { seen.unobserve(e.target); build(e.target); }
+        if (e.isIntersecting) { seen.unobserve(e.target); queue.push(e.target); }
       });
-    }, { rootMargin: "400px 0px" });
+      next();
+    }, { rootMargin: "300px 0px" });
     plots.forEach(function (el) { seen.observe(el); });
   } else {
-    plots.forEach(build);
+    plots.forEach(function (el) { queue.push(el); });
+    next();
   }
   /* a link to a closed run opens it */
   function openTarget() {
