@@ -138,24 +138,47 @@ def test_every_run_plot_holds_its_stored_traces(page, real_report):
         assert len(left) >= len(RUN_SIGNALS)
 
 
-def test_zoom_on_one_panel_moves_every_panel_of_the_run(page):
-    plot_id = f"plot-{anchor(RUNS[1])}"
+def test_zoom_on_one_panel_moves_every_panel_of_the_run(page, real_report):
+    run_id = RUNS[1]
+    plot_id = f"plot-{anchor(run_id)}"
     _draw(page, plot_id)
-    ranges = page.evaluate(
-        f"(async () => {{ const el = document.getElementById({json.dumps(plot_id)});"
-        " await Plotly.relayout(el, {'xaxis3.range': [1.25, 2.5]});"
-        " const L = el._fullLayout;"
-        " return Object.keys(L).filter(k => /^xaxis\\d*$/.test(k)).map(k => [k, L[k].range]);"
+    window = [1.25, 2.5]  # [s]: the second cycle's extension
+    axes = (
+        f"(() => {{ const L = document.getElementById({json.dumps(plot_id)})._fullLayout;"
+        " return Object.keys(L).filter(k => /^[xy]axis\\d*$/.test(k)).map(k => [k, L[k].range]);"
         " })()"
     )
-    assert len(ranges) >= 2 * len(RUN_SIGNALS)
-    for name, rng in ranges:
-        assert rng == pytest.approx([1.25, 2.5]), (name, rng)
+    before = dict(page.evaluate(axes))
+    ranges = page.evaluate(
+        f"(async () => {{ const el = document.getElementById({json.dumps(plot_id)});"
+        f" await Plotly.relayout(el, {{'xaxis3.range': {json.dumps(window)}}});"
+        " await new Promise(ok => setTimeout(ok, 300));"  # the page then fits the y axes
+        " const L = el._fullLayout;"
+        " return Object.keys(L).filter(k => /^[xy]axis\\d*$/.test(k)).map(k => [k, L[k].range]);"
+        " })()"
+    )
+    ranges = dict(ranges)
+    xs = {k: v for k, v in ranges.items() if k.startswith("x")}
+    assert len(xs) >= 2 * len(RUN_SIGNALS)
+    for name, rng in xs.items():
+        assert rng == pytest.approx(window), (name, rng)
+
+    # the value axes are fitted to what is in view: together narrower than before, and
+    # the top panel's still holds the window's measured x [mm]
+    def spans(r):
+        return sum(v[1] - v[0] for k, v in r.items() if k.startswith("yaxis"))
+
+    assert spans(ranges) < spans(before)
+    measured = pd.read_parquet(real_report / "runs" / f"{run_id}.parquet")
+    inside = measured[(measured["t"] >= window[0]) & (measured["t"] <= window[1])]
+    x_mm = inside["x"].to_numpy(float) * 1e3
+    lo, hi = ranges["yaxis"]
+    assert lo <= x_mm.min() and x_mm.max() <= hi, (lo, hi, x_mm.min(), x_mm.max())
     # the other run's plot keeps its own axis
     other = f"plot-{anchor(RUNS[0])}"
     _draw(page, other)
     full = page.evaluate(f"document.getElementById({json.dumps(other)})._fullLayout.xaxis.range")
-    assert full != pytest.approx([1.25, 2.5])
+    assert full != pytest.approx(window)
 
 
 def test_campaign_figures_name_the_run_under_the_cursor(page):

@@ -370,6 +370,7 @@ def _run_layout(fig, rows: int, title: str) -> None:
         row=rows,
         col=1,
     )
+    fig.update_xaxes(hoverformat=".3f")  # the hover's time [s], to the millisecond sample
     fig.update_xaxes(title_text="t [s]", row=rows, col=1)
     fig.update_xaxes(title_text="t [s]", row=rows - 1, col=2)
     fig.update_xaxes(showticklabels=True, row=rows - 1, col=2)

@@ -76,6 +76,32 @@
       if (target) { target.open = true; location.hash = anchor; }
     }
   }
+  /* after a zoom or pan in time, fit each other y axis to the data in view */
+  function fitY(el, ev) {
+    var keys = Object.keys(ev || {});
+    if (!keys.some(function (k) { return /^xaxis\d*\.(range|autorange)/.test(k); })) return;
+    var L = el._fullLayout, update = {};
+    var reset = keys.some(function (k) { return /^xaxis\d*\.autorange/.test(k) && ev[k]; });
+    var lo = L.xaxis.range[0], hi = L.xaxis.range[1], span = {};
+    el.data.forEach(function (tr) {
+      if (tr.visible === false || tr.visible === "legendonly" || !tr.x || !tr.y) return;
+      var name = "yaxis" + (tr.yaxis || "y").slice(1), s = span[name] || [Infinity, -Infinity];
+      for (var i = 0; i < tr.x.length; i++) {
+        var v = tr.y[i];
+        if (tr.x[i] >= lo && tr.x[i] <= hi && v === v) { if (v < s[0]) s[0] = v; if (v > s[1]) s[1] = v; }
+      }
+      span[name] = s;
+    });
+    Object.keys(span).forEach(function (name) {
+      var ax = L[name], s = span[name];
+      if (!ax || ax.fixedrange || keys.indexOf(name + ".range[0]") >= 0 || keys.indexOf(name + ".range") >= 0) return;
+      if (reset) { update[name + ".autorange"] = true; return; }
+      if (!(s[1] >= s[0])) return;
+      var pad = (s[1] - s[0]) * 0.06 || Math.abs(s[0]) * 0.01 || 1;
+      update[name + ".range"] = [s[0] - pad, s[1] + pad];
+    });
+    if (Object.keys(update).length) Plotly.relayout(el, update);
+  }
   function build(el) {
     if (el.dataset.rendered) return Promise.resolve();
     el.dataset.rendered = "pending";
@@ -86,6 +112,7 @@
     }).then(function () {
       el.dataset.rendered = "yes";
       if (el.dataset.clickable) el.on("plotly_click", jump);
+      if (el.dataset.fity) el.on("plotly_relayout", function (ev) { fitY(el, ev); });
     }).catch(function (err) {
       el.dataset.rendered = "failed";
       el.textContent = "This figure could not be drawn: " + err;
