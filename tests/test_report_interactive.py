@@ -199,3 +199,33 @@ def test_campaign_figures_name_the_run_under_the_cursor(page):
         )
         assert any(run_id in text for run_id in RUNS), (plot_id, text)
     assert page.errors() == []
+
+
+def test_interactive_run_from_python_has_every_sample_and_one_time_axis(real_report):
+    import plotly.graph_objects as go
+
+    from pipeline.report.figures import interactive_run
+
+    run_id = RUNS[0]
+    fig = interactive_run(
+        real_report / "runs" / f"{run_id}.parquet", real_report / "validate" / "sim"
+    )
+    assert isinstance(fig, go.Figure) and fig.layout.title.text == run_id
+    measured = pd.read_parquet(real_report / "runs" / f"{run_id}.parquet")
+    top = next(t for t in fig.data if t.name == "measured" and t.yaxis == "y")
+    # no n_points: every sample, in display units (mm)
+    assert len(top.x) == len(measured)
+    np.testing.assert_allclose(top.y, measured["x"].to_numpy(float) * 1e3)
+    assert "mm" in top.hovertemplate
+    # one time axis: every x axis but one follows that one (plotly's "matches")
+    axes = {k: fig.layout[k].matches for k in fig.layout.to_plotly_json() if k.startswith("xaxis")}
+    roots = [k for k, m in axes.items() if m is None]
+    assert len(axes) >= 2 * len(RUN_SIGNALS) and len(roots) == 1
+    assert {m for m in axes.values() if m} == {"x" + roots[0][5:]}
+    # decimated on request: fewer points, the same extremes
+    small = interactive_run(
+        real_report / "runs" / f"{run_id}.parquet", real_report / "validate" / "sim", n_points=500
+    )
+    top_small = next(t for t in small.data if t.name == "measured" and t.yaxis == "y")
+    assert len(top_small.x) < len(measured) / 4
+    assert np.nanmax(top_small.y) == np.nanmax(top.y) and np.nanmin(top_small.y) == np.nanmin(top.y)

@@ -1,9 +1,12 @@
-"""Validation reports: one self-contained HTML page and an A4 PDF from the same template.
+"""Validation reports: one self-contained interactive HTML page and an A4 PDF from one template.
 
 ``build_report`` reads the stored results of the other steps
-(:mod:`pipeline.report.inputs`), builds every section
-(:mod:`pipeline.report.sections`) and writes ``index.html`` and ``report.pdf``
-(:mod:`pipeline.report.render`). Missing inputs become notes in the report.
+(:mod:`pipeline.report.inputs`; the simulated traces ``eer validate`` stored, never a
+simulation of its own), builds every section (:mod:`pipeline.report.sections`, one
+function per section; :mod:`pipeline.report.run_page` per run), each figure static
+(:mod:`pipeline.report.figures`, for the PDF) and interactive
+(:mod:`pipeline.report.interactive`, for the HTML), and writes ``index.html`` and
+``report.pdf`` (:mod:`pipeline.report.render`). Missing inputs become notes in the report.
 """
 
 from __future__ import annotations
