@@ -491,10 +491,10 @@ def energy_figure(rows: pd.DataFrame):
     fig.update_yaxes(title_text="E_rec [J]", row=1, col=1)
     fig.update_yaxes(title_text="η [%]", row=2, col=1)
     fig.update_layout(
-        height=560,
+        height=580,
         template=TEMPLATE,
-        margin={"l": 60, "r": 15, "t": 50, "b": 45},
-        legend={"orientation": "h", "y": 1.08, "x": 0.0},
+        margin={"l": 60, "r": 15, "t": 85, "b": 45},
+        legend={"orientation": "h", "y": 1.06, "yanchor": "bottom", "x": 0.0},
     )
     return fig
 
