@@ -208,7 +208,7 @@ def code_hash() -> str:
     pkg = Path(__file__).resolve().parent
     h = hashlib.md5()
     for f in _files(pkg):
-        if f.suffix in (".py", ".yaml", ".yml", ".json", ".j2", ".html", ".css"):
+        if f.suffix in (".py", ".yaml", ".yml", ".json", ".j2", ".html", ".css", ".js"):
             h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
 
