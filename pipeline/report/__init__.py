@@ -1,9 +1,12 @@
-"""Validation reports: one self-contained HTML page and an A4 PDF from the same template.
+"""Validation reports: one self-contained interactive HTML page and an A4 PDF from one template.
 
 ``build_report`` reads the stored results of the other steps
-(:mod:`pipeline.report.inputs`), builds every section
-(:mod:`pipeline.report.sections`) and writes ``index.html`` and ``report.pdf``
-(:mod:`pipeline.report.render`). Missing inputs become notes in the report.
+(:mod:`pipeline.report.inputs`; the simulated traces ``eer validate`` stored, never a
+simulation of its own), builds every section (:mod:`pipeline.report.sections`, one
+function per section; :mod:`pipeline.report.run_page` per run), each figure static
+(:mod:`pipeline.report.figures`, for the PDF) and interactive
+(:mod:`pipeline.report.interactive`, for the HTML), and writes ``index.html`` and
+``report.pdf`` (:mod:`pipeline.report.render`). Missing inputs become notes in the report.
 """
 
 from __future__ import annotations
@@ -39,7 +42,6 @@ def build_context(
     *,
     out_dir: str | Path | None = None,
     sim_dir: str | Path | None = None,
-    simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -55,10 +57,8 @@ def build_context(
     out_dir : str or Path, optional
         Where the report goes (links to ``docs/`` are made relative to it).
     sim_dir : str or Path, optional
-        Stored simulated traces; default ``sim/`` beside ``metrics.csv``.
-    simulate : bool
-        Simulate runs without stored traces from ``params.json``
-        (:mod:`pipeline.report.simulation`).
+        Simulated traces stored by ``eer validate``; default ``sim/`` beside
+        ``metrics.csv``. A run without them shows its measured signals only.
     docs_dir : str or Path, optional
         The project's documentation folder; default :func:`default_docs_dir`.
     workers : int, optional
@@ -73,6 +73,7 @@ def build_context(
     from pipeline import __version__
     from pipeline.parallel import map_runs
     from pipeline.report import campaign as cmp
+    from pipeline.report import interactive as ia
     from pipeline.report import run_page
     from pipeline.report import sections as sec
 
@@ -82,8 +83,9 @@ def build_context(
     sim_dir = Path(sim_dir) if sim_dir else inputs.metrics_path.parent / "sim"
     summary = sec.summary_section(inputs, metas, op, __version__)
     op_rows = {r["run_id"]: r for r in op.to_dict("records")}
+    n_points = ia.points_per_trace(len(op_rows))
     tasks = [
-        (inputs, rid, op_rows[rid], metas.get(rid, {}), split.get(rid), sim_dir, simulate)
+        (inputs, rid, op_rows[rid], metas.get(rid, {}), split.get(rid), sim_dir, n_points)
         for rid in op_rows
     ]
     runs = map_runs(
@@ -121,7 +123,6 @@ def build_report(
     params_path: str | Path = "data/fit/params.json",
     metrics_path: str | Path = "data/validate/metrics.csv",
     sim_dir: str | Path | None = None,
-    simulate: bool = True,
     docs_dir: str | Path | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -145,7 +146,6 @@ def build_report(
         inputs,
         out_dir=out_dir,
         sim_dir=sim_dir,
-        simulate=simulate,
         docs_dir=docs_dir,
         workers=workers,
         scheduler=scheduler,
