@@ -76,6 +76,7 @@ def build_context(
     from pipeline.report import interactive as ia
     from pipeline.report import run_page
     from pipeline.report import sections as sec
+    from pipeline.report.trust_section import trust_section
 
     metas = cmp.run_metas(inputs)
     op = cmp.operating_points(inputs, metas)
@@ -107,6 +108,7 @@ def build_context(
         "has_params": inputs.params is not None,
         "has_metrics": inputs.metrics is not None,
         "parameters": sec.parameters_section(inputs),
+        "trust": trust_section(inputs.params, inputs.params_path),
         "energy": sec.energy_section(inputs, op),
         "validation": sec.validation_section(inputs, op),
         "runs": runs,
