@@ -124,3 +124,102 @@ def read_friction_map(params_path: str | Path | None) -> pd.DataFrame | None:
         return None
     path = Path(params_path).with_name(FRICTION_MAP)
     return pd.read_csv(path) if path.exists() else None
+
+
+def trust_section(params: dict | None, params_path) -> dict:
+    """Content of the report's section "How far these parameters can be trusted".
+
+    Returns a dict for the template: ``summary`` (sentences in words), ``table`` (every
+    free parameter: value, 95 % interval, method, identified, reason), ``consistency``
+    (the subset refits), ``profiles_uri`` (profile plots, PNG), ``friction_uri`` (the
+    measured friction map with the fitted curve and its band, PNG), ``notes``.
+    """
+    from pipeline.report import figures as fg
+    from pipeline.report.tables import Table, num, text
+
+    out: dict = {"notes": []}
+    if params is None:
+        out["notes"].append("No parameter file: nothing to assess.")
+        return out
+    rows = trust_rows(params)
+    if not rows:
+        out["notes"].append(
+            "params.json states no ci95 / identified per parameter (written by an older "
+            "eer fit): refit to assess the parameters."
+        )
+        return out
+    fit = params.get("fit") or {}
+    out["summary"] = list(fit.get("trust_summary") or [])
+    n_bad = sum(not r["identified"] for r in rows)
+    out["headline"] = (
+        f"{len(rows) - n_bad} of {len(rows)} free parameters are identified by these data; "
+        f"{n_bad} are not (the reasons below)."
+    )
+    table = Table(["parameter", "value", "95 % interval", "unit", "method", "identified",
+                   "reason"])
+    for r in rows:
+        table.add(
+            [
+                r["parameter"],
+                num(r["value"], ".4g"),
+                f"[{num(r['ci95_lo'], '.4g')}, {num(r['ci95_hi'], '.4g')}]",
+                r["unit"],
+                r["ci_method"],
+                text(r["identified"]),
+                r["reason"],
+            ],
+            "" if r["identified"] else "flagged",
+        )
+    out["table"] = table
+    cons = consistency_table(params)
+    if len(cons) and len(cons.columns) > 2:
+        t = Table([str(c) for c in cons.columns])
+        for _, row in cons.iterrows():
+            t.add([num(v, ".3g") if isinstance(v, float) else str(v) for v in row])
+        out["consistency"] = t
+    axes = plot_profiles(params)
+    if axes is not None:
+        out["profiles_uri"] = fg.png_data_uri(axes.flat[0].figure)
+    fmap = read_friction_map(params_path)
+    curve = params.get("friction_curve")
+    if fmap is not None and len(fmap):
+        from pipeline.calibrate.figures import plot_friction_map
+
+        ax = plot_friction_map(fmap, curve)
+        out["friction_uri"] = fg.png_data_uri(ax.figure)
+        out["friction_points"] = friction_agreement(fmap, curve)
+    else:
+        out["notes"].append("No measured friction map beside params.json (friction_map.csv).")
+    return out
+
+
+def friction_agreement(fmap: pd.DataFrame, curve, speeds=(0.05, 0.1, 0.2, 0.4)) -> list[dict]:
+    """The fitted curve against the measured map at the reference speeds [m/s]: per
+    speed and direction the measured force [N] and the fitted one with its band."""
+    if not curve:
+        return []
+    cv = {round(float(r["v_m_s"]), 6): r for r in curve}
+    if "gains" in fmap.columns:  # the pressure readings corrected as the fit corrects them
+        for g in ("fit", "end-stop", "raw"):
+            if (fmap["gains"] == g).any():
+                fmap = fmap[fmap["gains"] == g]
+                break
+    out = []
+    vcol = "v_m_s" if "v_m_s" in fmap.columns else fmap.columns[0]
+    for v in speeds:
+        row = cv.get(round(v, 6))
+        if row is None:
+            continue
+        for direction, grp in fmap.groupby("direction") if "direction" in fmap else []:
+            near = grp.iloc[(grp[vcol] - v).abs().argsort()[:1]]
+            out.append(
+                {
+                    "v_m_s": v,
+                    "direction": direction,
+                    "measured_n": float(near["force_n"].iloc[0]),
+                    "fitted_n": float(row["force_n"]),
+                    "lo_n": float(row["lo_n"]),
+                    "hi_n": float(row["hi_n"]),
+                }
+            )
+    return out
