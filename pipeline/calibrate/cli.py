@@ -33,6 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Dask scheduler for the per-run simulations (default $EER_SCHEDULER; none: local)",
     )
     parser.add_argument("--seed", type=int, default=None, help="seed of the multi-start")
+    parser.add_argument(
+        "--profile-runs",
+        type=int,
+        default=None,
+        help="runs the profile likelihoods use (fit.profile.runs, default 4; 0 = every fit "
+        "run, the deeper and slower analysis, docs/calibration.md)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.seed is not None:
         overrides["multistart"] = {"seed": args.seed}
+    if getattr(args, "profile_runs", None) is not None:
+        overrides["profile"] = {"runs": args.profile_runs}
     cfg = load_fit_config(config, overrides)
     quiet = bool(getattr(args, "quiet", False))
 
