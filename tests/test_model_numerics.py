@@ -43,20 +43,22 @@ def table1():
 
 
 @pytest.fixture(scope="module")
-def two_cycles(table1):
+def junction_set(table1):
+    """Table 1 with the exhaust line as a quasi-steady junction (V_e = 0)."""
+    return table1.with_values({"V_e": 0.0})
+
+
+@pytest.fixture(scope="module")
+def two_cycles(junction_set):
     op = OperatingPoint(6.0, 1.0, 3.0)
-    pred = simulate(op, table1, cycles=2)
+    pred = simulate(op, junction_set, cycles=2)
     sched = ValveSchedule.from_table(pred)
-    sim = Simulator(op, table1, valves=sched, t=pred["t"].to_numpy(), record_states=True)
+    sim = Simulator(op, junction_set, valves=sched, t=pred["t"].to_numpy(), record_states=True)
     return sim, sim.run_result()
 
 
-def test_named_set_has_a_quasi_steady_exhaust_line(table1):
-    assert table1.values()["V_e"] == 0.0
-
-
 @pytest.mark.parametrize("val1", [0.0, 1.0])
-def test_exhaust_junction_balances_its_flows(two_cycles, table1, val1):
+def test_exhaust_junction_balances_its_flows(two_cycles, junction_set, val1):
     """At every tick's chamber and tank state, the junction pressure passes the same
     air through the restrictor and through the outflow path, and the temperature
     closes its energy balance c_p T_in q + h S (T_amb - T_e) = c_p T_e q."""
@@ -65,7 +67,7 @@ def test_exhaust_junction_balances_its_flows(two_cycles, table1, val1):
     G = sim.op.vector()
     nz = nozzle_constants(P[I_KAPPA], P[I_R])
     G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC] = nz
-    pv = table1.values()
+    pv = junction_set.values()
     c_p = pv["kappa"] * pv["R"] / (pv["kappa"] - 1.0)
     wall = pv["h_e"] * pv["S_e"]
     p_amb, t_amb = sim.op.ambient_pressure_pa, sim.op.ambient_temperature_k
@@ -93,13 +95,16 @@ def test_exhaust_junction_balances_its_flows(two_cycles, table1, val1):
     assert n_flow > 50  # the strokes exhaust through the junction
 
 
-def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1):
+@pytest.mark.parametrize("v_e", [0.0, 3e-5])
+def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1, v_e):
     """The hybrid stepper (Dormand-Prince in motion, Rosenbrock-W at the stops) at the
     default tolerances against the same kernel at rtol = atol = 1e-10."""
-    sim, res = two_cycles
+    sim, _ = two_cycles
+    pset = table1.with_values({"V_e": v_e})
+    res = Simulator(sim.op, pset, valves=sim.valves, t=sim.t).run_result()
     assert res.stats[3] > 0  # implicit steps were taken at the stops
-    ref = Simulator(sim.op, table1, valves=sim.valves, t=sim.t, rtol=1e-10, atol=1e-10).run()
-    sig = sim.run()
+    ref = Simulator(sim.op, pset, valves=sim.valves, t=sim.t, rtol=1e-10, atol=1e-10).run()
+    sig = res.signals
     assert np.max(np.abs(sig[:, 4] - ref[:, 4])) * 1e3 < REF_X_MM
     assert np.max(np.abs(sig[:, :4] - ref[:, :4])) / 1e3 < REF_P_KPA
 
@@ -121,8 +126,7 @@ def test_a_dynamic_exhaust_line_still_runs(two_cycles, table1):
 
 def test_mass_balances_close_to_1e9_at_tight_tolerance(table1):
     """Tank node (air in through the check valve = its mass gain) and all volumes
-    (supplied - vented = the mass gain of a, b, tank, supply line; the junction holds
-    none) over a 3-cycle run at rtol = atol = 1e-9. The states are p and T, so the
+    (supplied - vented = the mass gain of a, b, tank, exhaust and supply lines) over a 3-cycle run at rtol = atol = 1e-9. The states are p and T, so the
     masses p V / (R T) follow the flow integrals to the integration accuracy: measured
     1e-13 (tank) and 7e-10 (all) at rtol 1e-8, 1e-14 and 1e-11 at 1e-10; 1e-9 is the
     issue-14 bound."""
@@ -135,6 +139,7 @@ def test_mass_balances_close_to_1e9_at_tight_tolerance(table1):
         s[:, 4] * (pv["V0_b"] + op.area_b * (op.stroke_mm * 1e-3 - s[:, 0])) / (pv["R"] * s[:, 5]),
         s[:, 6] * op.tank_volume_l * 1e-3 / (pv["R"] * s[:, 7]),
         s[:, 10] * pv["V_s"] / (pv["R"] * s[:, 11]),
+        s[:, 8] * pv["V_e"] / (pv["R"] * s[:, 9]),
     ]
     into_tank = s[-1, 19] - s[0, 19]
     assert into_tank > 1e-3  # grams of air recovered

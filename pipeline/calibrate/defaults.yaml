@@ -23,6 +23,7 @@ fit:
     A_bo: {min: 1.0e-6, max: 3.0e-4, log: true}
     V0_a: {min: 1.0e-5, max: 2.0e-4, log: true}
     V0_b: {min: 1.0e-5, max: 2.0e-4, log: true}
+    V_e: {min: 5.0e-6, max: 5.0e-4, log: true}
     d_v2: {min: 0.0, max: 0.05}
     d_v3: {min: 0.0, max: 0.05}
     g_pa: {min: -0.03, max: 0.03}

@@ -318,13 +318,14 @@ def _table1_parameters() -> dict[str, Parameter]:
         ),
         Parameter(
             "V_e",
-            0.0,
+            3e-5,
             "m^3",
-            "Yu 2021 (the paper's model has no exhaust-line volume): a quasi-steady junction",
+            ENG + ": about 1 m of 6 mm tube",
             "volume of the exhaust line between Val2, Val1 and the check valve "
             "(0 = quasi-steady junction, docs/model.md)",
             0.0,
             5e-4,
+            True,
         ),
         Parameter(
             "V_s",
