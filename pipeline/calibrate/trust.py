@@ -62,7 +62,8 @@ class Trust:
         for name, ok in self.identified.items():
             lo, hi = self.ci95[name]
             if not ok:
-                lines.append(f"{name} is NOT identified by these data: {self.reason[name]}")
+                why = self.reason[name].removeprefix("profile rises on both sides; ")
+                lines.append(f"{name} is NOT identified by these data: {why}")
             elif "+" in self.ci_method[name]:
                 lines.append(f"{name}: interval widened to [{lo:.4g}, {hi:.4g}]: "
                              + self.reason[name].split("; ", 1)[-1])

@@ -199,8 +199,9 @@ def friction_agreement(fmap: pd.DataFrame, curve, speeds=(0.05, 0.1, 0.2, 0.4)) 
     if not curve:
         return []
     cv = {round(float(r["v_m_s"]), 6): r for r in curve}
-    if "gains" in fmap.columns:  # the pressure readings corrected as the fit corrects them
-        for g in ("fit", "end-stop", "raw"):
+    if "gains" in fmap.columns:  # the readings corrected by the sensors' end-stop gains,
+        # as the figure draws them (independent of the fit: friction_map.py)
+        for g in ("end-stop", "fit", "raw"):
             if (fmap["gains"] == g).any():
                 fmap = fmap[fmap["gains"] == g]
                 break
@@ -211,7 +212,12 @@ def friction_agreement(fmap: pd.DataFrame, curve, speeds=(0.05, 0.1, 0.2, 0.4)) 
         if row is None:
             continue
         for direction, grp in fmap.groupby("direction") if "direction" in fmap else []:
-            near = grp.iloc[(grp[vcol] - v).abs().argsort()[:1]]
+            if {"v_lo_m_s", "v_hi_m_s"} <= set(grp.columns):
+                near = grp[(grp["v_lo_m_s"] <= v) & (v < grp["v_hi_m_s"])]
+            else:
+                near = grp[np.isclose(grp[vcol], v)]
+            if near.empty or not np.isfinite(near["force_n"].iloc[0]):
+                continue  # no samples at that speed in that direction
             out.append(
                 {
                     "v_m_s": v,
