@@ -210,6 +210,7 @@ def weight_shifts(
     groups: dict[str, np.ndarray],
     names: list[str],
     factors: tuple[float, ...] = (4.0, 0.25),
+    extra_sd: np.ndarray | None = None,
 ) -> list[dict]:
     """How far the optimum moves when the weight of one group of residual rows changes
     (Gauss-Newton, exact for the linearised problem; no simulation).
@@ -238,6 +239,10 @@ def weight_shifts(
         Parameter names.
     factors : tuple of float
         Weight factors on the information of a group.
+    extra_sd : ndarray, shape (p,), optional
+        Scatter of the estimates from a source the residuals do not hold, added in
+        quadrature to the shift's noise [parameter units]: the measured boundary's
+        noise moves each weighting's optimum differently (boundary_noise.py).
 
     Returns
     -------
@@ -265,6 +270,8 @@ def weight_shifts(
                 m = cw @ (jk * wk[:, None]).T - c0 @ jk.T  # p x n_k
                 var += t[k] * (m @ m.T)
             sd = np.sqrt(np.clip(np.diag(var) * s2, 0.0, None))
+            if extra_sd is not None:
+                sd = np.hypot(sd, np.nan_to_num(np.asarray(extra_sd, dtype=float)))
             with np.errstate(invalid="ignore", divide="ignore"):
                 z = np.where(sd > 0, d / sd, 0.0)
             out.append(

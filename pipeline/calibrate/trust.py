@@ -247,7 +247,10 @@ def assess(
             say(f"subset consistency: {groups} group refits")
         if bool(cons_cfg.get("weights", True)):
             groups = row_groups(obj.resid, series, snames)
-            shifts = consistency.weight_shifts(jac, r, series, snames, unc.tau, groups, names)
+            shifts = consistency.weight_shifts(
+                jac, r, series, snames, unc.tau, groups, names,
+                extra_sd=np.asarray(components["boundary_noise"]),
+            )
             z_max = consistency.bonferroni_z(len(groups), float(cons_cfg.get("alpha", 0.05)))
             by_weight = consistency.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
             for n, w in by_weight.items():
@@ -266,6 +269,16 @@ def assess(
                     identified[n] = False
                     reason[n] += "; it compensates a model error"
             weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
+    corr_max = float(cfg.flags.get("corr_max", 0.95))
+    for i, n in enumerate(names):
+        c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
+        j = int(np.argmax(np.abs(c)))
+        if abs(c[j]) > corr_max:
+            identified[n] = False
+            reason[n] += (
+                f"; correlated {c[j]:+.3f} with {names[j]}: the data constrain their "
+                "combination, not each"
+            )
     trust = Trust(
         ci, method, identified, reason, profiles, splits, widening, components, weighting
     )

@@ -193,6 +193,11 @@ def trust_section(params: dict | None, params_path) -> dict:
     return out
 
 
+def _float(v) -> float:
+    """A number of a stored record, NaN where it is null [its unit]."""
+    return float("nan") if v is None else float(v)
+
+
 def friction_agreement(fmap: pd.DataFrame, curve, speeds=(0.05, 0.1, 0.2, 0.4)) -> list[dict]:
     """The fitted curve against the measured map at the reference speeds [m/s]: per
     speed and direction the measured force [N] and the fitted one with its band."""
@@ -223,9 +228,9 @@ def friction_agreement(fmap: pd.DataFrame, curve, speeds=(0.05, 0.1, 0.2, 0.4)) 
                     "v_m_s": v,
                     "direction": direction,
                     "measured_n": float(near["force_n"].iloc[0]),
-                    "fitted_n": float(row["force_n"]),
-                    "lo_n": float(row["lo_n"]),
-                    "hi_n": float(row["hi_n"]),
+                    "fitted_n": _float(row.get("force_n")),
+                    "lo_n": _float(row.get("lo_n")),
+                    "hi_n": _float(row.get("hi_n")),
                 }
             )
     return out
