@@ -45,6 +45,30 @@ def one_parameter_fit(max_nfev: int) -> dict:
     }
 
 
+def replays_of(run_ids, params, cycles: int = 2, **solver) -> list:
+    """The model's replay of the first ``cycles`` cycles of sample-campaign runs (their
+    logged valve events and time base), for synthetic recovery campaigns: a list of
+    ``(meta, simulated run table)``; ``solver`` passes rtol/atol to the model."""
+    from pipeline.cycles import find_cycles
+    from pipeline.ingest import read_run
+    from pipeline.model import OperatingPoint, ValveSchedule, simulate
+
+    out = []
+    for run_id in run_ids:
+        real = read_run(RAW / f"{run_id}.mcap")
+        cyc = find_cycles(real.data)
+        data = real.data[real.data["t"] <= float(cyc["t_end"].iloc[cycles - 1])]
+        sim = simulate(
+            OperatingPoint.from_meta(real.meta),
+            params,
+            valves=ValveSchedule.from_table(data),
+            t=data["t"].to_numpy(),
+            **solver,
+        )
+        out.append((real.meta, sim))
+    return out
+
+
 @pytest.fixture(scope="session")
 def raw_dir() -> Path:
     """The committed sample campaign (36 MCAP files, csv/ with three exports)."""

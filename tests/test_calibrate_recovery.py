@@ -19,7 +19,6 @@ Tolerances:
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -28,7 +27,6 @@ import pytest
 from pipeline.calibrate.config import load_fit_config
 from pipeline.calibrate.fitting import fit_campaign
 from pipeline.calibrate.params_file import write_params
-from pipeline.ingest import read_run
 
 N_SIGMA = 3.0
 REL_TOL = 0.05
@@ -53,28 +51,17 @@ FREE = {
 }
 IDENTIFIABLE = ("A_ae", "A_bo", "f_c", "h_t")
 RUNS = ("ps5_pb1.5_vt2", "ps6_pb1.0_vt3", "ps7_pb0.5_vt2")
-RAW = Path(__file__).resolve().parents[1] / "raw_data"
 
 
 def _synthetic_runs(truth):
-    from pipeline.cycles import find_cycles
-    from pipeline.model import OperatingPoint, ValveSchedule, simulate
+    from conftest import replays_of
 
     rng = np.random.default_rng(20210218)
     runs = []
-    for run_id in RUNS:
-        real = read_run(RAW / f"{run_id}.mcap")
-        cyc = find_cycles(real.data)
-        data = real.data[real.data["t"] <= float(cyc["t_end"].iloc[1])]
-        sim = simulate(
-            OperatingPoint.from_meta(real.meta),
-            truth,
-            valves=ValveSchedule.from_table(data),
-            t=data["t"].to_numpy(),
-        )
+    for meta, sim in replays_of(RUNS, truth):
         for col, sd in NOISE.items():
             sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
-        runs.append(SimpleNamespace(meta=real.meta, data=sim))
+        runs.append(SimpleNamespace(meta=meta, data=sim))
     return runs
 
 

@@ -25,7 +25,6 @@ covers the generator's value, or the parameter is reported ``identified: false``
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -35,9 +34,7 @@ from scipy.signal import lfilter
 from pipeline.calibrate.config import load_fit_config
 from pipeline.calibrate.fitting import fit_campaign
 from pipeline.calibrate.params_file import write_params
-from pipeline.ingest import read_run
 
-RAW = Path(__file__).resolve().parents[1] / "raw_data"
 RUNS = ("ps5_pb1.0_vt2", "ps5_pb1.0_vt4", "ps7_pb1.0_vt2", "ps7_pb1.0_vt4")
 #: bench noise at rest (ps5_pb1.5_vt2, idle 0.35 s), as in test_calibrate_recovery
 NOISE = {"p_a": 440.0, "p_b": 450.0, "p_t": 410.0, "p_s": 420.0, "x": 2.3e-6, "force": 0.41}
@@ -93,32 +90,20 @@ SPEEDS = (0.05, 0.1, 0.2)  # [m/s]
 def _generator_runs(truth):
     """The structurally different generator: the model with the generator's friction law
     and delays, then the sensors' offsets, lag and noise applied to its outputs."""
-    from pipeline.cycles import find_cycles
-    from pipeline.model import OperatingPoint, ValveSchedule, simulate
+    from conftest import replays_of
 
     rng = np.random.default_rng(20261218)
     alpha = np.exp(-1e-3 / LAG_S)  # 1 kHz samples
     runs = []
-    for run_id in RUNS:
-        real = read_run(RAW / f"{run_id}.mcap")
-        cyc = find_cycles(real.data)
-        data = real.data[real.data["t"] <= float(cyc["t_end"].iloc[1])]
-        sim = simulate(
-            OperatingPoint.from_meta(real.meta),
-            truth,
-            valves=ValveSchedule.from_table(data),
-            t=data["t"].to_numpy(),
-            rtol=1e-9,
-            atol=1e-9,
-        )
-        p_amb = float(real.meta.ambient_pressure_pa)
+    for meta, sim in replays_of(RUNS, truth, rtol=1e-9, atol=1e-9):
+        p_amb = float(meta.ambient_pressure_pa)
         for col in ("p_a", "p_b", "p_t"):
             y = sim[col].to_numpy()
             lagged = lfilter([1 - alpha], [1, -alpha], y - y[0]) + y[0]
             sim[col] = p_amb + (1 + GAIN[col]) * (lagged - p_amb) + OFFSET[col]
         for col, sd in NOISE.items():
             sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
-        runs.append(SimpleNamespace(meta=real.meta, data=sim))
+        runs.append(SimpleNamespace(meta=meta, data=sim))
     return runs
 
 

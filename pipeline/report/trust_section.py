@@ -18,10 +18,14 @@ FRICTION_MAP = "friction_map.csv"
 
 
 def trust_rows(params: dict) -> list[dict]:
-    """One row per free parameter: value, interval, method, verdict and reason."""
+    """One row per free parameter (the rig's, then the supply stage's): value, interval,
+    method, verdict and reason."""
+    pars = params.get("parameters", {})
+    names = list((params.get("fit") or {}).get("free", []))
+    names += [n for n, p in pars.items() if isinstance(p, dict) and p.get("stage") == "supply"]
     rows = []
-    for name in (params.get("fit") or {}).get("free", []):
-        p = params["parameters"].get(name) or {}
+    for name in names:
+        p = pars.get(name) or {}
         if "ci95" not in p:
             continue
         lo, hi = p["ci95"]
@@ -37,21 +41,6 @@ def trust_rows(params: dict) -> list[dict]:
                 "reason": p.get("reason", ""),
             }
         )
-    for name, p in params.get("parameters", {}).items():
-        if isinstance(p, dict) and p.get("stage") == "supply" and "ci95" in p:
-            lo, hi = p["ci95"]
-            rows.append(
-                {
-                    "parameter": name,
-                    "value": p.get("value"),
-                    "unit": p.get("unit") or "",
-                    "ci95_lo": lo,
-                    "ci95_hi": hi,
-                    "ci_method": p.get("ci_method", ""),
-                    "identified": bool(p.get("identified")),
-                    "reason": p.get("reason", ""),
-                }
-            )
     return rows
 
 
