@@ -3,6 +3,10 @@
 # out here takes its default.
 
 # eer fit: joint calibration of the rig parameters on the campaign (docs/calibration.md)
+# The project's fit leaves the force channel (fit.signals.force: weight 0) and the piston
+# mass m_p (not in free: held at 0) out, unlike the packaged defaults: with them the 27-run fit's held-out replay p_a was
+# 2.5 % against the 1.5 % target (session 5, docs/calibration.md); the friction map and
+# the force checks are still written from the data.
 fit:
   start_set: yu2021-table1
   free:
@@ -28,7 +32,6 @@ fit:
     g_pa: {min: -0.03, max: 0.03}
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
-    m_p: {min: 0.5, max: 3.0}
   supply: measured
   supply_stage:
     enabled: true
@@ -48,7 +51,7 @@ fit:
     p_a: {sigma: sensor, weight: 1.0}
     p_b: {sigma: sensor, weight: 1.0}
     p_t: {sigma: sensor, weight: 1.0}
-    force: {sigma: sensor, weight: 1.0}
+    force: {sigma: sensor, weight: 0.0}  # out of this fit, see above
   discrepancy: rms
   decimate: 5
   solver: {rtol: 1.0e-7, atol: 1.0e-9}
