@@ -18,11 +18,10 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from pipeline.plotting import new_figure
+from pipeline.report.display import COLORS, residual, to_display
 
 #: PNG resolution of embedded figures [dpi]: sharp at A4 print width, small files.
 DPI = 110
-#: Colours: measurement black, each simulation mode its own colour.
-COLORS = {"measured": "black", "replay": "tab:blue", "predict": "tab:orange"}
 LINESTYLES = {"measured": "-", "replay": "-", "predict": "--"}
 #: Drawing order: predict below the measurement, replay (the primary check) on top.
 ZORDER = {"predict": 1.5, "measured": 2.0, "replay": 2.5}
@@ -59,50 +58,6 @@ def png_data_uri(fig, dpi: int = DPI) -> str:
     finally:
         plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def to_display(signal: str, values, p_amb: float) -> np.ndarray:
-    """Convert a run-table column to display units.
-
-    Parameters
-    ----------
-    signal : str
-        ``x`` or a pressure column.
-    values : array_like
-        SI values: position [m] or absolute pressure [Pa].
-    p_amb : float
-        Ambient pressure, absolute [Pa].
-
-    Returns
-    -------
-    ndarray
-        Position [mm] or gauge pressure [bar].
-    """
-    v = np.asarray(values, dtype=float)
-    if signal == "x":
-        return v * 1e3
-    return (v - p_amb) / 1e5
-
-
-def residual(t_meas, y_meas, t_sim, y_sim) -> np.ndarray:
-    """Simulated minus measured on the measured time base (NaN where not comparable).
-
-    Parameters
-    ----------
-    t_meas, y_meas : array_like
-        Measured time [s] and values (NaN for dropped samples).
-    t_sim, y_sim : array_like
-        Simulated time [s] (increasing) and values, same unit.
-    """
-    t_meas = np.asarray(t_meas, float)
-    y_meas = np.asarray(y_meas, float)
-    t_sim = np.asarray(t_sim, float)
-    y_sim = np.asarray(y_sim, float)
-    ok = np.isfinite(t_sim) & np.isfinite(y_sim)
-    if ok.sum() < 2:
-        return np.full_like(y_meas, np.nan)
-    sim_on_meas = np.interp(t_meas, t_sim[ok], y_sim[ok], left=np.nan, right=np.nan)
-    return sim_on_meas - y_meas
 
 
 def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None):

@@ -26,7 +26,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from pipeline.report.figures import COLORS, to_display
+from pipeline.report.display import COLORS, to_display
 
 #: Signals of a run's figure, top to bottom (run-table columns); then the valves.
 RUN_SIGNALS = ("x", "p_a", "p_b", "p_t", "p_s", "force")
@@ -102,7 +102,7 @@ def _steps(values: np.ndarray) -> np.ndarray:
 
 
 def _residual_on(t: np.ndarray, y: np.ndarray, sim_t: np.ndarray, sim_y: np.ndarray):
-    from pipeline.report.figures import residual
+    from pipeline.report.display import residual
 
     return residual(t, y, sim_t, sim_y)
 
