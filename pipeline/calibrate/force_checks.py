@@ -34,6 +34,8 @@ from pipeline.calibrate.kinematics import (
 STOP_TOL = 2e-5
 #: ... for this many samples on either side (20 ms: the impact has rung out).
 STOP_HALF_WIDTH = 20
+#: pneumatic force into the stop above which a settled stop sample enters the gains [N]
+INTO_STOP_MARGIN_N = 50.0
 #: Free motion: at least this far from either stop over the whole filter window [m]
 #: (40 times the displacement noise: no sample of the window touches a stop, whose
 #: reaction would enter the smoothed balance).
@@ -144,7 +146,8 @@ def force_residual_mask(run) -> np.ndarray:
 def end_stop_gains(run) -> dict:
     """Pressure-sensor gains g_pa, g_pb from the force at the settled end stops.
 
-    Least squares over every settled stop sample of
+    Least squares over every settled stop sample whose pneumatic force pushes into the
+    stop by more than :data:`INTO_STOP_MARGIN_N` of
     F = (p_a,read - p_amb) A_a / (1 + g_pa) - (p_b,read - p_amb) A_b / (1 + g_pb):
     both stops together (at each stop the exhausting chamber still holds pressure, so
     both chambers enter; the two stops make the problem well conditioned).
@@ -166,7 +169,12 @@ def end_stop_gains(run) -> dict:
     force = d["force"].to_numpy(dtype=float)
     pa = corrected_gauge(d["p_a"].to_numpy(), p_amb) * geo.area_a
     pb = corrected_gauge(d["p_b"].to_numpy(), p_amb) * geo.area_b
-    m = (ret | ext) & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
+    # only where the pressures push the piston into the stop: pulled away by less than
+    # the break-away force, static friction holds it and shares the force (the model's
+    # stick state reads 0 there); the margin keeps the few-percent gains from deciding
+    f_read = pa - pb
+    into = (ret & (f_read < -INTO_STOP_MARGIN_N)) | (ext & (f_read > INTO_STOP_MARGIN_N))
+    m = into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
     if not np.isfinite(force).any():
         raise ValueError(f"{run.run_id}: no force channel")
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():

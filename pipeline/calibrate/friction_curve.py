@@ -43,7 +43,7 @@ def friction_magnitude(u: float, values: Mapping[str, float]) -> float:
 def friction_gradient(u: float, values: Mapping[str, float]) -> dict[str, float]:
     """Analytic gradient of |F_f(u)| (u > 0) with respect to f_s, f_c, beta, mu, u_s, delta.
 
-    With w = min(u, u_e), r = w/u_s, e = exp(-r^delta), T = tanh(u/u_tanh):
+    With w = min(u, u_e), r = w/u_s, e = exp(-r^delta), T = tanh(u/u_tanh) (1 for u_tanh = 0):
     dF/df_s = e T, dF/df_c = (1 - e) T, dF/dbeta = w T, dF/dmu = max(u - u_e, 0) T,
     dF/du_s = (f_s - f_c) e delta r^delta / u_s T, dF/ddelta = -(f_s - f_c) e r^delta
     ln(r) T [N per unit of each parameter].
@@ -56,7 +56,7 @@ def friction_gradient(u: float, values: Mapping[str, float]) -> dict[str, float]
     r = w / u_s
     rd = r**delta
     e = math.exp(-rd)
-    tt = math.tanh(u / u_tanh)
+    tt = 1.0 if u_tanh == 0.0 else math.tanh(u / u_tanh)  # 0: the exact sign (Karnopp)
     return {
         "f_s": e * tt,
         "f_c": (1.0 - e) * tt,

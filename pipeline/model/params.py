@@ -206,11 +206,13 @@ def _table1_parameters() -> dict[str, Parameter]:
         ),
         Parameter(
             "u_tanh",
-            1e-3,
+            0.0,
             "m/s",
             NUM,
-            "velocity scale of the tanh that smooths sgn(u) in Eq. 10",
-            1e-5,
+            "0: exact sgn(u) in Eq. 10 with a stick state at u = 0 (Karnopp-style, "
+            "docs/model.md 'Friction'); > 0: velocity scale of a tanh that smooths sgn(u), "
+            "no stick state (versions up to 0.5)",
+            0.0,
             0.01,
         ),
         Parameter(

@@ -358,7 +358,8 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     Below the critical velocity ``u_e``: Stribeck curve
     f_c + (f_s - f_c) exp(-(|u|/u_s)^delta) + beta |u|; above it the curve goes
     on with slope ``mu`` (continuous at u_e). The sign function is replaced by
-    tanh(u/u_tanh).
+    tanh(u/u_tanh); with ``u_tanh`` = 0 it is the exact sign, and the kernel's stick
+    state (:func:`static_friction`) takes over at u = 0.
 
     Parameters
     ----------
@@ -382,7 +383,42 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     ur = min(au, u_e) / u_s
     stribeck = math.exp(-(ur if delta == 1.0 else ur**delta))
     mag = f_c + (f_s - f_c) * stribeck + beta * min(au, u_e) + mu * max(au - u_e, 0.0)
+    if u_tanh == 0.0:  # exact sign (Karnopp kernel: u = 0 is the stick state)
+        return mag if u > 0.0 else (-mag if u < 0.0 else 0.0)
     return mag * math.tanh(u / u_tanh)
+
+
+@njit(cache=True)
+def static_friction(f_app, x, length, f_s):
+    """Friction force of a piston at rest (u = 0) under the applied force ``f_app`` [N].
+
+    The stick state of the Karnopp-style friction law (``u_tanh`` = 0, docs/model.md
+    "Friction"): at rest the friction balances the applied (pneumatic) force up to the
+    break-away force ``f_s``, so the piston stays still; above it the piston breaks
+    away against ``f_s``. Resting on an end stop with the force pushing into it, the
+    stop carries the whole force and the friction is 0 (the force sensor then reads
+    the pneumatic force, as measured).
+
+    Parameters
+    ----------
+    f_app : float
+        Applied force on the piston, positive towards x = L [N].
+    x, length : float
+        Piston position and stroke [m].
+    f_s : float
+        Static (break-away) friction force [N].
+
+    Returns
+    -------
+    float
+        Friction force, positive towards x = 0 [N]: the acceleration is
+        (f_app - friction) / mass.
+    """
+    if (x >= length and f_app > 0.0) or (x <= 0.0 and f_app < 0.0):
+        return 0.0
+    if abs(f_app) <= f_s:
+        return f_app
+    return f_s if f_app > 0.0 else -f_s
 
 
 @njit(cache=True)
@@ -867,9 +903,12 @@ def rhs(y, valves, P, G, dy, aux):
 
     # piston, Eq. 9, with end stops that hold while the net force pushes into them
     f_pneu = pa * a_a - pb * a_b - p_amb * G[G_A_R]
-    f_fric = friction(
-        v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
-    )
+    if v == 0.0 and P[I_U_TANH] == 0.0:
+        f_fric = static_friction(f_pneu, x, length, P[I_F_S])
+    else:
+        f_fric = friction(
+            v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
+        )
     acc = (f_pneu - f_fric) / moving_mass(P, G)
     if x >= length and v >= 0.0 and acc > 0.0:
         acc = 0.0

@@ -33,6 +33,7 @@ from pipeline.model.layout import (
     I_D_V3,
     I_G_P0,
     I_P_MAIN,
+    I_U_TANH,
     I_V_E,
     IMPLICIT,
     K_CONV_CYCLES,
@@ -117,6 +118,9 @@ PH_IDLE, PH_EXTEND, PH_EXT_DWELL, PH_RETRACT, PH_RET_DWELL, PH_STOP = range(6)
 H_MIN = 1e-12
 #: overshoot of an end stop accepted without shortening the step further [m]
 X_STOP_TOL = 1e-9
+#: Karnopp friction (u_tanh = 0): a step ending within this speed of zero, decelerating,
+#: lands on the stick state [m/s] (kinetic energy 0.5 M V^2 < 1e-8 J for 100 kg)
+V_STICK_TOL = 1e-5
 
 
 @njit(cache=True)
@@ -267,8 +271,10 @@ def _lu_solve(lu, piv, b):
 
 @njit(cache=True)
 def held_at_stop(y, f, length):
-    """The piston rests on an end stop and the stop carries the net force (f = dy/dt)."""
-    return y[Y_V] == 0.0 and f[Y_V] == 0.0 and (y[Y_X] <= 0.0 or y[Y_X] >= length)
+    """The piston is held at rest (f = dy/dt): on an end stop that carries the net force,
+    or, with the Karnopp friction law (``u_tanh`` = 0), anywhere while static friction
+    holds it (physics.static_friction). ``length`` is kept for the callers' signature."""
+    return y[Y_V] == 0.0 and f[Y_V] == 0.0
 
 
 @njit(cache=True)
@@ -361,6 +367,7 @@ def integrate_interval(
     in motion it is Dormand-Prince 5(4).
     """
     jac, lu, piv, mem = implicit
+    karnopp = P[I_U_TANH] == 0.0
     use_implicit = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
     length = G[G_L]
     k1 = work[0]
@@ -461,14 +468,27 @@ def integrate_interval(
             hit = 1
         elif xn <= X_STOP_TOL and ynew[Y_V] < 0.0:
             hit = -1
+        elif karnopp and y[Y_V] != 0.0:
+            # the velocity reaches zero within the stroke: shorten the step onto it, then
+            # the stick state (rhs: static friction) holds the piston or lets it go on
+            vo, vn = y[Y_V], ynew[Y_V]
+            if vo * vn < 0.0 and abs(vn) > V_STICK_TOL:
+                frac = vo / (vo - vn)
+                h = h * max(min(frac, 0.999), 1e-3)
+                stats[1] += 1
+                continue
+            if vo * vn <= 0.0 or (abs(vn) <= V_STICK_TOL and vn * ks[6][Y_V] < 0.0):
+                hit = 2
         t = t1 if last else t + h
         for i in range(n):
             y[i] = ynew[i]
         stats[0] += 1
         if hit != 0:
             y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
-            y[Y_X] = length if hit > 0 else 0.0
+            if hit != 2:
+                y[Y_X] = length if hit > 0 else 0.0
             y[Y_V] = 0.0
+            mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
             rhs(y, valves, P, G, k1, aux)
             stats[2] += 1
         else:
