@@ -206,12 +206,12 @@ def _table1_parameters() -> dict[str, Parameter]:
         ),
         Parameter(
             "u_tanh",
-            0.0,
+            1e-3,
             "m/s",
             NUM,
-            "0: exact sgn(u) in Eq. 10 with a stick state at u = 0 (Karnopp-style, "
-            "docs/model.md 'Friction'); > 0: velocity scale of a tanh that smooths sgn(u), "
-            "no stick state (versions up to 0.5)",
+            "velocity scale of the tanh that smooths sgn(u) in Eq. 10 (no stick state); "
+            "0: exact sgn(u) with a stick state at u = 0 (Karnopp-style, docs/model.md "
+            "'Friction')",
             0.0,
             0.01,
         ),
