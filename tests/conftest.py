@@ -24,7 +24,11 @@ FAST_FIT = {
         "screen_cycles": 1,
     },
     "local": {"max_nfev": 30, "ftol": 1.0e-3, "xtol": 1.0e-3, "gtol": 1.0e-3, "subset_runs": 0},
-    "uncertainty": {"bootstrap": 0},
+    # the trust stage's refits (profiles, subset consistency, boundary noise) are the
+    # calibration tests' business: off here, where the fit only has to run
+    "uncertainty": {"bootstrap": 0, "boundary_noise": 0},
+    "profile": {"enabled": False},
+    "consistency": {"enabled": False},
     "holdout": "none",
     "workers": 1,
     "supply_stage": {"enabled": False},
