@@ -124,3 +124,37 @@ def test_piston_breaks_away_when_the_pneumatic_force_exceeds_f_s(stall):
     # it lets go between the last still tick and the next, as |F| crosses f_s
     assert abs(f_app[j + 1]) > 0.98 * f_s
     assert x[j + 1] != x[j]
+
+
+def test_stick_law_keeps_the_mechanical_energy_books(stall):
+    """Over the whole replay of the stalling run with the stick law:
+    W_gas - p_amb A_r dx = E_friction + E_impacts (+ kinetic energy at the end), the
+    friction only dissipates, and the impacts and landings on the stick state only
+    take energy."""
+    from pipeline.model import OperatingPoint, Simulator, ValveSchedule
+    from pipeline.model.layout import Y_EFRIC, Y_EIMPACT, Y_V, Y_WGAS, Y_X
+
+    (run, params, _), _ = stall
+    d = run.data
+    op = OperatingPoint.from_meta(run.meta)
+    t = d["t"].to_numpy(dtype=float)
+    sim = Simulator(
+        op,
+        params,
+        valves=ValveSchedule.from_table(d),
+        t=t,
+        supply=d["p_s"].to_numpy(dtype=float),
+        rtol=1e-7,
+        atol=1e-9,
+        record_states=True,
+    )
+    res = sim.run_result()
+    assert res.status == 0
+    st = res.states
+    w_gas = st[-1, Y_WGAS]
+    w_amb = run.meta.ambient_pressure_pa * op.area_r * (st[-1, Y_X] - st[0, Y_X])
+    e_kin = 0.5 * (run.meta.load_mass_kg + params.values()["m_p"]) * st[-1, Y_V] ** 2
+    balance = w_gas - w_amb - st[-1, Y_EFRIC] - st[-1, Y_EIMPACT] - e_kin
+    assert abs(balance) < 1e-6 * abs(w_gas) + 1e-3  # [J]: 154 J of net gas work, closes to ~1e-8 J
+    assert np.all(np.diff(st[:, Y_EIMPACT]) >= 0.0)
+    assert np.all(np.diff(st[:, Y_EFRIC]) >= -1e-9 * st[-1, Y_EFRIC])
