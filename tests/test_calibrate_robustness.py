@@ -9,6 +9,11 @@ steps: the size of the floating-point differences between CPUs, and larger), and
 another multistart seed. Every parameter of the perturbed fit must lie inside the first
 fit's ``ci95``, unless the first fit reports it ``identified: false``.
 
+The parameters that are not free are those of a real fit of the sample campaign
+(``tests/data/sample_fit.json``), so that the problem is the real one: with Table 1's
+values for them the model missed these runs by 7.5 cm RMS in x, and the two fits
+compared end points of a model that could not follow the data.
+
 The full-campaign version of this check is ``benchmarks/fit_robustness.py``.
 """
 
@@ -24,6 +29,8 @@ from pipeline.calibrate.params_file import params_document
 from pipeline.ingest import read_run
 
 RAW = Path(__file__).resolve().parents[1] / "raw_data"
+#: the start set: the default 27-run fit of version 0.5 (its fixed parameters stay)
+START = Path(__file__).resolve().parent / "data" / "sample_fit.json"
 RUNS = ("ps5_pb0.5_vt3", "ps6_pb1.5_vt2", "ps7_pb1.0_vt5")
 FREE = {
     "h_a": {"min": 1.0, "max": 300.0, "log": True},
@@ -51,6 +58,7 @@ class _Cut:
 def _fit(runs, workers: int, seed: int, rtol: float, atol: float) -> dict:
     cfg = load_fit_config(
         overrides={
+            "start_set": str(START),
             "free": FREE,
             "multistart": {"n_starts": 6, "n_local": 2, "local_max_nfev": 6, "seed": seed,
                            "screen_runs": 3, "screen_cycles": 1},
