@@ -20,6 +20,19 @@ START_TIMEOUT_S = 20.0
 REPLY_TIMEOUT_S = 30.0
 
 
+#: the command-line flags every test's headless Chromium starts with (offline, quiet)
+HEADLESS_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+
+
 def chromium_path() -> str | None:
     """The Chromium executable, or None when it is not installed."""
     return shutil.which("chromium") or shutil.which("chromium-browser")
@@ -46,14 +59,7 @@ class Browser:
         self.proc = subprocess.Popen(
             [
                 exe,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
+                *HEADLESS_FLAGS,
                 "--remote-debugging-address=127.0.0.1",
                 "--remote-debugging-port=0",
                 "--remote-allow-origins=*",

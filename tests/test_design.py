@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 import subprocess
 import tempfile
 
 import numpy as np
 import pandas as pd
 import pytest
+from cdp import HEADLESS_FLAGS, chromium_path
 
 from pipeline.cli import main
 from tests.conftest import RAW
@@ -351,7 +351,7 @@ def test_an_unsure_choice_says_so():
     assert rec["alternatives"][0]["point_id"] == "b"
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMIUM = chromium_path()
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="needs a headless Chromium")
@@ -362,14 +362,7 @@ def test_html_renders_in_chromium_with_its_points(corners):
         dom = subprocess.run(
             [
                 CHROMIUM,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
+                *HEADLESS_FLAGS,
                 f"--user-data-dir={profile}",
                 "--virtual-time-budget=10000",
                 "--dump-dom",

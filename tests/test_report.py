@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from cdp import HEADLESS_FLAGS, chromium_path
 from PIL import Image
 
 from pipeline.cli import main
@@ -356,19 +357,12 @@ def test_same_inputs_same_bytes(campaign, report):
 
 
 def test_html_renders_in_headless_chromium(report, tmp_path):
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    chromium = chromium_path()
     assert chromium, "chromium is not installed (apt-get install -y chromium)"
     shot = tmp_path / "shot.png"
     cmd = [
         chromium,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
+        *HEADLESS_FLAGS,
         f"--user-data-dir={tmp_path / 'profile'}",
         "--hide-scrollbars",
         f"--screenshot={shot}",

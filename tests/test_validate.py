@@ -108,4 +108,9 @@ def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path):
     summary = json.loads((tmp_path / "val" / "metrics.summary.json").read_text())
     assert set(summary) == {"replay", "predict"}
     assert summary["replay"]["holdout"]["n_runs"] == 1
-    assert summary["replay"]["fit"]["nrmse_p_t"]["median"] >= 0
+    # the summary's median over the one fit run is that run's row of metrics.csv
+    fit_replay = frame[(frame["mode"] == "replay") & (frame["split"] == "fit")]
+    assert len(fit_replay) == 1
+    assert summary["replay"]["fit"]["nrmse_p_t"]["median"] == pytest.approx(
+        float(fit_replay["nrmse_p_t"].iloc[0]), rel=1e-5  # the CSV keeps 6 digits
+    )

@@ -21,7 +21,7 @@ Stages:
 from __future__ import annotations
 
 import time
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +29,7 @@ from scipy.stats import qmc
 
 from pipeline.calibrate import adapter, boundary_noise, trust, uncertainty
 from pipeline.calibrate.config import FitConfig
+from pipeline.calibrate.evaluators import open_evaluators
 from pipeline.calibrate.objective import (
     Objective,
     check_jacobian,
@@ -38,8 +39,6 @@ from pipeline.calibrate.objective import (
 )
 from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
-    Evaluator,
-    EvaluatorPool,
     RunSubset,
     prepare_run,
     spread_subset,
@@ -92,40 +91,6 @@ def _sobol_starts(cfg: FitConfig, n: int, seed: int) -> np.ndarray:
         else:
             out[:, i] = p.min + u[:, i] * (p.max - p.min)
     return out
-
-
-def make_evaluator(items, base, names, solver, workers):
-    """The run simulator of the fit: a local process pool, or the Dask cluster when a
-    scheduler is configured (``EER_SCHEDULER``, set by ``eer run --scheduler``)."""
-    from pipeline.parallel import scheduler_address
-
-    if scheduler_address():
-        from pipeline.dask_evaluator import DaskEvaluator
-
-        return DaskEvaluator(items, base, names, solver, workers)
-    return Evaluator(items, base, names, solver, workers)
-
-
-@contextmanager
-def open_evaluators(sets: dict, base, names, solver, workers):
-    """Evaluators of several named sets of runs that share one set of workers.
-
-    Locally that is one :class:`EvaluatorPool` (worker processes start once per fit,
-    not once per stage); with a Dask scheduler, one ``DaskEvaluator`` per set on the
-    cluster. Yields a dict: set name -> evaluator.
-    """
-    from pipeline.parallel import scheduler_address
-
-    if scheduler_address():
-        evs = {k: make_evaluator(v, base, names, solver, workers) for k, v in sets.items()}
-        try:
-            yield evs
-        finally:
-            for ev in evs.values():
-                ev.close()
-        return
-    with EvaluatorPool(sets, base, names, solver, workers) as pool:
-        yield {k: pool.evaluator(k) for k in sets}
 
 
 def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):

@@ -59,7 +59,7 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     FitError
         The model fails at the start, or the fit ends with non-finite values.
     """
-    from pipeline.calibrate.fitting import make_evaluator
+    from pipeline.calibrate.evaluators import make_evaluator
 
     t0 = time.perf_counter()
     fixed = {k: float(v) for k, v in (scfg.raw.get("set") or {}).items()}

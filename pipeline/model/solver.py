@@ -270,10 +270,10 @@ def _lu_solve(lu, piv, b):
 
 
 @njit(cache=True)
-def held_at_stop(y, f, length):
+def held(y, f):
     """The piston is held at rest (f = dy/dt): on an end stop that carries the net force,
     or, with the Karnopp friction law (``u_tanh`` = 0), anywhere while static friction
-    holds it (physics.static_friction). ``length`` is kept for the callers' signature."""
+    holds it (physics.static_friction)."""
     return y[Y_V] == 0.0 and f[Y_V] == 0.0
 
 
@@ -361,7 +361,7 @@ def integrate_interval(
     implicit steps and Jacobians. ``implicit`` is the linearly implicit step's memory
     (:func:`implicit_memory`), carried from interval to interval.
 
-    While the piston rests on an end stop (:func:`held_at_stop`) the step is the
+    While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
     Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
     small one at the stop relaxes through an open port in microseconds (stiff);
     in motion it is Dormand-Prince 5(4).
@@ -387,7 +387,7 @@ def integrate_interval(
         if t + h >= t1 - 1e-12:
             h = t1 - t
             last = True
-        if use_implicit and held_at_stop(y, k1, length):
+        if use_implicit and held(y, k1):
             if (
                 mem[MEM_JAC_OK] == 0.0
                 or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
