@@ -8,6 +8,7 @@ equal pressures, antisymmetry) are compared to 1e-12 relative.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,20 +168,30 @@ def test_sensor_lag():
     assert dy[0] == 0.0
 
 
-def test_compiled_functions_share_one_cache_stamp():
-    # numba checks only a function's own file; the model's locators key every compiled
-    # function on all model sources, so an edit of layout.py or physics.py recompiles solver.py
+def test_compiled_functions_share_one_cache_folder_keyed_on_all_model_sources():
+    # numba checks only a function's own file; the model's functions are all cached in
+    # one folder named after the hash of every model source, so an edit of layout.py
+    # or physics.py starts solver.py's kernel from an empty folder
+    import hashlib
+
+    import numba
     from numba.core.registry import CPUDispatcher
 
-    from pipeline.model import _jitcache, physics, solver
+    from pipeline.model import jit_cache, physics, solver
 
-    stamp = _jitcache.model_source_stamp()
+    model_dir = Path(physics.__file__).parent
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in sorted(model_dir.glob("*.py")):
+        digest.update(path.name.encode() + path.read_bytes())
+    assert jit_cache.source_hash() == digest.hexdigest()[:16]
+    assert jit_cache.source_hash() in str(jit_cache.cache_dir())
     n = 0
     for mod in (physics, solver):
         for obj in vars(mod).values():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
-                locator = obj._cache._impl._locator
-                assert type(locator).__name__.startswith("Model"), obj
-                assert locator.get_source_stamp() == stamp
+                path = Path(obj._cache._cache_path)  # numba's locator, read-only here
+                assert path.is_relative_to(jit_cache.cache_dir()), obj
                 n += 1
     assert n >= 10
+    # numba's own setting is back to what it was: other packages keep their cache place
+    assert numba.config.CACHE_DIR != str(jit_cache.cache_dir())

@@ -29,7 +29,8 @@ Public API
     solver status, step counts and (``record_states=True``) the full state.
 
 The first call in a fresh environment compiles the kernel (about a minute);
-the compiled code is cached on disk (numba ``cache=True``) for later processes.
+the compiled code is cached on disk for later processes, in a folder keyed on the
+hash of the model's sources (``pipeline.model.jit_cache``).
 Equations, units and deviations from the paper: ``docs/model.md``.
 """
 

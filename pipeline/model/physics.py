@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
+from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
 from pipeline.model.layout import (
     G_A_A,
     G_A_B,

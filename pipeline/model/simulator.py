@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import ModelError, ParameterError
+from pipeline.model import jit_cache
 from pipeline.model.control import ControllerSettings, ValveSchedule
 from pipeline.model.layout import (
     PARAM_NAMES,
@@ -187,6 +188,7 @@ class Simulator:
     def run_result(self, values=None) -> Result:
         """Run once and return a :class:`Result` (signals, optional states, status)."""
         p = self.parameter_vector(values)
+        jit_cache.announce_compile()
         out, states, n_used, status, stats = run_kernel(
             p,
             self._g,
@@ -203,6 +205,7 @@ class Simulator:
             self.stop_at_end,
             self._ps,
         )
+        jit_cache.mark_warm()
         return Result(
             self.t[:n_used], out, states if self.record_states else None, int(status), stats
         )

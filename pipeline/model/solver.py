@@ -13,9 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
+from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
 from pipeline.model.layout import (
     CONTROLLED,
     G_L,
@@ -718,7 +717,7 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
     return out, n_end
 
 
-@njit(cache=True, nogil=True)  # threads (dask, joblib) can run simulations in parallel
+@njit(cache=True, nogil=True)  # threads (dask) can run simulations in parallel
 def run_kernel(
     P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end, ps_in
 ):
