@@ -19,10 +19,9 @@ import pandas as pd
 from pipeline.atomic import write_csv, write_text
 from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.run_steps import Layout
+from pipeline.schema import METRIC_SIGNALS as SIGNALS  # summarised: nrmse_<signal>
 
 SCHEMA = "eer-metrics/1"
-#: Signals whose NRMSE is summarised (metrics.csv columns ``nrmse_<signal>``).
-SIGNALS = ("x", "p_a", "p_b", "p_t")
 #: Columns of the run status table ``data/runs.csv``.
 STATUS_COLUMNS = (
     "run_id",

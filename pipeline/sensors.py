@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pipeline.schema import PRESSURE_COLUMNS  # noqa: F401  (the readers and report use it here)
+
 
 @dataclass(frozen=True)
 class Sensor:
@@ -43,4 +45,3 @@ FORCE = Sensor("force", "N", -3000.0, 3000.0, 1.5)
 #: assumption used throughout (typical thermal mass-flow meters), see docs/energy.md.
 FLOW_RELATIVE_ACCURACY = 0.03
 
-PRESSURE_COLUMNS = ("p_a", "p_b", "p_t", "p_s")

@@ -19,11 +19,8 @@ from pipeline import __version__
 from pipeline.atomic import write_text
 from pipeline.calibrate import adapter
 from pipeline.errors import FitError
-
-STATUS_OK = "success"
-#: a fit stopped by ``local.max_nfev`` with ``local.accept_nfev_limit: true``: written,
-#: marked, ``success`` false; ``eer validate`` accepts it with a warning
-STATUS_NFEV = "stopped-at-nfev-limit"
+from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it here)
+from pipeline.schema import FIT_STATUS_OK as STATUS_OK
 
 
 def _clean(x: Any) -> Any:

@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import schema
 from pipeline.errors import InputError
 
 #: operating-point factors a design can vary, in bench units (the ``eer.run`` keys)
-FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l", "load_mass_kg")
+FACTORS = schema.FACTORS
 #: factors of the issue's SPEC and of recommendation.json's "point"
-SETTINGS = FACTORS[:3]
+SETTINGS = schema.CAMPAIGN_FACTORS
 
 
 @dataclass(frozen=True)

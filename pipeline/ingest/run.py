@@ -14,30 +14,16 @@ import pandas as pd
 
 from pipeline import sensors
 from pipeline.ingest.meta import RunMeta
+from pipeline.schema import PRESSURE_COLUMNS, VALVES
+from pipeline.schema import RUN_COLUMNS as COLUMNS  # the run table (docs/contracts.md)
 
-#: Columns of the run table, in order (units in docs/contracts.md).
-COLUMNS = (
-    "t",
-    "p_a",
-    "p_b",
-    "p_t",
-    "p_s",
-    "x",
-    "force",
-    "q_supply",
-    "q_tank",
-    "val1",
-    "val2",
-    "val3",
-)
 #: Sensor columns grouped by the channel that carries them.
 CHANNEL_COLUMNS = {
-    "pressure": ("p_a", "p_b", "p_t", "p_s"),
+    "pressure": PRESSURE_COLUMNS,
     "displacement": ("x",),
     "force": ("force",),
     "flow": ("q_supply", "q_tank"),
 }
-VALVES = ("val1", "val2", "val3")
 #: Fraction of the full scale above which a reading counts as the end of the range.
 SATURATION_FRACTION = 0.995
 #: A sample more than this fraction of a period off the clock is reported as jitter.

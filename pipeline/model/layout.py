@@ -9,7 +9,7 @@ into the compiled code.
 
 from __future__ import annotations
 
-from pipeline.ingest.run import COLUMNS as RUN_TABLE_COLUMNS
+from pipeline.schema import OUTPUT_SIGNALS
 
 #: Parameter vector order (every name of a ParameterSet, see params.py).
 PARAM_NAMES = (
@@ -288,8 +288,8 @@ N_CONTROLLED = len(CONTROLLED)
 IMPLICIT = (*range(2, 12), 21, 22, 23)
 N_IMPLICIT = len(IMPLICIT)
 
-#: Output row: the run-table columns after ``t``.
-SIGNAL_NAMES = RUN_TABLE_COLUMNS[1:]
+#: Output row: the run-table columns after ``t`` (:data:`pipeline.schema.OUTPUT_SIGNALS`).
+SIGNAL_NAMES = OUTPUT_SIGNALS
 N_SIGNALS = len(SIGNAL_NAMES)
 
 #: Kernel status codes.

@@ -14,11 +14,8 @@ import pandas as pd
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, is_number
 from pipeline.report.traces import read_run_meta
-
-#: Signals with validation metrics (``nrmse_<signal>`` in metrics.csv).
-METRIC_SIGNALS = ("x", "p_a", "p_b", "p_t")
-#: Factor columns of the campaign's factorial.
-FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l")
+from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
+from pipeline.schema import METRIC_SIGNALS
 
 
 def anchor(run_id: str) -> str:

@@ -27,11 +27,10 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report.display import COLORS, to_display
+from pipeline.schema import RUN_SIGNALS, VALVES
 
-#: Signals of a run's figure, top to bottom (run-table columns); then the valves.
-RUN_SIGNALS = ("x", "p_a", "p_b", "p_t", "p_s", "force")
-#: Valve command columns, drawn as steps in the bottom panel.
-VALVES = ("val1", "val2", "val3")
+# RUN_SIGNALS: the signals of a run's figure, top to bottom (run-table columns); then
+# the VALVES, the valve command columns drawn as steps in the bottom panel.
 #: Axis title and hover unit of each signal (display units) and of its residual.
 UNITS = {"x": "mm", "p_a": "bar g", "p_b": "bar g", "p_t": "bar g", "p_s": "bar g", "force": "N"}
 RESIDUAL_UNITS = {"x": "mm", "force": "N"}  # pressures: bar (a difference has no gauge)

@@ -15,10 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 
-#: Signals compared between experiment and simulation (run-table columns).
-SIGNALS = ("x", "p_a", "p_b", "p_t", "p_s")
-#: Simulation modes of ``eer validate``.
-MODES = ("replay", "predict")
+from pipeline.schema import MODES
+from pipeline.schema import TRACE_SIGNALS as SIGNALS  # compared between experiment and model
 
 
 @dataclass

@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.calibrate.runs_io import load_runs
     from pipeline.parallel import map_runs
     from pipeline.validate.config import load_validate_config
+    from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
@@ -79,8 +80,8 @@ def run(args: argparse.Namespace) -> int:
 
     def split_of(run_id: str) -> str:
         if run_id in holdout:
-            return "holdout"
-        return "fit" if not fitted or run_id in fitted else "unseen"
+            return SPLIT_HOLDOUT
+        return SPLIT_FIT if not fitted or run_id in fitted else SPLIT_UNSEEN
 
     out = Path(args.out)
     traces = args.traces or str(out.parent / "sim")
@@ -123,15 +124,13 @@ def run(args: argparse.Namespace) -> int:
             cfg.controller,
             cfg.supply,
         )
-    failed = frame[frame["status"] != "ok"]
+    failed = frame[frame["status"] != RUN_OK]
     for _, row in failed.iterrows():
         print(f"eer validate: {row['run_id']} ({row['mode']}): {row['error']}", file=sys.stderr)
     if not quiet:
         for mode, splits in summ.items():
             for split, d in splits.items():
-                med = {
-                    k: d[k]["median"] for k in ("nrmse_x", "nrmse_p_a", "nrmse_p_b", "nrmse_p_t")
-                }
+                med = {k: d[k]["median"] for k in (f"nrmse_{s}" for s in METRIC_SIGNALS)}
                 print(
                     f"eer validate: {mode}/{split}: n={d['n_runs']} median "
                     + ", ".join(f"{k}={v:.4f}" for k, v in med.items() if v is not None)

@@ -23,8 +23,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline.energy.balance import setting_cycle
+from pipeline.schema import METRIC_SIGNALS as SIGNALS  # the scored signals
 
-SIGNALS = ("x", "p_a", "p_b", "p_t")
 PA_PER_BAR = 1e5
 
 
