@@ -19,7 +19,7 @@ from pipeline import __version__
 from pipeline.atomic import write_text
 from pipeline.calibrate import adapter
 from pipeline.errors import FitError
-from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it here)
+from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV
 from pipeline.schema import FIT_STATUS_OK as STATUS_OK
 
 

@@ -15,7 +15,6 @@ from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, is_number
 from pipeline.report.traces import read_run_meta
 from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
-from pipeline.schema import METRIC_SIGNALS
 
 
 def anchor(run_id: str) -> str:

@@ -79,7 +79,7 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
     -------
     ndarray of Axes, shape (5, 2) or (5, 1)
     """
-    from pipeline.report.traces import SIGNALS
+    from pipeline.schema import TRACE_SIGNALS as SIGNALS
 
     ncols = 2 if simulated else 1
     if axes is None:

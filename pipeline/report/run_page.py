@@ -14,10 +14,11 @@ import pandas as pd
 
 from pipeline.report import figures as fg
 from pipeline.report import interactive as ia
-from pipeline.report.campaign import METRIC_SIGNALS, anchor, records
+from pipeline.report.campaign import anchor, records
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, num, num_u, text
-from pipeline.report.traces import MODES, read_measured, read_simulated_file, sim_paths
+from pipeline.report.traces import read_measured, read_simulated_file, sim_paths
+from pipeline.schema import METRIC_SIGNALS, MODES
 from pipeline.sensors import PRESSURE, PRESSURE_COLUMNS
 
 #: A pressure sample within this distance of the sensor's full scale counts as

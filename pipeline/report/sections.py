@@ -15,12 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.calibrate.params_file import STATUS_NFEV as STOPPED
 from pipeline.report import figures as fg
 from pipeline.report import interactive as ia
 from pipeline.report.campaign import (
-    FACTORS,
-    METRIC_SIGNALS,
     anchor,
     date_range,
     factorial_grid,
@@ -33,7 +30,9 @@ from pipeline.report.campaign import (
 )
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
-from pipeline.report.traces import MODES
+from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
+from pipeline.schema import FIT_STATUS_NFEV as STOPPED
+from pipeline.schema import METRIC_SIGNALS, MODES
 
 # --------------------------------------------------------------------------- summary
 

@@ -16,7 +16,6 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from pipeline.schema import MODES
-from pipeline.schema import TRACE_SIGNALS as SIGNALS  # compared between experiment and model
 
 
 @dataclass

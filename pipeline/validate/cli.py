@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.calibrate.params_file import read_fit_record
     from pipeline.calibrate.runs_io import load_runs
     from pipeline.parallel import map_runs
-    from pipeline.validate.config import load_validate_config
     from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
+    from pipeline.validate.config import load_validate_config
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
