@@ -63,7 +63,7 @@ class Geometry:
         from pipeline.model import OperatingPoint
 
         op = OperatingPoint.from_meta(meta)
-        return cls(op.area_a, op.area_b, op.area_r, float(meta.stroke_mm) * 1e-3)
+        return cls(op.area_a, op.area_b, op.area_r, float(meta.stroke_m))
 
 
 def corrected_gauge(p_read: np.ndarray, p_amb: float, gain: float = 0.0) -> np.ndarray:

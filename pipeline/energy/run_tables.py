@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from pipeline.bench_units import PA_PER_BAR
 from pipeline.constants import R_AIR
 from pipeline.energy.balance import run_balance, setting_cycle
 from pipeline.energy.uncertainty import dominant_source, noise_sigmas, propagate, std_dev
@@ -106,7 +107,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
     m = run.meta
     p_amb = float(m.ambient_pressure_pa)
     t_amb = float(m.ambient_temperature_k)
-    v_t = float(m.tank_volume_l) * 1e-3
+    v_t = float(m.tank_volume_m3)
     bal = run_balance(run.data, cycles, p_amb=p_amb, t_amb=t_amb, v_t=v_t)
     unc = propagate(bal, noise_sigmas(run.data), p_amb=p_amb, t_amb=t_amb, v_t=v_t)
     c = bal.cycles
@@ -119,7 +120,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
             "extend_s": c["extend_s"],
             "retract_s": c["retract_s"],
             "exhaust": c["exhaust"],
-            "p_t_end_bar": (c["p_t_end"] - p_amb) / 1e5,
+            "p_t_end_bar": (c["p_t_end"] - p_amb) / PA_PER_BAR,
             "E_rec_J": c["E_rec_J"],
             "E_stored_J": c["E_stored_J"],
             "E_W_J": c["E_W_J"],
@@ -141,7 +142,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
     )
     row["cycles_to_setting"] = int((c["exhaust"] == "tank").sum())
     row["setting_cycle"] = setting_cycle(run.data, c)
-    row["p_t0_bar"] = (bal.p_t0 - p_amb) / 1e5
+    row["p_t0_bar"] = (bal.p_t0 - p_amb) / PA_PER_BAR
     row["E_W_missing_s"] = float(c["E_W_missing_s"].sum()) if len(c) else float("nan")
     row["E_W_gap_J"] = float(c["E_W_gap_J"].sum()) if len(c) else float("nan")
     if len(c):

@@ -101,7 +101,7 @@ def ingest_file(task: tuple) -> IngestResult:
     profile = rest[0] if rest else None
     try:
         run = read_run(path, salvage=salvage, profile=profile)
-        cycles = find_cycles(run.data, stroke=run.meta.stroke_mm * 1e-3)
+        cycles = find_cycles(run.data, stroke=run.meta.stroke_m)
         write_table(run, Path(out_dir) / f"{run.run_id}.parquet")
         return IngestResult(path, _row(run, len(cycles)))
     except InputError as exc:

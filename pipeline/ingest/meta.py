@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, fields
 from datetime import datetime
 
+from pipeline.bench_units import SIViews
+
 #: Keys of the ``eer.run`` record, in the order of bench-log-format.md.
 RUN_KEYS = (
     "run_id",
@@ -39,8 +41,13 @@ class MetaError(ValueError):
 
 
 @dataclass(frozen=True)
-class RunMeta:
+class RunMeta(SIViews):
     """Metadata of one run, typed.
+
+    The fields are the ``eer.run`` / ``eer.rig`` keys in bench units (a file contract);
+    the SI values are properties (:class:`~pipeline.bench_units.SIViews`):
+    ``supply_gauge_pa``, ``supply_abs_pa``, ``critical_pa``, ``setting_pa`` [Pa],
+    ``tank_volume_m3`` [m^3], ``bore_m``, ``rod_m``, ``stroke_m`` [m].
 
     Attributes
     ----------
@@ -94,13 +101,6 @@ class RunMeta:
     def to_dict(self) -> dict:
         """All fields, typed."""
         return asdict(self)
-
-    @property
-    def setting_pa(self) -> float:
-        """Tank setting, absolute: supply minus critical pressure plus ambient [Pa]."""
-        return (
-            self.supply_pressure_bar - self.critical_pressure_bar
-        ) * 1e5 + self.ambient_pressure_pa
 
 
 def _as_str(value) -> str:

@@ -238,7 +238,7 @@ def range_flags(data: pd.DataFrame, meta: RunMeta) -> list[str]:
         )
         flag(col, gauge < -0.02 * fs, "below its range (< -0.02 MPa gauge)")
     x = data["x"].to_numpy()
-    stroke = meta.stroke_mm * 1e-3
+    stroke = meta.stroke_m
     flag("x", (x < -1e-3) | (x > stroke + 1e-3), "outside the stroke (beyond 1 mm)")
     force = np.abs(data["force"].to_numpy())
     flag(

@@ -155,8 +155,8 @@ def controller_commands(data, op, controller: ControllerSettings | None = None):
     cmd, n_end = run_controller(
         *cols,
         float(op.ambient_pressure_pa),
-        float(op.supply_pressure_bar) * 1e5,
-        float(op.critical_pressure_bar) * 1e5,
+        float(op.supply_gauge_pa),
+        float(op.critical_pa),
         bool(op.recovery),
         k,
         0,

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.bench_units import SIViews
 from pipeline.errors import ParameterError
 from pipeline.model.layout import N_G
 
@@ -23,8 +24,10 @@ def _flag(value) -> bool:
 
 
 @dataclass(frozen=True)
-class OperatingPoint:
+class OperatingPoint(SIViews):
     """Settings of one run (bench units, as in the ``eer.run`` metadata).
+
+    The SI values are properties (:class:`~pipeline.bench_units.SIViews`) and the areas.
 
     Attributes
     ----------
@@ -112,12 +115,12 @@ class OperatingPoint:
     @property
     def area_a(self) -> float:
         """Piston area on the cap side A_a [m^2]."""
-        return math.pi / 4 * (self.bore_mm * 1e-3) ** 2
+        return math.pi / 4 * self.bore_m**2
 
     @property
     def area_r(self) -> float:
         """Rod area A_r [m^2]."""
-        return math.pi / 4 * (self.rod_mm * 1e-3) ** 2
+        return math.pi / 4 * self.rod_m**2
 
     @property
     def area_b(self) -> float:
@@ -128,17 +131,17 @@ class OperatingPoint:
         """The kernel's operating-point vector (layout.G_NAMES) [SI]."""
         g = np.array(
             [
-                self.supply_pressure_bar * 1e5 + self.ambient_pressure_pa,
-                self.critical_pressure_bar * 1e5,
-                self.tank_volume_l * 1e-3,
+                self.supply_abs_pa,
+                self.critical_pa,
+                self.tank_volume_m3,
                 self.load_mass_kg,
                 self.ambient_pressure_pa,
                 self.ambient_temperature_k,
                 self.area_a,
                 self.area_b,
                 self.area_r,
-                self.stroke_mm * 1e-3,
-                self.bore_mm * 1e-3,
+                self.stroke_m,
+                self.bore_m,
                 1.0 if self.recovery else 0.0,
                 0.0,  # supply_input: set by the kernel when a measured p_s is replayed
                 0.0,  # ps_slope

@@ -54,7 +54,7 @@ def run_efficiency(data: pd.DataFrame, cycles: pd.DataFrame, meta) -> float:
         cycles,
         p_amb=float(meta.ambient_pressure_pa),
         t_amb=float(meta.ambient_temperature_k),
-        v_t=float(meta.tank_volume_l) * 1e-3,
+        v_t=float(meta.tank_volume_m3),
     )
     if bal.cycles.empty:
         return np.nan

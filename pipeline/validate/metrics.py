@@ -22,10 +22,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from pipeline.bench_units import PA_PER_BAR
 from pipeline.energy.balance import setting_cycle
 from pipeline.schema import METRIC_SIGNALS as SIGNALS  # the scored signals
-
-PA_PER_BAR = 1e5
 
 
 def on_time_base(
