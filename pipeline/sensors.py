@@ -44,4 +44,3 @@ FORCE = Sensor("force", "N", -3000.0, 3000.0, 1.5)
 #: Flow sensors: the bench contract states no accuracy; 3 % of reading is the
 #: assumption used throughout (typical thermal mass-flow meters), see docs/energy.md.
 FLOW_RELATIVE_ACCURACY = 0.03
-

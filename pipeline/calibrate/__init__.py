@@ -7,14 +7,16 @@ Modules: ``config`` (the ``fit:`` section of params.yaml), ``problem`` (runs pre
 for the fit, their simulation in worker processes, scaled residuals), ``objective``
 (residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
 joint fit), ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line
-stage), ``holdout`` (the default split), ``params_file`` (params.json), ``adapter``
-(the model's parameter sets), ``runs_io``, ``cli``.
+stage), ``holdout`` (re-exports :mod:`pipeline.campaign`, the default split),
+``params_file`` (the params.json writer), ``adapter``
+(the model's parameter sets), ``runs_io`` (re-exports ``pipeline.ingest.store.load_runs``),
+``cli``.
 """
 
 from pipeline.calibrate.config import FitConfig, load_fit_config
 from pipeline.calibrate.fitting import FitResult, fit_campaign
-from pipeline.calibrate.holdout import default_holdout_points, select_holdout
 from pipeline.calibrate.params_file import write_params
+from pipeline.campaign import default_holdout_points, select_holdout
 
 __all__ = [
     "FitConfig",

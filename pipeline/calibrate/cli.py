@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
     use_scheduler(getattr(args, "scheduler", None))
     from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
     from pipeline.calibrate.fitting import fit_campaign
-    from pipeline.calibrate.holdout import select_holdout
     from pipeline.calibrate.params_file import write_params
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.campaign import select_holdout
+    from pipeline.ingest.store import load_runs
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.seed is not None:

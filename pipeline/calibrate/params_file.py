@@ -3,7 +3,8 @@
 The file is a model parameter set (``schema``, ``name``, ``parameters``; loadable by
 ``ParameterSet.load``) with more keys, see docs/contracts.md and docs/calibration.md.
 Only a successful fit is written; a failed one raises ``FitError`` before anything
-reaches the disk.
+reaches the disk. This module is the writer; the one reader is
+:func:`pipeline.fit_record.read_fit_record` (a typed ``FitRecord``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from pipeline import __version__
 from pipeline.atomic import write_text
 from pipeline.calibrate import adapter
 from pipeline.errors import FitError
-from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV
+from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
+from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it)
 from pipeline.schema import FIT_STATUS_OK as STATUS_OK
 
 
@@ -193,21 +195,4 @@ def write_params(path: str | Path, result, cfg) -> dict[str, Any]:
     """Write params.json atomically; return the document."""
     doc = params_document(result, cfg)
     write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    return doc
-
-
-def read_fit_record(path: str | Path) -> dict[str, Any]:
-    """Read a params.json; raises ``FitError`` if it is not a successful fit's file."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text("utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise FitError(f"{path}: cannot read parameter file ({exc})") from exc
-    status = (doc.get("fit") or {}).get("status", STATUS_OK if "parameters" in doc else None)
-    if status == STATUS_NFEV:
-        import sys
-
-        print(f"{path}: warning: the fit stopped at its evaluation limit", file=sys.stderr)
-    elif status != STATUS_OK:
-        raise FitError(f"{path}: not a successful fit (status {status!r})")
     return doc

@@ -18,6 +18,7 @@ import numpy as np
 
 from pipeline import schema
 from pipeline.errors import InputError
+from pipeline.fit_record import fit_record
 
 #: operating-point factors a design can vary, in bench units (the ``eer.run`` keys)
 FACTORS = schema.FACTORS
@@ -89,13 +90,14 @@ def read_meta(path: Path):
     return meta
 
 
-def fit_campaign(record: dict, runs_dir: str | Path, params_path: str = "") -> Campaign:
+def fit_campaign(record, runs_dir: str | Path, params_path: str = "") -> Campaign:
     """The recovery runs ``record`` (a params.json document) was fitted on.
 
     Parameters
     ----------
-    record : dict
-        The parameter file's JSON; ``record["runs"]["fit"]`` lists the run ids.
+    record : FitRecord or dict
+        The parameter file (:mod:`pipeline.fit_record`, or its JSON); ``runs_fit``
+        lists the run ids.
     runs_dir : str or Path
         Folder of the ingest's ``<run_id>.parquet`` files.
     params_path : str
@@ -109,7 +111,9 @@ def fit_campaign(record: dict, runs_dir: str | Path, params_path: str = "") -> C
     folder = Path(runs_dir)
     if not folder.is_dir():
         raise InputError(folder, "runs folder not found (run `eer ingest` first, or give --runs)")
-    ids = list((record.get("runs") or {}).get("fit") or [])
+    if isinstance(record, dict):
+        record = fit_record(record, params_path or "params.json")
+    ids = list(record.runs_fit)
     if ids:
         files = [folder / f"{rid}.parquet" for rid in ids]
         missing = [f.stem for f in files if not f.exists()]

@@ -128,7 +128,6 @@ def prepare(args: argparse.Namespace) -> dict:
     """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
     from pipeline.calibrate.adapter import load_parameter_set
     from pipeline.calibrate.config import cli_config_and_overrides
-    from pipeline.calibrate.params_file import read_fit_record
     from pipeline.design.campaign import fit_campaign
     from pipeline.design.draws import fit_uncertainty
     from pipeline.design.search import SEARCHES
@@ -138,6 +137,7 @@ def prepare(args: argparse.Namespace) -> dict:
         design_space,
     )
     from pipeline.errors import ParameterError
+    from pipeline.fit_record import fit_record, read_fit_record
     from pipeline.validate.config import load_validate_config
 
     if args.search not in SEARCHES:
@@ -152,7 +152,7 @@ def prepare(args: argparse.Namespace) -> dict:
     else:  # a named set or a YAML file: no run list, no uncertainty
         from pipeline.calibrate.adapter import parameter_set_dict
 
-        record = parameter_set_dict(pset)
+        record = fit_record(parameter_set_dict(pset), params_path)
     campaign = fit_campaign(record, args.runs, params_path)
     space = design_space(campaign, args.space, args.load)
     outside = space.outside()

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.fit_record import fit_record
+
 #: two-sided 95 % quantile of the standard normal [-]
 Z95 = 1.959963984540054
 
@@ -74,34 +76,28 @@ def _finite(x) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def _ci95(entry: dict) -> tuple[float | None, float | None]:
-    ci = entry.get("ci95")
-    if isinstance(ci, dict):
-        return _finite(ci.get("lo", ci.get("lower"))), _finite(ci.get("hi", ci.get("upper")))
-    if isinstance(ci, list | tuple) and len(ci) == 2:
-        return _finite(ci[0]), _finite(ci[1])
-    return None, None
-
-
-def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
+def fit_uncertainty(record, pset=None) -> Uncertainty:
     """Read the marginals and the correlation of a params.json document.
 
     Parameters
     ----------
-    record : dict
-        The parameter file's JSON (``parameters``, optional ``correlation``).
+    record : FitRecord or dict
+        The parameter file (:mod:`pipeline.fit_record`, or its JSON: ``parameters``,
+        optional ``correlation``).
     pset : ParameterSet, optional
         The set loaded from it: its bounds apply where an entry gives none.
     """
+    if isinstance(record, dict):
+        record = fit_record(record)
     names, value, lo_s, hi_s, lower, upper, method, held = [], [], [], [], [], [], {}, {}
-    for name, entry in (record.get("parameters") or {}).items():
-        if not isinstance(entry, dict) or not entry.get("vary", False):
+    for name, entry in record.parameters.items():
+        if not entry.vary:
             continue
-        v = _finite(entry.get("value"))
+        v = entry.value
         if v is None:
             continue
-        se = _finite(entry.get("stderr"))
-        lo, hi = _ci95(entry)
+        se = entry.stderr
+        lo, hi = entry.ci95 or (None, None)
         s_lo = (v - lo) / Z95 if lo is not None and lo <= v else se
         s_hi = (hi - v) / Z95 if hi is not None and hi >= v else se
         if s_lo is None or s_hi is None or (s_lo <= 0 and s_hi <= 0):
@@ -116,7 +112,7 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         value.append(v)
         lo_s.append(max(s_lo, 0.0))
         hi_s.append(max(s_hi, 0.0))
-        bmin, bmax = _finite(entry.get("min")), _finite(entry.get("max"))
+        bmin, bmax = entry.min, entry.max
         if pset is not None and name in pset:
             bmin = _finite(pset[name].min) if bmin is None else bmin
             bmax = _finite(pset[name].max) if bmax is None else bmax
@@ -124,10 +120,7 @@ def fit_uncertainty(record: dict, pset=None) -> Uncertainty:
         upper.append(np.inf if bmax is None else bmax)
         method[name] = "ci95" if (lo is not None or hi is not None) else "stderr"
     corr = np.eye(len(names))
-    blocks = [
-        record.get("correlation"),
-        ((record.get("fit") or {}).get("supply_stage") or {}).get("correlation"),
-    ]
+    blocks = [record.doc.get("correlation"), (record.supply_stage or {}).get("correlation")]
     for c in blocks:
         if not isinstance(c, dict):
             continue

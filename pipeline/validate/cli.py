@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
     use_scheduler(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.calibrate.config import cli_config_and_overrides
-    from pipeline.calibrate.holdout import select_holdout
-    from pipeline.calibrate.params_file import read_fit_record
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.campaign import select_holdout
+    from pipeline.fit_record import read_fit_record
+    from pipeline.ingest.store import load_runs
     from pipeline.parallel import map_runs
     from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
     from pipeline.validate.config import load_validate_config
@@ -75,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     if args.holdout is not None:
         holdout = set(select_holdout([r.meta for r in runs], args.holdout))
     else:
-        holdout = set((record.get("runs") or {}).get("holdout") or [])
-    fitted = set((record.get("runs") or {}).get("fit") or [])
+        holdout = set(record.runs_holdout)
+    fitted = set(record.runs_fit)
 
     def split_of(run_id: str) -> str:
         if run_id in holdout:
