@@ -17,8 +17,10 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.atomic import write_csv, write_text
-from pipeline.calibrate.params_file import STATUS_NFEV
+from pipeline.fit_record import FitRecord, FitRecordError, fit_record
+from pipeline.formatting import finite_or_none, fmt_num
 from pipeline.run_steps import Layout
+from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV
 from pipeline.schema import METRIC_SIGNALS as SIGNALS  # summarised: nrmse_<signal>
 
 SCHEMA = "eer-metrics/1"
@@ -78,32 +80,20 @@ def _read_json(path: Path) -> dict | None:
     return doc if isinstance(doc, dict) else None
 
 
-def _num(x) -> float | None:
-    """A finite float, or None (JSON has no NaN)."""
+def _read_fit_record(path: Path) -> FitRecord | None:
+    """params.json typed (:mod:`pipeline.fit_record`), or None when missing or unusable."""
+    doc = _read_json(path)
     try:
-        v = float(x)
-    except (TypeError, ValueError):
+        return None if doc is None else fit_record(doc, str(path))
+    except FitRecordError:
         return None
-    return v if math.isfinite(v) else None
+
+
+_num = finite_or_none  # a finite float, or None (JSON has no NaN)
 
 
 def _text(x) -> str:
     return "" if x is None or (isinstance(x, float) and math.isnan(x)) else str(x)
-
-
-def _fit_failed_runs(params: dict) -> list[tuple[str, str]]:
-    """(run_id, reason) of runs the fit left out because they failed, in any of the shapes
-    ``params.json`` may hold them (a list of dicts, a dict, or plain ids)."""
-    items = params.get("failed_runs") or (params.get("runs") or {}).get("failed") or []
-    if isinstance(items, dict):
-        items = [{"run_id": k, "reason": v} for k, v in items.items()]
-    out = []
-    for it in items if isinstance(items, list) else []:
-        if isinstance(it, dict):
-            out.append((str(it.get("run_id", "?")), str(it.get("reason") or it.get("error") or "")))
-        else:
-            out.append((str(it), "failed in the fit"))
-    return out
 
 
 def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
@@ -174,19 +164,18 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
             }
 
     # ---- fit --------------------------------------------------------------------------------
-    params = _read_json(lay.params)
+    record = _read_fit_record(lay.params)
     fit: dict = {"success": False}
-    if params is not None:
-        stats = params.get("fit") or {}
-        used = (params.get("runs") or {}).get("fit") or []
-        held = (params.get("runs") or {}).get("holdout") or []
+    if record is not None:
+        stats = record.stats
+        used, held = record.runs_fit, record.runs_holdout
         for rid in used:
             entry(rid)["fit"] = "fit"
         for rid in held:
             entry(rid)["fit"] = "holdout"
-        for rid, reason in _fit_failed_runs(params):
-            entry(rid)["fit"] = "failed"
-            failures.append(Failure(rid, "fit", reason))
+        for failed in record.failed_runs:
+            entry(failed.run_id)["fit"] = "failed"
+            failures.append(Failure(failed.run_id, "fit", failed.reason))
         fit = {
             "success": bool(stats.get("success", False)),
             "status": _text(stats.get("status")),
@@ -262,7 +251,7 @@ def write_outputs(lay: Layout, outcome: Outcome) -> None:
 
 
 def _pct(x) -> str:
-    return "n/a" if x is None else f"{100 * x:.2f} %"
+    return fmt_num(x, ".2f", 100.0, missing="n/a", suffix=" %")
 
 
 def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str:

@@ -24,12 +24,12 @@ drawn and mapped through each marginal. Draws are clipped to the parameter's bou
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.fit_record import fit_record
+from pipeline.formatting import finite_or_none
 
 #: two-sided 95 % quantile of the standard normal [-]
 Z95 = 1.959963984540054
@@ -66,14 +66,6 @@ class Uncertainty:
     corr: np.ndarray
     method: dict
     held: dict
-
-
-def _finite(x) -> float | None:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
 
 
 def fit_uncertainty(record, pset=None) -> Uncertainty:
@@ -114,8 +106,8 @@ def fit_uncertainty(record, pset=None) -> Uncertainty:
         hi_s.append(max(s_hi, 0.0))
         bmin, bmax = entry.min, entry.max
         if pset is not None and name in pset:
-            bmin = _finite(pset[name].min) if bmin is None else bmin
-            bmax = _finite(pset[name].max) if bmax is None else bmax
+            bmin = finite_or_none(pset[name].min) if bmin is None else bmin
+            bmax = finite_or_none(pset[name].max) if bmax is None else bmax
         lower.append(-np.inf if bmin is None else bmin)
         upper.append(np.inf if bmax is None else bmax)
         method[name] = "ci95" if (lo is not None or hi is not None) else "stderr"
@@ -130,7 +122,7 @@ def fit_uncertainty(record, pset=None) -> Uncertainty:
             for j, b in enumerate(names):
                 if i != j and a in pos and b in pos:
                     try:
-                        r = _finite(matrix[pos[a]][pos[b]])
+                        r = finite_or_none(matrix[pos[a]][pos[b]])
                     except (IndexError, TypeError):
                         r = None
                     corr[i, j] = 0.0 if r is None else max(-1.0, min(1.0, r))

@@ -23,6 +23,7 @@ from pipeline.design.campaign import SETTINGS
 from pipeline.design.evaluate import OUTCOMES
 from pipeline.design.pareto import check_column
 from pipeline.errors import EERError, ParameterError
+from pipeline.formatting import finite_or_none
 
 #: share of the draws in which the chosen point must stay best to call the choice sure [-]
 SURE_SHARE = 0.8
@@ -274,9 +275,9 @@ def recommend(
         )
     if bool(row.get("extrapolated", False)):
         why.append("The point lies outside the ranges the model was fitted on (--extrapolate).")
-    predicted = {c: _num(row[c]) for c in OUTCOMES}
+    predicted = {c: finite_or_none(row[c]) for c in OUTCOMES}
     for c in OUTCOMES:
-        predicted[f"{c}_lo"], predicted[f"{c}_hi"] = _num(row[f"{c}_lo"]), _num(row[f"{c}_hi"])
+        predicted[f"{c}_lo"], predicted[f"{c}_hi"] = finite_or_none(row[f"{c}_lo"]), finite_or_none(row[f"{c}_hi"])
     return {
         "point": {f: float(row[f]) for f in SETTINGS},
         "predicted": predicted,
@@ -291,11 +292,6 @@ def recommend(
         "alternatives": alternatives,
         "extrapolated": bool(row.get("extrapolated", False)),
     }
-
-
-def _num(v):
-    v = float(v)
-    return v if np.isfinite(v) else None
 
 
 def no_recommendation(message: str, objective: str, sense: str, constraints, n_points: int) -> dict:

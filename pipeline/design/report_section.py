@@ -15,6 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.design.campaign import FACTORS
+from pipeline.formatting import MISSING, fmt_num, is_missing
 
 #: columns of the report's front table: (header, design.csv column, format, scale)
 FRONT_COLUMNS = (
@@ -27,19 +28,16 @@ FRONT_COLUMNS = (
     ("air/cycle [NL]", "air_nl_per_cycle", ".2f", 1.0),
     ("E_rec [J]", "E_rec_J", ".0f", 1.0),
 )
-#: shown when a cell has no finite number
-MISSING = "–"
-
-
 def _cell(row, col: str, fmt: str, scale: float) -> str:
-    """``value [lo, hi]`` where the design has a band, else the value."""
+    """``value [lo, hi]`` where the design has a band, else the value (:data:`MISSING`
+    when there is none)."""
     v = row.get(col)
-    if v is None or pd.isna(v):
+    if is_missing(v):
         return MISSING
-    out = format(float(v) * scale, fmt)
+    out = fmt_num(v, fmt, scale)
     lo, hi = row.get(f"{col}_lo"), row.get(f"{col}_hi")
-    if lo is not None and hi is not None and pd.notna(lo) and pd.notna(hi) and lo != hi:
-        out += f" [{format(float(lo) * scale, fmt)}, {format(float(hi) * scale, fmt)}]"
+    if not is_missing(lo) and not is_missing(hi) and lo != hi:
+        out += f" [{fmt_num(lo, fmt, scale)}, {fmt_num(hi, fmt, scale)}]"
     return out
 
 

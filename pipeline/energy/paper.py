@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from pipeline.formatting import fmt_num
+
 #: tolerance for "agrees": half a unit of the paper's last printed digit, plus
 #: twice our standard uncertainty
 TIME_ROUNDING_S = 0.05  # printed to 0.1 s
@@ -282,6 +284,4 @@ def to_markdown(table: pd.DataFrame) -> str:
 def _fmt(v, pct: bool) -> str:
     if isinstance(v, str):
         return v
-    if v is None or not math.isfinite(float(v)):
-        return ""
-    return f"{100 * v:.1f}" if pct else f"{v:.4g}"
+    return fmt_num(v, ".1f", 100.0, missing="") if pct else fmt_num(v, ".4g", missing="")

@@ -11,8 +11,9 @@ import re
 import numpy as np
 import pandas as pd
 
+from pipeline.fit_record import fit_record
+from pipeline.formatting import MISSING, is_missing, is_number
 from pipeline.report.inputs import ReportInputs
-from pipeline.report.tables import MISSING, is_number
 from pipeline.report.traces import read_run_meta
 from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
 
@@ -34,14 +35,6 @@ def truthy(value) -> bool:
     if isinstance(value, str):
         return value.strip().lower() in ("true", "1", "yes")
     return bool(value) if not is_missing(value) else False
-
-
-def is_missing(value) -> bool:
-    """True for None/NaN/NaT (scalars only; anything else is not missing)."""
-    try:
-        return bool(pd.isna(value))
-    except (TypeError, ValueError):
-        return False
 
 
 def operating_points(inputs: ReportInputs, metas: dict[str, dict]) -> pd.DataFrame:
@@ -104,20 +97,8 @@ def params_runs(params: dict | None) -> tuple[list[str], list[str]]:
     """Runs used by the fit and runs held out, from ``params.json`` (either may be empty)."""
     if not params:
         return [], []
-    runs = params.get("runs")
-    holdout = params.get("holdout") or []
-    fit: list = []
-    if isinstance(runs, dict):
-        fit = runs.get("fit") or runs.get("used") or runs.get("run_ids") or []
-        holdout = runs.get("holdout") or holdout
-    elif isinstance(runs, list):
-        fit = runs
-    if isinstance(holdout, dict):
-        holdout = holdout.get("run_ids") or holdout.get("runs") or []
-    return (
-        [str(r.get("run_id", r)) if isinstance(r, dict) else str(r) for r in fit],
-        [str(r) for r in holdout] if isinstance(holdout, list) else [],
-    )
+    record = fit_record(params)
+    return list(record.runs_fit), list(record.runs_holdout)
 
 
 def levels_text(values) -> str:

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from pipeline.fit_record import FitRecordError, fit_record
+
 #: The report's sections (anchors), in order; ``notes`` are keyed by these.
 SECTIONS = ("summary", "parameters", "energy", "validation", "runs", "methods")
 
@@ -132,6 +134,11 @@ def _read_params(inputs: ReportInputs, path: Path) -> dict | None:
         return None
     if not isinstance(params, dict) or not isinstance(params.get("parameters"), dict):
         inputs.note("parameters", f"Fitted parameters not usable: {path} has no 'parameters' map.")
+        return None
+    try:
+        fit_record(params, str(path))  # the shapes the sections rely on
+    except FitRecordError as exc:
+        inputs.note("parameters", f"Fitted parameters not usable: {exc}")
         return None
     return params
 

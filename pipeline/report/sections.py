@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.fit_record import fit_record
 from pipeline.report import figures as fg
 from pipeline.report import interactive as ia
 from pipeline.report.campaign import (
@@ -55,31 +56,13 @@ def failed_runs(inputs: ReportInputs) -> Table:
             status = str(row.get("status") or "ok").strip().lower()
             if status not in ("ok", "nan", "") and row["run_id"] not in listed:
                 table.add([row["run_id"], "energy", text(row.get("message") or status)], "failed")
-    params = inputs.params or {}
-    failed = (
-        params.get("failed_runs")
-        or params.get("failed")
-        or (params.get("fit") or {}).get("failed_runs")
-        or []
-    )
-    if isinstance(failed, dict):
-        failed = [{"run_id": k, "reason": v} for k, v in failed.items()]
-    for item in failed if isinstance(failed, list) else []:
-        if isinstance(item, dict):
-            table.add(
-                [
-                    str(item.get("run_id", MISSING)),
-                    "fit",
-                    str(item.get("reason") or item.get("error") or MISSING),
-                ],
-                "failed",
-            )
-        else:
-            table.add([str(item), "fit", MISSING], "failed")
-    fit = params.get("fit") or {}
+    record = fit_record(inputs.params) if inputs.params is not None else None
+    for item in record.failed_runs if record is not None else ():
+        table.add([item.run_id, "fit", item.reason or MISSING], "failed")
+    fit = record.stats if record is not None else {}
     # a fit stopped at its evaluation budget wrote its best point, which the other steps
     # used: the summary says so (not converged), it is not a failed step
-    if fit and not truthy(fit.get("success", True)) and fit.get("status") != STOPPED:
+    if fit and not truthy(fit.get("success", True)) and not record.stopped_at_nfev:
         table.add(["(all)", "fit", str(fit.get("message", "fit did not succeed"))], "failed")
     if inputs.metrics is not None:
         for row in inputs.metrics.to_dict("records"):

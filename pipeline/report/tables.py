@@ -1,18 +1,20 @@
 """Plain tables for the template: header strings and rows of formatted cells.
 
 Numbers are formatted here, once, so the HTML and the PDF (rendered from the
-same HTML) print the same digits.
+same HTML) print the same digits; the number/NaN rule itself is
+:mod:`pipeline.formatting`'s (``num`` is its ``fmt_num``).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import pandas as pd
 
-#: Shown for a value that is missing or not a number.
-MISSING = "–"
+from pipeline.formatting import MISSING, is_missing, is_number
+from pipeline.formatting import fmt_num as num
+
+__all__ = ["MISSING", "Table", "frame_table", "is_number", "num", "num_u", "text"]
 
 
 @dataclass
@@ -42,30 +44,6 @@ class Table:
         return len(self.rows)
 
 
-def is_number(value) -> bool:
-    """True for a finite int or float (bools excluded)."""
-    if isinstance(value, bool) or value is None:
-        return False
-    try:
-        return math.isfinite(float(value))
-    except (TypeError, ValueError):
-        return False
-
-
-def num(value, fmt: str = ".3g", scale: float = 1.0) -> str:
-    """Format a number (times ``scale``), or :data:`MISSING` when not a finite number."""
-    if not is_number(value):
-        return MISSING if value is None or _is_nan(value) else str(value)
-    return format(float(value) * scale, fmt)
-
-
-def _is_nan(value) -> bool:
-    try:
-        return bool(pd.isna(value))
-    except (TypeError, ValueError):
-        return False
-
-
 def num_u(value, u, fmt: str = ".3g", scale: float = 1.0) -> str:
     """Format ``value ± u`` (the uncertainty with the same format)."""
     text = num(value, fmt, scale)
@@ -78,7 +56,7 @@ def text(value) -> str:
     """A cell for any value: bools as yes/no, NaN/None as :data:`MISSING`."""
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if value is None or _is_nan(value):
+    if is_missing(value):
         return MISSING
     if isinstance(value, float):
         return num(value, ".4g")

@@ -172,7 +172,7 @@ def trust_section(params: dict | None, params_path) -> dict:
     fmap = read_friction_map(params_path)
     curve = params.get("friction_curve")
     if fmap is not None and len(fmap):
-        from pipeline.calibrate.figures import plot_friction_map
+        from pipeline.friction_figure import plot_friction_map
 
         ax = plot_friction_map(fmap, curve)
         out["friction_uri"] = fg.png_data_uri(ax.figure)
