@@ -12,6 +12,7 @@ from pipeline.bench_units import PA_PER_BAR
 from pipeline.constants import R_AIR
 from pipeline.energy.balance import run_balance, setting_cycle
 from pipeline.energy.uncertainty import dominant_source, noise_sigmas, propagate, std_dev
+from pipeline.schema import RUN_FAILED, RUN_OK
 
 #: energy_cycles.csv: the issue's columns, then ours
 CYCLE_COLUMNS = (
@@ -136,7 +137,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
         columns=list(CYCLE_COLUMNS),
     )
     row = {k: getattr(m, k) for k in _META_COLUMNS}
-    row.update(run_id=m.run_id, n_cycles=len(c), status="ok", message="; ".join(bal.notes))
+    row.update(run_id=m.run_id, n_cycles=len(c), status=RUN_OK, message="; ".join(bal.notes))
     row["t_3cycles_s"] = (
         float(c["t_end"].iloc[2] - c["t_start"].iloc[0]) if len(c) >= 3 else float("nan")
     )
@@ -168,7 +169,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
 def failed_run_row(meta: dict, message: str) -> dict:
     """A run that could not be used: its known metadata, NaN energies, the reason."""
     row = {k: meta.get(k, np.nan) for k in ("run_id", *_META_COLUMNS)}
-    row.update(status="failed", message=message)
+    row.update(status=RUN_FAILED, message=message)
     return _complete(row)
 
 

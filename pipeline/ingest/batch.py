@@ -19,6 +19,7 @@ from pipeline.ingest.profile import Profile, load_profile
 from pipeline.ingest.reader import read_run, run_files
 from pipeline.ingest.store import write_table
 from pipeline.parallel import map_runs
+from pipeline.schema import RUN_FAILED, RUN_OK
 
 #: A folder's own bench profile (read when no --profile is given).
 FOLDER_PROFILE = "bench.yaml"
@@ -74,7 +75,7 @@ def _row(run, n_cycles: int) -> dict:
         "n_cycles": n_cycles,
         "gaps": len(run.gaps),
         "warnings": "; ".join(run.warnings),
-        "status": "ok",
+        "status": RUN_OK,
         "error": "",
         "gap_samples": int(sum(g.n_missing for g in run.gaps)),
         "gap_details": "; ".join(map(str, run.gaps)),
@@ -141,7 +142,7 @@ def profiled_files(paths, profile=None) -> dict[Path, Profile | None]:
 
 def _failed_row(res: IngestResult) -> dict:
     row = dict.fromkeys(RUNS_COLUMNS, "")
-    row.update(run_id=Path(res.path).stem, source=res.path, status="failed", error=res.error)
+    row.update(run_id=Path(res.path).stem, source=res.path, status=RUN_FAILED, error=res.error)
     for k in ("n_samples", "n_cycles", "gaps", "gap_samples"):
         row[k] = np.nan
     return row

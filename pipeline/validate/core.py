@@ -10,6 +10,7 @@ import pandas as pd
 from pipeline.calibrate import adapter
 from pipeline.cycles import find_cycles
 from pipeline.errors import EERError
+from pipeline.schema import RUN_FAILED, RUN_OK
 from pipeline.validate.metrics import run_metrics
 
 #: metrics.csv columns, in this order (frozen contract, issue 5); extra columns follow
@@ -115,7 +116,7 @@ def validate_run(task) -> list[dict]:
         cyc_exp = find_cycles(run.data)
         eff_exp = run_efficiency(run.data, cyc_exp, meta)
     except EERError as exc:
-        return [{**base, "mode": m, "status": "failed", "error": str(exc)} for m in modes]
+        return [{**base, "mode": m, "status": RUN_FAILED, "error": str(exc)} for m in modes]
     rows = []
     for mode in modes:
         row = {**base, "mode": mode}
@@ -127,10 +128,10 @@ def validate_run(task) -> list[dict]:
             row.update(run_metrics(run.data, sim, cyc_exp, cyc_sim))
             row["efficiency_exp"] = eff_exp
             row["efficiency_sim"] = run_efficiency(sim, cyc_sim, meta)
-            row["status"] = "ok"
+            row["status"] = RUN_OK
             row["error"] = ""
         except EERError as exc:
-            row.update(status="failed", error=f"{meta.run_id}: {exc}")
+            row.update(status=RUN_FAILED, error=f"{meta.run_id}: {exc}")
         rows.append(row)
     return rows
 
@@ -157,7 +158,7 @@ def summary(frame: pd.DataFrame) -> dict:
     """
     out: dict = {}
     for (mode, split), g in frame.groupby(["mode", "split"], sort=True):
-        d: dict = {"n_runs": len(g), "n_failed": int((g["status"] != "ok").sum())}
+        d: dict = {"n_runs": len(g), "n_failed": int((g["status"] != RUN_OK).sum())}
         for m in SUMMARY_METRICS:
             v = pd.to_numeric(g[m], errors="coerce")
             if m in ("t_3cycles_err_pct", "p_t_end_err_bar"):
