@@ -26,6 +26,7 @@ import json
 import numpy as np
 import pandas as pd
 
+from pipeline.formatting import MISSING
 from pipeline.report.display import COLORS, to_display
 from pipeline.schema import RUN_SIGNALS, VALVES
 
@@ -525,7 +526,7 @@ def heatmap_figure(grids: list, titles: list[str], vmax: float, colorbar: str):
     )
     for j, (grid, ids, split) in enumerate(grids, start=1):
         z = grid.to_numpy(float)
-        text = np.where(np.isfinite(z), np.char.mod("%.1f", np.nan_to_num(z)), "–")
+        text = np.where(np.isfinite(z), np.char.mod("%.1f", np.nan_to_num(z)), MISSING)
         fig.add_trace(
             go.Heatmap(
                 z=z,

@@ -18,7 +18,7 @@ from pipeline.report.campaign import anchor, records
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, num, num_u, text
 from pipeline.report.traces import read_measured, read_simulated_file, sim_paths
-from pipeline.schema import METRIC_SIGNALS, MODES
+from pipeline.schema import METRIC_SIGNALS, MODES, RUN_OK
 from pipeline.sensors import PRESSURE, PRESSURE_COLUMNS
 
 #: A pressure sample within this distance of the sensor's full scale counts as
@@ -142,7 +142,7 @@ def run_section(
     """
     runs_row = (records(inputs.runs, run_id) or [{}])[0]
     notes: list[str] = []
-    status = str(runs_row.get("status", "ok") or "ok")
+    status = str(runs_row.get("status", RUN_OK) or RUN_OK)
     error = runs_row.get("error")
     path = inputs.runs_dir / f"{run_id}.parquet"
     measured = None
@@ -151,7 +151,7 @@ def run_section(
             measured = read_measured(path, run_id)
         except (OSError, ValueError) as exc:
             notes.append(f"run table not readable: {path}: {exc}")
-    elif status.lower() == "ok" and not isinstance(error, str):
+    elif status.lower() == RUN_OK and not isinstance(error, str):
         notes.append(f"no run table: {path} does not exist")
     if isinstance(error, str) and error.strip():
         notes.append(f"ingest: {error}")

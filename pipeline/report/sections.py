@@ -33,7 +33,7 @@ from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
 from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
 from pipeline.schema import FIT_STATUS_NFEV as STOPPED
-from pipeline.schema import METRIC_SIGNALS, MODES
+from pipeline.schema import METRIC_SIGNALS, MODES, RUN_OK
 
 # --------------------------------------------------------------------------- summary
 
@@ -43,9 +43,9 @@ def failed_runs(inputs: ReportInputs) -> Table:
     table = Table(["run", "step", "reason"])
     if inputs.runs is not None:
         for row in inputs.runs.to_dict("records"):
-            status = str(row.get("status", "ok") or "ok").strip().lower()
+            status = str(row.get("status", RUN_OK) or RUN_OK).strip().lower()
             error = row.get("error")
-            if status not in ("ok", "nan", "") or (isinstance(error, str) and error.strip()):
+            if status not in (RUN_OK, "nan", "") or (isinstance(error, str) and error.strip()):
                 table.add(
                     [row["run_id"], "ingest", text(error) if not is_missing(error) else status],
                     "failed",
@@ -53,8 +53,8 @@ def failed_runs(inputs: ReportInputs) -> Table:
     listed = {row[0] for row in table.rows}
     if inputs.energy_runs is not None and "status" in inputs.energy_runs:
         for row in inputs.energy_runs.to_dict("records"):
-            status = str(row.get("status") or "ok").strip().lower()
-            if status not in ("ok", "nan", "") and row["run_id"] not in listed:
+            status = str(row.get("status") or RUN_OK).strip().lower()
+            if status not in (RUN_OK, "nan", "") and row["run_id"] not in listed:
                 table.add([row["run_id"], "energy", text(row.get("message") or status)], "failed")
     record = fit_record(inputs.params) if inputs.params is not None else None
     for item in record.failed_runs if record is not None else ():
@@ -66,10 +66,10 @@ def failed_runs(inputs: ReportInputs) -> Table:
         table.add(["(all)", "fit", str(fit.get("message", "fit did not succeed"))], "failed")
     if inputs.metrics is not None:
         for row in inputs.metrics.to_dict("records"):
-            status = str(row.get("status") or "ok").strip().lower()
+            status = str(row.get("status") or RUN_OK).strip().lower()
             error = row.get("error")
             error = error.strip() if isinstance(error, str) else ""
-            if status not in ("ok", "nan", "") or error:
+            if status not in (RUN_OK, "nan", "") or error:
                 step = f"validate ({row.get('mode', '?')})"
                 table.add([row["run_id"], step, error or status], "failed")
     return table
