@@ -8,9 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from pipeline.bench_units import PA_PER_BAR
 from pipeline.constants import R_AIR
 from pipeline.energy.balance import run_balance, setting_cycle
 from pipeline.energy.uncertainty import dominant_source, noise_sigmas, propagate, std_dev
+from pipeline.schema import RUN_FAILED, RUN_OK
 
 #: energy_cycles.csv: the issue's columns, then ours
 CYCLE_COLUMNS = (
@@ -106,7 +108,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
     m = run.meta
     p_amb = float(m.ambient_pressure_pa)
     t_amb = float(m.ambient_temperature_k)
-    v_t = float(m.tank_volume_l) * 1e-3
+    v_t = float(m.tank_volume_m3)
     bal = run_balance(run.data, cycles, p_amb=p_amb, t_amb=t_amb, v_t=v_t)
     unc = propagate(bal, noise_sigmas(run.data), p_amb=p_amb, t_amb=t_amb, v_t=v_t)
     c = bal.cycles
@@ -119,7 +121,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
             "extend_s": c["extend_s"],
             "retract_s": c["retract_s"],
             "exhaust": c["exhaust"],
-            "p_t_end_bar": (c["p_t_end"] - p_amb) / 1e5,
+            "p_t_end_bar": (c["p_t_end"] - p_amb) / PA_PER_BAR,
             "E_rec_J": c["E_rec_J"],
             "E_stored_J": c["E_stored_J"],
             "E_W_J": c["E_W_J"],
@@ -135,13 +137,13 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
         columns=list(CYCLE_COLUMNS),
     )
     row = {k: getattr(m, k) for k in _META_COLUMNS}
-    row.update(run_id=m.run_id, n_cycles=len(c), status="ok", message="; ".join(bal.notes))
+    row.update(run_id=m.run_id, n_cycles=len(c), status=RUN_OK, message="; ".join(bal.notes))
     row["t_3cycles_s"] = (
         float(c["t_end"].iloc[2] - c["t_start"].iloc[0]) if len(c) >= 3 else float("nan")
     )
     row["cycles_to_setting"] = int((c["exhaust"] == "tank").sum())
     row["setting_cycle"] = setting_cycle(run.data, c)
-    row["p_t0_bar"] = (bal.p_t0 - p_amb) / 1e5
+    row["p_t0_bar"] = (bal.p_t0 - p_amb) / PA_PER_BAR
     row["E_W_missing_s"] = float(c["E_W_missing_s"].sum()) if len(c) else float("nan")
     row["E_W_gap_J"] = float(c["E_W_gap_J"].sum()) if len(c) else float("nan")
     if len(c):
@@ -167,7 +169,7 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
 def failed_run_row(meta: dict, message: str) -> dict:
     """A run that could not be used: its known metadata, NaN energies, the reason."""
     row = {k: meta.get(k, np.nan) for k in ("run_id", *_META_COLUMNS)}
-    row.update(status="failed", message=message)
+    row.update(status=RUN_FAILED, message=message)
     return _complete(row)
 
 

@@ -15,12 +15,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.calibrate.params_file import STATUS_NFEV as STOPPED
+from pipeline.fit_record import fit_record
 from pipeline.report import figures as fg
 from pipeline.report import interactive as ia
 from pipeline.report.campaign import (
-    FACTORS,
-    METRIC_SIGNALS,
     anchor,
     date_range,
     factorial_grid,
@@ -33,7 +31,9 @@ from pipeline.report.campaign import (
 )
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
-from pipeline.report.traces import MODES
+from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
+from pipeline.schema import FIT_STATUS_NFEV as STOPPED
+from pipeline.schema import METRIC_SIGNALS, MODES, RUN_OK
 
 # --------------------------------------------------------------------------- summary
 
@@ -43,9 +43,9 @@ def failed_runs(inputs: ReportInputs) -> Table:
     table = Table(["run", "step", "reason"])
     if inputs.runs is not None:
         for row in inputs.runs.to_dict("records"):
-            status = str(row.get("status", "ok") or "ok").strip().lower()
+            status = str(row.get("status", RUN_OK) or RUN_OK).strip().lower()
             error = row.get("error")
-            if status not in ("ok", "nan", "") or (isinstance(error, str) and error.strip()):
+            if status not in (RUN_OK, "nan", "") or (isinstance(error, str) and error.strip()):
                 table.add(
                     [row["run_id"], "ingest", text(error) if not is_missing(error) else status],
                     "failed",
@@ -53,41 +53,23 @@ def failed_runs(inputs: ReportInputs) -> Table:
     listed = {row[0] for row in table.rows}
     if inputs.energy_runs is not None and "status" in inputs.energy_runs:
         for row in inputs.energy_runs.to_dict("records"):
-            status = str(row.get("status") or "ok").strip().lower()
-            if status not in ("ok", "nan", "") and row["run_id"] not in listed:
+            status = str(row.get("status") or RUN_OK).strip().lower()
+            if status not in (RUN_OK, "nan", "") and row["run_id"] not in listed:
                 table.add([row["run_id"], "energy", text(row.get("message") or status)], "failed")
-    params = inputs.params or {}
-    failed = (
-        params.get("failed_runs")
-        or params.get("failed")
-        or (params.get("fit") or {}).get("failed_runs")
-        or []
-    )
-    if isinstance(failed, dict):
-        failed = [{"run_id": k, "reason": v} for k, v in failed.items()]
-    for item in failed if isinstance(failed, list) else []:
-        if isinstance(item, dict):
-            table.add(
-                [
-                    str(item.get("run_id", MISSING)),
-                    "fit",
-                    str(item.get("reason") or item.get("error") or MISSING),
-                ],
-                "failed",
-            )
-        else:
-            table.add([str(item), "fit", MISSING], "failed")
-    fit = params.get("fit") or {}
+    record = fit_record(inputs.params) if inputs.params is not None else None
+    for item in record.failed_runs if record is not None else ():
+        table.add([item.run_id, "fit", item.reason or MISSING], "failed")
+    fit = record.stats if record is not None else {}
     # a fit stopped at its evaluation budget wrote its best point, which the other steps
     # used: the summary says so (not converged), it is not a failed step
-    if fit and not truthy(fit.get("success", True)) and fit.get("status") != STOPPED:
+    if fit and not truthy(fit.get("success", True)) and not record.stopped_at_nfev:
         table.add(["(all)", "fit", str(fit.get("message", "fit did not succeed"))], "failed")
     if inputs.metrics is not None:
         for row in inputs.metrics.to_dict("records"):
-            status = str(row.get("status") or "ok").strip().lower()
+            status = str(row.get("status") or RUN_OK).strip().lower()
             error = row.get("error")
             error = error.strip() if isinstance(error, str) else ""
-            if status not in ("ok", "nan", "") or error:
+            if status not in (RUN_OK, "nan", "") or error:
                 step = f"validate ({row.get('mode', '?')})"
                 table.add([row["run_id"], step, error or status], "failed")
     return table

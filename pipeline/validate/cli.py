@@ -57,10 +57,11 @@ def run(args: argparse.Namespace) -> int:
     use_scheduler(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.calibrate.config import cli_config_and_overrides
-    from pipeline.calibrate.holdout import select_holdout
-    from pipeline.calibrate.params_file import read_fit_record
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.campaign import select_holdout
+    from pipeline.fit_record import read_fit_record
+    from pipeline.ingest.store import load_runs
     from pipeline.parallel import map_runs
+    from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
     from pipeline.validate.config import load_validate_config
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
@@ -74,13 +75,13 @@ def run(args: argparse.Namespace) -> int:
     if args.holdout is not None:
         holdout = set(select_holdout([r.meta for r in runs], args.holdout))
     else:
-        holdout = set((record.get("runs") or {}).get("holdout") or [])
-    fitted = set((record.get("runs") or {}).get("fit") or [])
+        holdout = set(record.runs_holdout)
+    fitted = set(record.runs_fit)
 
     def split_of(run_id: str) -> str:
         if run_id in holdout:
-            return "holdout"
-        return "fit" if not fitted or run_id in fitted else "unseen"
+            return SPLIT_HOLDOUT
+        return SPLIT_FIT if not fitted or run_id in fitted else SPLIT_UNSEEN
 
     out = Path(args.out)
     traces = args.traces or str(out.parent / "sim")
@@ -123,15 +124,13 @@ def run(args: argparse.Namespace) -> int:
             cfg.controller,
             cfg.supply,
         )
-    failed = frame[frame["status"] != "ok"]
+    failed = frame[frame["status"] != RUN_OK]
     for _, row in failed.iterrows():
         print(f"eer validate: {row['run_id']} ({row['mode']}): {row['error']}", file=sys.stderr)
     if not quiet:
         for mode, splits in summ.items():
             for split, d in splits.items():
-                med = {
-                    k: d[k]["median"] for k in ("nrmse_x", "nrmse_p_a", "nrmse_p_b", "nrmse_p_t")
-                }
+                med = {k: d[k]["median"] for k in (f"nrmse_{s}" for s in METRIC_SIGNALS)}
                 print(
                     f"eer validate: {mode}/{split}: n={d['n_runs']} median "
                     + ", ".join(f"{k}={v:.4f}" for k, v in med.items() if v is not None)
