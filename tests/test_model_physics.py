@@ -172,11 +172,11 @@ def test_compiled_functions_share_one_cache_stamp():
     # function on all model sources, so an edit of layout.py or physics.py recompiles solver.py
     from numba.core.registry import CPUDispatcher
 
-    from pipeline.model import _jitcache, physics, solver
+    from pipeline.model import _jitcache, controller_kernel, physics, solver
 
     stamp = _jitcache.model_source_stamp()
     n = 0
-    for mod in (physics, solver):
+    for mod in (physics, solver, controller_kernel):
         for obj in vars(mod).values():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
                 locator = obj._cache._impl._locator

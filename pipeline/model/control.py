@@ -145,7 +145,7 @@ def controller_commands(data, op, controller: ControllerSettings | None = None):
     n_end : int
         Samples until the controller ended the run (all valves off plus the tail).
     """
-    from pipeline.model.solver import run_controller
+    from pipeline.model.controller_kernel import run_controller
 
     k = (controller or ControllerSettings()).vector()
     cols = [
