@@ -379,6 +379,48 @@ def test_replay_of_a_recorded_run(table1):
     assert df.p_t.iloc[-1] > 3.0 * BAR
 
 
+def test_simulator_for_run_replay_and_predict(table1):
+    """``Simulator.for_run`` builds what a caller would build by hand for each mode."""
+    from pipeline import read_run
+
+    run = read_run("raw_data/csv/ps6_pb1.0_vt4.csv")
+    cols = ["t", "val1", "val2", "val3", "p_s"]
+    sim = Simulator.for_run(run.meta, run.data[cols], "replay", params=table1)
+    t = run.data.t.to_numpy()
+    assert np.array_equal(sim.t, t)  # replay defaults to the table's own time base
+    hand = Simulator(
+        OperatingPoint.from_meta(run.meta),
+        table1,
+        valves=ValveSchedule.from_table(run.data),
+        t=t,
+        supply=run.data.p_s.to_numpy(),
+    )
+    y = sim.run(signals=["x", "p_s"])
+    assert np.array_equal(y, hand.run()[:, [SIGNAL_NAMES.index("x"), SIGNAL_NAMES.index("p_s")]])
+    # the logged p_s is the supply boundary: the model's p_s reads it back (round-off)
+    ps = run.data.p_s.to_numpy()
+    ok = np.isfinite(ps)
+    assert np.nanmax(np.abs(y[ok, 1] - ps[ok])) < 1e-6
+    # without a p_s column the regulator model runs instead: the supply sags differently
+    free = Simulator.for_run(run.meta, run.data[cols[:4]], "replay", params=table1)
+    assert np.nanmax(np.abs(free.run(signals=["p_s"])[ok, 0] - ps[ok])) > 1e3
+    # predict: controller overrides by name, or settings; the table is not needed
+    pred = Simulator.for_run(run.meta, None, "predict", controller={"max_duration_s": 1.5})
+    assert pred.controller == ControllerSettings(max_duration_s=1.5) and pred.valves is None
+    same = ControllerSettings(dwell_s=0.2)
+    assert Simulator.for_run(run.meta, None, "predict", controller=same).controller is same
+    with pytest.raises(ModelError, match="did not end"):
+        pred.frame()
+    with pytest.raises(ModelError, match="expected 'replay' or 'predict'"):
+        Simulator.for_run(run.meta, run.data, "replya")
+    with pytest.raises(ModelError, match="replay mode needs"):
+        Simulator.for_run(run.meta, None, "replay")
+    with pytest.raises(ParameterError, match="dwell"):
+        Simulator.for_run(run.meta, None, "predict", controller={"dwel_s": 0.2})
+    with pytest.raises(ModelError, match="unknown signals"):
+        sim.run(signals=["q"])
+
+
 def test_predict_on_a_given_grid_fills_it(table1):
     # the calibration's PREDICT mode compares on the measured grid: every row is filled,
     # with the valves off once the bench's run has ended

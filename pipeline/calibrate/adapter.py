@@ -1,7 +1,10 @@
-"""Thin adapter between calibration/validation and the model (``pipeline.model``).
+"""Deprecated: the model's own API replaces this adapter (issue 17).
 
-Everything the fit needs from the model goes through these few functions, so a
-change of the model's API is fixed in one place.
+Use :meth:`pipeline.model.Simulator.for_run` (build), ``Simulator.run(vector,
+signals)`` (run), ``Simulator.frame()`` (run table) and
+:meth:`pipeline.model.ParameterSet.from_file_or_name`, ``.names``, ``.values()``,
+``.with_values()``, ``.to_dict()``. These thin wrappers call exactly those, so
+their results are unchanged; the module goes once its last callers have moved.
 """
 
 from __future__ import annotations
@@ -15,43 +18,30 @@ SIGNALS = ("x", "p_a", "p_b", "p_t", "p_s", "force")
 
 
 def load_parameter_set(spec: str):
-    """Return a model ``ParameterSet`` from a named set or a JSON/YAML file path."""
-    from pathlib import Path
-
+    """Deprecated: ``ParameterSet.from_file_or_name(spec)``."""
     from pipeline.model import ParameterSet
 
-    if Path(spec).suffix.lower() in (".json", ".yaml", ".yml") or Path(spec).exists():
-        return ParameterSet.load(spec)
-    return ParameterSet.named(spec)
+    return ParameterSet.from_file_or_name(spec)
 
 
 def parameter_names(pset) -> list[str]:
-    """Names of every parameter of a set."""
+    """Deprecated: ``list(pset.names)``."""
     return list(pset.names)
 
 
 def parameter_values(pset) -> dict[str, float]:
-    """Values of every parameter of a set [their units]."""
+    """Deprecated: ``pset.values()``."""
     return dict(pset.values())
 
 
 def with_values(pset, values: dict[str, float]):
-    """A copy of ``pset`` with ``values`` replaced."""
+    """Deprecated: ``pset.with_values(values)``."""
     return pset.with_values(values)
 
 
 def parameter_set_dict(pset) -> dict[str, Any]:
-    """The set as the JSON structure of docs/contracts.md (``schema``, ``name``, ``parameters``)."""
-    if hasattr(pset, "to_dict"):
-        return pset.to_dict()
-    import json
-    import tempfile
-    from pathlib import Path
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "set.json"
-        pset.save(path)
-        return json.loads(path.read_text("utf-8"))
+    """Deprecated: ``pset.to_dict()``."""
+    return pset.to_dict()
 
 
 def build_simulator(
@@ -64,64 +54,34 @@ def build_simulator(
     params=None,
     names=None,
 ):
-    """Build the model's compiled simulator for one run, once.
+    """Deprecated: ``Simulator.for_run(meta, valve_table, mode, t=t, ...)``."""
+    from pipeline.model import Simulator
 
-    Parameters
-    ----------
-    meta : RunMeta
-        The run's metadata (operating point).
-    valve_table : DataFrame or None
-        Columns ``t, val1, val2, val3`` of the measured run (replay mode); with a
-        ``p_s`` column [Pa abs] the measured supply pressure drives the supply line
-        (``t`` must then be the table's own time base).
-    t : ndarray
-        Output times [s].
-    mode : str
-        ``replay`` (logged valve events) or ``predict`` (the model's controller).
-    solver : dict or None
-        Solver tolerances (``rtol``, ``atol``) passed to the model.
-    controller : dict or None
-        Controller threshold overrides (predict mode).
-    params : ParameterSet or None
-        Base set (values of everything not in ``names``).
-    names : list of str or None
-        Parameters a vector given to ``run_simulator`` holds, in order.
-    """
-    from pipeline import model
-
-    op = model.OperatingPoint.from_meta(meta)
-    kwargs: dict[str, Any] = dict(solver or {})
-    kwargs.update(mode_inputs(mode, valve_table, controller))
-    return model.Simulator(op, params, t=np.asarray(t, dtype=float), names=names, **kwargs)
-
-
-def mode_inputs(mode: str, valve_table=None, controller=None) -> dict[str, Any]:
-    """Model inputs of a mode: replay gets the logged valve events (and, with a ``p_s``
-    column [Pa abs], the logged supply pressure as boundary); predict the controller."""
-    from pipeline import model
-
-    if mode == "replay":
-        out: dict[str, Any] = {"valves": model.ValveSchedule.from_table(valve_table)}
-        if "p_s" in valve_table.columns:
-            out["supply"] = valve_table["p_s"].to_numpy(dtype=float)
-        return out
-    return {"controller": model.ControllerSettings(**controller)} if controller else {}
+    return Simulator.for_run(
+        meta,
+        valve_table,
+        mode,
+        solver=solver,
+        controller=controller,
+        params=params,
+        names=names,
+        t=t,
+    )
 
 
 def run_simulator(sim, vector, signals=SIGNALS) -> np.ndarray:
-    """Run a built simulator with free values ``vector``; (n_t, len(signals)) [SI].
-
-    Failures give non-finite rows (the model's replay contract) or raise ``ModelError``.
-    """
-    out = np.asarray(sim.run(np.asarray(vector, dtype=float)), dtype=float)
-    cols = list(sim.signal_names)
-    return out[:, [cols.index(s) for s in signals]]
+    """Deprecated: ``sim.run(vector, signals)``."""
+    return sim.run(np.asarray(vector, dtype=float), signals)
 
 
 def simulate_table(meta, params, valve_table=None, mode="replay", controller=None, **kwargs):
-    """Full run table of a simulation (run-table columns), for validation."""
-    from pipeline import model
+    """Deprecated: ``Simulator.for_run(meta, valve_table, mode, ...).frame()``.
 
-    op = model.OperatingPoint.from_meta(meta)
-    kwargs.update(mode_inputs(mode, valve_table, controller))
-    return model.simulate(op, params, **kwargs)
+    ``kwargs``: solver tolerances (``rtol``, ``atol``) and ``t``.
+    """
+    from pipeline.model import Simulator
+
+    t = kwargs.pop("t", None)
+    return Simulator.for_run(
+        meta, valve_table, mode, solver=kwargs, controller=controller, params=params, t=t
+    ).frame()

@@ -126,7 +126,6 @@ def parse_goals(args: argparse.Namespace) -> dict:
 
 def prepare(args: argparse.Namespace) -> dict:
     """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
-    from pipeline.calibrate.adapter import load_parameter_set
     from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.calibrate.params_file import read_fit_record
     from pipeline.design.campaign import fit_campaign
@@ -138,6 +137,7 @@ def prepare(args: argparse.Namespace) -> dict:
         design_space,
     )
     from pipeline.errors import ParameterError
+    from pipeline.model import ParameterSet
     from pipeline.validate.config import load_validate_config
 
     if args.search not in SEARCHES:
@@ -146,13 +146,11 @@ def prepare(args: argparse.Namespace) -> dict:
         raise ParameterError(f"--samples {args.samples}: must be 0 or more")
     goals = parse_goals(args)
     params_path = str(args.params)
-    pset = load_parameter_set(params_path)
+    pset = ParameterSet.from_file_or_name(params_path)
     if Path(params_path).suffix.lower() == ".json":
         record = read_fit_record(params_path)  # a fit's file: its runs and uncertainty
     else:  # a named set or a YAML file: no run list, no uncertainty
-        from pipeline.calibrate.adapter import parameter_set_dict
-
-        record = parameter_set_dict(pset)
+        record = pset.to_dict()
     campaign = fit_campaign(record, args.runs, params_path)
     space = design_space(campaign, args.space, args.load)
     outside = space.outside()

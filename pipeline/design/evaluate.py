@@ -121,9 +121,9 @@ def outcomes(sim: pd.DataFrame, meta) -> dict[str, float]:
 
 @functools.lru_cache(maxsize=4)
 def _parameter_set(spec: str):
-    from pipeline.calibrate.adapter import load_parameter_set
+    from pipeline.model import ParameterSet
 
-    return load_parameter_set(spec)
+    return ParameterSet.from_file_or_name(spec)
 
 
 def predict(meta, params, solver=None, controller=None) -> dict[str, float]:

@@ -1,12 +1,13 @@
 """Parameter sets of the rig model: values with unit, provenance, bounds.
 
 A :class:`ParameterSet` holds one :class:`Parameter` per name of
-:data:`pipeline.model.layout.PARAM_NAMES`. The named sets are built here:
+:data:`pipeline.model.layout.PARAM_NAMES`. The named sets are data files in
+``pipeline/model/sets/`` (one ``<name>.yaml`` each, read by :func:`read_set_file`):
 
 - ``yu2021-table1``: Yu et al. 2021, Table 1, plus documented engineering
   defaults for everything Table 1 does not give (each provenance says which).
-- ``yu2021-table1-iso6358``: the same with the ISO 6358 flow model (C, b).
-- ``yu2021-table1-isothermal``: the same with isothermal gas volumes.
+- ``yu2021-table1-iso6358``: an overlay on it, the ISO 6358 flow model (C, b).
+- ``yu2021-table1-isothermal``: an overlay on it, isothermal gas volumes.
 
 Files: JSON or YAML in the ``eer-params/1`` format of docs/contracts.md;
 unknown keys are ignored (so ``eer fit``'s params.json loads), parameters a
@@ -15,6 +16,8 @@ file lacks are taken from ``yu2021-table1`` with a provenance that says so.
 
 from __future__ import annotations
 
+import difflib
+import functools
 import json
 import math
 from collections.abc import Iterable, Iterator, Mapping
@@ -25,7 +28,7 @@ import numpy as np
 
 from pipeline.atomic import write_text
 from pipeline.errors import ParameterError
-from pipeline.model.layout import PARAM_NAMES, PATH_NAMES
+from pipeline.model.layout import PARAM_NAMES
 
 SCHEMA = "eer-params/1"
 DEFAULT_SET = "yu2021-table1"
@@ -80,10 +83,14 @@ class Parameter:
 
 
 # ---------------------------------------------------------------------------
-# the named default set
-T1 = "Yu 2021 Table 1"
-ENG = "engineering default (not in Yu 2021 Table 1)"
-NUM = "numerical regularisation (not physics)"
+# the named sets: data files in sets/ (a base set, and overlays that change it)
+#: folder of the named sets shipped with the package (``<name>.yaml``)
+SETS_DIR = Path(__file__).with_name("sets")
+#: format of an overlay file: ``base`` names the set it changes, ``parameters``
+#: lists only the changed fields of the changed parameters
+OVERLAY_SCHEMA = "eer-params-overlay/1"
+#: the fields of a parameter in a named set's file (``stderr`` is optional)
+SET_FIELDS = ("value", "unit", "min", "max", "vary", "provenance", "description")
 #: nozzle choked-flow coefficient D of Eq. 3 for kappa 1.4, R 287 [s K^0.5 / m]
 _D_COEF = (2.0 / 2.4) ** (1.0 / 0.4) * math.sqrt(2.0 * 1.4 / (287.0 * 2.4))
 #: ISO 6358 reference density and temperature (physics.RHO0, T0)
@@ -91,431 +98,161 @@ _RHO0, _T0 = 1.185, 293.15
 
 
 def area_to_conductance(area: float) -> float:
-    """Sonic conductance C [m^3/(s Pa)] with the same choked flow as a nozzle of ``area`` [m^2]."""
+    """Sonic conductance C [m^3/(s Pa)] with the same choked flow as a nozzle of ``area`` [m^2].
+
+    The C_* of ``yu2021-table1`` are this of its A_* (stored as numbers in
+    sets/yu2021-table1.yaml; tests/test_model_params.py checks that they agree).
+    """
     return area * _D_COEF / (_RHO0 * math.sqrt(_T0))
 
 
-_PATH_TEXT = {
-    "reg": "regulator -> supply line (the regulator, FRL and supply hose)",
-    "sa": "supply line -> chamber a through Val2 (energised)",
-    "sb": "supply line -> chamber b through Val3 (energised)",
-    "ae": "chamber a -> exhaust line through the meter-out restrictor and Val2 (restricted direction)",
-    "ea": "exhaust line -> chamber a through the one-way restrictor's check (free direction)",
-    "et": "exhaust line -> tank through Val1 (energised) and the check valve",
-    "eo": "exhaust line -> silencer (ambient) through Val1 (de-energised)",
-    "bo": "chamber b -> silencer (ambient) through Val3 (de-energised)",
-}
-#: regulator effective area: an AR5000-class regulator (rated ~5000 L/min ANR) [m^2]
-_A_REG = 5e-5
+def _nearest(name: str, valid: Iterable[str]) -> str:
+    """``'; did you mean X'`` for the closest of ``valid``, or ``''``."""
+    close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.0)
+    return f"; did you mean {close[0]!r}" if close else ""
 
 
-def _table1_parameters() -> dict[str, Parameter]:
-    p: list[Parameter] = [
-        Parameter("R", 287.0, "J/(kg K)", T1, "specific gas constant of air", 280.0, 295.0),
-        Parameter("kappa", 1.4, "-", T1, "ratio of specific heats of air", 1.3, 1.45),
-        Parameter(
-            "h_a",
-            30.0,
-            "W/(m^2 K)",
-            T1,
-            "wall heat transfer coefficient, chamber a",
-            0.0,
-            500.0,
-            True,
-        ),
-        Parameter(
-            "h_b",
-            20.0,
-            "W/(m^2 K)",
-            T1,
-            "wall heat transfer coefficient, chamber b",
-            0.0,
-            500.0,
-            True,
-        ),
-        Parameter(
-            "h_t", 20.0, "W/(m^2 K)", T1, "wall heat transfer coefficient, tank", 0.0, 500.0, True
-        ),
-        Parameter(
-            "h_e",
-            20.0,
-            "W/(m^2 K)",
-            ENG + ": as h_t",
-            "wall heat transfer coefficient, exhaust line",
-            0.0,
-            500.0,
-        ),
-        Parameter(
-            "h_s",
-            20.0,
-            "W/(m^2 K)",
-            ENG + ": as h_t",
-            "wall heat transfer coefficient, supply line",
-            0.0,
-            500.0,
-        ),
-        Parameter(
-            "f_s",
-            110.0,
-            "N",
-            T1 + " (F_s)",
-            "maximum static (break-away) friction force",
-            0.0,
-            1000.0,
-            True,
-        ),
-        Parameter("f_c", 80.0, "N", T1 + " (F_c)", "Coulomb friction force", 0.0, 1000.0, True),
-        Parameter(
-            "beta", 10.0, "N s/m", T1, "viscous friction coefficient below u_e", 0.0, 5000.0, True
-        ),
-        Parameter(
-            "mu",
-            5.0,
-            "N s/m",
-            T1 + " (dynamic friction factor)",
-            "viscous friction slope above u_e (Eq. 10, made continuous)",
-            0.0,
-            5000.0,
-        ),
-        Parameter(
-            "u_s",
-            0.01,
-            "m/s",
-            ENG + ": inside the paper's range 0.0001-0.1 m/s",
-            "Stribeck velocity",
-            1e-4,
-            0.1,
-        ),
-        Parameter(
-            "delta",
-            1.0,
-            "-",
-            ENG + ": inside the paper's range 0.5-2",
-            "Stribeck exponent",
-            0.5,
-            2.0,
-        ),
-        Parameter(
-            "u_e",
-            0.1,
-            "m/s",
-            ENG + ": Eq. 10 gives no value",
-            "critical velocity of Eq. 10",
-            1e-3,
-            2.0,
-        ),
-        Parameter(
-            "u_tanh",
-            1e-3,
-            "m/s",
-            NUM,
-            "velocity scale of the tanh that smooths sgn(u) in Eq. 10 (no stick state); "
-            "0: exact sgn(u) with a stick state at u = 0 (Karnopp-style, docs/model.md "
-            "'Friction')",
-            0.0,
-            0.01,
-        ),
-        Parameter(
-            "m_p",
-            0.0,
-            "kg",
-            T1 + " (M lumps every moving mass into the load)",
-            "mass of piston and rod: moves with the load but acts on the cylinder side "
-            "of the force sensor (the sensor reads the load's M du/dt, not (M + m_p) du/dt)",
-            0.0,
-            20.0,
-            True,
-        ),
-        Parameter(
-            "flow_model",
-            0.0,
-            "flag",
-            ENG + ": Eq. 1 (nozzle) as in the paper",
-            "0 = nozzle Eq. 1 (areas A_*), 1 = ISO 6358 (C_*, b_*)",
-            0.0,
-            1.0,
-        ),
-        Parameter(
-            "isothermal",
-            0.0,
-            "flag",
-            T1 + " gives h_a, h_b, h_t, so the energy equations are used",
-            "1 = isothermal volumes (assumption 5 of the paper), 0 = Eqs. 4-7, 11",
-            0.0,
-            1.0,
-        ),
-        Parameter(
-            "r_lam",
-            0.995,
-            "-",
-            NUM,
-            "pressure ratio above which every flow is linear in the pressure difference",
-            0.9,
-            0.9999,
-        ),
-    ]
-    for path in PATH_NAMES:
-        area = _A_REG if path == "reg" else 1e-4
-        prov = (
-            ENG + ": AR5000-class regulator, rated about 5000 L/min ANR"
-            if path == "reg"
-            else T1 + " (A_e, the same for all ports by the paper's assumption 2)"
-        )
-        p.append(
-            Parameter(
-                f"A_{path}",
-                area,
-                "m^2",
-                prov,
-                "effective area, " + _PATH_TEXT[path],
-                0.0,
-                1e-3,
-                True,
+def _read_yaml(path: Path) -> Mapping:
+    import yaml
+
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError(f"{path}: cannot read parameter set ({exc})") from exc
+    if not isinstance(doc, Mapping) or not isinstance(doc.get("parameters"), Mapping):
+        raise ParameterError(f"{path}: no 'parameters' mapping")
+    return doc
+
+
+def _field(path: Path, name: str, key: str, raw):
+    """One field of a parameter in a named set's file, type-checked."""
+    where = f"{path.name}: parameter {name}: {key}"
+    if key in ("unit", "provenance", "description"):
+        if not isinstance(raw, str) or not raw:
+            raise ParameterError(f"{where} = {raw!r} is not a non-empty string")
+        return raw
+    if key == "vary":
+        if not isinstance(raw, bool):
+            raise ParameterError(f"{where} = {raw!r} is not true/false")
+        return raw
+    if raw is None and key != "value":
+        return None
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise ParameterError(f"{where} = {raw!r} is not a number")
+    return float(raw)
+
+
+def _check_keys(path: Path, name: str, entry, required: bool) -> None:
+    if not isinstance(entry, Mapping):
+        raise ParameterError(f"{path.name}: parameter {name} is not a mapping of fields")
+    valid = (*SET_FIELDS, "stderr")
+    for key in entry:
+        if key not in valid:
+            raise ParameterError(
+                f"{path.name}: parameter {name}: unknown field {key!r}{_nearest(str(key), valid)}"
             )
-        )
-    for path in PATH_NAMES:
-        area = _A_REG if path == "reg" else 1e-4
-        p.append(
-            Parameter(
-                f"C_{path}",
-                area_to_conductance(area),
-                "m^3/(s Pa)",
-                ENG + f": ISO 6358 conductance with the choked flow of A_{path}",
-                "sonic conductance (ISO 6358), " + _PATH_TEXT[path],
-                0.0,
-                1e-5,
+    if required:
+        missing = [k for k in SET_FIELDS if k not in entry]
+        if missing:
+            raise ParameterError(f"{path.name}: parameter {name} lacks {', '.join(missing)}")
+
+
+def _check_names(path: Path, names: Iterable[str]) -> None:
+    for n in names:
+        if n not in PARAM_NAMES:
+            raise ParameterError(
+                f"{path.name}: unknown parameter {n!r}{_nearest(str(n), PARAM_NAMES)}"
             )
-        )
-    for path in PATH_NAMES:
-        p.append(
-            Parameter(
-                f"b_{path}",
-                0.528,
-                "-",
-                ENG + ": the ideal nozzle's critical ratio",
-                "critical pressure ratio (ISO 6358), " + _PATH_TEXT[path],
-                0.0,
-                0.99,
+
+
+def read_set_file(
+    path: str | Path, sets: Mapping[str, dict[str, Parameter]]
+) -> dict[str, Parameter]:
+    """The parameters of a named set's file: a complete base set, or an overlay.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``<name>.yaml``. A base set (``schema: eer-params/1``) gives every
+        parameter of :data:`PARAM_NAMES` with every field of :data:`SET_FIELDS`;
+        an overlay (``schema: eer-params-overlay/1``) names its ``base`` and
+        gives only the fields it changes.
+    sets : mapping
+        The sets read so far (an overlay's base must be among them).
+
+    Returns
+    -------
+    dict[str, Parameter]
+        In :data:`PARAM_NAMES` order.
+
+    Raises
+    ------
+    ParameterError
+        A missing or unknown parameter or field, a value of the wrong type, an
+        unknown base or schema, a ``name`` other than the file's stem.
+    """
+    path = Path(path)
+    return _parse_set(path, _read_yaml(path), sets)
+
+
+def _parse_set(path: Path, doc: Mapping, sets: Mapping[str, dict[str, Parameter]]):
+    if doc.get("name") != path.stem:
+        raise ParameterError(f"{path.name}: name {doc.get('name')!r}, expected {path.stem!r}")
+    entries = doc["parameters"]
+    _check_names(path, entries)
+    schema = doc.get("schema")
+    if schema == SCHEMA:
+        out = {}
+        for n in PARAM_NAMES:
+            if n not in entries:
+                raise ParameterError(f"{path.name}: lacks parameter {n}")
+            e = entries[n]
+            _check_keys(path, n, e, required=True)
+            out[n] = Parameter(n, **{k: _field(path, n, k, v) for k, v in e.items()})
+        return out
+    if schema == OVERLAY_SCHEMA:
+        base = doc.get("base")
+        if base not in sets:
+            raise ParameterError(
+                f"{path.name}: base set {base!r} unknown{_nearest(str(base), sets)}"
             )
-        )
-    p += [
-        Parameter(
-            "p_crack",
-            5000.0,
-            "Pa",
-            ENG + ": typical cracking pressure of a small check valve",
-            "cracking pressure of the check valve before the tank",
-            0.0,
-            1e5,
-            True,
-        ),
-        Parameter(
-            "V0_a",
-            3e-5,
-            "m^3",
-            ENG + ": port, cushion and about 1 m of 6 mm tube",
-            "dead volume of chamber a (at x = 0)",
-            1e-6,
-            5e-4,
-            True,
-        ),
-        Parameter(
-            "V0_b",
-            3e-5,
-            "m^3",
-            ENG + ": port, cushion and about 1 m of 6 mm tube",
-            "dead volume of chamber b (at x = L)",
-            1e-6,
-            5e-4,
-            True,
-        ),
-        Parameter(
-            "V_e",
-            3e-5,
-            "m^3",
-            ENG + ": about 1 m of 6 mm tube",
-            "volume of the exhaust line between Val2, Val1 and the check valve "
-            "(0 = quasi-steady junction, docs/model.md)",
-            0.0,
-            5e-4,
-            True,
-        ),
-        Parameter(
-            "V_s",
-            5e-4,
-            "m^3",
-            ENG + ": filter-regulator-lubricator bowls and supply hose",
-            "volume of the supply line after the regulator",
-            1e-5,
-            5e-3,
-            True,
-        ),
-        Parameter(
-            "S_e",
-            0.02,
-            "m^2",
-            ENG + ": wall of about 1 m of 6 mm tube",
-            "heat transfer area of the exhaust line",
-            1e-4,
-            1.0,
-        ),
-        Parameter("S_s", 0.1, "m^2", ENG, "heat transfer area of the supply line", 1e-4, 10.0),
-        Parameter(
-            "k_St",
-            5.81,
-            "-",
-            ENG + ": cylindrical tank, height = 2 diameters",
-            "tank wall area S_t = k_St V_t^(2/3)",
-            4.8,
-            20.0,
-        ),
-        Parameter(
-            "d_v1",
-            0.015,
-            "s",
-            ENG + ": typical 3/2 solenoid valve response",
-            "switching delay of Val1 (command to flow)",
-            0.0,
-            0.1,
-            True,
-        ),
-        Parameter(
-            "d_v2",
-            0.015,
-            "s",
-            ENG + ": typical 3/2 solenoid valve response",
-            "switching delay of Val2 (command to flow)",
-            0.0,
-            0.1,
-            True,
-        ),
-        Parameter(
-            "d_v3",
-            0.015,
-            "s",
-            ENG + ": typical 3/2 solenoid valve response",
-            "switching delay of Val3 (command to flow)",
-            0.0,
-            0.1,
-            True,
-        ),
-        Parameter(
-            "dp_reg",
-            0.0,
-            "Pa",
-            ENG + ": an ideal regulator delivers its setting",
-            "offset of the regulated pressure from the setting",
-            -5e4,
-            5e4,
-            True,
-        ),
-        Parameter(
-            "tau_qs",
-            0.02,
-            "s",
-            ENG + ": response of a thermal mass-flow sensor (tens of ms)",
-            "time constant of the supply flow sensor (first-order lag; 0 = ideal)",
-            0.0,
-            0.5,
-            True,
-        ),
-        Parameter(
-            "tau_qt",
-            0.02,
-            "s",
-            ENG + ": response of a thermal mass-flow sensor (tens of ms)",
-            "time constant of the tank flow sensor (first-order lag; 0 = ideal)",
-            0.0,
-            0.5,
-            True,
-        ),
-        Parameter(
-            "regulator",
-            0.0,
-            "flag",
-            "Yu 2021 Fig. 1 (an ideal regulated source)",
-            "regulator model: 0 ideal source at the setting + dp_reg behind A_reg; "
-            "1 proportional regulator (A_reg fully open p_band below its set point) "
-            "fed by a receiver V_u that the main p_main refills through A_main",
-            0.0,
-            1.0,
-        ),
-        Parameter(
-            "p_band",
-            0.5e5,
-            "Pa",
-            ENG + ": proportional band of a diaphragm regulator",
-            "regulator model 1: droop below the set point at which A_reg is fully open",
-            1e3,
-            5e5,
-            True,
-        ),
-        Parameter(
-            "p_main",
-            9e5,
-            "Pa",
-            ENG + ": workshop compressed-air main, 9 bar gauge",
-            "regulator model 1: pressure of the main that feeds the receiver (gauge)",
-            1e5,
-            2e6,
-            True,
-        ),
-        Parameter(
-            "A_main",
-            2e-5,
-            "m^2",
-            ENG + ": feed hose of the bench's receiver",
-            "regulator model 1: effective area from the main into the receiver",
-            1e-7,
-            1e-3,
-            True,
-        ),
-        Parameter(
-            "V_u",
-            0.02,
-            "m^3",
-            ENG + ": a 20 L receiver upstream of the regulator",
-            "regulator model 1: receiver volume upstream of the regulator",
-            1e-4,
-            1.0,
-            True,
-        ),
-        *(
-            Parameter(
-                f"g_p{k}",
-                0.0,
-                "-",
-                ENG + ": a calibrated sensor (paper section 4: 1 % accuracy)",
-                f"gain error of the p_{k} sensor: reading - p_amb = (1 + g) (p_{k} - p_amb)",
-                -0.03,
-                0.03,
-                True,
-            )
-            for k in ("a", "b", "t", "s")
-        ),
-    ]
-    out = {q.name: q for q in p}
-    assert tuple(out) == PARAM_NAMES, "params.py and layout.PARAM_NAMES disagree"
-    return out
+        out = dict(sets[base])
+        for n, e in entries.items():
+            _check_keys(path, n, e, required=False)
+            out[n] = replace(out[n], **{k: _field(path, n, k, v) for k, v in e.items()})
+        return {n: out[n] for n in PARAM_NAMES}
+    raise ParameterError(
+        f"{path.name}: schema {schema!r}, expected {SCHEMA!r} or {OVERLAY_SCHEMA!r}"
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _read_named_sets() -> dict[str, dict[str, Parameter]]:
+    docs = {f.stem: (f, _read_yaml(f)) for f in sorted(SETS_DIR.glob("*.yaml"))}
+    if DEFAULT_SET not in docs:
+        raise ParameterError(f"{SETS_DIR}: the default set {DEFAULT_SET}.yaml is missing")
+    sets: dict[str, dict[str, Parameter]] = {}
+
+    def resolve(name: str, chain: tuple[str, ...]) -> None:
+        if name in sets or name not in docs:
+            return  # read, or an unknown base (read_set_file names it)
+        if name in chain:
+            raise ParameterError(f"{SETS_DIR}: the overlays {', '.join(chain)} form a cycle")
+        path, doc = docs[name]
+        resolve(str(doc.get("base")), (*chain, name))  # a base before its overlays
+        sets[name] = _parse_set(path, doc, sets)
+
+    for name in (DEFAULT_SET, *docs):
+        resolve(name, ())
+    return {n: sets[n] for n in (DEFAULT_SET, *(n for n in docs if n != DEFAULT_SET))}
 
 
 def _named_sets() -> dict[str, dict[str, Parameter]]:
-    base = _table1_parameters()
-    iso = dict(base)
-    iso["flow_model"] = replace(
-        base["flow_model"], value=1.0, provenance="yu2021-table1-iso6358: ISO 6358"
-    )
-    for path in PATH_NAMES:
-        iso[f"A_{path}"] = replace(iso[f"A_{path}"], vary=False)
-        iso[f"C_{path}"] = replace(iso[f"C_{path}"], vary=True)
-        iso[f"b_{path}"] = replace(iso[f"b_{path}"], vary=path in ("sa", "sb", "ae"))
-    isot = dict(base)
-    isot["isothermal"] = replace(
-        base["isothermal"], value=1.0, provenance="Yu 2021 assumption 5 (isothermal process)"
-    )
-    return {DEFAULT_SET: base, "yu2021-table1-iso6358": iso, "yu2021-table1-isothermal": isot}
+    """``{set name: {parameter name: Parameter}}`` of every file in :data:`SETS_DIR`."""
+    return {n: dict(p) for n, p in _read_named_sets().items()}
 
 
+#: names of the named sets, the default first
 NAMED_SETS = tuple(_named_sets())
 
 
@@ -550,19 +287,26 @@ class ParameterSet:
         """A named set; ``ParameterError`` lists the valid names for an unknown one."""
         sets = _named_sets()
         if name not in sets:
-            raise ParameterError(f"unknown parameter set {name!r}; valid names: {', '.join(sets)}")
-        return cls(name, dict(sets[name]))
+            raise ParameterError(
+                f"unknown parameter set {name!r}{_nearest(name, sets)}; "
+                f"valid names: {', '.join(sets)}"
+            )
+        return cls(name, sets[name])
 
     @classmethod
     def from_file_or_name(cls, spec: str | Path) -> ParameterSet:
-        """A named set if ``spec`` is one of :data:`NAMED_SETS`, else :meth:`load` it."""
+        """A named set (:data:`NAMED_SETS`) or a parameter file (JSON/YAML, :meth:`load`).
+
+        ``spec`` with a ``.json``/``.yaml``/``.yml`` suffix, or naming an existing
+        file, is loaded; anything else must be a set's name (``ParameterError``
+        names the nearest valid one).
+        """
         if str(spec) in NAMED_SETS:
             return cls.named(str(spec))
-        if not Path(spec).exists():
-            raise ParameterError(
-                f"{spec}: no such parameter file, and not a named set ({', '.join(NAMED_SETS)})"
-            )
-        return cls.load(spec)
+        path = Path(spec)
+        if path.suffix.lower() in (".json", ".yaml", ".yml") or path.exists():
+            return cls.load(path)
+        return cls.named(str(spec))
 
     @classmethod
     def load(cls, path: str | Path) -> ParameterSet:

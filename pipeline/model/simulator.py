@@ -165,6 +165,77 @@ class Simulator:
         self.record_states = bool(record_states)
         self.signal_names = SIGNAL_NAMES
 
+    @classmethod
+    def for_run(
+        cls,
+        meta,
+        table,
+        mode: str,
+        *,
+        solver: Mapping[str, float] | None = None,
+        controller: ControllerSettings | Mapping[str, float] | None = None,
+        params: ParameterSet | None = None,
+        names: Iterable[str] | None = None,
+        t=None,
+    ) -> Simulator:
+        """The simulator of one recorded run in ``mode``, built once.
+
+        Parameters
+        ----------
+        meta : RunMeta
+            The run's metadata (its operating point, :meth:`OperatingPoint.from_meta`).
+        table : pandas.DataFrame or None
+            REPLAY: the run table, or its columns ``t, val1, val2, val3`` (the logged
+            valve events are replayed); with a ``p_s`` column [Pa abs] the logged
+            supply pressure is the supply line's boundary (``supply=``), so ``t``
+            must then be the table's own time base. PREDICT: not used (may be None).
+        mode : {"replay", "predict"}
+            Replay the logged valves, or let the bench controller run.
+        solver : mapping, optional
+            Solver tolerances ``rtol``, ``atol`` (default :data:`RTOL`, :data:`ATOL`).
+        controller : ControllerSettings or mapping, optional
+            PREDICT: controller thresholds, or overrides of the bench's by name
+            (an empty mapping = the bench's). REPLAY ignores it.
+        params : ParameterSet, optional
+            Base set (default ``yu2021-table1``): the values of everything not in
+            ``names``.
+        names : iterable of str, optional
+            Parameters a vector given to :meth:`run` holds, in order (default: all).
+        t : array_like, optional
+            Output times [s]. Default: REPLAY the table's ``t`` column, PREDICT
+            1 kHz up to where the controlled run ends.
+
+        Returns
+        -------
+        Simulator
+
+        Raises
+        ------
+        ModelError
+            Unknown ``mode``, a table without the valve columns, bad times.
+        ParameterError
+            An unknown controller setting or parameter name.
+        """
+        kwargs = dict(solver or {})
+        if mode == "replay":
+            if table is None:
+                raise ModelError("replay mode needs the run table's valve columns")
+            kwargs["valves"] = ValveSchedule.from_table(table)
+            if "p_s" in table.columns:
+                kwargs["supply"] = table["p_s"].to_numpy(dtype=float)
+            if t is None:
+                t = table["t"].to_numpy(dtype=float)
+        elif mode == "predict":
+            if isinstance(controller, ControllerSettings):
+                kwargs["controller"] = controller
+            elif controller:
+                kwargs["controller"] = controller_settings(controller)
+        else:
+            raise ModelError(f"mode {mode!r}: expected 'replay' or 'predict'")
+        if t is not None:
+            t = np.asarray(t, dtype=float)
+        return cls(OperatingPoint.from_meta(meta), params, t=t, names=names, **kwargs)
+
     def parameter_vector(self, values=None) -> np.ndarray:
         """The kernel's full parameter vector with ``values`` applied (vector or dict)."""
         p = self._base.copy()
@@ -207,20 +278,61 @@ class Simulator:
             self.t[:n_used], out, states if self.record_states else None, int(status), stats
         )
 
-    def run(self, values=None) -> np.ndarray:
-        """Run once; returns the (n_t, 11) signal array (``signal_names`` order) [SI].
+    def run(self, values=None, signals: Iterable[str] | None = None) -> np.ndarray:
+        """Run once; returns the (n_t, n_signals) signal array [SI].
 
         ``values`` is a vector in ``param_names`` order or a ``{name: value}``
-        dict; unlisted parameters keep the base set's values. On a solver
-        failure the rows from the failure on are NaN (REPLAY keeps the shape).
+        dict; unlisted parameters keep the base set's values. ``signals``
+        names the columns, in order (default: all 11, ``signal_names``). On a
+        solver failure the rows from the failure on are NaN (REPLAY keeps the
+        shape).
         """
         res = self.run_result(values)
+        out = res.signals
         if not self.stop_at_end and res.signals.shape[0] < self.t.size:
-            full = np.full((self.t.size, len(SIGNAL_NAMES)), np.nan)
-            full[: res.signals.shape[0]] = res.signals
-            full[res.signals.shape[0] - 1 :] = np.nan
-            return full
-        return res.signals
+            out = np.full((self.t.size, len(SIGNAL_NAMES)), np.nan)
+            out[: res.signals.shape[0]] = res.signals
+            out[res.signals.shape[0] - 1 :] = np.nan
+        if signals is None:
+            return out
+        return out[:, signal_columns(signals)]
+
+    def frame(self, values=None):
+        """Run once and return the run table (docs/contracts.md) as a DataFrame.
+
+        Raises
+        ------
+        ModelError
+            The solver stalled, or a predicted run did not end within
+            ``controller.max_duration_s``.
+        """
+        res = self.run_result(values)
+        if res.status != STATUS_OK:
+            raise ModelError(
+                f"simulation of {self.op} with {self.params.name!r} failed at "
+                f"t = {res.t[-1]:.3f} s: {STATUS_TEXT[res.status]}"
+            )
+        return res.frame()
+
+
+def signal_columns(signals: Iterable[str]) -> list[int]:
+    """Column indices of ``signals`` in a simulator's output (``SIGNAL_NAMES`` order)."""
+    cols = list(SIGNAL_NAMES)
+    try:
+        return [cols.index(s) for s in signals]
+    except ValueError:
+        bad = [s for s in signals if s not in cols]
+        raise ModelError(f"unknown signals {bad}; valid: {', '.join(cols)}") from None
+
+
+def controller_settings(overrides: Mapping[str, float]) -> ControllerSettings:
+    """The bench's controller settings with ``overrides`` by name; ``ParameterError``
+    names an unknown one."""
+    valid = ControllerSettings.__dataclass_fields__
+    unknown = [k for k in overrides if k not in valid]
+    if unknown:
+        raise ParameterError(f"unknown controller settings {unknown}; valid: {', '.join(valid)}")
+    return ControllerSettings(**overrides)
 
 
 def supply_boundary(supply, t) -> np.ndarray:
@@ -311,10 +423,4 @@ def simulate(
         atol=atol,
         supply=supply,
     )
-    res = sim.run_result()
-    if res.status != STATUS_OK:
-        raise ModelError(
-            f"simulation of {op} with {sim.params.name!r} failed at t = {res.t[-1]:.3f} s: "
-            f"{STATUS_TEXT[res.status]}"
-        )
-    return res.frame()
+    return sim.frame()

@@ -110,13 +110,13 @@ def run(args: argparse.Namespace) -> int:
     summ = summary(frame)
     write_text(out.with_suffix(".summary.json"), json.dumps(summ, indent=2) + "\n")
     if args.plots:
-        from pipeline.calibrate.adapter import load_parameter_set
+        from pipeline.model import ParameterSet
         from pipeline.validate.figures import save_overlays
 
         chosen = [r for r in runs if r.meta.run_id in holdout] or runs[:3]
         save_overlays(
             chosen,
-            load_parameter_set(str(args.params)),
+            ParameterSet.from_file_or_name(str(args.params)),
             args.plots,
             cfg.modes,
             cfg.solver,

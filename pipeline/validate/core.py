@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.calibrate import adapter
 from pipeline.cycles import find_cycles
 from pipeline.errors import EERError
 from pipeline.validate.metrics import run_metrics
@@ -70,14 +69,14 @@ def simulate_run(
     pressure as the supply line's boundary. Predict: the model's controller and
     supply line from the operating point alone.
     """
+    from pipeline.model import Simulator
+
     cols = ["t", "val1", "val2", "val3"] + (["p_s"] if supply == "measured" else [])
     valves = run.data[cols] if mode == "replay" else None
-    kwargs = dict(solver or {})
-    if mode == "replay":
-        kwargs["t"] = run.data["t"].to_numpy(dtype=float)
-    return adapter.simulate_table(
-        run.meta, params, valve_table=valves, mode=mode, controller=controller, **kwargs
+    sim = Simulator.for_run(
+        run.meta, valves, mode, solver=solver, controller=controller, params=params
     )
+    return sim.frame()
 
 
 def store_trace(sim: pd.DataFrame, path: Path) -> None:
@@ -111,7 +110,9 @@ def validate_run(task) -> list[dict]:
         "tank_volume_l": float(meta.tank_volume_l),
     }
     try:
-        params = adapter.load_parameter_set(params_spec)
+        from pipeline.model import ParameterSet
+
+        params = ParameterSet.from_file_or_name(params_spec)
         cyc_exp = find_cycles(run.data)
         eff_exp = run_efficiency(run.data, cyc_exp, meta)
     except EERError as exc:
