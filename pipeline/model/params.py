@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.atomic import write_text
+from pipeline.constants import KAPPA, R_AIR, T_ANR
 from pipeline.errors import ParameterError
 from pipeline.model.layout import PARAM_NAMES
 
@@ -91,10 +92,12 @@ SETS_DIR = Path(__file__).with_name("sets")
 OVERLAY_SCHEMA = "eer-params-overlay/1"
 #: the fields of a parameter in a named set's file (``stderr`` is optional)
 SET_FIELDS = ("value", "unit", "min", "max", "vary", "provenance", "description")
-#: nozzle choked-flow coefficient D of Eq. 3 for kappa 1.4, R 287 [s K^0.5 / m]
-_D_COEF = (2.0 / 2.4) ** (1.0 / 0.4) * math.sqrt(2.0 * 1.4 / (287.0 * 2.4))
+#: nozzle choked-flow coefficient D of Eq. 3 for Table 1's kappa and R [s K^0.5 / m]
+_D_COEF = (2.0 / (KAPPA + 1.0)) ** (1.0 / (KAPPA - 1.0)) * math.sqrt(
+    2.0 * KAPPA / (R_AIR * (KAPPA + 1.0))
+)
 #: ISO 6358 reference density and temperature (physics.RHO0, T0)
-_RHO0, _T0 = 1.185, 293.15
+_RHO0, _T0 = 1.185, T_ANR
 
 
 def area_to_conductance(area: float) -> float:

@@ -15,6 +15,7 @@ import math
 
 from numba import njit
 
+from pipeline.constants import T_ANR
 from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
 from pipeline.model.layout import (
     G_A_A,
@@ -107,7 +108,7 @@ from pipeline.model.layout import (
 
 #: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778).
 RHO0 = 1.185
-T0 = 293.15
+T0 = T_ANR
 
 #: aux vector written by :func:`rhs` (outputs of the sensors and flows)
 AUX_Q_SUPPLY = 0  # supply flow sensor: regulator -> supply line, lagged [kg/s]
