@@ -177,7 +177,7 @@ def test_compiled_functions_share_one_cache_folder_keyed_on_all_model_sources():
     import numba
     from numba.core.registry import CPUDispatcher
 
-    from pipeline.model import jit_cache, physics, solver
+    from pipeline.model import controller_kernel, jit_cache, physics, solver
 
     model_dir = Path(physics.__file__).parent
     digest = hashlib.sha256(numba.__version__.encode())
@@ -186,7 +186,7 @@ def test_compiled_functions_share_one_cache_folder_keyed_on_all_model_sources():
     assert jit_cache.source_hash() == digest.hexdigest()[:16]
     assert jit_cache.source_hash() in str(jit_cache.cache_dir())
     n = 0
-    for mod in (physics, solver):
+    for mod in (physics, solver, controller_kernel):
         for obj in vars(mod).values():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
                 path = Path(obj._cache._cache_path)  # numba's locator, read-only here

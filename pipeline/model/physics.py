@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+from pipeline.constants import T_ANR
 from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
 from pipeline.model.layout import (
     G_A_A,
@@ -105,7 +106,7 @@ from pipeline.model.layout import (
 
 #: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778).
 RHO0 = 1.185
-T0 = 293.15
+T0 = T_ANR
 
 #: aux vector written by :func:`rhs` (outputs of the sensors and flows)
 AUX_Q_SUPPLY = 0  # supply flow sensor: regulator -> supply line, lagged [kg/s]
