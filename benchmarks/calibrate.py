@@ -42,7 +42,8 @@ def _cpu() -> float:
 def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     """Wall time of one all-runs evaluation (after warm-up) and its residual norm."""
     from pipeline.calibrate import adapter
-    from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
+    from pipeline.calibrate.evaluators import Evaluator
+    from pipeline.calibrate.problem import Residuals, prepare_run
 
     base = adapter.load_parameter_set(cfg.start_set)
     vals = adapter.parameter_values(base)

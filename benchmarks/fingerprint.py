@@ -43,7 +43,8 @@ def chi_square(runs_dir: Path) -> tuple[float, int]:
     """Chi-square and residual count of every run at ``PARAMS`` [-]."""
     from pipeline.calibrate import adapter
     from pipeline.calibrate.config import load_fit_config
-    from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
+    from pipeline.calibrate.evaluators import Evaluator
+    from pipeline.calibrate.problem import Residuals, prepare_run
     from pipeline.calibrate.runs_io import load_runs
 
     cfg = load_fit_config(ROOT / "params.yaml", {"workers": 2})

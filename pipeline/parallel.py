@@ -1,9 +1,12 @@
 """Run per-run work in parallel: serially, on a local process pool, or on Dask.
 
 Every per-run task is a pure function of picklable arguments (file paths,
-numbers), so the same call runs on this machine or on a Dask cluster
-(``--scheduler tcp://host:8786`` or ``EER_SCHEDULER``) with identical results.
-Results come back in the order of the inputs.
+numbers), so the same call runs on this machine or on a Dask cluster with identical
+results. Results come back in the order of the inputs.
+
+The scheduler address is an argument of every call here. Only the command line reads
+the environment: each CLI's ``--scheduler`` option defaults to ``$EER_SCHEDULER``,
+resolved once by :func:`scheduler_address` at the CLI edge and passed down.
 """
 
 from __future__ import annotations
@@ -21,18 +24,29 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def scheduler_address(explicit: str | None = None) -> str | None:
-    """The Dask scheduler to use: ``explicit``, else ``$EER_SCHEDULER``, else None."""
-    return explicit or os.environ.get("EER_SCHEDULER") or None
+#: Environment variable that is the default of every CLI's ``--scheduler``.
+SCHEDULER_ENV = "EER_SCHEDULER"
 
 
-def use_scheduler(address: str | None) -> None:
-    """Make ``address`` the scheduler of this process's per-run work (sets ``EER_SCHEDULER``).
+def scheduler_address(option: str | None = None) -> str | None:
+    """The Dask scheduler a command uses: its ``--scheduler`` value, else ``$EER_SCHEDULER``.
 
-    Does nothing for None, so ``$EER_SCHEDULER`` from the environment still applies.
+    Called once per command, at the CLI edge; the library below takes the result as an
+    argument and never reads the environment.
+
+    Parameters
+    ----------
+    option : str or None
+        The ``--scheduler`` option's value: None when not given (then the environment
+        decides); an empty string means no scheduler, whatever the environment says.
+
+    Returns
+    -------
+    str or None
+        The address (e.g. ``tcp://host:8786``), or None to work locally.
     """
-    if address:
-        os.environ["EER_SCHEDULER"] = address
+    value = os.environ.get(SCHEDULER_ENV) if option is None else option
+    return value or None
 
 
 def map_runs(
@@ -55,8 +69,8 @@ def map_runs(
     workers : int, optional
         Local worker processes (default: the number of cores); 1 runs serially.
     scheduler : str, optional
-        Address of a Dask scheduler; when given (or ``EER_SCHEDULER`` is set)
-        the work goes to that cluster instead of local processes.
+        Address of a Dask scheduler (e.g. ``tcp://host:8786``); when given the work
+        goes to that cluster instead of local processes.
     description : str
         Label of the progress bar.
     quiet : bool
@@ -73,7 +87,7 @@ def map_runs(
     results: list[Any] = [None] * len(items)
     if not items:
         return results
-    address = scheduler_address(scheduler)
+    address = scheduler or None
     with progress_bar(description, len(items), quiet) as advance:
         if client is not None or address:
             from dask.distributed import Client

@@ -15,14 +15,9 @@ import numpy as np
 import pytest
 
 from pipeline.calibrate import adapter
+from pipeline.calibrate.evaluators import Evaluator, EvaluatorPool, RunSubset
 from pipeline.calibrate.objective import Objective
-from pipeline.calibrate.problem import (
-    Evaluator,
-    EvaluatorPool,
-    Residuals,
-    RunSubset,
-    prepare_run,
-)
+from pipeline.calibrate.problem import Residuals, prepare_run
 
 SIG = ("x", "p_a", "p_b", "p_t")
 NAMES = ["A_bo", "f_s", "g_pa"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import yaml
@@ -25,6 +26,7 @@ distributed = pytest.importorskip("distributed")
 RAW = Path(__file__).resolve().parents[1] / "raw_data"
 RUNS = ("ps5_pb0.5_vt3", "ps6_pb1.0_vt4", "ps7_pb1.5_vt2")
 STEPS = ["ingest", "validate", "summary"]
+SIG = ("x", "p_a", "p_b", "p_t")
 
 
 @pytest.fixture(scope="module")
@@ -105,8 +107,8 @@ def test_fit_residual_simulations_on_the_cluster_equal_the_local_ones(both):
     """The Dask drop-in for the fit's evaluator gives the local evaluator's arrays."""
     import numpy as np
 
-    from pipeline.calibrate.problem import Evaluator, prepare_run
-    from pipeline.dask_evaluator import DaskEvaluator
+    from pipeline.calibrate.evaluators import DaskEvaluator, Evaluator
+    from pipeline.calibrate.problem import prepare_run
     from pipeline.ingest import load_table
 
     local, *_, cluster = both
@@ -135,13 +137,12 @@ def test_fit_residual_simulations_on_the_cluster_equal_the_local_ones(both):
 
 
 def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
-    """With EER_SCHEDULER set (as ``eer run --scheduler`` does) the fit itself runs on the
-    cluster and lands on exactly the local result."""
-    from types import SimpleNamespace
-
+    """Given a scheduler address (as ``eer fit --scheduler`` and ``eer run --scheduler``
+    pass it) the fit itself runs on the cluster and lands on exactly the local result;
+    without one it stays local even with ``EER_SCHEDULER`` set (only the CLI reads it)."""
     from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.evaluators import DaskEvaluator
     from pipeline.calibrate.fitting import fit_campaign
-    from pipeline.dask_evaluator import DaskEvaluator
     from pipeline.ingest import load_table
 
     local, *_, cluster = both
@@ -150,8 +151,6 @@ def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
         r = load_table(local.runs / f"{name}.parquet")
         runs.append(SimpleNamespace(meta=r.meta, data=r.data[r.data["t"] <= 2.0]))
     cfg = load_fit_config(overrides=one_parameter_fit(3))
-    monkeypatch.delenv("EER_SCHEDULER", raising=False)
-    expected = fit_campaign(runs, cfg)
     calls = []
     original = DaskEvaluator.simulate
 
@@ -161,7 +160,41 @@ def test_eer_fit_sends_its_simulations_to_the_scheduler(both, monkeypatch):
 
     monkeypatch.setattr(DaskEvaluator, "simulate", counted)
     monkeypatch.setenv("EER_SCHEDULER", cluster.scheduler_address)
-    got = fit_campaign(runs, cfg)
+    expected = fit_campaign(runs, cfg)
+    assert calls == [], "the library read EER_SCHEDULER: only the CLI may"
+    got = fit_campaign(runs, cfg, scheduler=cluster.scheduler_address)
     assert calls, "the fit did not go through the Dask evaluator"
     assert got.values.tolist() == expected.values.tolist()
     assert got.stats["chisqr"] == expected.stats["chisqr"]
+
+
+def test_dask_evaluator_reports_every_batch(both):
+    """``on_batch`` hears the number of simulations of every ``simulate`` batch."""
+    from pipeline.calibrate.evaluators import DaskEvaluator
+    from pipeline.calibrate.problem import prepare_run
+    from pipeline.ingest import load_table
+
+    local, *_, cluster = both
+    r = load_table(local.runs / f"{RUNS[0]}.parquet")
+    item = prepare_run(SimpleNamespace(meta=r.meta, data=r.data[r.data["t"] <= 1.0]), SIG, 20)
+    base = ParameterSet.named()
+    start = [base.values()["h_t"]]
+    heard = []
+    with DaskEvaluator([item, item], base, ["h_t"], {}, address=cluster.scheduler_address) as dev:
+        dev.on_batch = heard.append
+        dev.simulate([start, start, start])
+        dev.simulate([start], runs=[1])
+    assert heard == [6, 1]
+    assert dev.n_sim == 7
+
+
+def test_scheduler_address_is_read_at_the_cli_edge_only(monkeypatch):
+    """``--scheduler`` wins; without it ``$EER_SCHEDULER``; an empty value means local."""
+    from pipeline.parallel import scheduler_address
+
+    monkeypatch.setenv("EER_SCHEDULER", "tcp://env:8786")
+    assert scheduler_address(None) == "tcp://env:8786"
+    assert scheduler_address("tcp://opt:8786") == "tcp://opt:8786"
+    assert scheduler_address("") is None
+    monkeypatch.delenv("EER_SCHEDULER")
+    assert scheduler_address(None) is None

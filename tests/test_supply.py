@@ -181,8 +181,9 @@ def test_sensor_gain_columns_are_exact(reference_run):
     """The Jacobian column of a sensor gain (no simulation) equals its finite difference."""
     from types import SimpleNamespace
 
+    from pipeline.calibrate.evaluators import Evaluator
     from pipeline.calibrate.objective import Objective
-    from pipeline.calibrate.problem import Evaluator, Residuals, prepare_run
+    from pipeline.calibrate.problem import Residuals, prepare_run
 
     d = reference_run.data
     run = SimpleNamespace(meta=reference_run.meta, data=d[d["t"] <= 2.0])

@@ -44,9 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
-    from pipeline.parallel import use_scheduler
+    from pipeline.parallel import scheduler_address
 
-    use_scheduler(getattr(args, "scheduler", None))
+    scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.holdout import select_holdout
@@ -74,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
 
         cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
-    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log)
+    # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
+    on_cluster = {"scheduler": scheduler} if scheduler else {}
+    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log, **on_cluster)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 

@@ -29,7 +29,7 @@ from scipy.stats import qmc
 
 from pipeline.calibrate import adapter, boundary_noise, trust, uncertainty
 from pipeline.calibrate.config import FitConfig
-from pipeline.calibrate.evaluators import open_evaluators
+from pipeline.calibrate.evaluators import RunSubset, open_evaluators
 from pipeline.calibrate.objective import (
     Objective,
     check_jacobian,
@@ -39,7 +39,6 @@ from pipeline.calibrate.objective import (
 )
 from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
-    RunSubset,
     prepare_run,
     spread_subset,
 )

@@ -13,7 +13,8 @@ import lmfit
 import numpy as np
 
 from pipeline.calibrate.config import FitConfig
-from pipeline.calibrate.problem import Evaluator, Residuals
+from pipeline.calibrate.evaluators import Evaluator
+from pipeline.calibrate.problem import Residuals
 from pipeline.errors import ModelError
 
 #: sensor-gain parameters and the run-table signal each one scales (pipeline.model)

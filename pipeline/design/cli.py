@@ -138,6 +138,7 @@ def prepare(args: argparse.Namespace) -> dict:
         design_space,
     )
     from pipeline.errors import ParameterError
+    from pipeline.parallel import scheduler_address
     from pipeline.validate.config import load_validate_config
 
     if args.search not in SEARCHES:
@@ -182,6 +183,7 @@ def prepare(args: argparse.Namespace) -> dict:
         "solver": cfg.solver,
         "controller": cfg.controller,
         "workers": args.workers if args.workers is not None else cfg.workers,
+        "scheduler": scheduler_address(getattr(args, "scheduler", None)),
     }
 
 
@@ -196,7 +198,12 @@ def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> 
         for p in points.to_dict("records")
     ]
     return map_runs(
-        evaluate_point, tasks, workers=plan["workers"], description=description, quiet=quiet
+        evaluate_point,
+        tasks,
+        workers=plan["workers"],
+        scheduler=plan.get("scheduler"),
+        description=description,
+        quiet=quiet,
     )
 
 
@@ -204,9 +211,6 @@ def run(args: argparse.Namespace) -> int:
     """Run the design and write its files (see the module docstring)."""
     from pipeline.design.draws import draw_sets
     from pipeline.errors import EERError
-    from pipeline.parallel import use_scheduler
-
-    use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
     if args.reuse:
         return run_reuse(args, quiet)

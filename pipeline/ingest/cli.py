@@ -38,12 +38,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from pipeline.parallel import scheduler_address
+
     _runs, results = ingest(
         args.paths,
         args.out,
         salvage=args.salvage,
         workers=args.workers,
-        scheduler=args.scheduler,
+        scheduler=scheduler_address(args.scheduler),
         quiet=args.quiet,
         profile=args.profile,
     )

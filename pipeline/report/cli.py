@@ -76,6 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the report; return 0 (missing inputs are notes in the report, not errors)."""
+    from pipeline.parallel import scheduler_address
     from pipeline.report import build_report
 
     start = time.perf_counter()
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         metrics_path=args.metrics,
         sim_dir=args.sim,
         workers=args.workers,
-        scheduler=args.scheduler,
+        scheduler=scheduler_address(args.scheduler),
         quiet=args.quiet,
         design_dir=args.design,
     )

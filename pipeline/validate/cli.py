@@ -52,9 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
-    from pipeline.parallel import use_scheduler
+    from pipeline.parallel import scheduler_address
 
-    use_scheduler(getattr(args, "scheduler", None))
+    scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.calibrate.holdout import select_holdout
@@ -103,7 +103,12 @@ def run(args: argparse.Namespace) -> int:
         for r in runs
     ]
     results = map_runs(
-        validate_run, tasks, workers=cfg.workers, description="validating", quiet=quiet
+        validate_run,
+        tasks,
+        workers=cfg.workers,
+        scheduler=scheduler,
+        description="validating",
+        quiet=quiet,
     )
     frame = metrics_frame([row for rows in results for row in rows])
     write_csv(out, frame, float_format="%.6g")

@@ -1,27 +1,33 @@
-"""The fit's residual simulations on a Dask cluster: a drop-in for the calibration's
-``Evaluator`` (``pipeline.calibrate.problem``).
+"""The fit's residual simulations on a Dask cluster: a drop-in for the local
+:class:`~pipeline.calibrate.evaluators.local.Evaluator`.
 
-Same interface (``simulate(vectors, runs) -> out[k][j]``, ``n_sim``, ``close``,
-context manager) and the same per-run function: each task runs
-``problem._simulate_one`` on a worker, which builds the run's simulator once per
-worker process and reuses it for every later parameter vector, exactly as the local
-process pool does; so results are identical to the local evaluator's. The prepared
-runs are scattered to the cluster once; every evaluation then sends only the
-parameter vector.
+Same interface (``simulate(vectors, runs) -> out[k][j]``, ``n_sim``, ``on_batch``,
+``close``, context manager) and the same per-run function: each task runs
+:meth:`WorkerState.simulate <pipeline.calibrate.evaluators.worker.WorkerState.simulate>`
+on a worker, which builds the run's simulator once per worker process and reuses it
+for every later parameter vector, exactly as the local process pool does; so results
+are identical to the local evaluator's. The prepared runs are scattered to the cluster
+once; every evaluation then sends only the parameter vector.
 
-Not wired into ``eer fit`` yet: the calibration chooses its evaluator (see
-docs/scaling.md). Workers must run one thread each (``dask worker --nthreads 1``);
-a lock keeps a multi-threaded worker correct, but serial.
+``make_evaluator`` / ``open_evaluators`` (``pipeline.calibrate.evaluators``) choose
+this evaluator when the fit is given a scheduler address (docs/scaling.md). Workers
+must run one thread each (``dask worker --nthreads 1``); a lock keeps a
+multi-threaded worker correct, but serial.
 """
 
 from __future__ import annotations
 
 import threading
 import uuid
+from collections.abc import Callable
 
 import numpy as np
 
+from pipeline.calibrate.evaluators.worker import RUNS, WorkerState
+
 _LOCK = threading.Lock()
+#: This Dask worker process's state (the evaluator it serves now, by token).
+_STATE: WorkerState | None = None
 
 
 def _simulate_remote(token: str, run_index: int, item, base, names, solver, vector):
@@ -29,15 +35,12 @@ def _simulate_remote(token: str, run_index: int, item, base, names, solver, vect
 
     ``token`` names the evaluator: a new one resets the worker's cached simulators.
     """
-    from pipeline.calibrate import problem
-
+    global _STATE
     with _LOCK:
-        state = problem._W
-        if state.get("token") != token:
-            problem._init_worker({problem.RUNS: {}}, base, names, solver)
-            state["token"] = token
-        state["sets"][problem.RUNS].setdefault(run_index, item)
-        return problem._simulate_one(run_index, np.asarray(vector, dtype=float))
+        if _STATE is None or _STATE.token != token:
+            _STATE = WorkerState({RUNS: {}}, base, list(names), dict(solver), token=token)
+        _STATE.sets[RUNS].setdefault(run_index, item)
+        return _STATE.simulate(run_index, np.asarray(vector, dtype=float))
 
 
 class DaskEvaluator:
@@ -46,15 +49,22 @@ class DaskEvaluator:
     Parameters
     ----------
     items, base_params, names, solver
-        As for ``pipeline.calibrate.problem.Evaluator``: the runs (``prepare_run``), the
-        parameter set the free values are written into, the free parameters' names
-        (order of the vectors) and the solver tolerances.
+        As for the local ``Evaluator``: the runs (``prepare_run``), the parameter set
+        the free values are written into, the free parameters' names (order of the
+        vectors) and the solver tolerances.
     workers : int
         Ignored (the cluster decides); kept for the local evaluator's signature.
     client : dask.distributed.Client, optional
         Client to use; else one is opened to ``address``.
     address : str, optional
-        Scheduler address (default ``EER_SCHEDULER``).
+        Scheduler address, e.g. ``tcp://host:8786`` (needed without ``client``).
+
+    Attributes
+    ----------
+    n_sim : int
+        Simulations run so far.
+    on_batch : callable or None
+        Called with the number of simulations after every :meth:`simulate` batch.
     """
 
     def __init__(
@@ -70,14 +80,12 @@ class DaskEvaluator:
     ):
         from dask.distributed import Client
 
-        from pipeline.parallel import scheduler_address
-
         self.items = list(items)
         self.names = list(names)
         self.n_sim = 0
+        self.on_batch: Callable[[int], None] | None = None
         self._own = client is None
         if client is None:
-            address = scheduler_address(address)
             if not address:
                 raise ValueError("DaskEvaluator needs a client or a scheduler address")
             client = Client(address)
@@ -129,4 +137,6 @@ class DaskEvaluator:
         out: list[list] = [[None] * len(runs) for _ in vectors]
         for (k, j), res in zip(keys, self.client.gather(futures), strict=True):
             out[k][j] = res
+        if self.on_batch is not None:
+            self.on_batch(len(futures))
         return out
