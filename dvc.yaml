@@ -1,11 +1,14 @@
-# The pipeline of `eer run` as DVC stages: each `cmd` is the same `eer <step>` command
-# line that `eer run` calls (pipeline/run_steps.py: step_argv; tests/test_dvc.py checks
-# that they agree). `eer` must be on PATH: `make run` / `.venv/bin/activate`.
+# Generated from the step table (pipeline/workflow/steps.py) by
+# `python -m pipeline.workflow.dvc > dvc.yaml`; tests/test_dvc.py checks that this file
+# is that rendering. Each `cmd` is the same `eer <step>` command line that `eer run`
+# calls. `eer` must be on PATH: `make run` / `.venv/bin/activate`.
 # Every stage depends on the whole `pipeline/` package; the parameters of a stage are
 # its section of params.yaml. A fresh clone needs no remote: `dvc repro` runs it all.
 # Logs of another bench (TDMS, LVM, CSV) are read through a bench profile
 # (docs/ingest.md): raw_data/bench.yaml, when present, is the profile of raw_data's logs,
 # and as part of the raw_data dependency a changed profile re-runs ingest.
+# The summary stage's data/metrics.json: headline efficiency, mean NRMSE per signal and
+# mode, fit statistics, every failed run with its step and reason (docs/scaling.md).
 stages:
   ingest:
     cmd: eer ingest raw_data --out data/runs
@@ -58,8 +61,6 @@ stages:
       - reports/index.html
       - reports/report.pdf
   summary:
-    # data/metrics.json: headline efficiency, mean NRMSE per signal and mode, fit
-    # statistics, every failed run with its step and reason (docs/scaling.md).
     cmd: eer run --steps summary --out .
     deps:
       - pipeline

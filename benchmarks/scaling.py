@@ -3,7 +3,7 @@
 The 72- and 144-run campaigns are the sample campaign written again under new run ids
 (``<run_id>_c<k>``, through ``pipeline.ingest.mcap_writer.write_run_mcap``), so every
 copy is a full, distinct bench log. For each size the per-run steps of ``eer run``
-are timed through its own code path (``pipeline.run.run_pipeline``, one step at a
+are timed through its own code path (``pipeline.workflow.run.run_pipeline``, one step at a
 time, ``force=True``): ingest, energy and validate (replay + predict, the paper's
 Table 1 parameter set: one replay simulation per run is also what one evaluation of
 the fit's residuals costs). The fit's cost is nfev x that evaluation; its nfev does
@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 from pipeline import read_run  # noqa: E402
 from pipeline.ingest.mcap_writer import write_run_mcap  # noqa: E402
 from pipeline.model import ParameterSet  # noqa: E402
-from pipeline.run import run_pipeline  # noqa: E402
-from pipeline.run_steps import Layout  # noqa: E402
+from pipeline.paths import Layout  # noqa: E402
+from pipeline.workflow.run import run_pipeline  # noqa: E402
 
 STEPS = ("ingest", "energy", "validate")
 

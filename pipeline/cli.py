@@ -3,32 +3,76 @@
 Each step lives in its own module with two functions, ``add_arguments(parser)``
 and ``run(args) -> int`` (the exit status), so steps are added without touching
 the others.
+
+Library messages go through ``logging`` (loggers under ``pipeline``); :func:`main`
+installs the one handler that shows them on stderr, as plain lines, INFO and up
+(``--quiet``: WARNING and up). API users route or silence them with the ``logging``
+module; the progress bars are the CLIs' own (``pipeline.progress``).
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from importlib import import_module
 
 from pipeline import __version__
 from pipeline.errors import EERError
+from pipeline.workflow.steps import by_name
 
-#: sub-command -> (module, one-line help)
+
+def _step(name: str) -> tuple[str, str]:
+    """(module, help) of a pipeline step's sub-command, from the step table."""
+    spec = by_name(name)
+    return spec.module, spec.help
+
+
+#: sub-command -> (module, one-line help); the pipeline steps' from their table
+#: (``pipeline.workflow.steps``; ``eer run`` is the command of the ``summary`` step)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "ingest": ("pipeline.ingest.cli", "read bench logs (MCAP, CSV) into run tables and runs.csv"),
+    "ingest": _step("ingest"),
     "profile": (
         "pipeline.ingest.profile_cli",
         "list a TDMS/LVM/CSV log's channels and write a bench profile skeleton",
     ),
-    "energy": ("pipeline.energy.cli", "recovered energy and efficiency per cycle and run"),
+    "energy": _step("energy"),
     "simulate": ("pipeline.model.cli", "simulate the EER rig for an operating point"),
-    "fit": ("pipeline.calibrate.cli", "calibrate the model on a campaign (lmfit)"),
-    "validate": ("pipeline.validate.cli", "validation metrics of a parameter set"),
+    "fit": _step("fit"),
+    "validate": _step("validate"),
     "design": ("pipeline.design.cli", "settings to run: Pareto front and recommendation from the model"),
-    "report": ("pipeline.report.cli", "HTML and PDF validation report"),
-    "run": ("pipeline.run", "the whole pipeline: ingest, energy, fit, validate, report"),
+    "report": _step("report"),
+    "run": _step("summary"),
 }
+
+
+class _StderrHandler(logging.Handler):
+    """Writes each record's message as one line to the *current* ``sys.stderr``
+    (looked up per record, so a redirected or captured stderr gets the lines)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            print(self.format(record), file=sys.stderr)
+        except Exception:
+            self.handleError(record)
+
+
+def setup_logging(quiet: bool = False) -> logging.Logger:
+    """Show the ``pipeline`` loggers' messages on stderr: INFO and up, WARNING with ``quiet``.
+
+    Installs one handler (calling this again only sets the level), so the lines users
+    see are the messages themselves, as the commands printed them before.
+    """
+    logger = logging.getLogger("pipeline")
+    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
+    if handler is None:
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+    level = logging.WARNING if quiet else logging.INFO
+    handler.setLevel(level)
+    logger.setLevel(level)
+    return logger
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    setup_logging(bool(getattr(args, "quiet", False)))
     try:
         return int(args._module.run(args) or 0)
     except EERError as exc:

@@ -17,9 +17,9 @@ import pytest
 import yaml
 from conftest import one_parameter_fit
 
-from pipeline import run_steps as rs
 from pipeline.model import ParameterSet
-from pipeline.run import run_pipeline
+from pipeline.workflow import steps as rs
+from pipeline.workflow.run import run_pipeline
 
 distributed = pytest.importorskip("distributed")
 

@@ -19,7 +19,7 @@ import pytest
 import yaml
 from conftest import FAST_FIT
 
-from pipeline import run_steps as rs
+from pipeline.workflow import steps as rs
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -45,6 +45,29 @@ def test_dvc_yaml_runs_the_same_command_lines_as_eer_run():
             [rs.PARAM_SECTIONS[step]] if step in rs.PARAM_SECTIONS else []
         )
     assert stages["summary"]["metrics"] == [{"data/metrics.json": {"cache": False}}]
+
+
+def test_dvc_yaml_is_the_rendering_of_the_step_table():
+    """The committed dvc.yaml is what ``python -m pipeline.workflow.dvc`` writes, so a
+    step's command line, inputs, outputs or parameters change in the table only."""
+    from pipeline.workflow.dvc import render
+
+    committed = (ROOT / "dvc.yaml").read_text("utf-8")
+    assert committed == render(), "dvc.yaml is stale: python -m pipeline.workflow.dvc > dvc.yaml"
+
+
+def test_rendering_follows_the_table():
+    """A rendering of another layout names that layout's paths (the renderer reads the
+    table, it does not restate it)."""
+    from pipeline.workflow.dvc import render
+
+    lay = rs.Layout(raw=Path("logs"), root=Path("out"), config=None)
+    stages = yaml.safe_load(render(lay))["stages"]
+    assert stages["ingest"]["cmd"] == "eer ingest logs --out out/data/runs"
+    assert "--config" not in stages["fit"]["cmd"]
+    assert stages["summary"]["metrics"] == [{"out/data/metrics.json": {"cache": False}}]
+    assert stages["summary"]["outs"] == ["out/data/runs.csv"]
+    assert "params" not in stages["report"] and stages["validate"]["params"] == ["validate"]
 
 
 def test_dvc_analytics_off_in_repo_config():

@@ -249,7 +249,7 @@ def test_profile_for_another_format(tmp_path, run, good_doc):
 
 
 def test_eer_run_passes_the_profile_and_reingests_when_it_changes(tmp_path, good_doc):
-    from pipeline import run_steps as rs
+    from pipeline.workflow import steps as rs
 
     prof = write_profile(tmp_path / "bench.yaml", good_doc)
     lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None, profile=prof)

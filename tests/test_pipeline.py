@@ -27,8 +27,8 @@ import pytest
 import yaml
 from conftest import FAST_FIT
 
-from pipeline import run_steps as rs
-from pipeline.run_summary import STATUS_COLUMNS
+from pipeline.workflow import steps as rs
+from pipeline.workflow.summary import STATUS_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
@@ -351,7 +351,7 @@ def test_step_argv_refuses_unknown_step():
 def test_summary_lists_failures_of_every_step(tmp_path):
     """Failures recorded by the ingest, energy, fit and validation outputs all reach
     metrics.json and the status table, once each, with their reasons."""
-    from pipeline.run_summary import collect, write_outputs
+    from pipeline.workflow.summary import collect, write_outputs
 
     lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None)
     lay.runs.mkdir(parents=True)
@@ -431,7 +431,7 @@ def test_summary_lists_failures_of_every_step(tmp_path):
 
 def test_failed_step_leaves_no_stale_output_for_the_next(tmp_path):
     """A fit that fails now must not leave an earlier params.json to the validation."""
-    from pipeline.run import run_pipeline
+    from pipeline.workflow.run import run_pipeline
 
     lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None)
     lay.runs.mkdir(parents=True)

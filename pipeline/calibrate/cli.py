@@ -6,9 +6,11 @@ import argparse
 import sys
 import time
 
-DEFAULT_OUT = "data/fit/params.json"
-DEFAULT_RUNS = "data/runs"
-DEFAULT_CONFIG = "params.yaml"
+from pipeline.paths import DEFAULT
+
+DEFAULT_OUT = str(DEFAULT.params)
+DEFAULT_RUNS = str(DEFAULT.runs)
+DEFAULT_CONFIG = str(DEFAULT.config)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -16,8 +16,10 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_RUNS = "data/runs"
-DEFAULT_CONFIG = "params.yaml"
+from pipeline.paths import DEFAULT
+
+DEFAULT_RUNS = str(DEFAULT.runs)
+DEFAULT_CONFIG = str(DEFAULT.config)
 #: files of a design folder
 OUTPUTS = (
     "design.csv",

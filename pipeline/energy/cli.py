@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from pipeline.atomic import write_csv, write_text
+from pipeline.paths import DEFAULT
 
 #: CSV numbers: 10 significant digits (far below every uncertainty, no binary noise)
 FLOAT_FORMAT = "%.10g"
@@ -24,10 +25,16 @@ FLOAT_FORMAT = "%.10g"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer energy``."""
     parser.add_argument(
-        "--runs", default="data/runs", type=Path, help="ingest output folder (default data/runs)"
+        "--runs",
+        default=DEFAULT.runs,
+        type=Path,
+        help=f"ingest output folder (default {DEFAULT.runs})",
     )
     parser.add_argument(
-        "--out", default="data/energy", type=Path, help="output folder (default data/energy)"
+        "--out",
+        default=DEFAULT.energy,
+        type=Path,
+        help=f"output folder (default {DEFAULT.energy})",
     )
     parser.add_argument("--no-figures", action="store_true", help="write the tables only")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from pipeline.ingest.batch import ingest
+from pipeline.paths import DEFAULT
 
 
 def add_arguments(parser) -> None:
@@ -21,7 +22,9 @@ def add_arguments(parser) -> None:
         help="bench profile (YAML) mapping another bench's TDMS/LVM/CSV logs onto the "
         "run table (docs/ingest.md; `eer profile LOG` writes a first one)",
     )
-    parser.add_argument("--out", default="data/runs", help="output folder (default data/runs)")
+    parser.add_argument(
+        "--out", default=str(DEFAULT.runs), help=f"output folder (default {DEFAULT.runs})"
+    )
     parser.add_argument(
         "--salvage",
         action="store_true",

@@ -6,30 +6,32 @@ import argparse
 import sys
 import time
 
+from pipeline.paths import DEFAULT
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``eer report``."""
     parser.add_argument(
         "--runs",
-        default="data/runs",
+        default=str(DEFAULT.runs),
         metavar="DIR",
         help="run tables and runs.csv of `eer ingest` (default: %(default)s)",
     )
     parser.add_argument(
         "--energy",
-        default="data/energy",
+        default=str(DEFAULT.energy),
         metavar="DIR",
         help="output folder of `eer energy` (default: %(default)s)",
     )
     parser.add_argument(
         "--params",
-        default="data/fit/params.json",
+        default=str(DEFAULT.params),
         metavar="FILE",
         help="fitted parameters of `eer fit` (default: %(default)s)",
     )
     parser.add_argument(
         "--metrics",
-        default="data/validate/metrics.csv",
+        default=str(DEFAULT.metrics_csv),
         metavar="FILE",
         help="validation metrics of `eer validate` (default: %(default)s)",
     )
@@ -61,14 +63,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # eer design hook (issue 15): a section when DIR holds a design
     parser.add_argument(
         "--design",
-        default="data/design",
+        default=str(DEFAULT.design),
         metavar="DIR",
         help="output folder of `eer design`; a section when it holds design.csv "
         "(default: %(default)s)",
     )
     parser.add_argument(
         "--out",
-        default="reports",
+        default=str(DEFAULT.reports),
         metavar="DIR",
         help="folder for index.html and report.pdf (default: %(default)s)",
     )

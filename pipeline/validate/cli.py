@@ -7,10 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-DEFAULT_OUT = "data/validate/metrics.csv"
-DEFAULT_RUNS = "data/runs"
-DEFAULT_PARAMS = "data/fit/params.json"
-DEFAULT_CONFIG = "params.yaml"
+from pipeline.paths import DEFAULT
+
+DEFAULT_OUT = str(DEFAULT.metrics_csv)
+DEFAULT_RUNS = str(DEFAULT.runs)
+DEFAULT_PARAMS = str(DEFAULT.params)
+DEFAULT_CONFIG = str(DEFAULT.config)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -2,7 +2,7 @@
 
 Ingest, energy, fit, validate, report, then the summary (``data/metrics.json``,
 ``data/runs.csv``), in that order. Each step is the same ``eer <step>`` command line
-that ``dvc.yaml`` runs (``pipeline.run_steps.step_argv``), called in-process.
+that ``dvc.yaml`` runs (the step table, ``pipeline.workflow.steps``), called in-process.
 
 - Failure isolation: a run that fails in one step is listed with its reason and the
   others go on; a step that fails as a whole is recorded and the later steps run on
@@ -13,26 +13,31 @@ that ``dvc.yaml`` runs (``pipeline.run_steps.step_argv``), called in-process.
   skips the steps that are up to date and redoes an interrupted one (``--force``
   redoes all).
 - Scale-out: ``--scheduler tcp://host:8786`` (or ``EER_SCHEDULER``) sends the per-run
-  work of every step that maps over runs (ingest, validation, the report's per-run
-  sections) to a Dask cluster; see ``docs/scaling.md``.
+  work of every step that maps over runs (ingest, the fit's simulations, validation,
+  the report's per-run sections) to a Dask cluster; see ``docs/scaling.md``. The
+  address is read once, here, and passed to each step as its ``--scheduler``.
+- Messages: the step log (``eer run: [i/n] ...``) and the steps' failures go through
+  ``logging`` (logger ``pipeline.workflow.run``; the ``eer`` CLI shows them on stderr,
+  ``--quiet`` keeps only the failures); the closing summary is the command's output
+  (stdout).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import os
+import logging
 import signal
 import sys
 import time
 from pathlib import Path
 
-from pipeline import run_steps as rs
 from pipeline.errors import EERError
-from pipeline.run_summary import closing_summary, collect, write_outputs
+from pipeline.paths import DEFAULT
+from pipeline.workflow import steps as rs
+from pipeline.workflow.summary import closing_summary, collect, write_outputs
 
-#: Steps that accept ``--workers``.
-WORKER_STEPS = ("ingest", "fit", "validate", "report")
+log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,9 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "raw",
         nargs="?",
-        default="raw_data",
+        default=str(DEFAULT.raw),
         metavar="RAW_DIR",
-        help="folder of bench logs (default raw_data/)",
+        help=f"folder of bench logs (default {DEFAULT.raw}/)",
     )
     parser.add_argument(
         "--out",
@@ -123,35 +128,24 @@ def _reraise_if_signalled() -> None:
         raise KeyboardInterrupt
 
 
-@contextlib.contextmanager
-def _scheduler_env(address: str | None):
-    """Make every ``map_runs`` of the steps use ``address`` (via ``EER_SCHEDULER``)."""
-    if not address:
-        yield
-        return
-    old = os.environ.get("EER_SCHEDULER")
-    os.environ["EER_SCHEDULER"] = address
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop("EER_SCHEDULER", None)
-        else:
-            os.environ["EER_SCHEDULER"] = old
-
-
 def _call_step(argv: list[str]) -> int:
-    """Run ``eer <argv>`` in this process; EERError propagates (the caller records it)."""
+    """Run ``eer <argv>`` in this process; EERError propagates (the caller records it).
+
+    A step given no ``--scheduler`` works locally: the environment was read once, by
+    ``eer run`` itself, and its answer is already in ``argv``.
+    """
     from pipeline.cli import build_parser
 
     args = build_parser().parse_args(argv)
+    if getattr(args, "scheduler", "") is None:
+        args.scheduler = ""  # "" = no scheduler (pipeline.parallel.scheduler_address)
     return int(args._module.run(args) or 0)
 
 
 def _layout(args) -> rs.Layout:
     config = args.config
     if config is None:
-        config = "params.yaml" if Path("params.yaml").exists() else None
+        config = DEFAULT.config if DEFAULT.config.exists() else None
     profile = getattr(args, "profile", None)
     return rs.Layout(
         raw=Path(args.raw),
@@ -182,19 +176,34 @@ def run_pipeline(
 ) -> tuple[int, dict[str, str], object]:
     """Run ``steps`` (default all) on layout ``lay``.
 
+    Parameters
+    ----------
+    lay : Layout
+        Where the run reads and writes.
+    steps : list of str, optional
+        Names of the steps to run (default all, in order).
+    workers : int, optional
+        ``--workers`` of every step that takes it (default: each step's own).
+    scheduler : str, optional
+        Dask scheduler address (e.g. ``tcp://host:8786``) given to every step that maps
+        over runs as its ``--scheduler``; None: every step works locally (the
+        environment is not read here: ``eer run`` reads ``$EER_SCHEDULER``).
+    quiet : bool
+        No step log and ``--quiet`` to every step (failures are still logged).
+    force : bool
+        Redo every step, even those up to date.
+
     Returns
     -------
     status : int
         0 when every step and every run succeeded, 1 otherwise.
     done : dict
         ``{step: 'ran' | 'up to date' | 'failed' | 'skipped'}``.
-    outcome : pipeline.run_summary.Outcome
+    outcome : pipeline.workflow.summary.Outcome
         What the summary step gathered (None when it was not run).
     """
-    from pipeline.parallel import scheduler_address
-
     steps = list(steps or rs.STEPS)
-    address = scheduler_address(scheduler)
+    address = scheduler or None
     if address:  # workers resolve paths on their own machines: give them absolute ones
         lay = rs.Layout(
             raw=lay.raw.resolve(),
@@ -206,14 +215,14 @@ def run_pipeline(
         raise EERError(f"{lay.raw}: not a file or folder")
     for tmp in rs.remove_temporaries(lay):
         if not quiet:
-            print(f"eer run: removed {tmp} left by an interrupted run", file=sys.stderr)
+            log.info("eer run: removed %s left by an interrupted run", tmp)
     code = rs.code_hash()
     done: dict[str, str] = {}
     errors: dict[str, str] = {}
     status = 0
     outcome = None
     work = [s for s in steps if s != "summary"]
-    with _signals_as_exceptions(), _scheduler_env(address):
+    with _signals_as_exceptions():
         for i, step in enumerate(work, 1):
             missing = [p for p in rs.step_needs(step, lay) if not p.exists()]
             if missing:
@@ -225,17 +234,18 @@ def run_pipeline(
             if not force and rs.up_to_date(step, lay, fp):
                 done[step] = "up to date"
                 if not quiet:
-                    print(f"eer run: [{i}/{len(work)}] {step}: up to date", file=sys.stderr)
+                    log.info("eer run: [%d/%d] %s: up to date", i, len(work), step)
                 continue
-            argv = rs.step_argv(step, lay)
-            if step in WORKER_STEPS and workers is not None:
+            spec = rs.by_name(step)
+            argv = spec.argv(lay)
+            if spec.workers and workers is not None:
                 argv += ["--workers", str(workers)]
-            if step in ("ingest", "report") and address:
+            if spec.workers and address:
                 argv += ["--scheduler", address]
             if quiet:
                 argv.insert(1, "--quiet")
             if not quiet:
-                print(f"eer run: [{i}/{len(work)}] eer {' '.join(argv)}", file=sys.stderr)
+                log.info("eer run: [%d/%d] eer %s", i, len(work), " ".join(argv))
             rs.clear_stamp(step, lay)
             rs.remove_outputs(step, lay)
             t0 = time.perf_counter()
@@ -244,27 +254,24 @@ def run_pipeline(
             except EERError as exc:
                 _reraise_if_signalled()
                 rc, errors[step] = 1, str(exc)
-                print(f"eer {step}: {exc}", file=sys.stderr)
+                log.error("eer %s: %s", step, exc)
             except (KeyboardInterrupt, Terminated):
                 raise
             except Exception as exc:  # a bug in one step must not lose the others' outputs
                 _reraise_if_signalled()
                 kind = "failed" if isinstance(exc, OSError) else "crashed"  # OSError: I/O, network
                 rc, errors[step] = 1, f"{kind}: {type(exc).__name__}: {exc}"
-                print(f"eer {step}: {errors[step]}", file=sys.stderr)
+                log.error("eer %s: %s", step, errors[step])
             _reraise_if_signalled()  # a step that swallowed the interrupt is not finished
             status = max(status, 1 if rc else 0)
-            if step not in errors and all(p.exists() for p in rs.step_outputs(step, lay)):
+            if step not in errors and all(p.exists() for p in spec.outputs(lay)):
                 rs.write_stamp(step, lay, fp, rc)
                 done[step] = "ran"
             else:
                 done[step] = "failed"
                 errors.setdefault(step, f"exit status {rc}, outputs incomplete")
             if not quiet:
-                print(
-                    f"eer run: {step} {done[step]} in {time.perf_counter() - t0:.1f} s",
-                    file=sys.stderr,
-                )
+                log.info("eer run: %s %s in %.1f s", step, done[step], time.perf_counter() - t0)
         if "summary" in steps:
             outcome = collect(lay, errors)
             write_outputs(lay, outcome)
@@ -281,6 +288,8 @@ def run_pipeline(
 
 def run(args: argparse.Namespace) -> int:
     """Run ``eer run``; returns 1 when any run or step failed, 0 otherwise."""
+    from pipeline.parallel import scheduler_address
+
     lay = _layout(args)
     steps = _steps(args.steps)
     if "ingest" in steps and not lay.raw.exists():
@@ -290,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
             lay,
             steps,
             workers=args.workers,
-            scheduler=args.scheduler,
+            scheduler=scheduler_address(args.scheduler),  # $EER_SCHEDULER: read here only
             quiet=args.quiet,
             force=args.force,
         )

@@ -1,9 +1,12 @@
-"""The pipeline's steps as data: their command lines, inputs, parameters and outputs.
+"""The pipeline's steps as data: one table of their command lines, inputs, outputs,
+parameter sections and worker use.
 
-``eer run`` and ``dvc.yaml`` run the *same* command lines: ``step_argv`` gives the
-``eer <step> ...`` arguments of each step for an output layout, ``eer run`` calls
-them in-process through the CLI, and ``dvc.yaml``'s ``cmd`` entries are the same
-strings for the default layout (a test checks that they agree).
+:data:`TABLE` is the single source of these facts. ``eer run`` calls each step's
+command line in-process (:func:`step_argv`); ``dvc.yaml`` is rendered from the same
+table (``pipeline.workflow.dvc``; a test checks that the committed file equals the
+rendering); ``eer``'s sub-commands of the steps (``pipeline.cli.COMMANDS``) take their
+module and help from it; and every path comes from a ``pipeline.paths.Layout``, whose
+default is the stage CLIs' defaults.
 
 Each finished step leaves a stamp (``data/.eer-run/<step>.json``) with the hashes
 of its inputs, its ``params.yaml`` section, the package's code and its outputs, so
@@ -16,112 +19,152 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 from pipeline.atomic import write_text
+from pipeline.paths import Layout
 
-#: Steps of ``eer run`` in order; ``summary`` writes metrics.json and the run status table.
-STEPS = ("ingest", "energy", "fit", "validate", "report", "summary")
-#: Section of params.yaml each step reads (None: none).
-PARAM_SECTIONS = {"fit": "fit", "validate": "validate"}
+__all__ = [
+    "STEPS",
+    "TABLE",
+    "Layout",
+    "Step",
+    "by_name",
+    "step_argv",
+    "step_inputs",
+    "step_needs",
+    "step_outputs",
+]
+
 #: Schema tag of the stamps.
 STAMP_SCHEMA = "eer-run-stamp/1"
 
+Paths = Callable[[Layout], list[Path]]
+
+
+def _none(lay: Layout) -> list[Path]:
+    return []
+
 
 @dataclass(frozen=True)
-class Layout:
-    """Where a pipeline run reads and writes.
+class Step:
+    """One step of the pipeline.
 
     Parameters
     ----------
-    raw : Path
-        Folder (or file) of bench logs.
-    root : Path
-        Output root: ``root/data/...`` and ``root/reports/``.
-    config : Path or None
-        The ``params.yaml`` the fit and validation read (None: packaged defaults).
-    profile : Path or None
-        Bench profile through which ingest reads another bench's TDMS, LVM or
-        CSV logs (None: the bench's own MCAP files and CSV exports).
+    name : str
+        The step's name (``eer run --steps``, the DVC stage).
+    module : str
+        The module of its ``eer`` sub-command (``add_arguments``, ``run``).
+    help : str
+        The sub-command's one-line help.
+    argv : callable
+        Layout -> the ``eer`` arguments of the step (what ``dvc.yaml`` runs).
+    inputs : callable
+        Layout -> files and folders the step reads (its DVC ``deps`` besides
+        ``pipeline/``; their hashes decide whether it must run again).
+    outputs : callable
+        Layout -> files and folders it writes (its DVC ``outs`` and ``metrics``).
+    needs : callable
+        Layout -> inputs without which it cannot run at all (an earlier step failed).
+    params : str or None
+        Its section of ``params.yaml`` (DVC ``params``); None: none.
+    workers : bool
+        It accepts ``--workers N`` and ``--scheduler ADDR`` (it maps over runs).
+    metrics : callable
+        Layout -> the outputs that DVC keeps as uncached metrics (among ``outputs``).
     """
 
-    raw: Path = Path("raw_data")
-    root: Path = Path(".")
-    config: Path | None = Path("params.yaml")
-    profile: Path | None = None
-
-    @property
-    def data(self) -> Path:
-        return self.root / "data"
-
-    @property
-    def runs(self) -> Path:
-        return self.data / "runs"
-
-    @property
-    def runs_csv(self) -> Path:
-        return self.runs / "runs.csv"
-
-    @property
-    def energy(self) -> Path:
-        return self.data / "energy"
-
-    @property
-    def params(self) -> Path:
-        return self.data / "fit" / "params.json"
-
-    @property
-    def validate(self) -> Path:
-        return self.data / "validate"
-
-    @property
-    def metrics_csv(self) -> Path:
-        return self.validate / "metrics.csv"
-
-    @property
-    def reports(self) -> Path:
-        return self.root / "reports"
-
-    @property
-    def metrics_json(self) -> Path:
-        return self.data / "metrics.json"
-
-    @property
-    def status_csv(self) -> Path:
-        return self.data / "runs.csv"
-
-    @property
-    def state(self) -> Path:
-        return self.data / ".eer-run"
+    name: str
+    module: str
+    help: str
+    argv: Callable[[Layout], list[str]]
+    inputs: Paths
+    outputs: Paths
+    needs: Paths = _none
+    params: str | None = None
+    workers: bool = False
+    metrics: Paths = field(default=_none)
 
 
-def step_argv(step: str, lay: Layout) -> list[str]:
-    """The ``eer`` arguments of ``step`` for layout ``lay`` (what dvc.yaml runs)."""
-    cfg = ["--config", str(lay.config)] if lay.config is not None else []
-    if step == "ingest":
-        prof = ["--profile", str(lay.profile)] if lay.profile is not None else []
-        return ["ingest", str(lay.raw), "--out", str(lay.runs), *prof]
-    if step == "energy":
-        return ["energy", "--runs", str(lay.runs), "--out", str(lay.energy)]
-    if step == "fit":
-        return ["fit", "--runs", str(lay.runs), *cfg, "--out", str(lay.params)]
-    if step == "validate":
-        return [
+def _config(lay: Layout) -> list[str]:
+    return ["--config", str(lay.config)] if lay.config is not None else []
+
+
+def _fit_outputs(lay: Layout) -> list[Path]:
+    from pipeline.calibrate.force_outputs import output_paths as force_output_paths
+
+    return [lay.params, *force_output_paths(lay.params)]
+
+
+#: The steps of ``eer run``, in order; ``summary`` writes metrics.json and the run
+#: status table.
+TABLE: tuple[Step, ...] = (
+    Step(
+        "ingest",
+        "pipeline.ingest.cli",
+        "read bench logs (MCAP, CSV) into run tables and runs.csv",
+        argv=lambda lay: [
+            "ingest",
+            str(lay.raw),
+            "--out",
+            str(lay.runs),
+            *(["--profile", str(lay.profile)] if lay.profile is not None else []),
+        ],
+        inputs=lambda lay: [lay.raw, *([lay.profile] if lay.profile is not None else [])],
+        outputs=lambda lay: [lay.runs],
+        needs=lambda lay: [lay.raw],
+        workers=True,
+    ),
+    Step(
+        "energy",
+        "pipeline.energy.cli",
+        "recovered energy and efficiency per cycle and run",
+        argv=lambda lay: ["energy", "--runs", str(lay.runs), "--out", str(lay.energy)],
+        inputs=lambda lay: [lay.runs],
+        outputs=lambda lay: [lay.energy],
+        needs=lambda lay: [lay.runs_csv],
+    ),
+    Step(
+        "fit",
+        "pipeline.calibrate.cli",
+        "calibrate the model on a campaign (lmfit)",
+        argv=lambda lay: ["fit", "--runs", str(lay.runs), *_config(lay), "--out", str(lay.params)],
+        inputs=lambda lay: [lay.runs],
+        outputs=_fit_outputs,
+        needs=lambda lay: [lay.runs_csv],
+        params="fit",
+        workers=True,
+    ),
+    Step(
+        "validate",
+        "pipeline.validate.cli",
+        "validation metrics of a parameter set",
+        argv=lambda lay: [
             "validate",
             "--runs",
             str(lay.runs),
             "--params",
             str(lay.params),
-            *cfg,
+            *_config(lay),
             "--out",
             str(lay.metrics_csv),
-        ]
-    if step == "report":
-        return [
+        ],
+        inputs=lambda lay: [lay.runs, lay.params],
+        outputs=lambda lay: [lay.validate],
+        needs=lambda lay: [lay.runs_csv, lay.params],
+        params="validate",
+        workers=True,
+    ),
+    Step(
+        "report",
+        "pipeline.report.cli",
+        "HTML and PDF validation report",
+        argv=lambda lay: [
             "report",
             "--runs",
             str(lay.runs),
@@ -133,48 +176,57 @@ def step_argv(step: str, lay: Layout) -> list[str]:
             str(lay.metrics_csv),
             "--out",
             str(lay.reports),
-        ]
-    if step == "summary":
-        return ["run", "--steps", "summary", "--out", str(lay.root)]
-    raise ValueError(f"unknown step {step!r} (steps: {', '.join(STEPS)})")
+        ],
+        inputs=lambda lay: [lay.runs, lay.energy, lay.params, lay.validate],
+        outputs=lambda lay: [lay.reports / "index.html", lay.reports / "report.pdf"],
+        workers=True,
+    ),
+    Step(
+        "summary",
+        "pipeline.workflow.run",
+        "the whole pipeline: ingest, energy, fit, validate, report",
+        argv=lambda lay: ["run", "--steps", "summary", "--out", str(lay.root)],
+        inputs=lambda lay: [lay.runs, lay.energy, lay.params, lay.validate],
+        outputs=lambda lay: [lay.metrics_json, lay.status_csv],
+        metrics=lambda lay: [lay.metrics_json],
+    ),
+)
+
+#: Steps of ``eer run`` in order.
+STEPS: tuple[str, ...] = tuple(s.name for s in TABLE)
+#: Section of params.yaml each step reads (steps without one are not listed).
+PARAM_SECTIONS: dict[str, str] = {s.name: s.params for s in TABLE if s.params}
+#: Steps that accept ``--workers`` and ``--scheduler``.
+WORKER_STEPS: tuple[str, ...] = tuple(s.name for s in TABLE if s.workers)
+_BY_NAME = {s.name: s for s in TABLE}
 
 
-def step_inputs(step: str, lay: Layout) -> list[Path]:
-    """Files and folders ``step`` reads (its DVC ``deps`` besides ``pipeline/``)."""
-    return {
-        "ingest": [lay.raw, *([lay.profile] if lay.profile is not None else [])],
-        "energy": [lay.runs],
-        "fit": [lay.runs],
-        "validate": [lay.runs, lay.params],
-        "report": [lay.runs, lay.energy, lay.params, lay.validate],
-        "summary": [lay.runs_csv, lay.energy, lay.params, lay.validate],
-    }[step]
+def by_name(name: str) -> Step:
+    """The :class:`Step` called ``name``; ValueError naming the steps for another name."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ValueError(f"unknown step {name!r} (steps: {', '.join(STEPS)})") from None
 
 
-def step_outputs(step: str, lay: Layout) -> list[Path]:
-    """Files and folders ``step`` writes (its DVC ``outs``)."""
-    from pipeline.calibrate.force_outputs import output_paths as force_output_paths
-
-    return {
-        "ingest": [lay.runs],
-        "energy": [lay.energy],
-        "fit": [lay.params, *force_output_paths(lay.params)],
-        "validate": [lay.validate],
-        "report": [lay.reports / "index.html", lay.reports / "report.pdf"],
-        "summary": [lay.metrics_json, lay.status_csv],
-    }[step]
+def step_argv(name: str, lay: Layout) -> list[str]:
+    """The ``eer`` arguments of step ``name`` for layout ``lay`` (what dvc.yaml runs)."""
+    return by_name(name).argv(lay)
 
 
-def step_needs(step: str, lay: Layout) -> list[Path]:
-    """Inputs without which ``step`` cannot run at all (an earlier step failed)."""
-    return {
-        "ingest": [lay.raw],
-        "energy": [lay.runs_csv],
-        "fit": [lay.runs_csv],
-        "validate": [lay.runs_csv, lay.params],
-        "report": [],
-        "summary": [],
-    }[step]
+def step_inputs(name: str, lay: Layout) -> list[Path]:
+    """Files and folders step ``name`` reads (its DVC ``deps`` besides ``pipeline/``)."""
+    return by_name(name).inputs(lay)
+
+
+def step_outputs(name: str, lay: Layout) -> list[Path]:
+    """Files and folders step ``name`` writes (its DVC ``outs`` and ``metrics``)."""
+    return by_name(name).outputs(lay)
+
+
+def step_needs(name: str, lay: Layout) -> list[Path]:
+    """Inputs without which step ``name`` cannot run at all (an earlier step failed)."""
+    return by_name(name).needs(lay)
 
 
 # --- hashing ---------------------------------------------------------------------------
@@ -212,7 +264,7 @@ def hash_paths(paths: Iterable[Path]) -> str:
 
 def code_hash() -> str:
     """Hash of the installed ``pipeline`` package's source (code, templates, defaults)."""
-    pkg = Path(__file__).resolve().parent
+    pkg = Path(__file__).resolve().parents[1]  # pipeline/, not pipeline/workflow/
     h = hashlib.md5()
     for f in _files(pkg):
         if f.suffix in (".py", ".yaml", ".yml", ".json", ".j2", ".html", ".css", ".js"):

@@ -18,7 +18,7 @@ import pandas as pd
 
 from pipeline.atomic import write_csv, write_text
 from pipeline.calibrate.params_file import STATUS_NFEV
-from pipeline.run_steps import Layout
+from pipeline.paths import Layout
 
 SCHEMA = "eer-metrics/1"
 #: Signals whose NRMSE is summarised (metrics.csv columns ``nrmse_<signal>``).
