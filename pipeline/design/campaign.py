@@ -10,13 +10,15 @@ folder.
 from __future__ import annotations
 
 import json
-import sys
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import InputError
+
+log = logging.getLogger(__name__)
 
 #: operating-point factors a design can vary, in bench units (the ``eer.run`` keys)
 FACTORS = ("supply_pressure_bar", "critical_pressure_bar", "tank_volume_l", "load_mass_kg")
@@ -118,10 +120,12 @@ def fit_campaign(record: dict, runs_dir: str | Path, params_path: str = "") -> C
                 f"holds none of the {len(ids)} runs {params_path or 'the fit'} was fitted on",
             )
         if missing:
-            print(
-                f"eer design: {folder}: {len(missing)} fit run(s) missing ({', '.join(missing[:3])}"
-                f"{' ...' if len(missing) > 3 else ''}): ranges from the others",
-                file=sys.stderr,
+            log.warning(
+                "eer design: %s: %d fit run(s) missing (%s%s): ranges from the others",
+                folder,
+                len(missing),
+                ", ".join(missing[:3]),
+                " ..." if len(missing) > 3 else "",
             )
         files = [f for f in files if f.exists()]
     else:
