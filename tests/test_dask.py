@@ -9,6 +9,7 @@ serial run's byte for byte (the model is deterministic, so no tolerance is neede
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 from types import SimpleNamespace
@@ -198,3 +199,32 @@ def test_scheduler_address_is_read_at_the_cli_edge_only(monkeypatch):
     assert scheduler_address("") is None
     monkeypatch.delenv("EER_SCHEDULER")
     assert scheduler_address(None) is None
+
+
+def test_eer_run_gives_the_address_to_every_step_that_maps_over_runs(tmp_path, monkeypatch):
+    """``eer run --scheduler`` passes ``--scheduler`` on the command line of each step whose
+    table entry says it uses workers (no environment variable in between)."""
+    from pipeline.workflow import run as wr
+
+    monkeypatch.delenv("EER_SCHEDULER", raising=False)
+    lay = rs.Layout(raw=tmp_path / "raw", root=tmp_path, config=None)
+    lay.raw.mkdir()
+    argvs = []
+
+    def record(argv):  # each step "writes" what the next ones need
+        argvs.append(argv)
+        assert "EER_SCHEDULER" not in os.environ
+        for p in rs.step_needs("validate", lay):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text("run_id\n", "utf-8")
+        return 0
+
+    monkeypatch.setattr(wr, "_call_step", record)
+    run_pipeline(
+        lay, [s for s in rs.STEPS if s != "summary"], scheduler="tcp://sched:8786", quiet=True
+    )
+    given = {a[0]: a[a.index("--scheduler") + 1] if "--scheduler" in a else None for a in argvs}
+    assert given == {
+        s.name: "tcp://sched:8786" if s.workers else None for s in rs.TABLE if s.name != "summary"
+    }
+    assert set(rs.WORKER_STEPS) == {"ingest", "fit", "validate", "report"}

@@ -20,25 +20,13 @@ import hashlib
 import json
 import shutil
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from pipeline.atomic import write_text
 from pipeline.paths import Layout
-
-__all__ = [
-    "STEPS",
-    "TABLE",
-    "Layout",
-    "Step",
-    "by_name",
-    "step_argv",
-    "step_inputs",
-    "step_needs",
-    "step_outputs",
-]
 
 #: Schema tag of the stamps.
 STAMP_SCHEMA = "eer-run-stamp/1"
@@ -88,7 +76,7 @@ class Step:
     needs: Paths = _none
     params: str | None = None
     workers: bool = False
-    metrics: Paths = field(default=_none)
+    metrics: Paths = _none
 
 
 def _config(lay: Layout) -> list[str]:
