@@ -10,7 +10,7 @@ folder.
 from __future__ import annotations
 
 import json
-import sys
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +19,8 @@ import numpy as np
 from pipeline import schema
 from pipeline.errors import InputError
 from pipeline.fit_record import fit_record
+
+log = logging.getLogger(__name__)
 
 #: operating-point factors a design can vary, in bench units (the ``eer.run`` keys)
 FACTORS = schema.FACTORS
@@ -123,10 +125,12 @@ def fit_campaign(record, runs_dir: str | Path, params_path: str = "") -> Campaig
                 f"holds none of the {len(ids)} runs {params_path or 'the fit'} was fitted on",
             )
         if missing:
-            print(
-                f"eer design: {folder}: {len(missing)} fit run(s) missing ({', '.join(missing[:3])}"
-                f"{' ...' if len(missing) > 3 else ''}): ranges from the others",
-                file=sys.stderr,
+            log.warning(
+                "eer design: %s: %d fit run(s) missing (%s%s): ranges from the others",
+                folder,
+                len(missing),
+                ", ".join(missing[:3]),
+                " ..." if len(missing) > 3 else "",
             )
         files = [f for f in files if f.exists()]
     else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from pipeline.ingest.batch import ingest
+from pipeline.paths import DEFAULT
 
 
 def add_arguments(parser) -> None:
@@ -21,7 +22,9 @@ def add_arguments(parser) -> None:
         help="bench profile (YAML) mapping another bench's TDMS/LVM/CSV logs onto the "
         "run table (docs/ingest.md; `eer profile LOG` writes a first one)",
     )
-    parser.add_argument("--out", default="data/runs", help="output folder (default data/runs)")
+    parser.add_argument(
+        "--out", default=str(DEFAULT.runs), help=f"output folder (default {DEFAULT.runs})"
+    )
     parser.add_argument(
         "--salvage",
         action="store_true",
@@ -38,12 +41,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from pipeline.parallel import scheduler_address
+
     _runs, results = ingest(
         args.paths,
         args.out,
         salvage=args.salvage,
         workers=args.workers,
-        scheduler=args.scheduler,
+        scheduler=scheduler_address(args.scheduler),
         quiet=args.quiet,
         profile=args.profile,
     )

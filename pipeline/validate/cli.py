@@ -7,10 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-DEFAULT_OUT = "data/validate/metrics.csv"
-DEFAULT_RUNS = "data/runs"
-DEFAULT_PARAMS = "data/fit/params.json"
-DEFAULT_CONFIG = "params.yaml"
+from pipeline.paths import DEFAULT
+
+DEFAULT_OUT = str(DEFAULT.metrics_csv)
+DEFAULT_RUNS = str(DEFAULT.runs)
+DEFAULT_PARAMS = str(DEFAULT.params)
+DEFAULT_CONFIG = str(DEFAULT.config)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,9 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
-    from pipeline.parallel import use_scheduler
+    from pipeline.parallel import scheduler_address
 
-    use_scheduler(getattr(args, "scheduler", None))
+    scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.campaign import select_holdout
@@ -104,7 +106,12 @@ def run(args: argparse.Namespace) -> int:
         for r in runs
     ]
     results = map_runs(
-        validate_run, tasks, workers=cfg.workers, description="validating", quiet=quiet
+        validate_run,
+        tasks,
+        workers=cfg.workers,
+        scheduler=scheduler,
+        description="validating",
+        quiet=quiet,
     )
     frame = metrics_frame([row for rows in results for row in rows])
     write_csv(out, frame, float_format="%.6g")

@@ -19,7 +19,7 @@ import pandas as pd
 from pipeline.atomic import write_csv, write_text
 from pipeline.fit_record import FitRecord, FitRecordError, fit_record
 from pipeline.formatting import finite_or_none, fmt_num
-from pipeline.run_steps import Layout
+from pipeline.paths import Layout
 from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV
 from pipeline.schema import METRIC_SIGNALS as SIGNALS  # summarised: nrmse_<signal>
 
