@@ -40,25 +40,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="runs the profile likelihoods use (fit.profile.runs, default 4; 0 = every fit "
         "run, the deeper and slower analysis, docs/calibration.md)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "fit")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
-    from pipeline.parallel import use_scheduler
-
-    use_scheduler(getattr(args, "scheduler", None))
-    from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
+    from pipeline.calibrate.config import fit_config, fit_section
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.holdout import select_holdout
     from pipeline.calibrate.params_file import write_params
     from pipeline.calibrate.runs_io import load_runs
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.parallel import use_scheduler
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.seed is not None:
         overrides["multistart"] = {"seed": args.seed}
     if getattr(args, "profile_runs", None) is not None:
         overrides["profile"] = {"runs": args.profile_runs}
-    cfg = load_fit_config(config, overrides)
+    try:
+        raw, section, where = fit_section(config, overrides)
+    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
+        print(f"eer fit: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "print_config", False):
+        print(config_yaml("fit", raw), end="")
+        return 0
+    cfg = fit_config(section, raw, where)
+    use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
 
     def log(msg: str) -> None:

@@ -2,60 +2,223 @@
 
 The defaults live in ``pipeline/calibrate/defaults.yaml`` (installed with the package),
 so ``eer fit`` works without a ``params.yaml``; a project file only lists what it changes.
-Dictionaries are merged key by key; lists and scalars replace the default.
+Dictionaries are merged key by key; lists and scalars replace the default, and a
+``free:`` list replaces the default list (a parameter left out is fixed).
+
+:class:`FitSection` is the section's strict schema (``pipeline.config``): every key of
+``defaults.yaml`` is a required field here, so ``defaults.yaml`` is the single source
+of the default values; an unknown key (``multistart: {n_start: 4}``) is an error
+naming the nearest valid one. :func:`load_fit_config` turns the validated section into
+the typed :class:`FitConfig` the fit stages read.
 """
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
-import yaml
+from pydantic import Field, field_validator, model_validator
 
+from pipeline.config import (
+    SUPPLY_MODES,  # noqa: F401  (re-exported: older callers import it from here)
+    Solver,
+    StrictModel,
+    SupplyMode,
+    cli_config_and_overrides,  # noqa: F401  (re-exported)
+    deep_merge,  # noqa: F401  (re-exported)
+    merged_section,
+    read_params_yaml,  # noqa: F401  (re-exported)
+    validated,
+)
 from pipeline.errors import ParameterError
 
-DEFAULTS_FILE = "defaults.yaml"
 #: parameters ``fit.hold_direct`` can hold at the force sensor's direct identification
-HOLDABLE = ("g_pa", "g_pb", "m_p")
-#: how the supply line is driven in REPLAY: the measured p_s as boundary, or the model
-SUPPLY_MODES = ("measured", "model")
+Holdable = Literal["g_pa", "g_pb", "m_p"]
+HOLDABLE: tuple[str, ...] = Holdable.__args__
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Fraction = Annotated[float, Field(gt=0, lt=1)]
+Count = Annotated[int, Field(ge=0)]
+PositiveInt = Annotated[int, Field(ge=1)]
 
 
-def _packaged_defaults() -> dict[str, Any]:
-    text = resources.files("pipeline.calibrate").joinpath(DEFAULTS_FILE).read_text("utf-8")
-    return yaml.safe_load(text)
+# ---- schema of the fit: section ----------------------------------------------------------
+class FreeSpec(StrictModel):
+    """``fit.free.<name>``: bounds and optional start [the parameter's unit]; ``log``
+    samples the multi-start in log space."""
+
+    min: Finite
+    max: Finite
+    value: Finite | None = None
+    log: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.min < self.max:
+            raise ValueError(f"min {self.min:g} is not below max {self.max:g}")
+        return self
 
 
-def deep_merge(base: dict, override: dict) -> dict:
-    """Return ``base`` updated by ``override``, recursing into dictionaries."""
-    out = copy.deepcopy(base)
-    for key, value in (override or {}).items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = deep_merge(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
+class SignalEntry(StrictModel):
+    """``fit.signals.<name>``: ``sigma`` [signal unit] or ``sensor``; ``weight`` [-]."""
+
+    sigma: float | Literal["sensor"]
+    weight: NonNegativeFloat = 1.0
+
+    @field_validator("sigma", mode="before")
+    @classmethod
+    def _sigma(cls, v):
+        if v == "sensor":
+            return v
+        try:
+            s = float(v)
+        except (TypeError, ValueError):
+            raise ValueError("must be 'sensor' or a positive number") from None
+        if not s > 0 or s == float("inf"):
+            raise ValueError("must be > 0")
+        return s
 
 
-def read_params_yaml(path: str | Path | None) -> dict[str, Any]:
-    """Read a ``params.yaml`` (all stages); an absent path gives ``{}``."""
-    if path is None:
-        return {}
-    path = Path(path)
-    if not path.exists():
-        raise ParameterError(f"{path}: config file not found")
-    try:
-        data = yaml.safe_load(path.read_text("utf-8")) or {}
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{path}: not valid YAML ({exc})") from exc
-    if not isinstance(data, dict):
-        raise ParameterError(f"{path}: top level must be a mapping of stages")
-    return data
+class FiniteDifferences(StrictModel):
+    """``fit.fd``: step = rel_step * max(|value|, abs_floor); the Jacobian check."""
+
+    rel_step: PositiveFloat
+    abs_floor: NonNegativeFloat
+    check: bool
+    check_factor: Annotated[float, Field(gt=1)]
+    check_tol: PositiveFloat
+    refresh_every: PositiveInt
 
 
+class Multistart(StrictModel):
+    """``fit.multistart``: seeded Sobol starts screened on a subset of runs."""
+
+    n_starts: Count
+    n_local: Count
+    local_max_nfev: PositiveInt
+    screen_runs: PositiveInt
+    screen_decimate: PositiveInt
+    screen_cycles: Count  # 0: every cycle
+    seed: Count
+
+
+class Local(StrictModel):
+    """``fit.local``: the local least-squares stage (subset phase, then all runs)."""
+
+    subset_runs: Count
+    subset_max_nfev: Count
+    max_nfev: PositiveInt
+    ftol: NonNegativeFloat
+    xtol: NonNegativeFloat
+    gtol: NonNegativeFloat
+    accept_nfev_limit: bool
+
+
+class LocalOverride(StrictModel):
+    """``fit.supply_stage.local``: keys of ``fit.local`` the supply stage changes."""
+
+    subset_runs: Count | None = None
+    subset_max_nfev: Count | None = None
+    max_nfev: PositiveInt | None = None
+    ftol: NonNegativeFloat | None = None
+    xtol: NonNegativeFloat | None = None
+    gtol: NonNegativeFloat | None = None
+    accept_nfev_limit: bool | None = None
+
+
+class Uncertainty(StrictModel):
+    """``fit.uncertainty``: bootstrap over runs, ACF lag limit, boundary-noise draws."""
+
+    bootstrap: Count
+    seed: Count
+    max_lag: PositiveInt | None
+    boundary_noise: Count
+
+
+class Profile(StrictModel):
+    """``fit.profile``: profile likelihoods on a spread subset of runs (0 = all)."""
+
+    enabled: bool
+    runs: Count
+    cycles: Count
+    decimate: PositiveInt
+    max_nfev: Count
+    centre_nfev: Count
+
+
+class Consistency(StrictModel):
+    """``fit.consistency``: subset refits and weight shifts (``trust.py``)."""
+
+    enabled: bool
+    max_nfev: Count
+    min_runs: PositiveInt
+    p_min: Fraction
+    weights: bool
+    alpha: Fraction
+
+
+class Flags(StrictModel):
+    """``fit.flags``: poor identification above these [-]."""
+
+    rel_stderr_max: PositiveFloat
+    corr_max: Annotated[float, Field(gt=0, le=1)]
+
+
+class SupplyStageSection(StrictModel):
+    """``fit.supply_stage``: the regulator model on the measured p_s."""
+
+    enabled: bool
+    set: dict[str, Finite]
+    free: dict[str, FreeSpec]
+    signals: dict[str, SignalEntry]
+    runs: Count
+    decimate: PositiveInt
+    local: LocalOverride
+
+
+class FitSection(StrictModel):
+    """The ``fit:`` section of params.yaml (every key required: defaults.yaml has them)."""
+
+    start_set: str
+    free: dict[str, FreeSpec]
+    supply: SupplyMode
+    supply_stage: SupplyStageSection
+    signals: dict[str, SignalEntry]
+    hold_direct: list[Holdable]
+    discrepancy: Literal["rms", "none"]
+    decimate: PositiveInt
+    solver: Solver
+    fd: FiniteDifferences
+    multistart: Multistart
+    local: Local
+    uncertainty: Uncertainty
+    profile: Profile
+    consistency: Consistency
+    flags: Flags
+    holdout: str | list[str] | None
+    workers: PositiveInt
+
+    @field_validator("hold_direct", mode="before")
+    @classmethod
+    def _holdable(cls, v):
+        bad = [str(n) for n in v or [] if n not in HOLDABLE] if isinstance(v, list) else []
+        if bad:
+            raise ValueError(f"{', '.join(bad)} cannot be held (valid: {', '.join(HOLDABLE)})")
+        return v
+
+    @field_validator("free", "signals")
+    @classmethod
+    def _not_empty(cls, v):
+        if not v:
+            raise ValueError("lists none")
+        return v
+
+
+# ---- the typed configuration the fit reads ----------------------------------------------
 @dataclass(frozen=True)
 class FreeParameter:
     """One fitted parameter: name, start value (None = start set's), bounds [its unit]."""
@@ -78,28 +241,40 @@ class SignalSpec:
 
 @dataclass
 class FitConfig:
-    """Everything ``eer fit`` needs besides the data; see ``defaults.yaml`` for meanings."""
+    """Everything one fit stage needs besides the data; see ``defaults.yaml`` for meanings.
+
+    The main fit has every field; the supply stage's (``supply_stage``) has no
+    multi-start, profile or consistency (None) and carries ``fixed`` (``set``) and
+    ``runs`` of ``fit.supply_stage``.
+    """
 
     start_set: str
     free: list[FreeParameter]
     signals: list[SignalSpec]
-    discrepancy: str = "rms"
-    decimate: int = 5
-    solver: dict[str, float] = field(default_factory=dict)
-    fd: dict[str, Any] = field(default_factory=dict)
-    multistart: dict[str, Any] = field(default_factory=dict)
-    local: dict[str, Any] = field(default_factory=dict)
-    uncertainty: dict[str, Any] = field(default_factory=dict)
-    flags: dict[str, float] = field(default_factory=dict)
+    discrepancy: str
+    decimate: int
+    solver: Solver
+    fd: FiniteDifferences
+    local: Local
+    uncertainty: Uncertainty
+    flags: Flags
+    workers: int
+    multistart: Multistart | None = None
+    profile: Profile | None = None
+    consistency: Consistency | None = None
     holdout: Any = "default"
-    workers: int = 2
     supply: str = "measured"
     supply_stage: FitConfig | None = None
+    #: the merged section as read (written to params.json as ``config``)
     raw: dict[str, Any] = field(default_factory=dict)
     #: names of HOLDABLE to hold at the direct identification (``fit.hold_direct``)
     hold_direct: list[str] = field(default_factory=list)
     #: values held fixed in the start set, with their provenance (set by eer fit)
     held: dict[str, float] = field(default_factory=dict)
+    #: supply stage: parameters set for it (``fit.supply_stage.set``)
+    fixed: dict[str, float] = field(default_factory=dict)
+    #: supply stage: a spread subset of that many fit runs (0 = all)
+    runs: int = 0
 
     @property
     def names(self) -> list[str]:
@@ -119,88 +294,73 @@ def sensor_accuracy(signal: str) -> float:
     return table[signal].accuracy
 
 
-def _sigma(signal: str, value) -> float:
-    return sensor_accuracy(signal) if value == "sensor" else float(value)
+def _free(spec: dict[str, FreeSpec]) -> list[FreeParameter]:
+    return [FreeParameter(n, s.min, s.max, s.value, s.log) for n, s in spec.items()]
 
 
-def _parse(section: dict[str, Any], where: str) -> FitConfig:
-    try:
-        free = []
-        for name, spec in section["free"].items():
-            spec = spec or {}
-            lo, hi = float(spec["min"]), float(spec["max"])
-            if not lo < hi:
-                raise ParameterError(f"{where}: fit.free.{name}: min {lo} is not below max {hi}")
-            value = spec.get("value")
-            free.append(
-                FreeParameter(
-                    name,
-                    lo,
-                    hi,
-                    None if value is None else float(value),
-                    bool(spec.get("log", False)),
-                )
-            )
-        if not free:
-            raise ParameterError(f"{where}: fit.free lists no parameter")
-        signals = [
-            SignalSpec(name, _sigma(name, spec["sigma"]), float(spec.get("weight", 1.0)))
-            for name, spec in section["signals"].items()
-        ]
-        for s in signals:
-            if s.sigma <= 0:
-                raise ParameterError(f"{where}: fit.signals.{s.name}.sigma must be > 0")
-        cfg = FitConfig(
-            start_set=str(section["start_set"]),
-            free=free,
-            signals=signals,
-            discrepancy=str(section.get("discrepancy", "rms")),
-            decimate=max(1, int(section.get("decimate", 1))),
-            solver=dict(section.get("solver", {})),
-            fd=dict(section.get("fd", {})),
-            multistart=dict(section.get("multistart", {})),
-            local=dict(section.get("local", {})),
-            uncertainty=dict(section.get("uncertainty", {})),
-            flags=dict(section.get("flags", {})),
-            holdout=section.get("holdout", "default"),
-            workers=max(1, int(section.get("workers", 1))),
-            supply=str(section.get("supply", "measured")),
-            raw=copy.deepcopy(section),
-            hold_direct=[str(n) for n in section.get("hold_direct") or []],
+def _signals(spec: dict[str, SignalEntry], where: str) -> list[SignalSpec]:
+    out = []
+    for name, s in spec.items():
+        sigma = s.sigma if s.sigma != "sensor" else None
+        if sigma is None:
+            try:
+                sigma = sensor_accuracy(name)
+            except ParameterError as exc:
+                raise ParameterError(f"{where}: {exc}") from None
+        out.append(SignalSpec(name, float(sigma), s.weight))
+    return out
+
+
+def fit_config(fit: FitSection, raw: dict[str, Any], where: str) -> FitConfig:
+    """The typed configuration of a validated ``fit:`` section (and its supply stage)."""
+    cfg = FitConfig(
+        start_set=fit.start_set,
+        free=_free(fit.free),
+        signals=_signals(fit.signals, where),
+        discrepancy=fit.discrepancy,
+        decimate=fit.decimate,
+        solver=fit.solver,
+        fd=fit.fd,
+        local=fit.local,
+        uncertainty=fit.uncertainty,
+        flags=fit.flags,
+        workers=fit.workers,
+        multistart=fit.multistart,
+        profile=fit.profile,
+        consistency=fit.consistency,
+        holdout=fit.holdout,
+        supply=fit.supply,
+        raw=copy.deepcopy(raw),
+        hold_direct=list(fit.hold_direct),
+    )
+    stage = fit.supply_stage
+    if cfg.supply == "measured" and stage.enabled and stage.free:
+        cfg.supply_stage = FitConfig(
+            start_set=fit.start_set,
+            free=_free(stage.free),
+            signals=_signals(stage.signals, where + " (fit.supply_stage)"),
+            discrepancy="none",
+            decimate=stage.decimate,
+            solver=fit.solver,
+            fd=fit.fd,
+            local=fit.local.model_copy(update=stage.local.model_dump(exclude_none=True)),
+            uncertainty=fit.uncertainty,
+            flags=fit.flags,
+            workers=fit.workers,
+            fixed=dict(stage.set),
+            runs=stage.runs,
         )
-        bad = [n for n in cfg.hold_direct if n not in HOLDABLE]
-        if bad:
-            raise ParameterError(
-                f"{where}: fit.hold_direct: {', '.join(bad)} cannot be held "
-                f"(valid: {', '.join(HOLDABLE)})"
-            )
-        stage = section.get("supply_stage") or {}
-        if cfg.supply == "measured" and stage.get("enabled", True) and stage.get("free"):
-            cfg.supply_stage = _parse(
-                {
-                    **{
-                        k: section[k]
-                        for k in ("start_set", "solver", "fd", "uncertainty", "flags")
-                        if k in section
-                    },
-                    "free": stage["free"],
-                    "signals": stage.get("signals") or {"p_s": {"sigma": "sensor"}},
-                    "discrepancy": "none",
-                    "decimate": stage.get("decimate", section.get("decimate", 1)),
-                    "local": {**(section.get("local") or {}), **(stage.get("local") or {})},
-                    "workers": section.get("workers", 1),
-                    "set": stage.get("set") or {},
-                    "runs": stage.get("runs", 0),
-                },
-                where + " (fit.supply_stage)",
-            )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ParameterError(f"{where}: fit section is malformed ({exc!r})") from exc
-    if cfg.discrepancy not in ("rms", "none"):
-        raise ParameterError(f"{where}: fit.discrepancy must be 'rms' or 'none'")
-    if cfg.supply not in SUPPLY_MODES:
-        raise ParameterError(f"{where}: fit.supply must be one of {list(SUPPLY_MODES)}")
+        if not cfg.supply_stage.signals:
+            raise ParameterError(f"{where}: fit.supply_stage.signals lists none")
     return cfg
+
+
+def fit_section(
+    path: str | Path | None = None, overrides: dict | None = None
+) -> tuple[dict[str, Any], FitSection, str]:
+    """The merged ``fit:`` section, its validated schema and where it came from."""
+    section, layers = merged_section("fit", path, overrides, replace=("free",))
+    return section, validated(FitSection, section, layers), str(path) if path else "fit defaults"
 
 
 def load_fit_config(path: str | Path | None = None, overrides: dict | None = None) -> FitConfig:
@@ -212,24 +372,12 @@ def load_fit_config(path: str | Path | None = None, overrides: dict | None = Non
         A ``params.yaml`` (all stages); only its ``fit:`` section is read.
     overrides : dict or None
         Keys of the ``fit:`` section to replace (e.g. from the command line).
+
+    Raises
+    ------
+    pipeline.config.ConfigError
+        A key is unknown (the message names the nearest valid one) or a value has the
+        wrong type or range (the message names the key and the value).
     """
-    section = _packaged_defaults()["fit"]
-    user = read_params_yaml(path).get("fit") or {}
-    if "free" in user:  # the free list replaces, it is not merged (a name left out is fixed)
-        section = {**section, "free": {}}
-    section = deep_merge(section, user)
-    if "free" in (overrides or {}):
-        section = {**section, "free": {}}
-    section = deep_merge(section, overrides or {})
-    return _parse(section, str(path) if path else "fit defaults")
-
-
-def cli_config_and_overrides(args, default_config: str = "params.yaml") -> tuple[str | None, dict]:
-    """``--config`` (else ``./params.yaml`` if present) and the ``--workers`` override."""
-    config = getattr(args, "config", None)
-    if config is None and Path(default_config).exists():
-        config = default_config
-    overrides: dict[str, Any] = {}
-    if getattr(args, "workers", None) is not None:
-        overrides["workers"] = args.workers
-    return config, overrides
+    raw, fit, where = fit_section(path, overrides)
+    return fit_config(fit, raw, where)

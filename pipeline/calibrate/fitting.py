@@ -105,8 +105,7 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     ev, _kept, sims0, _failed = _simulatable(ev, start, "start values", "global: screen runs", say)
     # signals scaled by the discrepancy at the start, so the screen is not decided by x
     obj = seeded_objective(ev, start, sims0, cfg, fd_steps(cfg, start), lower, upper)
-    n_starts = int(ms.get("n_starts", 0))
-    cands = np.vstack([start[None, :], _sobol_starts(cfg, n_starts, int(ms.get("seed", 0)))])
+    cands = np.vstack([start[None, :], _sobol_starts(cfg, ms.n_starts, ms.seed)])
     log: list[dict] = []
     costs = []
     for v, r in zip(
@@ -117,13 +116,13 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
         log.append({"start": v.tolist(), "screen_cost": c})
     say(f"global: screened {len(cands)} starts on {len(ev.items)} runs")
     # n_local = 0: no local fits on the screen runs, the best screened start goes on
-    best = np.argsort(costs)[: int(ms.get("n_local", 1))]
+    best = np.argsort(costs)[: ms.n_local]
     winner, winner_cost = cands[int(np.argmin(costs))], np.inf
     for i in best:
         if not np.isfinite(costs[i]):
             continue
         obj.steps = fd_steps(cfg, cands[i])
-        out = minimize(obj, cfg, cands[i], int(ms.get("local_max_nfev", 10)))
+        out = minimize(obj, cfg, cands[i], ms.local_max_nfev)
         v = np.array([out.params[n].value for n in cfg.names])
         r = obj.residual_at(v)
         c = float(r @ r) if r is not None else np.inf
@@ -134,15 +133,8 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     # the Jacobian check runs on the screen runs (cheap, same model and solver)
     jcheck = {"ok": None, "runs": [it.run_id for it in ev.items]}
     obj.steps = fd_steps(cfg, winner)
-    if cfg.fd.get("check", True):
-        jcheck.update(
-            check_jacobian(
-                obj,
-                winner,
-                float(cfg.fd.get("check_factor", 4.0)),
-                float(cfg.fd.get("check_tol", 0.2)),
-            )
-        )
+    if cfg.fd.check:
+        jcheck.update(check_jacobian(obj, winner, cfg.fd.check_factor, cfg.fd.check_tol))
         worst = max(jcheck["rel_diff"].items(), key=lambda kv: kv[1])
         say(
             f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
@@ -183,13 +175,13 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
     Returns ``(optimum, record)``; ``(start, None)`` when there is no subset to fit.
     """
     items = obj.ev.items
-    n_sub = int(cfg.local.get("subset_runs", 0) or 0)
+    n_sub = cfg.local.subset_runs
     if not 0 < n_sub < len(items):
         return start, None
     sub_runs = spread_subset(items, n_sub)
     sub = Objective(obj.ev, obj.resid, sub_runs, cfg.names, obj.steps, obj.lower, obj.upper)
     sub.refresh_every, sub.log, sub.label = obj.refresh_every, say, "subset"
-    sub_nfev = int(cfg.local.get("subset_max_nfev", 40))
+    sub_nfev = cfg.local.subset_max_nfev
     with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
         sub.advance = advance
         out = minimize(sub, cfg, start, sub_nfev)
@@ -288,31 +280,31 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         prepare_run(
             fit_runs[i],
             tuple(sig_names),
-            int(ms.get("screen_decimate", cfg.decimate)),
-            int(ms.get("screen_cycles", 0)) or None,
+            ms.screen_decimate,
+            ms.screen_cycles or None,
             supply=measured_supply,
         )
-        for i in spread_subset(items, int(ms.get("screen_runs", 8)))
+        for i in spread_subset(items, ms.screen_runs)
     ]
-    prof = cfg.raw.get("profile") or {}
-    profile_pick = spread_subset(items, int(prof.get("runs", 4)))
+    prof = cfg.profile
+    profile_pick = spread_subset(items, prof.runs)
     profile_items = [
         prepare_run(
             fit_runs[i],
             tuple(sig_names),
-            int(prof.get("decimate", cfg.decimate)),
-            int(prof.get("cycles", 0)) or None,
+            prof.decimate,
+            prof.cycles or None,
             supply=measured_supply,
         )
         for i in profile_pick
     ]
     noise_sets = boundary_noise.perturbed_items(
         items,
-        int(cfg.uncertainty.get("boundary_noise", 0)),
-        int(cfg.uncertainty.get("seed", 0)),
+        cfg.uncertainty.boundary_noise,
+        cfg.uncertainty.seed,
     )
     timings["prepare_s"] = time.perf_counter() - t0
-    solver = dict(cfg.solver)
+    solver = cfg.solver.kwargs()
     # one set of workers for every stage (the supply stage has its own runs and set)
     sets = {"fit": items, "screen": screen_items, "profile": profile_items}
     sets.update({f"noise{k}": v for k, v in enumerate(noise_sets)})
@@ -336,7 +328,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
     res = obj.resid
     obj.log = say
     local_start, subset_log = _subset_phase(obj, cfg, local_best, say, quiet, t2)
-    max_nfev = int(cfg.local.get("max_nfev", 50))
+    max_nfev = cfg.local.max_nfev
     with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
         obj.advance = advance
         out = minimize(obj, cfg, local_start, max_nfev)
@@ -354,9 +346,9 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         series,
         snames,
         run_of,
-        n_bootstrap=int(cfg.uncertainty.get("bootstrap", 0)),
-        seed=int(cfg.uncertainty.get("seed", 0)),
-        max_lag=cfg.uncertainty.get("max_lag"),
+        n_bootstrap=cfg.uncertainty.bootstrap,
+        seed=cfg.uncertainty.seed,
+        max_lag=cfg.uncertainty.max_lag,
     )
     rms_fit = res.rms_by_signal(obj.sims_at(values))
     at_bound, _ = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
@@ -401,7 +393,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
     status = "success" if success else "failed"
     if not success and finite and "function evaluations" in message:
         # stopped by the evaluation budget: usable only if the config says so, and marked
-        if bool(cfg.local.get("accept_nfev_limit", False)):
+        if cfg.local.accept_nfev_limit:
             status = STATUS_NFEV
         else:
             raise FitError(

@@ -233,9 +233,9 @@ def minimize(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
     out = mini.least_squares(
         jac=obj.jac,
         max_nfev=int(max_nfev),
-        ftol=float(loc.get("ftol", 1e-8)),
-        xtol=float(loc.get("xtol", 1e-8)),
-        gtol=float(loc.get("gtol", 1e-8)),
+        ftol=float(loc.ftol),
+        xtol=float(loc.xtol),
+        gtol=float(loc.gtol),
         x_scale="jac",
     )
     # lmfit stops at max_nfev inside the objective and reports the point it was then
@@ -255,8 +255,8 @@ def fd_steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
     The floor keeps parameters that start at or cross zero (a sensor gain error, a
     pressure offset) from getting a step of round-off size.
     """
-    rel = float(cfg.fd.get("rel_step", 1e-3))
-    floor = float(cfg.fd.get("abs_floor", 1e-12))
+    rel = float(cfg.fd.rel_step)
+    floor = float(cfg.fd.abs_floor)
     spans = np.array([p.max - p.min for p in cfg.free])
     h = rel * np.maximum(np.maximum(np.abs(v), floor), 0.01 * spans)
     return np.where(h > 0, h, rel * spans)
@@ -318,5 +318,5 @@ def seeded_objective(ev, v, sims, cfg: FitConfig, steps, lower, upper) -> Object
     obj.seed(v, sims)
     if cfg.discrepancy == "rms":
         obj.scale_to_discrepancy(sims)
-    obj.refresh_every = int(cfg.fd.get("refresh_every", 1))
+    obj.refresh_every = int(cfg.fd.refresh_every)
     return obj

@@ -41,7 +41,7 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     Parameters
     ----------
     fit_runs : list of Run
-        The fit runs (a spread subset of ``scfg.multistart['runs']`` is used).
+        The fit runs (a spread subset of ``scfg.runs`` of them is used).
     rig_params : ParameterSet
         The rig stage's result; its values stay fixed.
     scfg : FitConfig
@@ -62,7 +62,7 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     from pipeline.calibrate.evaluators import make_evaluator
 
     t0 = time.perf_counter()
-    fixed = {k: float(v) for k, v in (scfg.raw.get("set") or {}).items()}
+    fixed = {k: float(v) for k, v in scfg.fixed.items()}
     base = adapter.with_values(rig_params, fixed) if fixed else rig_params
     vals = adapter.parameter_values(base)
     start = np.array([p.value if p.value is not None else vals[p.name] for p in scfg.free])
@@ -71,20 +71,20 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     start = np.clip(start, lower, upper)
     sig = tuple(s.name for s in scfg.signals)
     items = [prepare_run(r, sig, scfg.decimate) for r in fit_runs]
-    n_runs = int(scfg.raw.get("runs", 0) or 0)
+    n_runs = scfg.runs
     if 0 < n_runs < len(items):
         items = [items[i] for i in spread_subset(items, n_runs)]
     res = Residuals(
         items, list(sig), [s.sigma for s in scfg.signals], [s.weight for s in scfg.signals]
     )
-    with make_evaluator(items, base, scfg.names, dict(scfg.solver), scfg.workers) as ev:
+    with make_evaluator(items, base, scfg.names, scfg.solver.kwargs(), scfg.workers) as ev:
         obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
         obj.label = "supply"
         obj.log = say
         r0 = obj.residual_at(start)
         if r0 is None:
             raise FitError(f"supply stage: the model fails at the start values: {obj.last_error}")
-        out = minimize(obj, scfg, start, int(scfg.local.get("max_nfev", 30)))
+        out = minimize(obj, scfg, start, scfg.local.max_nfev)
         values = np.array([out.params[n].value for n in scfg.names])
         r = obj.residual_at(values)
         if r is None or not np.all(np.isfinite(values)):

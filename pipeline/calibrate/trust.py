@@ -180,8 +180,7 @@ def assess(
         n: (f"the fitted value sits at its bound ({v:.6g})" if b else "Wald interval only")
         for n, v, b in zip(names, values, at_bound, strict=True)
     }
-    prof_cfg = cfg.raw.get("profile") or {}
-    cons_cfg = cfg.raw.get("consistency") or {}
+    prof_cfg, cons_cfg = cfg.profile, cfg.consistency
     series, snames, run_of = obj.resid.layout()
     weighting: dict = {}
     run_of_row = run_of[series]
@@ -189,8 +188,8 @@ def assess(
         len([g for g in consistency.group_runs(ev.items, f).values() if len(g) >= 2])
         for f in consistency.SPLITS
     )
-    do_prof = bool(prof_cfg.get("enabled", True)) and profile_runs
-    do_cons = bool(cons_cfg.get("enabled", True)) and groups >= 2
+    do_prof = prof_cfg.enabled and profile_runs
+    do_cons = cons_cfg.enabled and groups >= 2
     total = (1 + 4 * p if do_prof else 0) + (groups if do_cons else 0)
     profiles = {}
     splits = []
@@ -206,8 +205,8 @@ def assess(
             profs = profile_parameters(
                 pobj, pjac, values, unc.stderr, names, lower, upper,
                 [free[n].log for n in names], at_bound,
-                max_nfev=int(prof_cfg.get("max_nfev", 4)),
-                centre_nfev=int(prof_cfg.get("centre_nfev", 8)),
+                max_nfev=prof_cfg.max_nfev,
+                centre_nfev=prof_cfg.centre_nfev,
                 advance=advance,
             )
             for pr in profs:
@@ -224,13 +223,13 @@ def assess(
             res = consistency.split_refits(
                 lambda runs: Objective(ev, obj.resid, runs, names, obj.steps, lower, upper),
                 ev.items, jac, run_of_row, values, unc.stderr, names, lower, upper,
-                max_nfev=int(cons_cfg.get("max_nfev", 4)),
-                min_runs=int(cons_cfg.get("min_runs", 2)),
+                max_nfev=cons_cfg.max_nfev,
+                min_runs=cons_cfg.min_runs,
                 advance=advance,
             )
             splits = [s.record() for s in res]
             widening = consistency.widen(
-                names, values, ci, res, lower, upper, float(cons_cfg.get("p_min", 0.01))
+                names, values, ci, res, lower, upper, cons_cfg.p_min
             )
             for n, w in widening.items():
                 if w["widened"]:
@@ -245,13 +244,13 @@ def assess(
                         identified[n] = False
                         reason[n] += ": the subsets disagree by more than the value itself"
             say(f"subset consistency: {groups} group refits")
-        if bool(cons_cfg.get("weights", True)):
+        if cons_cfg.weights:
             groups = row_groups(obj.resid, series, snames)
             shifts = consistency.weight_shifts(
                 jac, r, series, snames, unc.tau, groups, names,
                 extra_sd=np.asarray(components["boundary_noise"]),
             )
-            z_max = consistency.bonferroni_z(len(groups), float(cons_cfg.get("alpha", 0.05)))
+            z_max = consistency.bonferroni_z(len(groups), cons_cfg.alpha)
             by_weight = consistency.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
             for n, w in by_weight.items():
                 if not w["widened"]:
@@ -269,7 +268,7 @@ def assess(
                     identified[n] = False
                     reason[n] += "; it compensates a model error"
             weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
-    corr_max = float(cfg.flags.get("corr_max", 0.95))
+    corr_max = cfg.flags.corr_max
     for i, n in enumerate(names):
         c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
         j = int(np.argmax(np.abs(c)))

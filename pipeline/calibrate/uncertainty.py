@@ -242,7 +242,7 @@ def identifiability_flags(
     return flags
 
 
-def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg: dict):
+def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg):
     """Which parameters ended at a bound, and the identifiability flags of a fit.
 
     Parameters
@@ -252,8 +252,8 @@ def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg: dict)
         Fitted values and their bounds [parameter units].
     unc : Uncertainty
         The fit's standard errors and correlation.
-    flags_cfg : dict
-        ``rel_stderr_max`` and ``corr_max`` (the ``fit.flags`` section).
+    flags_cfg : pipeline.calibrate.config.Flags
+        ``rel_stderr_max`` and ``corr_max`` [-] (the ``fit.flags`` section).
 
     Returns
     -------
@@ -270,8 +270,8 @@ def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg: dict)
         values,
         unc.stderr,
         unc.correlation,
-        float(flags_cfg.get("rel_stderr_max", 0.5)),
-        float(flags_cfg.get("corr_max", 0.95)),
+        float(flags_cfg.rel_stderr_max),
+        float(flags_cfg.corr_max),
         at_bound,
     )
     return at_bound, flags

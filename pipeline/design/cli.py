@@ -33,7 +33,9 @@ OUTPUTS = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer design``."""
     parser.add_argument("--params", default=None, help="params.json of `eer fit` (or a set)")
-    parser.add_argument("--out", required=True, help="folder for the design's files")
+    parser.add_argument(
+        "--out", default=None, help="folder for the design's files (required unless --print-config)"
+    )
     parser.add_argument(
         "--space",
         default=None,
@@ -95,6 +97,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"params.yaml whose validate: section gives solver and controller "
         f"(default: ./{DEFAULT_CONFIG} if present)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "validate")
 
 
 def _fail(message: str) -> int:
@@ -127,8 +132,8 @@ def parse_goals(args: argparse.Namespace) -> dict:
 def prepare(args: argparse.Namespace) -> dict:
     """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
     from pipeline.calibrate.adapter import load_parameter_set
-    from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.calibrate.params_file import read_fit_record
+    from pipeline.config import cli_config_and_overrides
     from pipeline.design.campaign import fit_campaign
     from pipeline.design.draws import fit_uncertainty
     from pipeline.design.search import SEARCHES
@@ -179,8 +184,8 @@ def prepare(args: argparse.Namespace) -> dict:
         "space": space,
         **goals,
         "uncertainty": fit_uncertainty(record, pset),
-        "solver": cfg.solver,
-        "controller": cfg.controller,
+        "solver": cfg.solver.kwargs(),
+        "controller": dict(cfg.controller),
         "workers": args.workers if args.workers is not None else cfg.workers,
     }
 
@@ -206,6 +211,10 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.errors import EERError
     from pipeline.parallel import use_scheduler
 
+    if getattr(args, "print_config", False):
+        return print_config(args)
+    if not args.out:
+        return _fail("--out DIR is required")
     use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
     if args.reuse:
@@ -252,6 +261,19 @@ def run(args: argparse.Namespace) -> int:
     frame, draw_values = design_table(points, results, space.extrapolated(points))
     info = design_info(plan, args, elapsed, len(frame))
     return finish(frame, draw_values, plan, info, args, quiet)
+
+
+def print_config(args: argparse.Namespace) -> int:
+    """``--print-config``: the effective ``validate:`` section the design simulates with."""
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.validate.config import validate_section
+
+    try:
+        raw, _ = validate_section(*cli_config_and_overrides(args, DEFAULT_CONFIG))
+    except ConfigError as exc:
+        return _fail(str(exc))
+    print(config_yaml("validate", raw), end="")
+    return 0
 
 
 def finish(frame, draw_values, plan: dict, info: dict, args, quiet: bool) -> int:

@@ -48,26 +48,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder for the simulated run tables, <run_id>.<mode>.parquet "
         "(default: sim/ beside --out; 'none' to store none)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "validate")
 
 
 def run(args: argparse.Namespace) -> int:
     """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
-    from pipeline.parallel import use_scheduler
-
-    use_scheduler(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
-    from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.calibrate.holdout import select_holdout
     from pipeline.calibrate.params_file import read_fit_record
     from pipeline.calibrate.runs_io import load_runs
-    from pipeline.parallel import map_runs
-    from pipeline.validate.config import load_validate_config
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.parallel import map_runs, use_scheduler
+    from pipeline.validate.config import validate_section
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.modes:
         overrides["modes"] = [m.strip() for m in args.modes.split(",") if m.strip()]
-    cfg = load_validate_config(config, overrides)
+    try:
+        raw, cfg = validate_section(config, overrides)
+    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
+        print(f"eer validate: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "print_config", False):
+        print(config_yaml("validate", raw), end="")
+        return 0
+    use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
     record = read_fit_record(args.params)
     runs = load_runs(args.runs, quiet=quiet)
@@ -95,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
             str(args.params),
             split_of(r.meta.run_id),
             cfg.modes,
-            cfg.solver,
+            cfg.solver.kwargs(),
             cfg.controller,
             sim_dir,
             cfg.supply,
@@ -119,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
             load_parameter_set(str(args.params)),
             args.plots,
             cfg.modes,
-            cfg.solver,
+            cfg.solver.kwargs(),
             cfg.controller,
             cfg.supply,
         )

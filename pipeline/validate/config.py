@@ -1,52 +1,86 @@
-"""Configuration of ``eer validate``: the ``validate:`` section of params.yaml over defaults."""
+"""Configuration of ``eer validate`` (and ``eer design``): the ``validate:`` section.
+
+Packaged defaults (``pipeline/validate/defaults.yaml``, the one place of the default
+values), then the ``validate:`` section of params.yaml, then command-line overrides,
+validated against the strict schema :class:`ValidateSection` (``pipeline.config``):
+an unknown key is an error naming the nearest valid one.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from importlib import resources
+import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Literal
 
-import yaml
+from pydantic import Field, field_validator
 
-from pipeline.calibrate.config import SUPPLY_MODES, deep_merge, read_params_yaml
-from pipeline.errors import ParameterError
+from pipeline.config import (
+    Solver,
+    StrictModel,
+    SupplyMode,
+    merged_section,
+    nearest_key,
+    validated,
+)
 
-MODES = ("replay", "predict")
+Mode = Literal["replay", "predict"]
+MODES: tuple[str, ...] = Mode.__args__
 
 
-@dataclass
-class ValidateConfig:
-    """Modes to run, solver tolerances, controller overrides, worker processes.
+def _controller_names() -> list[str]:
+    from pipeline.model.control import ControllerSettings
 
-    ``supply``: in REPLAY the supply line follows the measured p_s (``measured``) or
-    the regulator model (``model``); PREDICT always uses the model.
+    return [f.name for f in dataclasses.fields(ControllerSettings)]
+
+
+class ValidateSection(StrictModel):
+    """The ``validate:`` section (every key required: defaults.yaml has them).
+
+    ``modes``: replay (logged valve events) and/or predict (the model's controller);
+    ``solver``: model tolerances; ``controller``: overrides of the model's
+    ``ControllerSettings`` for predict mode [SI]; ``supply``: in REPLAY the supply line
+    follows the measured p_s (``measured``) or the regulator model (``model``), PREDICT
+    always uses the model; ``workers``: processes.
     """
 
-    modes: list[str]
-    solver: dict[str, float] = field(default_factory=dict)
-    controller: dict[str, Any] = field(default_factory=dict)
-    workers: int = 2
-    supply: str = "measured"
+    modes: list[Mode]
+    solver: Solver
+    controller: dict[str, float]
+    supply: SupplyMode
+    workers: Annotated[int, Field(ge=1)]
+
+    @field_validator("controller")
+    @classmethod
+    def _known(cls, v):
+        valid = _controller_names()
+        for name in v:
+            if name not in valid:
+                near = nearest_key(name, valid)
+                hint = f"; did you mean {near}?" if near else f" (valid: {', '.join(valid)})"
+                raise ValueError(f"{name}: not a controller setting{hint}")
+        return v
 
 
-def load_validate_config(path: str | Path | None = None, overrides: dict | None = None):
-    """Packaged defaults, then ``path``'s ``validate:`` section, then ``overrides``."""
-    text = resources.files("pipeline.validate").joinpath("defaults.yaml").read_text("utf-8")
-    section = yaml.safe_load(text)["validate"]
-    section = deep_merge(section, read_params_yaml(path).get("validate") or {})
-    section = deep_merge(section, overrides or {})
-    modes = [str(m) for m in section.get("modes", MODES)]
-    bad = [m for m in modes if m not in MODES]
-    if bad:
-        raise ParameterError(f"validate.modes: unknown mode(s) {bad} (valid: {list(MODES)})")
-    supply = str(section.get("supply", "measured"))
-    if supply not in SUPPLY_MODES:
-        raise ParameterError(f"validate.supply: {supply!r} is not one of {list(SUPPLY_MODES)}")
-    return ValidateConfig(
-        modes=modes,
-        solver=dict(section.get("solver") or {}),
-        controller=dict(section.get("controller") or {}),
-        workers=max(1, int(section.get("workers", 1))),
-        supply=supply,
-    )
+#: the typed configuration ``eer validate`` and ``eer design`` read
+ValidateConfig = ValidateSection
+
+
+def validate_section(
+    path: str | Path | None = None, overrides: dict | None = None
+) -> tuple[dict, ValidateSection]:
+    """The merged ``validate:`` section and its validated schema."""
+    section, layers = merged_section("validate", path, overrides)
+    return section, validated(ValidateSection, section, layers)
+
+
+def load_validate_config(
+    path: str | Path | None = None, overrides: dict | None = None
+) -> ValidateSection:
+    """Packaged defaults, then ``path``'s ``validate:`` section, then ``overrides``.
+
+    Raises
+    ------
+    pipeline.config.ConfigError
+        An unknown key (with the nearest valid one), a wrong type or value.
+    """
+    return validate_section(path, overrides)[1]
