@@ -51,7 +51,7 @@ def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     items = [
         prepare_run(r, tuple(sig), cfg.decimate, supply=cfg.supply == "measured") for r in runs
     ]
-    with Evaluator(items, base, cfg.names, cfg.solver, workers) as ev:
+    with Evaluator(items, base, cfg.names, cfg.solver.kwargs(), workers) as ev:
         ev.simulate([v])  # warm-up: builds the simulators, loads the compiled kernel
         t0 = time.perf_counter()
         sims = ev.simulate([v])[0]

@@ -67,11 +67,11 @@ def main(argv=None) -> int:
     cfg = load_validate_config(None)
     run = next(r for r in load_runs(a.runs) if r.meta.run_id == "ps6_pb1.0_vt4")
     params = load_parameter_set(a.params)
-    simulate_run(run, params, "predict", cfg.solver, cfg.controller)  # warm-up (kernel cache)
+    simulate_run(run, params, "predict", cfg.solver.kwargs(), cfg.controller)  # warm-up (kernel cache)
     times, cpus = [], []
     for _ in range(3):
         t0, c0 = time.perf_counter(), time.process_time()
-        simulate_run(run, params, "predict", cfg.solver, cfg.controller)
+        simulate_run(run, params, "predict", cfg.solver.kwargs(), cfg.controller)
         times.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     base, base_cpu = min(times), min(cpus)

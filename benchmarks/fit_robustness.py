@@ -71,9 +71,9 @@ def main(argv=None) -> int:
         holdout,
         {
             "workers": max(1, args.workers - 1) if args.workers > 1 else 2,
-            "solver": {"rtol": base.solver["rtol"] * JITTER[0],
-                       "atol": base.solver["atol"] * JITTER[1]},
-            "multistart": {"seed": int(base.multistart.get("seed", 0)) + 1},
+            "solver": {"rtol": base.solver.rtol * JITTER[0],
+                       "atol": base.solver.atol * JITTER[1]},
+            "multistart": {"seed": base.multistart.seed + 1},
         },
     )
     print(f"baseline fit {t_a:.1f} s (chi-square {a['fit']['chisqr']:.6g}); perturbed fit "

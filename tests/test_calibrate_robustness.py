@@ -77,8 +77,8 @@ def _fit(runs, workers: int, seed: int, rtol: float, atol: float) -> dict:
 def two_fits():
     runs = [_Cut(read_run(RAW / f"{r}.mcap")) for r in RUNS]
     base = load_fit_config().solver
-    a = _fit(runs, 1, 20210218, base["rtol"], base["atol"])
-    b = _fit(runs, 2, 7, base["rtol"] * JITTER[0], base["atol"] * JITTER[1])
+    a = _fit(runs, 1, 20210218, base.rtol, base.atol)
+    b = _fit(runs, 2, 7, base.rtol * JITTER[0], base.atol * JITTER[1])
     return a, b
 
 

@@ -136,7 +136,7 @@ def test_config_defaults_merge_and_errors(tmp_path):
     f.write_text("fit:\n  free:\n    h_t: {min: 1, max: 50}\n  decimate: 10\nother: {a: 1}\n")
     cfg = load_fit_config(f)
     assert cfg.names == ["h_t"] and cfg.decimate == 10
-    assert cfg.multistart["n_starts"] > 0  # untouched defaults survive
+    assert cfg.multistart.n_starts > 0  # untouched defaults survive
     f.write_text("fit:\n  free:\n    h_t: {min: 5, max: 1}\n")
     with pytest.raises(ParameterError, match="h_t"):
         load_fit_config(f)

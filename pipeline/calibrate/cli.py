@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
+from contextlib import contextmanager
 
 DEFAULT_OUT = "data/fit/params.json"
 DEFAULT_RUNS = "data/runs"
@@ -45,8 +47,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_print_config_argument(parser, "fit")
 
 
+@contextmanager
+def messages_on_stderr(quiet: bool):
+    """The ``pipeline.calibrate`` loggers printed on stderr as ``eer fit: MESSAGE``
+    (INFO and up; warnings only with ``quiet``) while the command runs."""
+    logger = logging.getLogger("pipeline.calibrate")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("eer fit: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    try:
+        yield logging.getLogger(__name__).info
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
+    with messages_on_stderr(bool(getattr(args, "quiet", False))) as log:
+        return _run(args, log)
+
+
+def _run(args: argparse.Namespace, log) -> int:
     from pipeline.calibrate.config import fit_config, fit_section
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.holdout import select_holdout
@@ -71,11 +95,6 @@ def run(args: argparse.Namespace) -> int:
     cfg = fit_config(section, raw, where)
     use_scheduler(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
-
-    def log(msg: str) -> None:
-        if not quiet:
-            print(f"eer fit: {msg}", file=sys.stderr)
-
     t0 = time.perf_counter()
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
@@ -85,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
 
         cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
-    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log)
+    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 

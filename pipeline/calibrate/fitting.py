@@ -1,25 +1,36 @@
 """The joint fit of shared rig parameters to a campaign (lmfit ``Minimizer``).
 
-Stages:
+:func:`fit_campaign` runs these stages, in this order:
 
-1. global: seeded Sobol starts inside the bounds (log-spaced where configured) plus
+1. start and bounds (``pipeline.calibrate.stage.start_and_bounds``) on the start set,
+   with the values ``fit.hold_direct`` measured held;
+2. data: every fit run prepared once (residual signals, decimation), plus the
+   multi-start's screen runs, the profiles' runs and the perturbed-boundary sets, all
+   on one set of workers (``pipeline.calibrate.evaluators``);
+3. global: seeded Sobol starts inside the bounds (log-spaced where configured) plus
    the start set itself, screened on a spread subset of runs at coarse decimation;
-   short local least-squares fits from the best few; the best of those wins, so one
-   bad start does not decide the result;
-2. discrepancy: each signal's residual scale becomes sqrt(accuracy^2 + rms^2) at the
-   global optimum (optional);
-3. Jacobian check: forward differences at two step sizes must agree (otherwise the
-   step is raised, then the check is reported as failed);
-4. local: lmfit ``least_squares`` (trust-region reflective, bounds) on every fit run,
-   with a Jacobian of explicit forward differences, evaluated in parallel;
-5. uncertainty and identifiability (``pipeline.calibrate.uncertainty``);
+   short local fits from the best few; the best of those wins, so one bad start does
+   not decide the result; then the Jacobian check (forward differences at two step
+   sizes must agree) at the winner. With ``discrepancy: rms`` each signal's residual
+   scale is sqrt(accuracy^2 + rms^2) at the start of every objective;
+4. local: a fit on ``local.subset_runs`` runs spread over the factorial (the signal
+   scales renewed at its optimum), then the shared stage runner
+   (``pipeline.calibrate.stage.run_stage``) on every fit run: lmfit ``least_squares``
+   (trust-region reflective, bounds, explicit forward differences in parallel), the
+   standard errors (``pipeline.calibrate.uncertainty``) and the flags;
+5. trust (``pipeline.calibrate.trust``): profile-likelihood intervals, boundary noise,
+   subset consistency and weight sensitivity; the flags again on the widened errors;
 6. supply (``pipeline.calibrate.supply``): with the measured p_s as the replay's
-   boundary in stages 1-5 (``fit.supply: measured``), the regulator model is fitted
-   afterwards on p_s, the rig parameters held.
+   boundary in stages 3-5 (``fit.supply: measured``), the regulator model is fitted
+   afterwards on p_s by the same stage runner, the rig parameters held.
+
+Progress messages go to this module's logger (``logging``, INFO); ``eer fit`` prints
+them on stderr, an API user can silence or route them.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -43,8 +54,12 @@ from pipeline.calibrate.problem import (
     prepare_run,
     spread_subset,
 )
-from pipeline.errors import FitError, ParameterError
+from pipeline.calibrate.stage import StageFit, run_stage, start_and_bounds
+from pipeline.calibrate.supply import fit_supply
+from pipeline.errors import FitError
 from pipeline.progress import progress_bar
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -212,6 +227,8 @@ def fit_campaign(
     holdout: list[str] | None = None,
     quiet: bool = True,
     log=None,
+    *,
+    scheduler: str | None = None,
 ) -> FitResult:
     """Fit the free parameters of ``cfg`` jointly to ``runs`` (``Run`` objects).
 
@@ -224,9 +241,12 @@ def fit_campaign(
     holdout : list of str or None
         Run ids kept out of the fit (recorded in the result).
     quiet : bool
-        No progress output.
+        No progress bars.
     log : callable or None
-        ``log(str)`` for progress messages.
+        ``log(str)`` also receives every progress message (older callers); the
+        messages always go to the ``pipeline.calibrate.fitting`` logger (INFO).
+    scheduler : str or None
+        Dask scheduler address of the evaluators (None: the default, local workers).
 
     Raises
     ------
@@ -236,140 +256,169 @@ def fit_campaign(
         A free parameter is not a parameter of the model.
     """
     with ExitStack() as stack:  # the worker processes, closed however the fit ends
-        return _fit_campaign(runs, cfg, holdout, quiet, log, stack)
+        return _fit_campaign(runs, cfg, holdout, quiet, _Clock(log), stack, scheduler)
 
 
-def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -> FitResult:
-    t0 = time.perf_counter()
+class _Clock:
+    """The fit's log (``say``: seconds since the start, then the message) and timings."""
 
-    def say(msg: str) -> None:
-        if log is not None:
-            log(f"[{time.perf_counter() - t0:6.1f} s] {msg}")
+    def __init__(self, log=None):
+        self.t0 = time.perf_counter()
+        self.log = log
+        self.timings: dict[str, float] = {}
 
+    def say(self, msg: str) -> None:
+        line = f"[{time.perf_counter() - self.t0:6.1f} s] {msg}"
+        _log.info(line)
+        if self.log is not None:
+            self.log(line)
+
+    def since(self, key: str, t: float) -> None:
+        """Record ``timings[key]``: seconds since ``t``."""
+        self.timings[key] = time.perf_counter() - t
+
+
+def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, scheduler):
+    say = clock.say
     holdout = list(holdout or [])
     fit_runs = [r for r in runs if r.meta.run_id not in holdout]
     if not fit_runs:
         raise FitError("no run left to fit (all held out or none given)")
+
+    # 1. start and bounds --------------------------------------------------------------
     base = adapter.load_parameter_set(cfg.start_set)
     if cfg.held:  # fit.hold_direct: values measured by the force sensor (force_outputs)
         base = adapter.with_values(base, cfg.held)
-    known = adapter.parameter_names(base)
-    unknown = [n for n in cfg.names if n not in known]
-    if unknown:
-        raise ParameterError(
-            f"fit.free: {', '.join(unknown)} not parameters of the model "
-            f"(valid: {', '.join(known)})"
-        )
-    base_vals = adapter.parameter_values(base)
-    start = np.array(
-        [p.value if p.value is not None else base_vals[p.name] for p in cfg.free], dtype=float
-    )
-    lower = np.array([p.min for p in cfg.free])
-    upper = np.array([p.max for p in cfg.free])
-    start = np.clip(start, lower, upper)
-    sig_names = [s.name for s in cfg.signals]
-    ms = cfg.multistart
-    timings = {}
+    start, lower, upper = start_and_bounds(cfg, base)
 
-    # ---- data, once --------------------------------------------------------------------
-    measured_supply = cfg.supply == "measured"
-    items = [
-        prepare_run(r, tuple(sig_names), cfg.decimate, supply=measured_supply) for r in fit_runs
-    ]
-    screen_items = [
-        prepare_run(
-            fit_runs[i],
-            tuple(sig_names),
-            ms.screen_decimate,
-            ms.screen_cycles or None,
-            supply=measured_supply,
-        )
-        for i in spread_subset(items, ms.screen_runs)
-    ]
-    prof = cfg.profile
-    profile_pick = spread_subset(items, prof.runs)
-    profile_items = [
-        prepare_run(
-            fit_runs[i],
-            tuple(sig_names),
-            prof.decimate,
-            prof.cycles or None,
-            supply=measured_supply,
-        )
-        for i in profile_pick
-    ]
-    noise_sets = boundary_noise.perturbed_items(
-        items,
-        cfg.uncertainty.boundary_noise,
-        cfg.uncertainty.seed,
+    # 2. the data, once, and one set of workers for every set of runs --------------------
+    sets, profile_pick = _run_sets(fit_runs, cfg)
+    clock.since("prepare_s", clock.t0)
+    extra = {} if scheduler is None else {"scheduler": scheduler}
+    evs = stack.enter_context(
+        open_evaluators(sets, base, cfg.names, cfg.solver.kwargs(), cfg.workers, **extra)
     )
-    timings["prepare_s"] = time.perf_counter() - t0
-    solver = cfg.solver.kwargs()
-    # one set of workers for every stage (the supply stage has its own runs and set)
-    sets = {"fit": items, "screen": screen_items, "profile": profile_items}
-    sets.update({f"noise{k}": v for k, v in enumerate(noise_sets)})
-    evs = stack.enter_context(open_evaluators(sets, base, cfg.names, solver, cfg.workers))
 
-    # ---- global stage ------------------------------------------------------------------
-    t1 = time.perf_counter()
+    # 3. global stage: multi-start, short local fits, Jacobian check ----------------------
+    t = time.perf_counter()
     local_best, multistart_log, jcheck, steps = _global_stage(
         evs["screen"], start, cfg, lower, upper, say
     )
-    timings["global_s"] = time.perf_counter() - t1
+    clock.since("global_s", t)
 
-    # ---- final local fit on every fit run ----------------------------------------------
-    t2 = time.perf_counter()
+    # 4. local stage on every fit run: run subset, then the shared stage runner ---------
+    t = time.perf_counter()
     ev, kept, sims, failed_runs = _simulatable(
         evs["fit"], local_best, "global-stage optimum", "local: left out, fit runs", say
     )
     fit_runs = [fit_runs[i] for i in kept]
-    items = ev.items
     obj = seeded_objective(ev, local_best, sims, cfg, steps, lower, upper)
-    res = obj.resid
     obj.log = say
-    local_start, subset_log = _subset_phase(obj, cfg, local_best, say, quiet, t2)
-    max_nfev = cfg.local.max_nfev
-    with progress_bar("eer fit: local least-squares", max_nfev, quiet) as advance:
-        obj.advance = advance
-        out = minimize(obj, cfg, local_start, max_nfev)
-    obj.advance = None
-    values = np.array([out.params[n].value for n in cfg.names])
-    r = obj.residual_at(values)
-    if r is None:
-        raise FitError(f"model fails at the fitted values: {obj.last_error}")
-    jac = obj.jacobian_at(values)
-    series, snames, run_of = res.layout()
-    timings["local_s"] = time.perf_counter() - t2
-    unc = uncertainty.estimate(
-        jac,
-        r,
-        series,
-        snames,
-        run_of,
-        n_bootstrap=cfg.uncertainty.bootstrap,
-        seed=cfg.uncertainty.seed,
-        max_lag=cfg.uncertainty.max_lag,
+    local_start, subset_log = _subset_phase(obj, cfg, local_best, say, quiet, t)
+    unc_cfg = cfg.uncertainty
+    fit = run_stage(
+        obj, cfg, local_start, lower, upper,
+        max_nfev=cfg.local.max_nfev, bootstrap=unc_cfg.bootstrap, seed=unc_cfg.seed,
+        max_lag=unc_cfg.max_lag, title="eer fit: local least-squares", quiet=quiet,
     )
-    rms_fit = res.rms_by_signal(obj.sims_at(values))
-    at_bound, _ = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
-    t_trust = time.perf_counter()
+    fit.start = start  # the fit's start is the configured one, not the subset optimum
+    clock.since("local_s", t)
+
+    # 5. trust: intervals, identifiability, subset consistency; then the flags ----------
+    t = time.perf_counter()
     trusted = trust.assess(
-        cfg, evs, ev, kept, obj, values, jac, r, unc, at_bound, lower, upper,
-        [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
+        cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
+        upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
     )
-    timings["trust_s"] = time.perf_counter() - t_trust
-    n_sim = ev.n_sim
-    at_bound, flags = uncertainty.flags_of_fit(cfg.names, values, lower, upper, unc, cfg.flags)
-    n = r.size
-    p = len(values)
+    clock.since("trust_s", t)
+    fit.flag(cfg)  # trust widened the standard errors
+    stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
+    clock.since("total_s", clock.t0)
+    fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, fit.values), strict=True)))
+    success, message = _status(fit, stats, cfg)
+    stack.close()  # the fit's workers; the supply stage starts its own
+
+    # 6. supply stage: the regulator on the measured p_s, the rig parameters held -------
+    supply_fit, flags = None, fit.flags
+    if cfg.supply_stage is not None:
+        t = time.perf_counter()
+        supply_fit = fit_supply(
+            fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler
+        )
+        fitted = adapter.with_values(
+            fitted,
+            {
+                **supply_fit.fixed,
+                **dict(zip(supply_fit.names, map(float, supply_fit.values), strict=True)),
+            },
+        )
+        stats["supply_stage"] = supply_fit.record
+        flags = flags + supply_fit.flags
+        clock.since("supply_s", t)
+        clock.since("total_s", clock.t0)
+    return FitResult(
+        names=cfg.names,
+        values=fit.values,
+        start=start,
+        params=fitted,
+        base=base,
+        unc=fit.unc,
+        flags=flags,
+        stats=stats,
+        runs_fit=[it.run_id for it in ev.items],
+        runs_holdout=holdout,
+        scales=dict(zip(obj.resid.signals, map(float, obj.resid.scale), strict=True)),
+        jacobian_check=jcheck,
+        multistart=multistart_log,
+        at_bound=fit.at_bound,
+        timings=clock.timings,
+        success=success,
+        message=message,
+        failed_runs=failed_runs,
+        supply=supply_fit,
+        trust=trusted,
+    )
+
+
+def _run_sets(fit_runs, cfg: FitConfig):
+    """The prepared runs of every evaluator set: ``fit`` (all fit runs), ``screen``
+    (the multi-start's subset), ``profile`` (the profiles' subset) and ``noise<k>``
+    (perturbed boundaries). Returns ``(sets, profile_pick)``, the latter the profile
+    runs' indices among the fit runs."""
+    sig = tuple(s.name for s in cfg.signals)
+    measured = cfg.supply == "measured"
+    ms, prof = cfg.multistart, cfg.profile
+
+    def prepared(i, decimate, cycles):
+        return prepare_run(fit_runs[i], sig, decimate, cycles, supply=measured)
+
+    items = [prepare_run(r, sig, cfg.decimate, supply=measured) for r in fit_runs]
+    screen = [
+        prepared(i, ms.screen_decimate, ms.screen_cycles or None)
+        for i in spread_subset(items, ms.screen_runs)
+    ]
+    profile_pick = spread_subset(items, prof.runs)
+    profile = [prepared(i, prof.decimate, prof.cycles or None) for i in profile_pick]
+    noise = boundary_noise.perturbed_items(
+        items, cfg.uncertainty.boundary_noise, cfg.uncertainty.seed
+    )
+    sets = {"fit": items, "screen": screen, "profile": profile}
+    sets.update({f"noise{k}": v for k, v in enumerate(noise)})
+    return sets, profile_pick
+
+
+def _stats(fit: StageFit, obj: Objective, n_sim: int, cfg: FitConfig, subset_log) -> dict:
+    """params.json's ``fit`` statistics of the rig fit's local stage."""
+    r, out = fit.r, fit.out
+    n, p = r.size, len(fit.values)
     chisqr = float(r @ r)
-    stats = {
+    return {
         "chisqr": chisqr,
         "redchi": chisqr / max(n - p, 1),
         "aic": float(n * np.log(chisqr / n) + 2 * p),
         "bic": float(n * np.log(chisqr / n) + np.log(n) * p),
         "ndata": int(n),
-        "n_effective": float(unc.n_effective),
+        "n_effective": float(fit.unc.n_effective),
         "nvarys": int(p),
         "nfev": int(out.nfev),
         "n_simulations": int(n_sim),
@@ -380,14 +429,17 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
         "message": str(out.message),
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
         "decimate": cfg.decimate,
-        "residual_rms": dict(zip(sig_names, map(float, rms_fit), strict=True)),
+        "residual_rms": dict(zip(obj.resid.signals, map(float, fit.rms), strict=True)),
         "local_subset": subset_log,
         # the all-runs phase, evaluation by evaluation: how far from converged it stopped
         "cost_history": list(obj.costs),
     }
-    timings["total_s"] = time.perf_counter() - t0
-    fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, values), strict=True)))
-    finite = bool(np.all(np.isfinite(values)) and np.isfinite(chisqr))
+
+
+def _status(fit: StageFit, stats: dict, cfg: FitConfig) -> tuple[bool, str]:
+    """``(success, message)``; sets ``stats["status"]``. FitError when not usable."""
+    out = fit.out
+    finite = bool(np.all(np.isfinite(fit.values)) and np.isfinite(stats["chisqr"]))
     success = bool(out.success) and finite
     message = str(out.message)
     status = "success" if success else "failed"
@@ -402,43 +454,4 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, log, stack: ExitStack) -
     elif not success:
         raise FitError(f"fit did not converge: {message} (nfev {out.nfev})")
     stats["status"] = status
-    stack.close()  # the fit's workers; the supply stage starts its own
-    supply_fit = None
-    if cfg.supply_stage is not None:
-        from pipeline.calibrate.supply import fit_supply
-
-        t3 = time.perf_counter()
-        supply_fit = fit_supply(fit_runs, fitted, cfg.supply_stage, say)
-        fitted = adapter.with_values(
-            fitted,
-            {
-                **supply_fit.fixed,
-                **dict(zip(supply_fit.names, map(float, supply_fit.values), strict=True)),
-            },
-        )
-        stats["supply_stage"] = supply_fit.record
-        flags = flags + supply_fit.flags
-        timings["supply_s"] = time.perf_counter() - t3
-        timings["total_s"] = time.perf_counter() - t0
-    return FitResult(
-        names=cfg.names,
-        values=values,
-        start=start,
-        params=fitted,
-        base=base,
-        unc=unc,
-        flags=flags,
-        stats=stats,
-        runs_fit=[it.run_id for it in items],
-        runs_holdout=holdout,
-        scales=dict(zip(sig_names, map(float, res.scale), strict=True)),
-        jacobian_check=jcheck,
-        multistart=multistart_log,
-        at_bound=at_bound,
-        timings=timings,
-        success=success,
-        message=message,
-        failed_runs=failed_runs,
-        supply=supply_fit,
-        trust=trusted,
-    )
+    return success, message

@@ -9,6 +9,7 @@ reaches the disk.
 from __future__ import annotations
 
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,8 @@ from pipeline import __version__
 from pipeline.atomic import write_text
 from pipeline.calibrate import adapter
 from pipeline.errors import FitError
+
+_log = logging.getLogger(__name__)
 
 STATUS_OK = "success"
 #: a fit stopped by ``local.max_nfev`` with ``local.accept_nfev_limit: true``: written,
@@ -208,9 +211,8 @@ def read_fit_record(path: str | Path) -> dict[str, Any]:
         raise FitError(f"{path}: cannot read parameter file ({exc})") from exc
     status = (doc.get("fit") or {}).get("status", STATUS_OK if "parameters" in doc else None)
     if status == STATUS_NFEV:
-        import sys
-
-        print(f"{path}: warning: the fit stopped at its evaluation limit", file=sys.stderr)
+        # through logging: printed on stderr unless the application routes it elsewhere
+        _log.warning("%s: warning: the fit stopped at its evaluation limit", path)
     elif status != STATUS_OK:
         raise FitError(f"{path}: not a successful fit (status {status!r})")
     return doc

@@ -11,64 +11,66 @@ fitted values: replay of the logged valves, the modelled supply line, residual p
 
 from __future__ import annotations
 
+import logging
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.calibrate import adapter, uncertainty
+from pipeline.calibrate import adapter
 from pipeline.calibrate.config import FitConfig
-from pipeline.calibrate.objective import Objective, fd_steps, minimize
+from pipeline.calibrate.evaluators import make_evaluator
+from pipeline.calibrate.objective import Objective, fd_steps
 from pipeline.calibrate.problem import Residuals, prepare_run, spread_subset
+from pipeline.calibrate.stage import StageFit, run_stage, start_and_bounds
 from pipeline.errors import FitError
 
-
-@dataclass
-class SupplyFit:
-    """Outcome of :func:`fit_supply`: values, ESS standard errors and the fit's record."""
-
-    names: list[str]
-    values: np.ndarray
-    stderr: np.ndarray
-    fixed: dict[str, float]
-    record: dict
-    flags: list[dict]
+_log = logging.getLogger(__name__)
 
 
-def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
+#: the supply stage's result: a :class:`~pipeline.calibrate.stage.StageFit` whose
+#: ``record`` is params.json's ``fit.supply_stage`` and ``fixed`` its ``set``
+SupplyFit = StageFit
+
+
+def fit_supply(
+    fit_runs, rig_params, scfg: FitConfig, say=None, *, quiet: bool = True, scheduler=None
+) -> StageFit:
     """Fit the supply-line parameters ``scfg.free`` on the runs' measured p_s.
+
+    The stages of ``pipeline.calibrate.stage``: start and bounds, the fit (at most
+    ``scfg.local.max_nfev`` evaluations), then the standard errors (ACF-ESS only: no
+    run bootstrap, no lag limit) and the flags.
 
     Parameters
     ----------
     fit_runs : list of Run
-        The fit runs (a spread subset of ``scfg.runs`` of them is used).
+        The fit runs (a spread subset of ``scfg.runs`` of them is used; 0 = all).
     rig_params : ParameterSet
         The rig stage's result; its values stay fixed.
     scfg : FitConfig
-        The ``fit.supply_stage`` section (free parameters, signal p_s, ``set``:
-        parameters fixed for this stage, e.g. ``regulator: 1``).
+        The ``fit.supply_stage`` section (free parameters, signal p_s, ``fixed``:
+        parameters set for this stage, e.g. ``regulator: 1``).
     say : callable, optional
-        Progress messages.
+        Progress messages (default: this module's logger, INFO).
+    quiet : bool
+        No progress bar.
+    scheduler : str or None
+        Dask scheduler address of the evaluator (None: the default, local workers).
 
     Returns
     -------
-    SupplyFit
+    StageFit
 
     Raises
     ------
     FitError
         The model fails at the start, or the fit ends with non-finite values.
     """
-    from pipeline.calibrate.evaluators import make_evaluator
-
+    say = say or _log.info
     t0 = time.perf_counter()
     fixed = {k: float(v) for k, v in scfg.fixed.items()}
     base = adapter.with_values(rig_params, fixed) if fixed else rig_params
-    vals = adapter.parameter_values(base)
-    start = np.array([p.value if p.value is not None else vals[p.name] for p in scfg.free])
-    lower = np.array([p.min for p in scfg.free])
-    upper = np.array([p.max for p in scfg.free])
-    start = np.clip(start, lower, upper)
+    start, lower, upper = start_and_bounds(scfg, base, "fit.supply_stage.free")
     sig = tuple(s.name for s in scfg.signals)
     items = [prepare_run(r, sig, scfg.decimate) for r in fit_runs]
     n_runs = scfg.runs
@@ -77,52 +79,46 @@ def fit_supply(fit_runs, rig_params, scfg: FitConfig, say=None) -> SupplyFit:
     res = Residuals(
         items, list(sig), [s.sigma for s in scfg.signals], [s.weight for s in scfg.signals]
     )
-    with make_evaluator(items, base, scfg.names, scfg.solver.kwargs(), scfg.workers) as ev:
+    extra = {} if scheduler is None else {"scheduler": scheduler}
+    with make_evaluator(items, base, scfg.names, scfg.solver.kwargs(), scfg.workers, **extra) as ev:
         obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
         obj.label = "supply"
         obj.log = say
         r0 = obj.residual_at(start)
         if r0 is None:
             raise FitError(f"supply stage: the model fails at the start values: {obj.last_error}")
-        out = minimize(obj, scfg, start, scfg.local.max_nfev)
-        values = np.array([out.params[n].value for n in scfg.names])
-        r = obj.residual_at(values)
-        if r is None or not np.all(np.isfinite(values)):
-            raise FitError(f"supply stage: the model fails at the fitted values: {obj.last_error}")
-        jac = obj.jacobian_at(values)
-        series, snames, run_of = res.layout()
-        unc = uncertainty.estimate(jac, r, series, snames, run_of, n_bootstrap=0)
-        rms = res.rms_by_signal(obj.sims_at(values))
+        fit = run_stage(
+            obj, scfg, start, lower, upper,
+            max_nfev=scfg.local.max_nfev, bootstrap=0, seed=0, max_lag=None,
+            title="eer fit: supply stage", quiet=quiet, label="supply stage: the ",
+        )
         rms0 = res.rms_by_signal(obj.sims_at(start))
-    at_bound, flags = uncertainty.flags_of_fit(scfg.names, values, lower, upper, unc, scfg.flags)
-    for f in flags:
+    for f in fit.flags:
         f["stage"] = "supply"
-    record = {
+    fit.fixed = fixed
+    fit.record = {
         "free": scfg.names,
         "set": fixed,
         "start": start.tolist(),
-        "values": values.tolist(),
-        "stderr": list(unc.stderr),
+        "values": fit.values.tolist(),
+        "stderr": list(fit.unc.stderr),
         "stderr_method": "acf-ess",
-        "correlation": {"names": scfg.names, "matrix": np.asarray(unc.correlation).tolist()},
-        "flags": flags,
-        "at_bound": at_bound,
+        "correlation": {"names": scfg.names, "matrix": np.asarray(fit.unc.correlation).tolist()},
+        "flags": fit.flags,
+        "at_bound": fit.at_bound,
         "runs": [it.run_id for it in items],
         "signals": list(sig),
         "residual_rms_start": dict(zip(sig, map(float, rms0), strict=True)),
-        "residual_rms": dict(zip(sig, map(float, rms), strict=True)),
-        "nfev": int(out.nfev),
-        "success": bool(out.success),
-        "message": str(out.message),
+        "residual_rms": dict(zip(sig, map(float, fit.rms), strict=True)),
+        "nfev": int(fit.out.nfev),
+        "success": bool(fit.out.success),
+        "message": str(fit.out.message),
         "time_s": time.perf_counter() - t0,
     }
-    if say:
-        say(
-            "supply stage: p_s RMS "
-            + ", ".join(
-                f"{s} {a:.4g} -> {b:.4g} Pa" for s, a, b in zip(sig, rms0, rms, strict=True)
-            )
+    say(
+        "supply stage: p_s RMS "
+        + ", ".join(
+            f"{s} {a:.4g} -> {b:.4g} Pa" for s, a, b in zip(sig, rms0, fit.rms, strict=True)
         )
-    return SupplyFit(
-        list(scfg.names), values, np.asarray(unc.stderr, dtype=float), fixed, record, flags
     )
+    return fit

@@ -150,6 +150,8 @@ def prepare(args: argparse.Namespace) -> dict:
     if args.samples < 0:
         raise ParameterError(f"--samples {args.samples}: must be 0 or more")
     goals = parse_goals(args)
+    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
+    cfg = load_validate_config(config, overrides)  # a bad params.yaml stops it first
     params_path = str(args.params)
     pset = load_parameter_set(params_path)
     if Path(params_path).suffix.lower() == ".json":
@@ -174,8 +176,6 @@ def prepare(args: argparse.Namespace) -> dict:
         )
     if args.search == "nsga2" and not space.varied:
         raise ParameterError("--search nsga2: the space varies no factor")
-    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
-    cfg = load_validate_config(config, overrides)
     return {
         "params": params_path,
         "record": record,
