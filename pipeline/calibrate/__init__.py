@@ -3,10 +3,11 @@
 Public API: ``load_fit_config``, ``fit_campaign``, ``write_params``, ``select_holdout``,
 ``default_holdout_points``.
 
-Modules: ``config`` (the ``fit:`` section of params.yaml), ``problem`` (runs prepared
+Modules: ``config`` (the ``fit:`` section of params.yaml: its schema and the typed
+``FitConfig``; the shared machinery is ``pipeline.config``), ``problem`` (runs prepared
 for the fit, their simulation in worker processes, scaled residuals), ``objective``
 (residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
-joint fit), ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line
+joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags), ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line
 stage), ``holdout`` (the default split), ``params_file`` (params.json), ``adapter``
 (the model's parameter sets), ``runs_io``, ``cli``.
 """
