@@ -20,14 +20,16 @@ This module imports nothing from the model or the calibration.
 from __future__ import annotations
 
 import json
+import logging
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pipeline.errors import FitError
 from pipeline.schema import FIT_STATUS_NFEV, FIT_STATUS_OK
+
+_log = logging.getLogger(__name__)
 
 
 class FitRecordError(FitError):
@@ -266,7 +268,7 @@ def load_fit_record(path: str | Path) -> FitRecord:
 
 def read_fit_record(path: str | Path) -> FitRecord:
     """Read a params.json a later step may use: a successful fit's, or one stopped at
-    its evaluation limit (a warning on stderr).
+    its evaluation limit (a warning through ``logging``: on stderr in the CLI).
 
     Raises
     ------
@@ -275,7 +277,7 @@ def read_fit_record(path: str | Path) -> FitRecord:
     """
     record = load_fit_record(path)
     if record.stopped_at_nfev:
-        print(f"{path}: warning: the fit stopped at its evaluation limit", file=sys.stderr)
+        _log.warning("%s: warning: the fit stopped at its evaluation limit", path)
     elif record.status != FIT_STATUS_OK:
         raise FitError(f"{path}: not a successful fit (status {record.status!r})")
     return record

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
+from contextlib import contextmanager
 
 from pipeline.paths import DEFAULT
 
@@ -42,31 +44,59 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="runs the profile likelihoods use (fit.profile.runs, default 4; 0 = every fit "
         "run, the deeper and slower analysis, docs/calibration.md)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "fit")
+
+
+@contextmanager
+def messages_on_stderr(quiet: bool):
+    """The ``pipeline.calibrate`` loggers printed on stderr as ``eer fit: MESSAGE``
+    (INFO and up; warnings only with ``quiet``) while the command runs."""
+    logger = logging.getLogger("pipeline.calibrate")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("eer fit: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    try:
+        yield logging.getLogger(__name__).info
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the fit and write params.json; a failed fit raises FitError (exit 1)."""
-    from pipeline.parallel import scheduler_address
+    with messages_on_stderr(bool(getattr(args, "quiet", False))) as log:
+        return _run(args, log)
 
-    scheduler = scheduler_address(getattr(args, "scheduler", None))
-    from pipeline.calibrate.config import cli_config_and_overrides, load_fit_config
+
+def _run(args: argparse.Namespace, log) -> int:
+    from pipeline.calibrate.config import fit_config, fit_section
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.params_file import write_params
     from pipeline.campaign import select_holdout
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
     from pipeline.ingest.store import load_runs
+    from pipeline.parallel import scheduler_address
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.seed is not None:
         overrides["multistart"] = {"seed": args.seed}
     if getattr(args, "profile_runs", None) is not None:
         overrides["profile"] = {"runs": args.profile_runs}
-    cfg = load_fit_config(config, overrides)
+    try:
+        raw, section, where = fit_section(config, overrides)
+    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
+        print(f"eer fit: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "print_config", False):
+        print(config_yaml("fit", raw), end="")
+        return 0
+    cfg = fit_config(section, raw, where)
+    scheduler = scheduler_address(getattr(args, "scheduler", None))
     quiet = bool(getattr(args, "quiet", False))
-
-    def log(msg: str) -> None:
-        if not quiet:
-            print(f"eer fit: {msg}", file=sys.stderr)
-
     t0 = time.perf_counter()
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
@@ -77,8 +107,7 @@ def run(args: argparse.Namespace) -> int:
         cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
-    on_cluster = {"scheduler": scheduler} if scheduler else {}
-    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, log=log, **on_cluster)
+    result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 

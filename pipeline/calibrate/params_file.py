@@ -10,6 +10,7 @@ reaches the disk. This module is the writer; the one reader is
 from __future__ import annotations
 
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,8 @@ from pipeline.errors import FitError
 from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
 from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it)
 from pipeline.schema import FIT_STATUS_OK as STATUS_OK
+
+_log = logging.getLogger(__name__)
 
 
 def _clean(x: Any) -> Any:

@@ -35,7 +35,9 @@ OUTPUTS = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer design``."""
     parser.add_argument("--params", default=None, help="params.json of `eer fit` (or a set)")
-    parser.add_argument("--out", required=True, help="folder for the design's files")
+    parser.add_argument(
+        "--out", default=None, help="folder for the design's files (required unless --print-config)"
+    )
     parser.add_argument(
         "--space",
         default=None,
@@ -97,6 +99,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"params.yaml whose validate: section gives solver and controller "
         f"(default: ./{DEFAULT_CONFIG} if present)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "validate")
 
 
 def _fail(message: str) -> int:
@@ -128,7 +133,7 @@ def parse_goals(args: argparse.Namespace) -> dict:
 
 def prepare(args: argparse.Namespace) -> dict:
     """Every input, checked; raises ``EERError`` on the first bad one (nothing run yet)."""
-    from pipeline.calibrate.config import cli_config_and_overrides
+    from pipeline.config import cli_config_and_overrides
     from pipeline.design.campaign import fit_campaign
     from pipeline.design.draws import fit_uncertainty
     from pipeline.design.search import SEARCHES
@@ -148,6 +153,8 @@ def prepare(args: argparse.Namespace) -> dict:
     if args.samples < 0:
         raise ParameterError(f"--samples {args.samples}: must be 0 or more")
     goals = parse_goals(args)
+    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
+    cfg = load_validate_config(config, overrides)  # a bad params.yaml stops it first
     params_path = str(args.params)
     pset = ParameterSet.from_file_or_name(params_path)
     if Path(params_path).suffix.lower() == ".json":
@@ -170,8 +177,6 @@ def prepare(args: argparse.Namespace) -> dict:
         )
     if args.search == "nsga2" and not space.varied:
         raise ParameterError("--search nsga2: the space varies no factor")
-    config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
-    cfg = load_validate_config(config, overrides)
     return {
         "params": params_path,
         "record": record,
@@ -180,8 +185,8 @@ def prepare(args: argparse.Namespace) -> dict:
         "space": space,
         **goals,
         "uncertainty": fit_uncertainty(record, pset),
-        "solver": cfg.solver,
-        "controller": cfg.controller,
+        "solver": cfg.solver.kwargs(),
+        "controller": dict(cfg.controller),
         "workers": args.workers if args.workers is not None else cfg.workers,
         "scheduler": scheduler_address(getattr(args, "scheduler", None)),
     }
@@ -211,6 +216,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the design and write its files (see the module docstring)."""
     from pipeline.design.draws import draw_sets
     from pipeline.errors import EERError
+
+    if getattr(args, "print_config", False):
+        return print_config(args)
+    if not args.out:
+        return _fail("--out DIR is required")
     quiet = bool(getattr(args, "quiet", False))
     if args.reuse:
         return run_reuse(args, quiet)
@@ -256,6 +266,19 @@ def run(args: argparse.Namespace) -> int:
     frame, draw_values = design_table(points, results, space.extrapolated(points))
     info = design_info(plan, args, elapsed, len(frame))
     return finish(frame, draw_values, plan, info, args, quiet)
+
+
+def print_config(args: argparse.Namespace) -> int:
+    """``--print-config``: the effective ``validate:`` section the design simulates with."""
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.validate.config import validate_section
+
+    try:
+        raw, _ = validate_section(*cli_config_and_overrides(args, DEFAULT_CONFIG))
+    except ConfigError as exc:
+        return _fail(str(exc))
+    print(config_yaml("validate", raw), end="")
+    return 0
 
 
 def finish(frame, draw_values, plan: dict, info: dict, args, quiet: bool) -> int:

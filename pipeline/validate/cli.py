@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder for the simulated run tables, <run_id>.<mode>.parquet "
         "(default: sim/ beside --out; 'none' to store none)",
     )
+    from pipeline.config import add_print_config_argument
+
+    add_print_config_argument(parser, "validate")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,19 +61,26 @@ def run(args: argparse.Namespace) -> int:
 
     scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
-    from pipeline.calibrate.config import cli_config_and_overrides
     from pipeline.campaign import select_holdout
+    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
     from pipeline.fit_record import read_fit_record
     from pipeline.ingest.store import load_runs
     from pipeline.parallel import map_runs
     from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
-    from pipeline.validate.config import load_validate_config
+    from pipeline.validate.config import validate_section
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.modes:
         overrides["modes"] = [m.strip() for m in args.modes.split(",") if m.strip()]
-    cfg = load_validate_config(config, overrides)
+    try:
+        raw, cfg = validate_section(config, overrides)
+    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
+        print(f"eer validate: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "print_config", False):
+        print(config_yaml("validate", raw), end="")
+        return 0
     quiet = bool(getattr(args, "quiet", False))
     record = read_fit_record(args.params)
     runs = load_runs(args.runs, quiet=quiet)
@@ -98,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             str(args.params),
             split_of(r.meta.run_id),
             cfg.modes,
-            cfg.solver,
+            cfg.solver.kwargs(),
             cfg.controller,
             sim_dir,
             cfg.supply,
@@ -127,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
             ParameterSet.from_file_or_name(str(args.params)),
             args.plots,
             cfg.modes,
-            cfg.solver,
+            cfg.solver.kwargs(),
             cfg.controller,
             cfg.supply,
         )
