@@ -54,7 +54,7 @@ def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):
     assert len(costs) >= result.stats["nfev"] and None not in costs  # lmfit stops on call nfev+1
     assert min(costs) == pytest.approx(result.stats["chisqr"], rel=1e-12)
     assert [f["run_id"] for f in result.failed_runs] == ["no_load"]
-    assert "load mass must be positive" in result.failed_runs[0]["reason"]
+    assert "load_mass_kg = 0 must be positive" in result.failed_runs[0]["reason"]
     out = tmp_path / "params.json"
     write_params(out, result, cfg)
     doc = json.loads(out.read_text())
@@ -77,7 +77,7 @@ def test_a_screen_run_that_fails_leaves_the_screen_and_the_fit(runs):
     assert result.jacobian_check["runs"] == list(RUNS)  # checked on the screen that is left
     assert result.runs_fit == list(RUNS)
     assert [f["run_id"] for f in result.failed_runs] == ["no_load"]
-    assert "load mass must be positive" in result.failed_runs[0]["reason"]
+    assert "load_mass_kg = 0 must be positive" in result.failed_runs[0]["reason"]
 
 
 def test_no_simulatable_run_is_a_fit_error(runs):

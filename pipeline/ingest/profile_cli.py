@@ -32,10 +32,36 @@ def add_arguments(parser) -> None:
     parser.add_argument("--encoding", default="utf-8-sig", help="CSV text encoding")
 
 
+def check_csv_options(delimiter: str | None, decimal: str | None, encoding: str) -> None:
+    """``ParameterError`` naming the option when ``--delimiter``, ``--decimal`` or
+    ``--encoding`` is not valid; the valid values are those of the profile's
+    ``csv:`` section (:class:`pipeline.ingest.profile.CsvOptions`)."""
+    import codecs
+    from typing import get_args
+
+    from pipeline.errors import ParameterError
+    from pipeline.ingest.profile import CsvOptions
+
+    marks = get_args(CsvOptions.model_fields["decimal"].annotation)
+    if decimal is not None and decimal not in marks:
+        raise ParameterError(f"--decimal {decimal!r}: expected one of {', '.join(marks)}")
+    if delimiter is not None and len(delimiter) != 1:
+        raise ParameterError(f"--delimiter {delimiter!r}: expected a single character")
+    if delimiter is not None and delimiter == decimal:
+        raise ParameterError(f"--delimiter {delimiter!r} and --decimal {decimal!r} are the same")
+    try:
+        codecs.lookup(encoding)
+    except LookupError:
+        raise ParameterError(
+            f"--encoding {encoding!r}: not a text encoding Python knows (e.g. utf-8, cp1252)"
+        ) from None
+
+
 def run(args) -> int:
     from pipeline.ingest.profile import load_profile
     from pipeline.ingest.profile_skeleton import describe, open_log, skeleton
 
+    check_csv_options(args.delimiter, args.decimal, args.encoding)
     log = open_log(args.log, args.delimiter, args.decimal, args.encoding)
     print(describe(log))
     out = Path(args.out)

@@ -72,10 +72,33 @@ def _read_like(path: str):
     return read_run(p)
 
 
+#: metadata key -> the option of ``eer simulate`` that sets it
+OPTION_OF = {
+    "supply_pressure_bar": "--ps",
+    "critical_pressure_bar": "--pb",
+    "tank_volume_l": "--vt",
+    "load_mass_kg": "--load",
+}
+
+
+def _checked_meta(strings: dict, rig: dict, from_options: bool):
+    """The output's ``RunMeta``; ``ParameterError`` naming the option (or the --like
+    run's key) whose value is outside the range the bench-log contract allows."""
+    from pipeline.ingest.meta import MetaError, parse_meta
+
+    try:
+        meta, _ = parse_meta(strings, rig)
+    except MetaError as exc:
+        key = next((k for k in OPTION_OF if f" {k} " in f" {exc} "), None)
+        where = f"{OPTION_OF[key]} {float(strings[key]):g}: " if from_options and key else ""
+        raise ParameterError(f"{where}{exc}") from None
+    return meta
+
+
 def run(args) -> int:
     """Run ``eer simulate``; returns the exit status."""
     from pipeline import __version__
-    from pipeline.ingest import Run, parse_meta, write_table
+    from pipeline.ingest import Run, write_table
     from pipeline.ingest.mcap_writer import write_run_mcap
     from pipeline.model import OperatingPoint, ParameterSet, ValveSchedule, simulate
 
@@ -111,7 +134,8 @@ def run(args) -> int:
         base = {"date": SIM_DATE, "rig": "imust-eer-1 (model)"}
         rig = {k: repr(float(getattr(op, k))) for k in ("bore_mm", "rod_mm", "stroke_mm")}
         source = "settings"
-    data = simulate(op, params, valves=valves, cycles=args.cycles, t=t)
+    if args.cycles is not None and args.cycles < 1:
+        raise ParameterError(f"--cycles {args.cycles}: must be 1 or more")
     mode = "replay of the logged valves" if valves is not None else "bench controller"
     strings = {
         **base,
@@ -126,10 +150,13 @@ def run(args) -> int:
         "notes": f"SIMULATION by eer-pipeline {__version__} (pipeline.model), parameters "
         f"{params.name!r}, {mode}, operating point from {source}",
     }
+    # the output must be a valid run file: its metadata ranges are checked before the
+    # simulation (pipeline.ingest.meta holds them), naming the option that was given
+    meta = _checked_meta(strings, rig, from_options=not args.like)
+    data = simulate(op, params, valves=valves, cycles=args.cycles, t=t)
     if out.suffix.lower() == ".mcap":
         write_run_mcap(out, data, strings, rig_meta=rig)
     else:
-        meta, _ = parse_meta(strings, rig)
         write_table(Run(data=data, meta=meta, source="simulation"), out)
     if not args.quiet:
         print(f"eer simulate: {run_id}: {data['t'].iloc[-1]:.3f} s, {len(data)} samples -> {out}")

@@ -72,12 +72,24 @@ class OperatingPoint:
             v = getattr(self, name)
             if not isinstance(v, int | float) or not math.isfinite(v):
                 raise ParameterError(f"operating point: {name} = {v!r} is not a finite number")
-        if self.supply_pressure_bar <= 0 or self.tank_volume_l <= 0 or self.load_mass_kg <= 0:
-            raise ParameterError(
-                "operating point: supply pressure, tank volume and load mass must be positive"
-            )
+        for name in ("supply_pressure_bar", "tank_volume_l", "load_mass_kg"):
+            if getattr(self, name) <= 0:
+                raise ParameterError(
+                    f"operating point: {name} = {getattr(self, name):g} must be positive"
+                )
         if self.critical_pressure_bar < 0:
-            raise ParameterError("operating point: critical pressure must not be negative")
+            raise ParameterError(
+                f"operating point: critical_pressure_bar = {self.critical_pressure_bar:g} "
+                "must not be negative"
+            )
+        if self.recovery and self.critical_pressure_bar >= self.supply_pressure_bar:
+            # the tank is charged while p_s - p_t > p_b: with p_b >= p_s (gauge) its
+            # setting p_s - p_b is at or below ambient, and no air is ever recovered
+            raise ParameterError(
+                f"operating point: critical_pressure_bar = {self.critical_pressure_bar:g} "
+                f"must be below supply_pressure_bar = {self.supply_pressure_bar:g} "
+                "(the tank setting p_s - p_b would be at or below ambient)"
+            )
         if not 0 < self.rod_mm < self.bore_mm or self.stroke_mm <= 0:
             raise ParameterError("operating point: need 0 < rod < bore and stroke > 0")
 
