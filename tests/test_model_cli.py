@@ -87,7 +87,7 @@ def test_like_replay_to_parquet(tmp_path):
 def test_cli_errors(tmp_path, capsys):
     assert (
         main(["simulate", "--ps", "6", "--pb", "1", "--vt", "4", "--out", str(tmp_path / "x.txt")])
-        == 1
+        == 2
     )
     assert "parquet or .mcap" in capsys.readouterr().err
     assert (
@@ -106,8 +106,8 @@ def test_cli_errors(tmp_path, capsys):
                 str(tmp_path / "x.parquet"),
             ]
         )
-        == 1
+        == 2
     )
     assert "nope-set" in capsys.readouterr().err
-    assert main(["simulate", "--ps", "6", "--out", str(tmp_path / "x.parquet")]) == 1
+    assert main(["simulate", "--ps", "6", "--out", str(tmp_path / "x.parquet")]) == 2
     assert "--pb" in capsys.readouterr().err
