@@ -84,7 +84,9 @@ def test_csv_export_equals_mcap(raw_dir, stem):
 
 
 def test_units_from_channel_metadata(tmp_path, reference_run):
-    """kPa absolute and metres give the same table as bar gauge and mm."""
+    """kPa absolute and metres give the same table as bar gauge and mm (a round trip
+    through the project's writer: the factors themselves are checked against
+    independent constants in test_ingest_units.py)."""
     run = reference_run
     short = run.data.iloc[:3000]
     meta = run.meta.to_strings()
