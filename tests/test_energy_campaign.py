@@ -48,20 +48,35 @@ def test_efficiency_between_0_and_1(sample_energy):
         assert list(res.run) == list(RUN_COLUMNS)
 
 
+def _air_work(run, t0: float, t1: float) -> float:
+    """Trapezoid of the air power [W] over ``t0 <= t < t1`` [s]: work [J]."""
+    d, m = run.data, run.meta
+    inside = (d["t"] >= t0) & (d["t"] < t1)
+    power = f.air_power(
+        d.loc[inside, "q_supply"], d.loc[inside, "p_s"], m.ambient_pressure_pa,
+        m.ambient_temperature_k,
+    )  # fmt: skip
+    return np.trapezoid(power, d.loc[inside, "t"])
+
+
 def test_e_w_is_additive_over_cycles(sample_runs, sample_energy):
+    """Each cycle's dE_W, the cumulative E_W after each cycle and the run's E_W against
+    independent trapezoids of the air power over the same windows (measured worst
+    relative difference 3.8e-5 per cycle, 1.4e-5 cumulative: ADDITIVITY_REL has a
+    margin of 25)."""
     for rid, run in sample_runs.items():
         res = sample_energy[rid]
-        c, m = res.cycles, run.meta
-        assert c["dE_W_J"].sum() == pytest.approx(res.run["E_W_J"], rel=1e-12)
-        np.testing.assert_allclose(c["dE_W_J"].cumsum(), c["E_W_J"], rtol=1e-12)
-        # independent: one trapezoid of the air power over the whole controlled window
-        d = run.data
-        inside = (d["t"] >= c["t_start_s"].iloc[0]) & (d["t"] < c["t_end_s"].iloc[-1])
-        power = f.air_power(
-            d.loc[inside, "q_supply"], d.loc[inside, "p_s"], m.ambient_pressure_pa,
-            m.ambient_temperature_k,
-        )  # fmt: skip
-        whole = np.trapezoid(power, d.loc[inside, "t"])
+        c = res.cycles
+        start = c["t_start_s"].iloc[0]
+        for _, cyc in c.iterrows():
+            k = (rid, cyc["cycle"])
+            assert cyc["dE_W_J"] == pytest.approx(
+                _air_work(run, cyc["t_start_s"], cyc["t_end_s"]), rel=ADDITIVITY_REL
+            ), k
+            assert cyc["E_W_J"] == pytest.approx(
+                _air_work(run, start, cyc["t_end_s"]), rel=ADDITIVITY_REL
+            ), k
+        whole = _air_work(run, start, c["t_end_s"].iloc[-1])
         assert res.run["E_W_J"] == pytest.approx(whole, rel=ADDITIVITY_REL), rid
 
 
@@ -147,7 +162,7 @@ def test_a_logger_gap_lowers_e_w_by_about_its_share_and_widens_u(sample_runs, sa
     assert any("not counted" in n for n in res.notes)
 
 
-def test_campaign_cli(ingested_campaign, tmp_path, capsys):
+def test_campaign_cli(ingested_campaign, sample_energy, tmp_path, capsys):
     """`eer energy` on the whole ingested campaign, plus a failed and a flow-less run."""
     import shutil
 
@@ -184,10 +199,16 @@ def test_campaign_cli(ingested_campaign, tmp_path, capsys):
     assert runs.loc[runs["run_id"] == "broken_run", "E_rec_J"].isna().all()
     noflow_row = runs[runs["run_id"] == "ps5_pb1.0_vt3"].iloc[0]
     assert math.isnan(noflow_row["efficiency"]) and noflow_row["E_rec_J"] > 0
-    # the cumulative value at the end of the last cycle is the run's value
-    last = cycles.groupby("run_id").tail(1).set_index("run_id")
-    merged = good.set_index("run_id")
-    np.testing.assert_allclose(last.loc[merged.index, "E_W_J"], merged["E_W_J"], rtol=1e-9)
+    # the tables of the CLI (ingest's Parquet files, CSV at 10 significant digits) hold
+    # the values computed here straight from the MCAP files: rel 1e-9 is the CSV's rounding
+    by_run = runs.set_index("run_id")
+    for rid, res in sample_energy.items():
+        for col in ("E_W_J", "E_rec_J", "E_stored_J", "efficiency", "efficiency_u", "n_cycles"):
+            assert by_run.loc[rid, col] == pytest.approx(res.run[col], rel=1e-9), (rid, col)
+        mine = cycles[cycles["run_id"] == rid].reset_index(drop=True)
+        assert len(mine) == len(res.cycles), rid
+        for col in ("t_start_s", "t_end_s", "dE_W_J", "E_W_J", "E_rec_J"):
+            np.testing.assert_allclose(mine[col], res.cycles[col], rtol=1e-9, err_msg=col)
     assert (good["n_cycles"].between(2, 10)).all()
 
     table = pd.read_csv(out / "paper_tables.csv")

@@ -284,6 +284,115 @@ def test_sensor_at_end_of_range_is_flagged(tmp_path, extract):
     assert flag and "end of its range" in flag[0] and "61 sample" in flag[0]
 
 
+def _values(i: int) -> dict:
+    """Pressure readings [bar gauge] that tell the samples apart."""
+    return {"chamber_a": 0.01 * i, "chamber_b": 6.0, "tank": 0.0, "supply": 6.0}
+
+
+def test_duplicate_timestamps_keep_the_first_sample_and_say_so(tmp_path, extract):
+    """Equal times are allowed (times never *decrease*, bench-log-format.md): the run
+    keeps the first of the two samples, warns, and has no gap."""
+    msgs = simple_messages(pressure=_values)
+    at = next(k for k, m in enumerate(msgs) if m[0] == "/bench/pressure" and m[1] == 20_000_000)
+    msgs.insert(at + 1, ("/bench/pressure", 20_000_000, {**_values(20), "chamber_a": 9.0}))
+    run = read_run(raw_mcap(tmp_path / "dup.mcap", extract[1], msgs))
+    assert len(run.data) == 50 and run.gaps == []
+    assert "pressure: 1 duplicate sample time(s) (first kept)" in run.warnings
+    p_amb = float(extract[1]["ambient_pressure_pa"])
+    assert run.data.loc[20, "p_a"] == pytest.approx(0.20e5 + p_amb, abs=1e-6)
+
+
+@pytest.mark.parametrize(("jitter_ns", "warned"), [(100_000, False), (400_000, True)])
+def test_clock_jitter_is_snapped_to_the_pressure_clock(tmp_path, extract, jitter_ns, warned):
+    """Displacement samples off the 1 kHz pressure clock by 0.1 ms land on their tick
+    silently; by 0.4 ms (beyond JITTER_FRACTION = 25 % of a period) they are snapped
+    too, and the run says how many."""
+    msgs = []
+    for topic, t, payload in simple_messages(x=lambda i: 0.5 * i):
+        if topic == "/bench/displacement" and t // 1_000_000 in (10, 11, 12):
+            t += jitter_ns
+        msgs.append((topic, t, payload))
+    run = read_run(raw_mcap(tmp_path / "jitter.mcap", extract[1], msgs))
+    np.testing.assert_allclose(run.data["x"], 0.5e-3 * np.arange(50), rtol=0, atol=1e-12)
+    jitter = [w for w in run.warnings if "off the pressure clock" in w]
+    assert jitter == (["displacement: 3 sample(s) more than 25% of a period off the pressure "
+                       "clock (snapped to the nearest tick)"] if warned else [])  # fmt: skip
+    assert run.gaps == []
+
+
+def test_duplicate_run_stems_are_read_once(tmp_path, good, capsys):
+    """The same stem in two folders (and an MCAP beside its CSV export) is one run: the
+    first by path is read, the other is skipped with a line naming both."""
+    from pipeline.cli import main
+
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "ps6_pb1.0_vt4.mcap").write_bytes(good.read_bytes())
+    out = tmp_path / "out"
+    argv = ["ingest", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out)]
+    assert main([*argv, "--workers", "1"]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "same run as" in ln]
+    a, b = tmp_path / "a" / "ps6_pb1.0_vt4.mcap", tmp_path / "b" / "ps6_pb1.0_vt4.mcap"
+    assert err == [f"{b}: same run as {a} (skipped)"]
+    runs = pd.read_csv(out / "runs.csv")
+    assert list(runs["run_id"]) == ["ps6_pb1.0_vt4"] and runs["source"].iloc[0] == str(a)
+
+
+def test_one_run_id_in_two_files_keeps_the_first_table(tmp_path, extract):
+    """Two files (other stems) whose eer.run says the same run_id: the second is a failed
+    row naming the first, and the run's table is the first file's, not overwritten."""
+    from pipeline.ingest import load_table
+
+    data, meta = extract
+    first = write_run_mcap(tmp_path / "first.mcap", data, meta)
+    other = data.copy()
+    other["p_a"] = other["p_a"] + 1e4
+    second = write_run_mcap(tmp_path / "second.mcap", other, meta)
+    out = tmp_path / "out"
+    _runs, results = ingest([first, second], out, quiet=True, workers=1)
+    assert [r.ok for r in results] == [True, False]
+    assert results[1].error == f"{second}: run_id ps6_pb1.0_vt4 was already read from {first}"
+    table = load_table(out / "ps6_pb1.0_vt4.parquet")
+    np.testing.assert_allclose(table.data["p_a"], data["p_a"], atol=1.0)  # 6 decimals of bar
+
+
+@pytest.mark.parametrize(
+    ("column", "value", "flag"),
+    [
+        ("p_b", -0.3e5, "p_b: sensor below its range (< -0.02 MPa gauge) for 61 sample(s)"),
+        ("x", 0.205, "x: sensor outside the stroke (beyond 1 mm) for 61 sample(s)"),
+        ("x", -0.002, "x: sensor outside the stroke (beyond 1 mm) for 61 sample(s)"),
+        ("force", 2990.0, "force: sensor at the end of its range (>= 2985 N) for 61 sample(s)"),
+        ("force", -2990.0, "force: sensor at the end of its range (>= 2985 N) for 61 sample(s)"),
+    ],
+)
+def test_range_flags(tmp_path, extract, column, value, flag):
+    """Readings beyond the sensors' ranges (bench-log-format.md: 0 to 1 MPa gauge, the
+    200 mm stroke, the force sensor's +-3000 N) are flagged with their count and first
+    time, the samples kept."""
+    data, meta = extract
+    bad = data.copy()
+    gauge = column.startswith("p_")
+    bad.loc[100:160, column] = value + (float(meta["ambient_pressure_pa"]) if gauge else 0.0)
+    run = read_run(write_run_mcap(tmp_path / "flag.mcap", bad, meta))
+    flags = [w for w in run.warnings if w.startswith(f"{column}:")]
+    assert flags == [f"{flag}, first at 0.100 s"]
+    assert run.data.loc[100:160, column].notna().all()  # flagged, not dropped
+
+
+@pytest.mark.parametrize(
+    ("column", "value"), [("p_b", -0.1e5), ("x", 0.2005), ("x", -0.0005), ("force", 2980.0)]
+)
+def test_readings_inside_the_ranges_are_not_flagged(tmp_path, extract, column, value):
+    """Just inside each limit: -0.1 bar gauge, 0.5 mm beyond the stroke's ends, 2980 N."""
+    data, meta = extract
+    near = data.copy()
+    gauge = column.startswith("p_")
+    near.loc[100:160, column] = value + (float(meta["ambient_pressure_pa"]) if gauge else 0.0)
+    run = read_run(write_run_mcap(tmp_path / "near.mcap", near, meta))
+    assert [w for w in run.warnings if w.startswith(f"{column}:")] == []
+
+
 # --- CSV export -------------------------------------------------------------------------
 
 

@@ -305,13 +305,70 @@ def test_failed_runs_listed_with_reason_everywhere(interrupted_then_done):
     # headline numbers are plain numbers, within their physical range
     assert 0 < metrics["efficiency"]["min"] <= metrics["efficiency"]["max"] < 1
     assert metrics["fit"]["success"] is True
+    # metrics.json's NRMSE per mode is the mean over the runs of metrics.csv's rows
+    # (both from the same CSV numbers: rel 1e-12 is float round-off of a 2-run mean)
+    table = pd.read_csv(lay.metrics_csv)
     for mode in ("replay", "predict"):
-        assert set(metrics["nrmse"][mode]) >= {"x", "p_a", "p_b", "p_t"}
-        assert all(v >= 0 for k, v in metrics["nrmse"][mode].items() if k in "x p_a p_b p_t")
+        rows = table[(table["mode"] == mode) & (table["status"] == "ok")]
+        assert sorted(rows["run_id"]) == sorted(GOOD), mode
+        for s in ("x", "p_a", "p_b", "p_t"):
+            assert metrics["nrmse"][mode][s] == pytest.approx(
+                rows[f"nrmse_{s}"].mean(), rel=1e-12
+            ), (mode, s)
+        assert metrics["nrmse"][mode]["fit_n_runs"] == len(GOOD)
 
+
+def _text_lines(pdf: Path) -> list[str]:
+    from pypdf import PdfReader
+
+    pages = [page.extract_text() for page in PdfReader(pdf).pages]
+    return [" ".join(line.split()) for page in pages for line in page.splitlines()]
+
+
+def _pct(value: float) -> str:
+    """A metrics.csv NRMSE (a ratio) as the report prints it: percent, two decimals."""
+    return f"{100.0 * value:.2f}"
+
+
+def test_report_of_the_run_shows_its_runs_metrics_and_failed_files(interrupted_then_done):
+    """The report of this real ``eer run`` (test_report.py tests hand-made inputs): every
+    good run has one section whose replay NRMSE is metrics.csv's, the summary's table is
+    the mean over the runs, and each broken file is listed with its ingest error, in
+    both index.html and report.pdf."""
+    import html as html_lib
+
+    from pipeline.report.campaign import anchor
+
+    lay = interrupted_then_done["lay"]
     html = (lay.reports / "index.html").read_text("utf-8")
+    lines = _text_lines(lay.reports / "report.pdf")
+    text = "\n".join(lines)
+    metrics = pd.read_csv(lay.metrics_csv)
+    signals = ("x", "p_a", "p_b", "p_t")
+    for run_id in GOOD:
+        assert html.count(f'id="{anchor(run_id)}"') == 1, run_id
+        section = html.split(f'id="{anchor(run_id)}"', 1)[1].split("</details>", 1)[0]
+        replay = metrics[(metrics["run_id"] == run_id) & (metrics["mode"] == "replay")]
+        headline = "replay NRMSE " + ", ".join(
+            f"{s} {_pct(replay[f'nrmse_{s}'].iloc[0])} %" for s in signals
+        )
+        assert headline in section, (run_id, headline)
+        assert headline in text, (run_id, headline)  # the PDF prints it under the heading
+        assert run_id in lines  # the run's heading is a line of its own
+    # the summary table: "replay fit 2 mean x p_a p_b p_t ..." over the two fitted runs
+    for mode in ("replay", "predict"):
+        rows = metrics[metrics["mode"] == mode]
+        means = " ".join(_pct(rows[f"nrmse_{s}"].mean()) for s in signals)
+        assert any(line.startswith(f"{mode} fit {len(GOOD)} mean {means} ") for line in lines), (
+            mode,
+            means,
+        )
+    runs_csv = pd.read_csv(lay.runs_csv, dtype={"run_id": str}).set_index("run_id")
+    flat = " ".join(text.split())
     for run_id in BROKEN:
-        assert run_id in html
+        error = str(runs_csv.loc[run_id, "error"])
+        assert html_lib.escape(error, quote=False) in html, (run_id, error)
+        assert run_id in flat and "truncated MCAP" in flat
 
 
 def test_second_run_finds_everything_up_to_date(interrupted_then_done):

@@ -265,10 +265,24 @@ def test_pdf_content_summary_params_failed_runs(report):
     assert "imust-eer-1" in text
     assert "h_b: relative standard error 83%" in text
     assert "h_a: correlated +0.970 with h_b" in text
-    # mean replay NRMSE of p_a is 1.50 % (written into metrics.csv above)
-    assert "1.50" in text
-    # cycles to setting right: fit runs 2 of 3 (sim 4, 4, 5 vs 4), the held-out one 0 of 1
-    assert "2 of 3" in text and "0 of 1" in text
+    # the summary's NRMSE table, row by row, worked out by hand from _metrics_frame:
+    # fit runs i = 0, 2, 3 and held-out i = 1; replay x = 0.5 + 0.1 i %, p_a 1.5 %, p_b
+    # 0.6 %, p_t 0.4 %, cyc x/p_a/p_b/p_t 0.4/1.0/0.5/0.3 %, |t3 err| = |0.5 - 0.3 i| %;
+    # predict three times those (t3 err 1.5 - 0.3 i); cycles to setting right where
+    # 4 + i % 2 == 4: fit runs 2 of 3, the held-out one 0 of 1
+    rows = [
+        "replay fit 3 median 0.70 1.50 0.60 0.40 0.40 1.00 0.50 0.30 0.40 2 of 3",
+        "replay fit 3 mean 0.67 1.50 0.60 0.40 0.40 1.00 0.50 0.30 0.33",
+        "replay holdout 1 median 0.60 1.50 0.60 0.40 0.40 1.00 0.50 0.30 0.20 0 of 1",
+        "replay holdout 1 mean 0.60 1.50 0.60 0.40 0.40 1.00 0.50 0.30 0.20",
+        "predict fit 3 median 1.70 4.50 1.80 1.20 1.20 3.00 1.50 0.90 0.90 2 of 3",
+        "predict fit 3 mean 1.67 4.50 1.80 1.20 1.20 3.00 1.50 0.90 1.00",
+        "predict holdout 1 median 1.60 4.50 1.80 1.20 1.20 3.00 1.50 0.90 1.20 0 of 1",
+        "predict holdout 1 mean 1.60 4.50 1.80 1.20 1.20 3.00 1.50 0.90 1.20",
+    ]
+    lines = [" ".join(line.split()) for line in text.splitlines()]
+    first = lines.index(rows[0])
+    assert lines[first : first + len(rows)] == rows
 
 
 class _Refs(HTMLParser):

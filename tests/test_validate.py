@@ -101,7 +101,20 @@ def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path):
     assert (frame["status"] == "ok").all()
     assert set(frame.loc[frame.run_id == "ps7_pb1.0_vt2", "split"]) == {"holdout"}
     for c in COLUMNS[3:11]:
-        assert np.isfinite(frame[c]).all() and (frame[c] >= 0).all(), c
+        assert np.isfinite(frame[c]).all(), c
+    # each replay row's NRMSE, recomputed here from the trace eer validate stored
+    # (sim/<run>.replay.parquet, float32, on the measured time base) and the measured
+    # run: RMSE / (max - min) of the measurement. rel 1e-4: metrics.csv keeps 6 digits
+    # and the float32 trace 7; a row of the wrong run, mode or signal is off by far more.
+    for row in frame[frame["mode"] == "replay"].itertuples():
+        sim = pd.read_parquet(tmp_path / "val" / "sim" / f"{row.run_id}.replay.parquet")
+        real = read_run(RAW / f"{row.run_id}.mcap").data
+        assert np.array_equal(sim["t"].to_numpy(), real["t"].to_numpy()), row.run_id
+        for s in ("x", "p_a", "p_b", "p_t"):
+            m, y = real[s].to_numpy(float), sim[s].to_numpy(float)
+            ok = np.isfinite(m) & np.isfinite(y)
+            expected = np.sqrt(np.mean((y[ok] - m[ok]) ** 2)) / (np.nanmax(m) - np.nanmin(m))
+            assert getattr(row, f"nrmse_{s}") == pytest.approx(expected, rel=1e-4), (row, s)
     # read off the valve logs: Val1 released mid-stroke in cycle 2 (ps5) and 3 (ps7)
     exp = dict(zip(frame["run_id"], frame["cycles_to_setting_exp"], strict=True))
     assert exp == {"ps5_pb1.5_vt2": 2.0, "ps7_pb1.0_vt2": 3.0}

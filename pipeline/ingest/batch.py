@@ -198,13 +198,14 @@ def ingest(
         quiet=quiet,
         client=client,
     )
-    rows, seen = [], {}
+    rows, seen, clashed = [], {}, set()
     for res in results:
         if res.ok:
             rid = res.row["run_id"]
             if rid in seen:
                 res.error = f"{res.path}: run_id {rid} was already read from {seen[rid]}"
                 rows.append(_failed_row(res))
+                clashed.add(rid)
                 continue
             seen[rid] = res.path
             rows.append(res.row)
@@ -213,6 +214,11 @@ def ingest(
             stale = out_dir / f"{Path(res.path).stem}.parquet"
             if Path(res.path).stem not in seen and stale.exists():
                 stale.unlink()  # a failed file leaves no output, not even an old one
+    # the refused file wrote the same <run_id>.parquet as the file that was kept (in a
+    # worker, in whichever order they finished): write the kept file's table again
+    for rid in sorted(clashed):
+        kept = Path(seen[rid])
+        ingest_file((str(kept), str(out_dir), salvage, inputs.get(kept)))
     runs = pd.DataFrame(rows, columns=list(RUNS_COLUMNS))
     runs_csv = out_dir / "runs.csv"
     if runs_csv.exists():
