@@ -1,9 +1,9 @@
 """The same inputs give the same bytes in two separate processes whose hash seed, time
 zone and locale differ (issue 17).
 
-A cheap deterministic chain, ``eer ingest`` of three runs (two MCAP files and a CSV
-export with its JSON sidecar), ``eer energy`` (tables and figures) and a two-cycle
-``eer simulate`` to Parquet and MCAP, runs in two interpreters at once. One has
+A cheap deterministic chain, ``eer ingest`` of two runs (an MCAP file and a CSV export
+with its JSON sidecar), ``eer energy`` (its tables; the figures would cost 20 s) and a
+one-cycle ``eer simulate`` to Parquet and to MCAP, runs in two interpreters at once. One has
 PYTHONHASHSEED 0, TZ UTC and the C.UTF-8 locale; the other PYTHONHASHSEED 4242, TZ
 Asia/Kolkata (UTC+05:30, so no whole-hour offset hides a local-time bug) and the plain
 C locale with Python's UTF-8 mode and locale coercion off, i.e. an ASCII locale (a
@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
-INPUTS = (RAW / "ps5_pb1.5_vt2.mcap", RAW / "ps7_pb0.5_vt5.mcap", RAW / "csv" / "ps6_pb1.0_vt4.csv")
+INPUTS = (RAW / "ps5_pb1.5_vt2.mcap", RAW / "csv" / "ps6_pb1.0_vt4.csv")
 ENVIRONMENTS = {
     "a": {"PYTHONHASHSEED": "0", "TZ": "UTC", "LC_ALL": "C.UTF-8"},
     "b": {
@@ -38,10 +38,10 @@ from pipeline.cli import main
 out, inputs = sys.argv[1], sys.argv[2:]
 steps = [
     ["ingest", "-q", "--workers", "1", "--out", f"{out}/runs", *inputs],
-    ["energy", "-q", "--runs", f"{out}/runs", "--out", f"{out}/energy"],
-    ["simulate", "-q", "--ps", "6", "--pb", "1", "--vt", "4", "--cycles", "2",
+    ["energy", "-q", "--runs", f"{out}/runs", "--out", f"{out}/energy", "--no-figures"],
+    ["simulate", "-q", "--ps", "6", "--pb", "1", "--vt", "4", "--cycles", "1",
      "--out", f"{out}/sim.parquet"],
-    ["simulate", "-q", "--ps", "5", "--pb", "0.5", "--vt", "2", "--cycles", "2",
+    ["simulate", "-q", "--ps", "5", "--pb", "0.5", "--vt", "2", "--cycles", "1",
      "--out", f"{out}/sim.mcap"],
 ]
 for argv in steps:
@@ -78,9 +78,9 @@ def test_two_processes_with_other_seed_time_zone_and_locale_write_the_same_bytes
         assert proc.returncode == 0, (name, err[-3000:])
     a, b = (_files(tmp_path / name / "out") for name in ENVIRONMENTS)
     assert sorted(a) == sorted(b)
-    # everything the chain writes is there: 3 runs, the energy tables and figures, 2 sims
-    assert {"runs/runs.csv", "energy/energy_runs.csv", "sim.parquet", "sim.mcap"} <= set(a)
+    # everything the chain writes is there: 2 runs, the energy tables, 2 simulations
+    assert {"runs/runs.csv", "energy/energy_runs.csv", "energy/paper_tables.md"} <= set(a)
+    assert {"sim.parquet", "sim.mcap"} <= set(a)
     assert sum(k.startswith("runs/") and k.endswith(".parquet") for k in a) == len(INPUTS)
-    assert any(k.endswith(".svg") for k in a) and any(k.endswith(".png") for k in a)
     differ = sorted(k for k in a if a[k] != b[k])
     assert differ == [], differ

@@ -5,9 +5,6 @@ The tests build each broken file themselves from a short extract of a real run.
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import orjson
 import pandas as pd
@@ -461,7 +458,10 @@ def test_csv_times_backwards(csv_pair):
 # --- batch: failures isolated, no half-written output -------------------------------------
 
 
-def test_batch_isolates_failures(tmp_path, good, raw_dir):
+def test_batch_isolates_failures(tmp_path, good, raw_dir, capsys):
+    """In-process (``python -m pipeline`` is ``sys.exit(main())``: no interpreter to start)."""
+    from pipeline.cli import main
+
     src = tmp_path / "in"
     src.mkdir()
     (src / "ok_run.mcap").write_bytes(good.read_bytes())
@@ -469,27 +469,12 @@ def test_batch_isolates_failures(tmp_path, good, raw_dir):
     (src / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x01" * 50)
     (src / "broken.csv").write_text("time_s,p_a_bar\n0,1\n")
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pipeline",
-            "ingest",
-            str(src),
-            "--out",
-            str(out),
-            "--quiet",
-            "--workers",
-            "1",
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 1
-    err = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(err) == 3, proc.stderr
+    assert main(["ingest", str(src), "--out", str(out), "--quiet", "--workers", "1"]) == 1
+    stderr = capsys.readouterr().err
+    err = [line for line in stderr.splitlines() if line.strip()]
+    assert len(err) == 3, stderr
     for name in ("empty.mcap", "junk.mcap", "broken.csv"):
-        assert sum(line.startswith(str(src / name) + ":") for line in err) == 1, proc.stderr
+        assert sum(line.startswith(str(src / name) + ":") for line in err) == 1, stderr
     runs = pd.read_csv(out / "runs.csv")
     assert (runs["status"] == "ok").sum() == 1 and (runs["status"] == "failed").sum() == 3
     assert sorted(p.name for p in out.iterdir()) == ["ps6_pb1.0_vt4.parquet", "runs.csv"]
