@@ -107,9 +107,15 @@ def test_identifiable_parameters_come_back_within_their_errors(recovered):
         assert err <= N_SIGMA * p["stderr"], (name, p["value"], TRUTH[name], p["stderr"])
         assert err <= REL_TOL * TRUTH[name], (name, p["value"], TRUTH[name])
         assert p["stderr_method"] in ("acf-ess", "run-bootstrap")
-    # the Jacobian check compared a column of every free parameter at two steps
-    assert set(result.jacobian_check["rel_diff"]) == set(FREE)
-    assert all(np.isfinite(v) for v in result.jacobian_check["rel_diff"].values())
+    # the Jacobian check compared a column of every free parameter at two steps, and
+    # on these (noisy, but smooth in the parameters) replays the columns of the
+    # identifiable parameters agree within check_tol (raised once at most): none is
+    # noise, none is zero (a parameter the model ignored would have a zero column)
+    jc = result.jacobian_check
+    assert set(jc["rel_diff"]) == set(FREE)
+    assert all(np.isfinite(v) for v in jc["rel_diff"].values())
+    assert jc["zero_columns"] == [], jc
+    assert not set(jc["noisy"]) & set(IDENTIFIABLE), jc
 
 
 def test_poorly_identified_parameter_is_flagged(recovered):
