@@ -161,7 +161,7 @@ def test_failed_fit_is_never_written(tmp_path):
         read_fit_record(out)
 
 
-def test_eer_fit_failure_exits_1_and_writes_nothing(tmp_path, capsys):
+def test_eer_fit_failure_exits_1_a_bad_holdout_2_and_nothing_is_written(tmp_path, capsys):
     import shutil
     from pathlib import Path
 
