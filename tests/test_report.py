@@ -158,7 +158,7 @@ def _build(tmp: Path, out: Path, workers: int = 2) -> None:
         "--out",
         str(out),
     ]
-    assert main(argv) == 0
+    assert main(argv) == 1  # the report is written, and lists FAILED_RUN: exit status 1
 
 
 @pytest.fixture(scope="module")

@@ -75,8 +75,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write the report; return 0 (missing inputs are notes in the report, not errors)."""
-    from pipeline.report import build_report
+    """Write the report; return 1 when it lists a failed run (a run that failed to
+    read, in the energy step, to fit or to validate), else 0. Missing inputs are notes
+    in the report, not errors."""
+    from pipeline.report import build_report, load_inputs
+    from pipeline.report.sections import failed_runs
 
     start = time.perf_counter()
     html, pdf = build_report(
@@ -96,4 +99,7 @@ def run(args: argparse.Namespace) -> int:
             f"eer report: wrote {html} and {pdf} in {time.perf_counter() - start:.1f} s",
             file=sys.stderr,
         )
-    return 0
+    failed = failed_runs(load_inputs(args.runs, args.energy, args.params, args.metrics)).rows
+    if failed and not args.quiet:
+        print(f"eer report: {len(failed)} failed run(s) listed in the report", file=sys.stderr)
+    return 1 if failed else 0
