@@ -161,7 +161,7 @@ def test_failed_fit_is_never_written(tmp_path):
         read_fit_record(out)
 
 
-def test_eer_fit_failure_exits_1_and_writes_nothing(tmp_path, capsys):
+def test_eer_fit_failure_exits_1_a_bad_holdout_2_and_nothing_is_written(tmp_path, capsys):
     import shutil
     from pathlib import Path
 
@@ -175,7 +175,7 @@ def test_eer_fit_failure_exits_1_and_writes_nothing(tmp_path, capsys):
     args = ["fit", "--runs", str(runs), "--out", str(out), "--quiet", "--workers", "1"]
     assert main([*args, "--holdout", "ps5_pb1.5_vt2"]) == 1
     assert "no run left to fit" in capsys.readouterr().err
-    assert main([*args, "--holdout", "ps9_pb9.9_vt9"]) == 1
+    assert main([*args, "--holdout", "ps9_pb9.9_vt9"]) == 2  # a bad value: usage error
     assert "not in the campaign" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob("fit/*"))
 
