@@ -30,8 +30,9 @@ X_V1, X_MM1 = 10.0, 300.0
 #: Run-table resolution lost to quantisation, half a step: [Pa] and [m].
 P_TOL_PA = 0.5 * Q_STEP_V * (P_BAR1 * 1e5) / (P_V1 - P_V0)
 X_TOL_M = 0.5 * Q_STEP_V * (X_MM1 * 1e-3) / X_V1
-#: ANR density of the flow meters [kg/m^3] (ISO 8778: 100 kPa, 20 °C, R = 287 J/(kg K)).
-RHO_ANR = 100_000.0 / (287.0 * 293.15)
+#: ANR density of the flow meters [kg/m^3] (ISO 8778's standard reference atmosphere:
+#: 100 kPa, 20 °C, 65 % RH; the value ISO 6358-1 uses as rho_0).
+RHO_ANR = 1.185
 
 TDMS_NAMES = {
     "p_a": "PT1 chamber a",

@@ -149,10 +149,10 @@ def test_design_table_bands_and_files(corners):
         assert {f"{c}_lo", f"{c}_hi"} <= set(des.columns)
     # the made-up 10 % stderr on h_t and f_c moves the energies: bands have width
     assert (des["E_rec_J_hi"] > des["E_rec_J_lo"]).all()
-    # air per cycle in normal litres is the mass over the ANR density (ISO 8778)
+    # air per cycle in normal litres is the mass over the ANR density (ISO 8778: 1.185)
     np.testing.assert_allclose(
         des["air_nl_per_cycle"],
-        des["air_kg_per_cycle"] / (1e5 / (287.0 * 293.15)) * 1e3,
+        des["air_kg_per_cycle"] / 1.185 * 1e3,
         rtol=CSV_RTOL,
     )
     rec = json.loads((corners / "recommendation.json").read_text())

@@ -184,3 +184,14 @@ def test_compiled_functions_share_one_cache_stamp():
                 assert locator.get_source_stamp() == stamp
                 n += 1
     assert n >= 10
+
+
+def test_iso6358_reference_state_is_the_anr_of_constants():
+    # one definition (issue 17): ISO 8778's standard reference atmosphere, 1.185 kg/m^3
+    # at 100 kPa, 20 deg C, 65 % RH, which ISO 6358-1 uses as rho_0
+    from pipeline import constants
+    from pipeline.model import params, physics
+
+    assert physics.RHO0 == constants.RHO_ANR == 1.185
+    assert physics.T0 == constants.T_ANR == 293.15
+    assert (params._RHO0, params._T0) == (physics.RHO0, physics.T0)

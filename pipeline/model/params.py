@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.atomic import write_text
-from pipeline.constants import KAPPA, R_AIR, T_ANR
+from pipeline.constants import KAPPA, R_AIR, RHO_ANR, T_ANR
 from pipeline.errors import ParameterError
 from pipeline.model.layout import PARAM_NAMES
 
@@ -97,7 +97,7 @@ _D_COEF = (2.0 / (KAPPA + 1.0)) ** (1.0 / (KAPPA - 1.0)) * math.sqrt(
     2.0 * KAPPA / (R_AIR * (KAPPA + 1.0))
 )
 #: ISO 6358 reference density and temperature (physics.RHO0, T0)
-_RHO0, _T0 = 1.185, T_ANR
+_RHO0, _T0 = RHO_ANR, T_ANR
 
 
 def area_to_conductance(area: float) -> float:

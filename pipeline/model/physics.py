@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from pipeline.constants import T_ANR
+from pipeline.constants import RHO_ANR, T_ANR
 from pipeline.model import _jitcache  # noqa: F401  (cache keyed by all model sources)
 from pipeline.model.layout import (
     G_A_A,
@@ -106,8 +106,9 @@ from pipeline.model.layout import (
     Y_X,
 )
 
-#: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778).
-RHO0 = 1.185
+#: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778;
+#: pipeline.constants, frozen into the compiled code)
+RHO0 = RHO_ANR
 T0 = T_ANR
 
 #: aux vector written by :func:`rhs` (outputs of the sensors and flows)
