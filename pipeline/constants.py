@@ -21,7 +21,7 @@ T_ANR = 293.15
 #: Density of air at the ANR reference state [kg/m^3]: 1.185, the value ISO 8778 gives
 #: for its standard reference atmosphere and ISO 6358-1 uses as the reference density
 #: rho_0 of its flow equations (model.physics.RHO0). It is the standards' humid air, not
-#: dry air as an ideal gas: P_ANR / (R_AIR T_ANR) would be 1.1885. L/min ANR -> kg/s
+#: dry air as an ideal gas: P_ANR / (R_AIR T_ANR) would be 1.18858. L/min ANR -> kg/s
 #: at ingest, normal litres in energy and design, and the model's ISO 6358 flows all
 #: use this one value.
 RHO_ANR = 1.185
