@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from pipeline.constants import T_ANR
+from pipeline.constants import RHO_ANR, T_ANR
 from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
 from pipeline.model.layout import (
     G_A_A,
@@ -104,8 +104,9 @@ from pipeline.model.layout import (
     Y_X,
 )
 
-#: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778).
-RHO0 = 1.185
+#: ISO 6358 reference state: density [kg/m^3] and temperature [K] (ANR, ISO 8778;
+#: pipeline.constants, frozen into the compiled code)
+RHO0 = RHO_ANR
 T0 = T_ANR
 
 #: aux vector written by :func:`rhs` (outputs of the sensors and flows)
