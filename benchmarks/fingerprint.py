@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         out = Path(tmp.name)
     t0 = time.perf_counter()
     runs, energy, val, rep = out / "runs", out / "energy", out / "validate", out / "reports"
-    _eer("ingest", str(ROOT / "raw_data"), "--out", str(runs))
+    _eer("ingest", "raw_data", "--out", str(runs))  # relative: checksums independent of the checkout
     _eer("energy", "--runs", str(runs), "--out", str(energy))
     _eer(
         "validate", "--runs", str(runs), "--params", str(PARAMS), "--config",
