@@ -88,3 +88,21 @@ def test_jacobian_of_some_columns_equals_those_of_the_full_one(sets):
     assert np.abs(full[:, 1]).max() > 0
     assert np.array_equal(part[:, 1], full[:, 1])
     assert not part[:, 0].any() and not part[:, 2].any()
+
+
+def test_every_batch_is_reported_to_on_batch(sets):
+    """``on_batch`` hears the number of simulations of each ``simulate`` call, also
+    through a ``RunSubset`` (the fit's progress bar advances batch by batch)."""
+    v = np.array([6.5e-6, 120.0, 0.01])
+    heard: list[int] = []
+    with EvaluatorPool(sets, _base(), NAMES, SOLVER, workers=1) as pool:
+        ev = pool.evaluator("screen")
+        sub = RunSubset(pool.evaluator("fit"), [2, 0])
+        assert ev.on_batch is None and sub.on_batch is None
+        ev.simulate([v, v, v])  # 2 runs x 3 vectors
+        ev.on_batch = heard.append
+        sub.on_batch = heard.append  # set on the wrapped evaluator
+        ev.simulate([v, v])
+        sub.simulate([v])
+    assert heard == [4, 2]
+    assert ev.n_sim == 10 and sub.n_sim == 2
