@@ -43,6 +43,7 @@ def _imported(module: str) -> list[str]:
         "pipeline.campaign",
         "pipeline.friction_figure",
         "pipeline.ingest.store",
+        "pipeline.ingest.reader",
     ],
 )
 def test_imports_nothing_from_the_model_or_the_calibration(module):
@@ -55,11 +56,11 @@ def test_imports_nothing_from_the_model_or_the_calibration(module):
 def test_the_old_import_places_still_give_the_same_objects():
     from pipeline import campaign, fit_record, friction_figure, schema
     from pipeline.calibrate import figures, holdout, params_file, runs_io
-    from pipeline.ingest import run, store
+    from pipeline.ingest import reader, run
     from pipeline.model import layout
 
     assert holdout.select_holdout is campaign.select_holdout
-    assert runs_io.load_runs is store.load_runs
+    assert runs_io.load_runs is reader.load_runs
     assert params_file.read_fit_record is fit_record.read_fit_record
     assert params_file.STATUS_NFEV == "stopped-at-nfev-limit" == schema.FIT_STATUS_NFEV
     assert figures.plot_friction_map is friction_figure.plot_friction_map
@@ -116,14 +117,16 @@ def test_a_shape_the_writer_never_gives_is_an_error_naming_the_key(extra, key):
         fit_record(_doc(**extra), "p.json")
 
 
-def test_read_fit_record_refuses_a_failed_fit_and_warns_on_a_stopped_one(tmp_path, capsys):
+def test_read_fit_record_refuses_a_failed_fit_and_warns_on_a_stopped_one(tmp_path, caplog):
     from pipeline.errors import FitError
     from pipeline.fit_record import read_fit_record
 
     path = tmp_path / "params.json"
     path.write_text(json.dumps(_doc(fit={"status": "stopped-at-nfev-limit", "success": False})))
-    assert read_fit_record(path).stopped_at_nfev
-    assert "evaluation limit" in capsys.readouterr().err
+    with caplog.at_level("WARNING", logger="pipeline.fit_record"):
+        assert read_fit_record(path).stopped_at_nfev
+    assert [r.levelname for r in caplog.records] == ["WARNING"]
+    assert "evaluation limit" in caplog.records[0].getMessage()
     path.write_text(json.dumps(_doc(fit={"status": "failed", "success": False})))
     with pytest.raises(FitError, match="not a successful fit"):
         read_fit_record(path)

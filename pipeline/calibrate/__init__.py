@@ -11,7 +11,7 @@ joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags)
 ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line stage), ``holdout``
 (re-exports :mod:`pipeline.campaign`, the default split), ``params_file`` (the
 params.json writer), ``adapter`` (the model's parameter sets), ``runs_io`` (re-exports
-``pipeline.ingest.store.load_runs``), ``cli``.
+``pipeline.ingest.reader.load_runs``), ``cli``.
 """
 
 from pipeline.calibrate.config import FitConfig, load_fit_config

@@ -78,7 +78,7 @@ def _run(args: argparse.Namespace, log) -> int:
     from pipeline.calibrate.params_file import write_params
     from pipeline.campaign import select_holdout
     from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
-    from pipeline.ingest.store import load_runs
+    from pipeline.ingest.reader import load_runs
     from pipeline.parallel import scheduler_address
 
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)

@@ -66,31 +66,3 @@ def load_table(path: str | Path) -> Run:
         warnings=list(info.get("warnings", [])),
         profile=str(info.get("profile", "")),
     )
-
-
-def load_runs(folder: str | Path, quiet: bool = True) -> list[Run]:
-    """Return the campaign's ``Run`` objects, sorted by run id.
-
-    ``folder`` holds the ingest's Parquet files (``<run_id>.parquet``, preferred) or
-    raw bench logs (MCAP / CSV + JSON, read with ``pipeline.read_campaign``).
-
-    Raises
-    ------
-    InputError
-        The folder is missing or holds no run.
-    """
-    from pipeline.progress import track
-
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise InputError(folder, "runs folder not found (run `eer ingest` first)")
-    files = sorted(folder.glob("*.parquet"))
-    if files:
-        runs = [load_table(f) for f in track(files, "loading runs", quiet=quiet)]
-    else:
-        from pipeline.ingest.reader import read_campaign
-
-        runs = list(read_campaign(folder))
-    if not runs:
-        raise InputError(folder, "no run found (no .parquet, .mcap or .csv file)")
-    return sorted(runs, key=lambda r: r.meta.run_id)

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.campaign import select_holdout
     from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
     from pipeline.fit_record import read_fit_record
-    from pipeline.ingest.store import load_runs
+    from pipeline.ingest.reader import load_runs
     from pipeline.parallel import map_runs
     from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
     from pipeline.validate.config import validate_section
