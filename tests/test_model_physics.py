@@ -181,7 +181,8 @@ def test_compiled_functions_share_one_cache_folder_keyed_on_all_model_sources():
 
     model_dir = Path(physics.__file__).parent
     digest = hashlib.sha256(numba.__version__.encode())
-    for path in sorted(model_dir.glob("*.py")):
+    shared = [model_dir.parent / "constants.py", model_dir.parent / "schema.py"]
+    for path in sorted(model_dir.glob("*.py")) + shared:
         digest.update(path.name.encode() + path.read_bytes())
     assert jit_cache.source_hash() == digest.hexdigest()[:16]
     assert jit_cache.source_hash() in str(jit_cache.cache_dir())

@@ -52,18 +52,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 @contextmanager
 def messages_on_stderr(quiet: bool):
     """The ``pipeline.calibrate`` loggers printed on stderr as ``eer fit: MESSAGE``
-    (INFO and up; warnings only with ``quiet``) while the command runs."""
+    (INFO and up; warnings only with ``quiet``) while the command runs, and not also
+    through the ``pipeline`` logger's handler that ``eer`` installs."""
     logger = logging.getLogger("pipeline.calibrate")
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("eer fit: %(message)s"))
-    level = logger.level
+    level, propagate = logger.level, logger.propagate
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    logger.propagate = False  # not a second time through eer's own "pipeline" handler
     try:
         yield logging.getLogger(__name__).info
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
+        logger.propagate = propagate
 
 
 def run(args: argparse.Namespace) -> int:

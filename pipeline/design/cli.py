@@ -202,6 +202,9 @@ def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> 
         (dict(p), base, plan["params"], draws, plan["solver"], plan["controller"])
         for p in points.to_dict("records")
     ]
+    from pipeline.model.jit_cache import announce_compile
+
+    announce_compile()  # the first simulation may compile the kernel (about 1-2 min)
     return map_runs(
         evaluate_point,
         tasks,

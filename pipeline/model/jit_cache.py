@@ -6,8 +6,9 @@ the code) would otherwise leave ``solver.py``'s cached kernel stale and silently
 Every compiled function of ``pipeline/model`` is therefore decorated with :func:`njit`
 here, which is ``numba.njit(cache=True)`` with numba's documented cache-folder setting
 (``NUMBA_CACHE_DIR``, i.e. ``numba.config.CACHE_DIR``) pointed, while the function is
-decorated, at a folder named after the SHA-256 of all ``pipeline/model/*.py`` files and
-the numba version. Any edit or upgrade therefore starts from an empty folder and
+decorated, at a folder named after the SHA-256 of all ``pipeline/model/*.py`` files, the
+shared constants they import (``pipeline/constants.py``, ``pipeline/schema.py``) and the
+numba version. Any edit or upgrade therefore starts from an empty folder and
 compiles everything once; numba's own checks still apply inside the folder. The
 setting is restored after each decoration (numba fixes a function's cache path when it
 is decorated), so other packages' numba functions keep their own cache places.
@@ -31,15 +32,19 @@ import numba
 log = logging.getLogger(__name__)
 
 _DIR = Path(__file__).resolve().parent
+#: files outside pipeline/model whose module-level values compiled code freezes
+#: (physics.py imports RHO_ANR and T_ANR; layout.py the schema's names)
+_SHARED = ("constants.py", "schema.py")
 _MARKER = ".compiled"
 _announced = False
 
 
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """SHA-256 (16 hex digits) of every model source file and the numba version."""
+    """SHA-256 (16 hex digits) of every model source file, ``pipeline/constants.py``,
+    ``pipeline/schema.py`` and the numba version."""
     digest = hashlib.sha256(numba.__version__.encode())
-    for path in sorted(_DIR.glob("*.py")):
+    for path in sorted(_DIR.glob("*.py")) + [_DIR.parent / name for name in _SHARED]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

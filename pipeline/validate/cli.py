@@ -115,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
         )
         for r in runs
     ]
+    from pipeline.model.jit_cache import announce_compile
+
+    announce_compile()  # the first simulation may compile the kernel (about 1-2 min)
     results = map_runs(
         validate_run,
         tasks,

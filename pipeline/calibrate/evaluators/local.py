@@ -60,6 +60,9 @@ class EvaluatorPool:
         if self._state is not None:
             return (self._state.task(t) for t in tasks)
         if self._pool is None:
+            from pipeline.model.jit_cache import announce_compile
+
+            announce_compile()  # the workers' first simulation may compile the kernel
             self._pool = ProcessPoolExecutor(
                 self.workers,
                 mp_context=get_context("spawn"),
