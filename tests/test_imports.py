@@ -98,3 +98,47 @@ def test_the_graph_reads_real_imports():
 def test_no_import_circles():
     found = cycles(import_graph())
     assert found == [], "import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
+
+
+#: the layers of docs/architecture.md: a part may import its own layer or lower ones
+LAYERS = {
+    0: (
+        "pipeline", "errors", "constants", "schema", "bench_units", "formatting", "atomic",
+        "progress", "paths", "config", "campaign", "fit_record", "sensors", "parallel",
+        "plotting", "friction_figure", "cycles",
+    ),
+    1: ("ingest",),
+    2: ("energy", "model"),
+    3: ("calibrate", "validate"),
+    4: ("design", "report"),
+    5: ("workflow", "cli", "__main__"),
+}
+#: pairs of the same or a lower layer that must still not meet (issue 17): the report
+#: draws stored outputs only; validation and design need no calibration code
+FORBIDDEN = {
+    "report": ("model", "calibrate", "validate"),
+    "validate": ("calibrate",),
+    "design": ("calibrate",),
+}
+
+
+def part(module: str) -> str:
+    """``pipeline.calibrate.fitting`` -> ``calibrate``; ``pipeline`` -> ``pipeline``."""
+    bits = module.split(".")
+    return bits[1] if len(bits) > 1 else bits[0]
+
+
+def test_every_part_has_a_layer():
+    layer_of = {p: k for k, parts in LAYERS.items() for p in parts}
+    assert sorted({part(m) for m in import_graph()} - set(layer_of)) == []
+
+
+def test_layers_point_down_and_forbidden_pairs_do_not_meet():
+    layer_of = {p: k for k, parts in LAYERS.items() for p in parts}
+    wrong = []
+    for a, targets in import_graph().items():
+        for b in targets:
+            pa, pb = part(a), part(b)
+            if layer_of[pb] > layer_of[pa] or pb in FORBIDDEN.get(pa, ()):
+                wrong.append(f"{a} -> {b}")
+    assert wrong == []
