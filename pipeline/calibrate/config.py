@@ -210,6 +210,15 @@ class FitSection(StrictModel):
             raise ValueError(f"{', '.join(bad)} cannot be held (valid: {', '.join(HOLDABLE)})")
         return v
 
+    @field_validator("holdout", mode="before")
+    @classmethod
+    def _holdout(cls, v):
+        if v is None or isinstance(v, str):
+            return v
+        if isinstance(v, list) and all(isinstance(r, str) for r in v):
+            return v
+        raise ValueError("must be 'default', 'none' or a list of run ids")
+
     @field_validator("free", "signals")
     @classmethod
     def _not_empty(cls, v):
@@ -262,7 +271,7 @@ class FitConfig:
     multistart: Multistart | None = None
     profile: Profile | None = None
     consistency: Consistency | None = None
-    holdout: Any = "default"
+    holdout: str | list[str] | None = "default"
     supply: str = "measured"
     supply_stage: FitConfig | None = None
     #: the merged section as read (written to params.json as ``config``)

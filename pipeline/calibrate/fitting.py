@@ -312,14 +312,8 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
         evs["fit"], local_best, "global-stage optimum", "local: left out, fit runs", say
     )
     fit_runs = [fit_runs[i] for i in kept]
-    obj = seeded_objective(ev, local_best, sims, cfg, steps, lower, upper)
-    obj.log = say
-    local_start, subset_log = _subset_phase(obj, cfg, local_best, say, quiet, t)
-    unc_cfg = cfg.uncertainty
-    fit = run_stage(
-        obj, cfg, local_start, lower, upper,
-        max_nfev=cfg.local.max_nfev, bootstrap=unc_cfg.bootstrap, seed=unc_cfg.seed,
-        max_lag=unc_cfg.max_lag, title="eer fit: local least-squares", quiet=quiet,
+    obj, fit, subset_log = _local_stage(
+        ev, local_best, sims, steps, cfg, lower, upper, say, quiet
     )
     fit.start = start  # the fit's start is the configured one, not the subset optimum
     clock.since("local_s", t)
@@ -334,7 +328,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
     clock.since("total_s", clock.t0)
-    fitted = adapter.with_values(base, dict(zip(cfg.names, map(float, fit.values), strict=True)))
+    fitted = adapter.with_values(base, _named(fit))
     success, message = _status(fit, stats, cfg)
     stack.close()  # the fit's workers; the supply stage starts its own
 
@@ -345,13 +339,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
         supply_fit = fit_supply(
             fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler
         )
-        fitted = adapter.with_values(
-            fitted,
-            {
-                **supply_fit.fixed,
-                **dict(zip(supply_fit.names, map(float, supply_fit.values), strict=True)),
-            },
-        )
+        fitted = adapter.with_values(fitted, {**supply_fit.fixed, **_named(supply_fit)})
         stats["supply_stage"] = supply_fit.record
         flags = flags + supply_fit.flags
         clock.since("supply_s", t)
@@ -378,6 +366,30 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
         supply=supply_fit,
         trust=trusted,
     )
+
+
+def _named(fit: StageFit) -> dict[str, float]:
+    """A stage's optimum by parameter name [parameter units]."""
+    return dict(zip(fit.names, map(float, fit.values), strict=True))
+
+
+def _local_stage(ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: bool):
+    """Stage 4 on the runs of ``ev`` from the global optimum ``v`` (``sims``: the runs
+    simulated there): the run-subset phase, then :func:`run_stage` on every run.
+
+    Returns ``(objective, fit, subset_log)``.
+    """
+    t = time.perf_counter()
+    obj = seeded_objective(ev, v, sims, cfg, steps, lower, upper)
+    obj.log = say
+    local_start, subset_log = _subset_phase(obj, cfg, v, say, quiet, t)
+    unc = cfg.uncertainty
+    fit = run_stage(
+        obj, cfg, local_start, lower, upper,
+        max_nfev=cfg.local.max_nfev, bootstrap=unc.bootstrap, seed=unc.seed,
+        max_lag=unc.max_lag, title="eer fit: local least-squares", quiet=quiet,
+    )
+    return obj, fit, subset_log
 
 
 def _run_sets(fit_runs, cfg: FitConfig):
