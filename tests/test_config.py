@@ -193,3 +193,8 @@ def test_library_warnings_go_through_logging(tmp_path, caplog):
         assert not caplog.records
     finally:
         logging.getLogger("pipeline.calibrate").setLevel(logging.NOTSET)
+
+
+def test_design_needs_out_unless_it_prints_the_config(tmp_path, capsys):
+    assert main(["design", "--params", str(tmp_path / "params.json")]) == 2
+    assert capsys.readouterr().err.strip() == "eer design: --out DIR is required"
