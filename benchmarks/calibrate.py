@@ -41,12 +41,12 @@ def _cpu() -> float:
 
 def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     """Wall time of one all-runs evaluation (after warm-up) and its residual norm."""
-    from pipeline.calibrate import adapter
     from pipeline.calibrate.evaluators import Evaluator
     from pipeline.calibrate.problem import Residuals, prepare_run
+    from pipeline.model import ParameterSet
 
-    base = adapter.load_parameter_set(cfg.start_set)
-    vals = adapter.parameter_values(base)
+    base = ParameterSet.from_file_or_name(cfg.start_set)
+    vals = dict(base.values())
     v = np.array([p.value if p.value is not None else vals[p.name] for p in cfg.free])
     sig = [s.name for s in cfg.signals]
     items = [

@@ -58,15 +58,15 @@ def main(argv=None) -> int:
     )
     a = ap.parse_args(argv)
 
-    from pipeline.calibrate.adapter import load_parameter_set
     from pipeline.calibrate.runs_io import load_runs
     from pipeline.design import cli
+    from pipeline.model import ParameterSet
     from pipeline.validate.config import load_validate_config
     from pipeline.validate.core import simulate_run
 
     cfg = load_validate_config(None)
     run = next(r for r in load_runs(a.runs) if r.meta.run_id == "ps6_pb1.0_vt4")
-    params = load_parameter_set(a.params)
+    params = ParameterSet.from_file_or_name(a.params)
     simulate_run(run, params, "predict", cfg.solver.kwargs(), cfg.controller)  # warm-up (kernel cache)
     times, cpus = [], []
     for _ in range(3):

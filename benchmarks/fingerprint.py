@@ -41,15 +41,15 @@ def _sha(path: Path) -> str:
 
 def chi_square(runs_dir: Path) -> tuple[float, int]:
     """Chi-square and residual count of every run at ``PARAMS`` [-]."""
-    from pipeline.calibrate import adapter
     from pipeline.calibrate.config import load_fit_config
     from pipeline.calibrate.evaluators import Evaluator
     from pipeline.calibrate.problem import Residuals, prepare_run
     from pipeline.calibrate.runs_io import load_runs
+    from pipeline.model import ParameterSet
 
     cfg = load_fit_config(ROOT / "params.yaml", {"workers": 2})
-    base = adapter.load_parameter_set(str(PARAMS))
-    vals = adapter.parameter_values(base)
+    base = ParameterSet.from_file_or_name(str(PARAMS))
+    vals = dict(base.values())
     v = np.array([vals[p.name] for p in cfg.free])
     sig = tuple(s.name for s in cfg.signals)
     items = [

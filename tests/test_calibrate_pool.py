@@ -14,10 +14,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pipeline.calibrate import adapter
 from pipeline.calibrate.evaluators import Evaluator, EvaluatorPool, RunSubset
 from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import Residuals, prepare_run
+from pipeline.model import ParameterSet
 
 SIG = ("x", "p_a", "p_b", "p_t")
 NAMES = ["A_bo", "f_s", "g_pa"]
@@ -38,7 +38,7 @@ def sets(raw_dir):
 
 
 def _base():
-    return adapter.load_parameter_set("yu2021-table1")
+    return ParameterSet.named("yu2021-table1")
 
 
 def test_shared_pool_equals_one_serial_evaluator_per_set(sets):

@@ -33,14 +33,14 @@ CSV_RTOL = 1e-5
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """Four runs ingested, and a fit-free params.json that lists them as the fit's runs."""
-    from pipeline.calibrate.adapter import load_parameter_set, parameter_set_dict
     from pipeline.ingest import ingest
+    from pipeline.model import ParameterSet
 
     root = tmp_path_factory.mktemp("design")
     runs = root / "runs"
     _, results = ingest([RAW / f"{r}.mcap" for r in RUN_IDS], runs, workers=1, quiet=True)
     assert all(r.ok for r in results)
-    doc = parameter_set_dict(load_parameter_set("yu2021-table1"))
+    doc = ParameterSet.named("yu2021-table1").to_dict()
     made_up = {"h_t": 0.1, "f_c": 0.1, "A_bo": 0.05}  # relative stderr
     for name, entry in doc["parameters"].items():
         entry["vary"] = name in made_up

@@ -10,7 +10,7 @@ for the fit, their simulation in worker processes, scaled residuals), ``objectiv
 joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags),
 ``uncertainty`` (standard errors, flags), ``supply`` (the supply-line stage), ``holdout``
 (re-exports :mod:`pipeline.campaign`, the default split), ``params_file`` (the
-params.json writer), ``adapter`` (the model's parameter sets), ``runs_io`` (re-exports
+params.json writer), ``runs_io`` (re-exports
 ``pipeline.ingest.reader.load_runs``), ``cli``.
 """
 

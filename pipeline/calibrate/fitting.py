@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import qmc
 
-from pipeline.calibrate import adapter, boundary_noise, trust, uncertainty
+from pipeline.calibrate import boundary_noise, trust, uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.evaluators import RunSubset, open_evaluators
 from pipeline.calibrate.objective import (
@@ -56,6 +56,7 @@ from pipeline.calibrate.problem import (
 from pipeline.calibrate.stage import StageFit, run_stage, start_and_bounds
 from pipeline.calibrate.supply import fit_supply
 from pipeline.errors import FitError
+from pipeline.model import ParameterSet
 from pipeline.progress import progress_bar
 
 _log = logging.getLogger(__name__)
@@ -285,9 +286,9 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
         raise FitError("no run left to fit (all held out or none given)")
 
     # 1. start and bounds --------------------------------------------------------------
-    base = adapter.load_parameter_set(cfg.start_set)
+    base = ParameterSet.from_file_or_name(cfg.start_set)
     if cfg.held:  # fit.hold_direct: values measured by the force sensor (force_outputs)
-        base = adapter.with_values(base, cfg.held)
+        base = base.with_values(cfg.held)
     start, lower, upper = start_and_bounds(cfg, base)
 
     # 2. the data, once, and one set of workers for every set of runs --------------------
@@ -327,7 +328,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
     clock.since("total_s", clock.t0)
-    fitted = adapter.with_values(base, _named(fit))
+    fitted = base.with_values(_named(fit))
     success, message = _status(fit, stats, cfg)
     stack.close()  # the fit's workers; the supply stage starts its own
 
@@ -338,7 +339,7 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
         supply_fit = fit_supply(
             fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler
         )
-        fitted = adapter.with_values(fitted, {**supply_fit.fixed, **_named(supply_fit)})
+        fitted = fitted.with_values({**supply_fit.fixed, **_named(supply_fit)})
         stats["supply_stage"] = supply_fit.record
         flags = flags + supply_fit.flags
         clock.since("supply_s", t)

@@ -19,7 +19,6 @@ import numpy as np
 
 from pipeline import __version__
 from pipeline.atomic import write_text
-from pipeline.calibrate import adapter
 from pipeline.errors import FitError
 from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
 from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it)
@@ -50,7 +49,7 @@ def params_document(result, cfg) -> dict[str, Any]:
     """Build the params.json structure from a ``FitResult`` and its ``FitConfig``."""
     if not getattr(result, "writable", result.success):
         raise FitError(f"refusing to write a parameter file for a failed fit: {result.message}")
-    doc = adapter.parameter_set_dict(result.params)
+    doc = result.params.to_dict()
     doc["name"] = "eer-fit"
     unc = result.unc
     params = doc.setdefault("parameters", {})
@@ -175,7 +174,7 @@ def friction_curve_of_fit(result) -> list[dict[str, Any]]:
     from pipeline.calibrate.friction_curve import covariance_from_stderr, friction_curve
 
     cov = covariance_from_stderr(interval_sigma(result), result.unc.correlation)
-    return friction_curve(adapter.parameter_values(result.params), result.names, cov)
+    return friction_curve(dict(result.params.values()), result.names, cov)
 
 
 def interval_sigma(result) -> np.ndarray:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.calibrate import adapter, uncertainty
+from pipeline.calibrate import uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.objective import Objective, minimize
 from pipeline.config import nearest_key
@@ -41,7 +41,7 @@ def start_and_bounds(cfg: FitConfig, base, where: str = "fit.free"):
     ParameterError
         A free parameter is not a parameter of the model (the nearest valid name given).
     """
-    known = adapter.parameter_names(base)
+    known = list(base.names)
     unknown = [n for n in cfg.names if n not in known]
     if unknown:
         near = [nearest_key(n, known) for n in unknown]
@@ -50,7 +50,7 @@ def start_and_bounds(cfg: FitConfig, base, where: str = "fit.free"):
             f"{where}: {', '.join(unknown)} not parameters of the model "
             f"{'(' + hint + ') ' if hint else ''}(valid: {', '.join(known)})"
         )
-    base_vals = adapter.parameter_values(base)
+    base_vals = dict(base.values())
     start = np.array(
         [p.value if p.value is not None else base_vals[p.name] for p in cfg.free], dtype=float
     )

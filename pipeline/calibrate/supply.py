@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from pipeline.calibrate import adapter
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.evaluators import make_evaluator
 from pipeline.calibrate.objective import Objective, fd_steps
@@ -69,7 +68,7 @@ def fit_supply(
     say = say or _log.info
     t0 = time.perf_counter()
     fixed = {k: float(v) for k, v in scfg.fixed.items()}
-    base = adapter.with_values(rig_params, fixed) if fixed else rig_params
+    base = rig_params.with_values(fixed) if fixed else rig_params
     start, lower, upper = start_and_bounds(scfg, base, "fit.supply_stage.free")
     sig = tuple(s.name for s in scfg.signals)
     items = [prepare_run(r, sig, scfg.decimate) for r in fit_runs]

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.calibrate import adapter
 from pipeline.errors import ModelError, ParameterError
+from pipeline.model import Simulator
 
 #: the default name of an evaluator's set of runs in the worker state
 RUNS = "runs"
@@ -62,16 +62,16 @@ class WorkerState:
         key = (tag, run_index)
         try:
             if key not in self.sims:
-                self.sims[key] = adapter.build_simulator(
+                self.sims[key] = Simulator.for_run(
                     item.meta,
                     item.valve_table,
-                    item.t,
-                    mode="replay",
+                    "replay",
                     solver=self.solver,
                     params=self.base,
                     names=self.names,
+                    t=item.t,
                 )
-            out = adapter.run_simulator(self.sims[key], vector, item.signals)
+            out = self.sims[key].run(np.asarray(vector, dtype=float), item.signals)
         except (ModelError, ParameterError) as exc:  # e.g. an operating point the model refuses
             return f"{item.run_id}: {exc}"
         except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
