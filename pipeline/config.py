@@ -150,9 +150,12 @@ class Layers:
 def _holds(data, keys: Sequence[str]) -> bool:
     node = data
     for k in keys:
-        if not isinstance(node, dict) or k not in node:
+        if isinstance(node, dict) and k in node:
+            node = node[k]
+        elif isinstance(node, list) and str(k).isdigit() and int(k) < len(node):
+            node = node[int(k)]  # an item of a list (e.g. validate.modes.1)
+        else:
             return False
-        node = node[k]
     return True
 
 

@@ -92,7 +92,7 @@ BAD_VALUES = {
     ),
     "validate-mode": (
         [*VALIDATE, "--modes", "replay,forecast"],
-        "unknown mode(s) ['forecast'] (valid: ['replay', 'predict'])",
+        "command line: validate.modes.1 = 'forecast': Input should be 'replay' or 'predict'",
     ),
     "validate-holdout-unknown": (
         [*VALIDATE, "--holdout", "ps9_pb9.9_vt9"],

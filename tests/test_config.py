@@ -182,17 +182,17 @@ def test_library_warnings_go_through_logging(tmp_path, caplog):
 
     path = tmp_path / "params.json"
     path.write_text(json.dumps({"parameters": {}, "fit": {"status": STATUS_NFEV}}), "utf-8")
-    with caplog.at_level(logging.WARNING, logger="pipeline.calibrate"):
+    with caplog.at_level(logging.WARNING, logger="pipeline"):
         read_fit_record(path)
-    assert [r.name for r in caplog.records] == ["pipeline.calibrate.params_file"]
+    assert [r.name for r in caplog.records] == ["pipeline.fit_record"]  # the one reader
     assert "stopped at its evaluation limit" in caplog.records[0].getMessage()
-    logging.getLogger("pipeline.calibrate").setLevel(logging.ERROR)  # an API user silences it
+    logging.getLogger("pipeline.fit_record").setLevel(logging.ERROR)  # an API user silences it
     try:
         caplog.clear()
         read_fit_record(path)
         assert not caplog.records
     finally:
-        logging.getLogger("pipeline.calibrate").setLevel(logging.NOTSET)
+        logging.getLogger("pipeline.fit_record").setLevel(logging.NOTSET)
 
 
 def test_design_needs_out_unless_it_prints_the_config(tmp_path, capsys):
