@@ -80,7 +80,7 @@ def _run(args: argparse.Namespace, log) -> int:
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.params_file import write_params
     from pipeline.campaign import select_holdout
-    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.config import cli_config_and_overrides, config_yaml
     from pipeline.ingest.reader import load_runs
     from pipeline.parallel import scheduler_address
 
@@ -89,11 +89,8 @@ def _run(args: argparse.Namespace, log) -> int:
         overrides["multistart"] = {"seed": args.seed}
     if getattr(args, "profile_runs", None) is not None:
         overrides["profile"] = {"runs": args.profile_runs}
-    try:
-        raw, section, where = fit_section(config, overrides)
-    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
-        print(f"eer fit: {exc}", file=sys.stderr)
-        return 2
+    # a bad key or value raises ConfigError: eer's dispatcher prints one line, exit 2
+    raw, section, where = fit_section(config, overrides)
     if getattr(args, "print_config", False):
         print(config_yaml("fit", raw), end="")
         return 0

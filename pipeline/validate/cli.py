@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.campaign import select_holdout
-    from pipeline.config import ConfigError, cli_config_and_overrides, config_yaml
+    from pipeline.config import cli_config_and_overrides, config_yaml
     from pipeline.fit_record import read_fit_record
     from pipeline.ingest.reader import load_runs
     from pipeline.parallel import map_runs
@@ -73,11 +73,8 @@ def run(args: argparse.Namespace) -> int:
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.modes:
         overrides["modes"] = [m.strip() for m in args.modes.split(",") if m.strip()]
-    try:
-        raw, cfg = validate_section(config, overrides)
-    except ConfigError as exc:  # a bad key or value: a usage error, nothing has run
-        print(f"eer validate: {exc}", file=sys.stderr)
-        return 2
+    # a bad key or value raises ConfigError: eer's dispatcher prints one line, exit 2
+    raw, cfg = validate_section(config, overrides)
     if getattr(args, "print_config", False):
         print(config_yaml("validate", raw), end="")
         return 0
