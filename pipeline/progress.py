@@ -10,9 +10,19 @@ from typing import TypeVar
 T = TypeVar("T")
 
 
+#: the bar on screen (one at a time: rich shows a single live display), as
+#: ``(describe, description)``; a bar opened inside it relabels it instead
+_ACTIVE: list = []
+
+
 @contextlib.contextmanager
 def progress_bar(description: str, total: int | None, quiet: bool = False) -> Iterator:
     """Context manager yielding an ``advance(n=1)`` callable.
+
+    A bar opened while another is on screen does not draw a second one (rich cannot
+    show two live displays): it shows its description on the outer bar until it
+    closes, and its ``advance`` does nothing, since the outer bar counts the work
+    (the fit's bar counts every batch of simulations, whatever stage runs them).
 
     Parameters
     ----------
@@ -25,6 +35,14 @@ def progress_bar(description: str, total: int | None, quiet: bool = False) -> It
     """
     if quiet:
         yield lambda n=1: None
+        return
+    if _ACTIVE:
+        describe, outer = _ACTIVE[-1]
+        describe(description)
+        try:
+            yield lambda n=1: None
+        finally:
+            describe(outer)
         return
     from rich.console import Console
     from rich.progress import (
@@ -45,7 +63,11 @@ def progress_bar(description: str, total: int | None, quiet: bool = False) -> It
         transient=False,
     ) as prog:
         task = prog.add_task(description, total=total)
-        yield lambda n=1: prog.advance(task, n)
+        _ACTIVE.append((lambda text: prog.update(task, description=text), description))
+        try:
+            yield lambda n=1: prog.advance(task, n)
+        finally:
+            _ACTIVE.pop()
 
 
 def track(

@@ -255,8 +255,14 @@ def fit_campaign(
     ParameterError
         A free parameter is not a parameter of the model.
     """
-    with ExitStack() as stack:  # the worker processes, closed however the fit ends
-        return _fit_campaign(runs, cfg, holdout, quiet, _Clock(log), stack, scheduler)
+    # one bar for the whole fit, advanced by every batch of simulations (multi-start,
+    # Jacobian check, local stage, trust refits, supply stage); a stage's own bar
+    # relabels it (pipeline.progress)
+    with progress_bar("eer fit: simulations", None, quiet) as on_batch:
+        with ExitStack() as stack:  # the worker processes, closed however the fit ends
+            return _fit_campaign(
+                runs, cfg, holdout, quiet, _Clock(log), stack, scheduler, on_batch
+            )
 
 
 class _Clock:
@@ -278,7 +284,9 @@ class _Clock:
         self.timings[key] = time.perf_counter() - t
 
 
-def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, scheduler):
+def _fit_campaign(
+    runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, scheduler, on_batch=None
+):
     say = clock.say
     holdout = list(holdout or [])
     fit_runs = [r for r in runs if r.meta.run_id not in holdout]
@@ -298,6 +306,8 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
     evs = stack.enter_context(
         open_evaluators(sets, base, cfg.names, cfg.solver.kwargs(), cfg.workers, **extra)
     )
+    for evaluator in evs.values():
+        evaluator.on_batch = on_batch
 
     # 3. global stage: multi-start, short local fits, Jacobian check ----------------------
     t = time.perf_counter()
@@ -337,7 +347,8 @@ def _fit_campaign(runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, sc
     if cfg.supply_stage is not None:
         t = time.perf_counter()
         supply_fit = fit_supply(
-            fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler
+            fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler,
+            on_batch=on_batch,
         )
         fitted = fitted.with_values({**supply_fit.fixed, **_named(supply_fit)})
         stats["supply_stage"] = supply_fit.record

@@ -32,7 +32,14 @@ SupplyFit = StageFit
 
 
 def fit_supply(
-    fit_runs, rig_params, scfg: FitConfig, say=None, *, quiet: bool = True, scheduler=None
+    fit_runs,
+    rig_params,
+    scfg: FitConfig,
+    say=None,
+    *,
+    quiet: bool = True,
+    scheduler=None,
+    on_batch=None,
 ) -> StageFit:
     """Fit the supply-line parameters ``scfg.free`` on the runs' measured p_s.
 
@@ -55,6 +62,8 @@ def fit_supply(
         No progress bar.
     scheduler : str or None
         Dask scheduler address of the evaluator (None: the default, local workers).
+    on_batch : callable or None
+        ``on_batch(n)`` after every batch of ``n`` simulations (the fit's progress bar).
 
     Returns
     -------
@@ -80,6 +89,7 @@ def fit_supply(
     )
     extra = {} if scheduler is None else {"scheduler": scheduler}
     with make_evaluator(items, base, scfg.names, scfg.solver.kwargs(), scfg.workers, **extra) as ev:
+        ev.on_batch = on_batch  # the fit's progress bar counts these simulations too
         obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
         obj.label = "supply"
         obj.log = say
