@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.constants import P_STD
 from pipeline.report import figures as fg
 from pipeline.report import interactive as ia
 from pipeline.report.campaign import anchor, records
@@ -60,7 +61,7 @@ def quality_notes(data: pd.DataFrame | None, meta: dict, runs_row: dict) -> list
             if isinstance(val, str) and val.strip() and val.strip() not in ("0", "[]"):
                 notes.append(f"{key}: {val}")
     if data is not None:
-        p_amb = float(meta.get("ambient_pressure_pa") or 101325.0)
+        p_amb = float(meta.get("ambient_pressure_pa") or P_STD)
         for col in (*PRESSURE_COLUMNS, "x", "force", "q_supply", "q_tank"):
             if col not in data:
                 continue
