@@ -71,8 +71,8 @@ def main(argv=None) -> int:
 
     from pipeline.calibrate.config import load_fit_config
     from pipeline.calibrate.fitting import fit_campaign
-    from pipeline.calibrate.holdout import select_holdout
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.campaign import select_holdout
+    from pipeline.ingest.reader import load_runs
 
     tmp = None
     runs_dir = args.runs

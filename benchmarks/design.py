@@ -58,8 +58,8 @@ def main(argv=None) -> int:
     )
     a = ap.parse_args(argv)
 
-    from pipeline.calibrate.runs_io import load_runs
     from pipeline.design import cli
+    from pipeline.ingest.reader import load_runs
     from pipeline.model import ParameterSet
     from pipeline.validate.config import load_validate_config
     from pipeline.validate.core import simulate_run

@@ -44,7 +44,7 @@ def chi_square(runs_dir: Path) -> tuple[float, int]:
     from pipeline.calibrate.config import load_fit_config
     from pipeline.calibrate.evaluators import Evaluator
     from pipeline.calibrate.problem import Residuals, prepare_run
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.ingest.reader import load_runs
     from pipeline.model import ParameterSet
 
     cfg = load_fit_config(ROOT / "params.yaml", {"workers": 2})

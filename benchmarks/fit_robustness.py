@@ -49,8 +49,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from pipeline.calibrate.config import load_fit_config
-    from pipeline.calibrate.holdout import select_holdout
-    from pipeline.calibrate.runs_io import load_runs
+    from pipeline.campaign import select_holdout
+    from pipeline.ingest.reader import load_runs
 
     tmp = None
     runs_dir = args.runs

@@ -197,6 +197,16 @@ def _parameter(name: str, entry: Any, where: str) -> FitParameter:
     )
 
 
+def _mapping(doc: dict, key: str, defect: str, source: str) -> dict:
+    """``doc[key]`` when it is a mapping, ``{}`` when absent or null; else an error."""
+    value = doc.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise FitRecordError(f"{source}: '{key}' {defect}")
+    return value
+
+
 def fit_record(doc: dict, source: str = "params.json") -> FitRecord:
     """Type a parsed params.json document.
 
@@ -214,21 +224,9 @@ def fit_record(doc: dict, source: str = "params.json") -> FitRecord:
     """
     if not isinstance(doc, dict):
         raise FitRecordError(f"{source}: not a JSON object")
-    stats = doc.get("fit")
-    if stats is None:
-        stats = {}
-    if not isinstance(stats, dict):
-        raise FitRecordError(f"{source}: 'fit' is not a record")
-    params = doc.get("parameters")
-    if params is None:
-        params = {}
-    if not isinstance(params, dict):
-        raise FitRecordError(f"{source}: 'parameters' is not a map of name to record")
-    runs = doc.get("runs")
-    if runs is None:
-        runs = {}
-    if not isinstance(runs, dict):
-        raise FitRecordError(f"{source}: 'runs' is not a record of fit/holdout/failed")
+    stats = _mapping(doc, "fit", "is not a record", source)
+    params = _mapping(doc, "parameters", "is not a map of name to record", source)
+    runs = _mapping(doc, "runs", "is not a record of fit/holdout/failed", source)
     if "failed_runs" in doc:
         failed = _failed(doc["failed_runs"], f"{source}: failed_runs")
     else:

@@ -302,9 +302,10 @@ def _fit_campaign(
     # 2. the data, once, and one set of workers for every set of runs --------------------
     sets, profile_pick = _run_sets(fit_runs, cfg)
     clock.since("prepare_s", clock.t0)
-    extra = {} if scheduler is None else {"scheduler": scheduler}
     evs = stack.enter_context(
-        open_evaluators(sets, base, cfg.names, cfg.solver.kwargs(), cfg.workers, **extra)
+        open_evaluators(
+            sets, base, cfg.names, cfg.solver.kwargs(), cfg.workers, scheduler=scheduler
+        )
     )
     for evaluator in evs.values():
         evaluator.on_batch = on_batch

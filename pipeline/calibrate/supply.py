@@ -87,8 +87,9 @@ def fit_supply(
     res = Residuals(
         items, list(sig), [s.sigma for s in scfg.signals], [s.weight for s in scfg.signals]
     )
-    extra = {} if scheduler is None else {"scheduler": scheduler}
-    with make_evaluator(items, base, scfg.names, scfg.solver.kwargs(), scfg.workers, **extra) as ev:
+    with make_evaluator(
+        items, base, scfg.names, scfg.solver.kwargs(), scfg.workers, scheduler=scheduler
+    ) as ev:
         ev.on_batch = on_batch  # the fit's progress bar counts these simulations too
         obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
         obj.label = "supply"

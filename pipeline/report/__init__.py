@@ -130,11 +130,15 @@ def build_report(
     scheduler: str | None = None,
     quiet: bool = True,
     design_dir: str | Path | None = None,
+    inputs=None,
 ) -> tuple[Path, Path]:
     """Read the stored results and write ``out_dir/index.html`` and ``out_dir/report.pdf``.
 
     Parameters are the folders and files of the other steps' outputs; see
-    :func:`load_inputs` and :func:`build_context`.
+    :func:`load_inputs` and :func:`build_context`. ``inputs``, a ``ReportInputs``
+    already read by :func:`load_inputs`, replaces ``runs_dir``, ``energy_dir``,
+    ``params_path`` and ``metrics_path`` (the CLI reads them once for the report and
+    its exit status).
 
     Returns
     -------
@@ -143,7 +147,8 @@ def build_report(
     """
     from pipeline.report.render import write_report
 
-    inputs = load_inputs(runs_dir, energy_dir, params_path, metrics_path)
+    if inputs is None:
+        inputs = load_inputs(runs_dir, energy_dir, params_path, metrics_path)
     context = build_context(
         inputs,
         out_dir=out_dir,

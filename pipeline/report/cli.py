@@ -85,12 +85,10 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.report.sections import failed_runs
 
     start = time.perf_counter()
+    inputs = load_inputs(args.runs, args.energy, args.params, args.metrics)
     html, pdf = build_report(
         args.out,
-        runs_dir=args.runs,
-        energy_dir=args.energy,
-        params_path=args.params,
-        metrics_path=args.metrics,
+        inputs=inputs,
         sim_dir=args.sim,
         workers=args.workers,
         scheduler=scheduler_address(args.scheduler),
@@ -102,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
             f"eer report: wrote {html} and {pdf} in {time.perf_counter() - start:.1f} s",
             file=sys.stderr,
         )
-    failed = failed_runs(load_inputs(args.runs, args.energy, args.params, args.metrics)).rows
+    failed = failed_runs(inputs).rows
     if failed and not args.quiet:
         print(f"eer report: {len(failed)} failed run(s) listed in the report", file=sys.stderr)
     return 1 if failed else 0

@@ -57,19 +57,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write metrics.csv and its JSON summary (``<out stem>.summary.json``)."""
-    from pipeline.parallel import scheduler_address
-
-    scheduler = scheduler_address(getattr(args, "scheduler", None))
     from pipeline.atomic import write_csv, write_text
     from pipeline.campaign import select_holdout
     from pipeline.config import cli_config_and_overrides, config_yaml
     from pipeline.fit_record import read_fit_record
     from pipeline.ingest.reader import load_runs
-    from pipeline.parallel import map_runs
+    from pipeline.parallel import map_runs, scheduler_address
     from pipeline.schema import METRIC_SIGNALS, RUN_OK, SPLIT_FIT, SPLIT_HOLDOUT, SPLIT_UNSEEN
     from pipeline.validate.config import validate_section
     from pipeline.validate.core import metrics_frame, summary, validate_run
 
+    scheduler = scheduler_address(getattr(args, "scheduler", None))
     config, overrides = cli_config_and_overrides(args, DEFAULT_CONFIG)
     if args.modes:
         overrides["modes"] = [m.strip() for m in args.modes.split(",") if m.strip()]
