@@ -246,7 +246,9 @@ def test_replay_of_predicted_valves_reproduces_the_run(run_6_1_4, table1):
     sim, res = run_6_1_4
     df = res.frame()
     sched = ValveSchedule.from_table(df)
-    rep = Simulator(sim.op, table1, valves=sched, t=df.t.to_numpy()).run()
+    # on the predicted run's own grid (up to max_duration_s): the steps span ticks, and
+    # where the grid ends bounds the last step, so the same grid gives the same steps
+    rep = Simulator(sim.op, table1, valves=sched, t=sim.t).run()[: len(df)]
     assert np.nanmax(np.abs(rep[:, :4] - res.signals[:, :4])) < REPLAY_ATOL_P
     assert np.nanmax(np.abs(rep[:, 4] - res.signals[:, 4])) < REPLAY_ATOL_X
     assert (rep[:, 8:] == res.signals[:, 8:]).all()

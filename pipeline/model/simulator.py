@@ -107,6 +107,11 @@ class Simulator:
         supply line then follows it instead of the regulator model (the
         measured boundary condition; docs/model.md). NaN samples (logger gaps)
         are filled by linear interpolation.
+    span_ticks : bool
+        Let a solver step span controller ticks (default; not with ``supply``,
+        whose measured values are linear within each tick): the ticks inside a
+        step read its dense output (docs/model.md, "Numerics"). False ends a step
+        at every tick.
     """
 
     def __init__(
@@ -123,6 +128,7 @@ class Simulator:
         atol: float = ATOL,
         record_states: bool = False,
         supply=None,
+        span_ticks: bool = True,
     ):
         self.op = op
         self.params = params if params is not None else ParameterSet.named()
@@ -164,6 +170,7 @@ class Simulator:
         self.rtol = float(rtol)
         self.atol = float(atol)
         self.record_states = bool(record_states)
+        self.span_ticks = bool(span_ticks)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
@@ -275,6 +282,7 @@ class Simulator:
             self.record_states,
             self.stop_at_end,
             self._ps,
+            self.span_ticks,
         )
         jit_cache.mark_warm()
         return Result(

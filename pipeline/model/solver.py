@@ -335,23 +335,106 @@ def implicit_memory():
     )
 
 
-@njit(cache=True)
-def integrate_interval(
-    y, t0, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, k1_ready, implicit
-):
-    """Integrate ``y`` in place from t0 to t1 with constant valves.
+#: Dormand-Prince's continuous extension (Shampine 1986, as scipy's RK45): the 4th order
+#: dense output y(t + th h) = y + h sum_j K_j sum_m DENSE_P[j, m] th^(m+1)
+DENSE_P = np.array(
+    [
+        [
+            1.0,
+            -8048581381.0 / 2820520608.0,
+            8663915743.0 / 2820520608.0,
+            -12715105075.0 / 11282082432.0,
+        ],
+        [0.0, 0.0, 0.0, 0.0],
+        [
+            0.0,
+            131558114200.0 / 32700410799.0,
+            -68118460800.0 / 10900136933.0,
+            87487479700.0 / 32700410799.0,
+        ],
+        [
+            0.0,
+            -1754552775.0 / 470086768.0,
+            14199869525.0 / 1410260304.0,
+            -10690763975.0 / 1880347072.0,
+        ],
+        [
+            0.0,
+            127303824393.0 / 49829197408.0,
+            -318862633887.0 / 49829197408.0,
+            701980252875.0 / 199316789632.0,
+        ],
+        [0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0, -1453857185.0 / 822651844.0],
+        [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
+    ]
+)
+#: kinds of the last step's dense output (:func:`dense_value`)
+DENSE_DP45, DENSE_ROS = 0, 1
+#: rows of the dense-output memory: the step's start, then its stages (DP45: K1..K7;
+#: Rosenbrock-W: k1, k2)
+N_DENSE = 8
 
-    ``h`` is the proposed step [s]; returns (next proposed step, status).
-    ``work`` is a (17, n_state) scratch array whose row 0 already holds f(y) when
-    ``k1_ready``, ``aux`` the right-hand side's output scratch; ``stats`` counts
-    accepted, rejected steps, right-hand-side calls (Jacobian columns included),
-    implicit steps and Jacobians. ``implicit`` is the linearly implicit step's memory
-    (:func:`implicit_memory`), carried from interval to interval.
+
+@njit(cache=True)
+def dense_value(dense, kind, h, theta, out):
+    """The state at ``t_old + theta h`` within the last accepted step, into ``out``.
+
+    ``dense`` rows: 0 the step's start state, then its stages. Dormand-Prince steps use
+    their 4th order continuous extension (:data:`DENSE_P`); the Rosenbrock-W steps at
+    the stops (order 2) ode23s's continuous extension from their stages k1, k2.
+    """
+    n = out.shape[0]
+    if kind == DENSE_DP45:
+        b = np.zeros(7)
+        for j in range(7):
+            th = theta
+            acc = 0.0
+            for m in range(4):
+                acc += DENSE_P[j, m] * th
+                th *= theta
+            b[j] = h * acc
+        for i in range(n):
+            acc = dense[0][i]
+            for j in range(7):
+                acc += b[j] * dense[1 + j][i]
+            out[i] = acc
+    else:
+        # ode23s's own continuous extension (Shampine and Reichelt 1997, MATLAB's
+        # ntrp23s) from its W-filtered stages: unlike a Hermite cubic through f at the
+        # ends, it does not amplify the stiff components of a long step
+        c1 = h * theta * (1.0 - theta) / (1.0 - 2.0 * ROS_D)
+        c2 = h * theta * (theta - 2.0 * ROS_D) / (1.0 - 2.0 * ROS_D)
+        for i in range(n):
+            out[i] = dense[0][i] + c1 * dense[1][i] + c2 * dense[2][i]
+
+
+@njit(cache=True)
+def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, h_max_implicit):
+    """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
+
+    ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
+    17 to 17 + N_DENSE get the step's dense output (:func:`dense_value`). Rejected
+    trials are retried with a smaller step until one is accepted.
 
     While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
     Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
     small one at the stop relaxes through an open port in microseconds (stiff);
-    in motion it is Dormand-Prince 5(4).
+    in motion it is Dormand-Prince 5(4). A Rosenbrock-W step is at most
+    ``h_max_implicit`` [s] long. An accepted explicit step that carries the
+    piston onto an end stop (or, with the Karnopp law, to zero speed) ends on it.
+
+    Returns
+    -------
+    t_new : float
+        End of the step [s] (``t1`` exactly when the step reached it).
+    h_next : float
+        Proposed next step [s].
+    status : int
+        layout.STATUS_*.
+    h_used : float
+        Length of the accepted step [s] (the dense output's ``h``).
+    kind : int
+        ``DENSE_DP45`` or ``DENSE_ROS``.
     """
     jac, lu, piv, mem = implicit
     karnopp = P[I_U_TANH] == 0.0
@@ -361,20 +444,20 @@ def integrate_interval(
     ks = work[1:9]
     ytmp = work[9]
     ynew = work[10]
-    if not k1_ready:
-        rhs(y, valves, P, G, k1, aux)
-        stats[2] += 1
-    t = t0
+    dense = work[17 : 17 + N_DENSE]
     n = y.shape[0]
-    while t < t1:
+    while True:
         if h < H_MIN:
-            return h, STATUS_STEP_UNDERFLOW
+            return t, h, STATUS_STEP_UNDERFLOW, 0.0, DENSE_DP45
         last = False
         h_prop = h
         if t + h >= t1 - 1e-12:
             h = t1 - t
             last = True
         if use_implicit and held(y, k1):
+            if h > h_max_implicit:
+                h = h_max_implicit
+                last = False
             if (
                 mem[MEM_JAC_OK] == 0.0
                 or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
@@ -396,7 +479,7 @@ def integrate_interval(
                         lu[r, c] = -h * ROS_D * jac[r, c]
                     lu[r, r] += 1.0
                 if not _lu_factor(lu, piv):
-                    return h, STATUS_NONFINITE
+                    return t, h, STATUS_NONFINITE, 0.0, DENSE_ROS
                 mem[MEM_H_LU] = h
             rw = work[11:17]
             if _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
@@ -411,8 +494,12 @@ def integrate_interval(
                         mem[MEM_JAC_OK] = 0.0  # renew a lagged Jacobian before retrying
                     stats[1] += 1
                     continue
-                t = t1 if last else t + h
+                h_used = h
+                t_new = t1 if last else t + h
                 for i in range(n):
+                    dense[0][i] = y[i]
+                    dense[1][i] = rw[0][i]
+                    dense[2][i] = rw[2][i]
                     y[i] = ynew[i]
                     k1[i] = rw[3][i]
                 stats[0] += 1
@@ -420,13 +507,13 @@ def integrate_interval(
                 mem[MEM_JAC_AGE] += 1.0
                 for i in CONTROLLED:
                     if not math.isfinite(y[i]):
-                        return h, STATUS_NONFINITE
+                        return t_new, h, STATUS_NONFINITE, h_used, DENSE_ROS
                 fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
                 if not last:
                     h *= fac
                 else:
                     h = max(h_prop, h * fac)
-                continue
+                return t_new, h, STATUS_OK, h_used, DENSE_ROS
             stats[2] += 2  # the piston left its stop within the step: explicit step instead
         _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
         stats[2] += 6
@@ -466,7 +553,14 @@ def integrate_interval(
                 continue
             if vo * vn <= 0.0 or (abs(vn) <= V_STICK_TOL and vn * ks[6][Y_V] < 0.0):
                 hit = 2
-        t = t1 if last else t + h
+        h_used = h
+        t_new = t1 if last else t + h
+        for i in range(n):
+            dense[0][i] = y[i]
+            dense[1][i] = k1[i]
+        for j in range(1, 7):
+            for i in range(n):
+                dense[1 + j][i] = ks[j][i]
         for i in range(n):
             y[i] = ynew[i]
         stats[0] += 1
@@ -487,18 +581,32 @@ def integrate_interval(
             y[Y_X] = 0.0
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
-                return h, STATUS_NONFINITE
+                return t_new, h, STATUS_NONFINITE, h_used, DENSE_DP45
         fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
         if not last:
             h *= fac
         else:
             h = max(h_prop, h * fac)  # a step cut at the boundary keeps its proposal
-    return h, STATUS_OK
+        return t_new, h, STATUS_OK, h_used, DENSE_DP45
 
 
 @njit(cache=True, nogil=True)  # threads (dask) can run simulations in parallel
 def run_kernel(
-    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol, h0, record_states, stop_at_end, ps_in
+    P,
+    G,
+    K,
+    tk,
+    mode,
+    sched_t,
+    sched_v,
+    n_cycles,
+    rtol,
+    atol,
+    h0,
+    record_states,
+    stop_at_end,
+    ps_in,
+    span_ticks,
 ):
     """Simulate the rig on the tick grid ``tk``.
 
@@ -529,6 +637,11 @@ def run_kernel(
         Measured supply pressure on ``tk`` [Pa abs], finite, or an empty array.
         Given, the supply line follows it (linear within a tick) instead of the
         regulator model: the measured boundary condition of REPLAY.
+    span_ticks : bool
+        Let a step span ticks (not with ``ps_in``): the sensors and the controller
+        read the step's dense output at the ticks inside it, and a valve switch
+        ordered for a time inside the step cuts it there. False ends a step at
+        every tick, as the bench's loop does.
 
     Returns
     -------
@@ -548,7 +661,7 @@ def run_kernel(
     out = np.full((n_t, N_SIGNALS), np.nan)
     states = np.full((n_t if record_states else 1, N_STATE), np.nan)
     stats = np.zeros(5, dtype=np.int64)
-    work = np.zeros((17, N_STATE))
+    work = np.zeros((17 + N_DENSE, N_STATE))
     implicit = implicit_memory()
     aux = np.empty(N_AUX)
     G = G.copy()  # the supply-input slots are written per tick
@@ -594,118 +707,153 @@ def run_kernel(
     h = h0
     status = STATUS_OK
     n_used = n_t
-    for k in range(n_t):
-        t = tk[k]
-        if supply_input:
-            y[Y_PS] = ps_in[k]
-            if k + 1 < n_t:
-                G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
-        # sensors at the tick boundary; the derivative goes where the tick's first
-        # step takes it from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
-        rhs(y, phys, P, G, work[0], aux)
-        if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
-            y[Y_PE] = aux[AUX_P_E]
-            y[Y_TE] = aux[AUX_T_E]
-        # pressure sensors (gauge readings with their gain errors), as logged and as
-        # the controller sees them
-        out[k, 0] = p_amb + gain[0] * (y[Y_PA] - p_amb)
-        out[k, 1] = p_amb + gain[1] * (y[Y_PB] - p_amb)
-        out[k, 2] = p_amb + gain[2] * (y[Y_PT] - p_amb)
-        out[k, 3] = p_amb + gain[3] * (y[Y_PS] - p_amb)
-        out[k, 4] = y[Y_X]
-        out[k, 5] = aux[AUX_FORCE]
-        out[k, 6] = aux[AUX_Q_SUPPLY]
-        out[k, 7] = aux[AUX_Q_TANK]
-        if record_states:
-            for i in range(N_STATE):
-                states[k, i] = y[i]
-
-        # valve commands for the coming tick
-        if mode == 1:
-            while i_ev < sched_t.shape[0] and sched_t[i_ev] <= t + 1e-9:
-                for j in range(3):
-                    cmd[j] = sched_v[i_ev, j]
-                i_ev += 1
-        else:
-            t_prev = tk[k - 1] if k > 0 else t
-            done = controller_step(
-                k,
-                t,
-                t_prev,
-                y[Y_X],
-                out[k, 0] - p_amb,
-                out[k, 1] - p_amb,
-                out[k, 3] - p_amb,
-                out[k, 2] - p_amb,
-                cs,
-                x_hist,
-                cmd,
-                K,
-                setting,
-                p_crit,
-                recovery,
-                n_cycles,
-            )
-            if done and stop_at_end:
-                n_used = k + 1
-                for j in range(3):
-                    out[k, 8 + j] = cmd[j]
-                break
+    # Steps may span ticks (``span_ticks``, not with a measured supply pressure, which is
+    # linear within each tick): the state at a tick inside a step is the step's dense
+    # output, and a valve switch the controller orders for a time inside the step cuts
+    # the step there (the dense output's state). Otherwise every tick ends a step.
+    span = span_ticks and not supply_input
+    # the Rosenbrock-W steps at the stops stay within one tick's length: longer ones, at
+    # rtol 1e-6, leave errors of ~30 Pa in the resting chamber that their error
+    # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
+    h_implicit = tick if span else np.inf
+    ytick = np.empty(N_STATE)
+    ftick = np.empty(N_STATE)
+    dense = work[17 : 17 + N_DENSE]
+    k = 0  # the next tick to evaluate
+    tc = tk[0]  # the time of y
+    t_old = tc  # start, length and kind of the last accepted step
+    h_step = 0.0
+    kind = DENSE_DP45
+    k1_ready = False
+    ended = False
+    while True:
+        # the ticks up to tc (and up to the first switch ordered on the way)
+        t_cut = np.inf
         for j in range(3):
-            out[k, 8 + j] = cmd[j]
-            if cmd[j] != (pend_v[j] if pend_t[j] < np.inf else phys[j]):
-                pend_v[j] = cmd[j]
-                pend_t[j] = t + delays[j]
-                # a switch within 1 ns of a tick boundary falls on the boundary
-                for kk in range(k, min(k + 1 + int(delays[j] / tick) + 1, n_t)):
-                    if abs(pend_t[j] - tk[kk]) < 1e-9:
-                        pend_t[j] = tk[kk]
-        if k == n_t - 1:
-            if mode == 0 and stop_at_end and cs[CS_PHASE] != PH_STOP:
-                status = STATUS_MAX_DURATION
-            break
+            t_cut = min(t_cut, pend_t[j])
+        while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
+            t = tk[k]
+            at_y = abs(t - tc) <= 1e-12
+            if at_y:
+                yk = y
+                fk = work[0]
+            else:
+                dense_value(dense, kind, h_step, (t - t_old) / h_step, ytick)
+                if ytick[Y_X] > G[G_L]:
+                    ytick[Y_X] = G[G_L]
+                elif ytick[Y_X] < 0.0:
+                    ytick[Y_X] = 0.0
+                yk = ytick
+                fk = ftick
+            if supply_input:
+                y[Y_PS] = ps_in[k]
+                if k + 1 < n_t:
+                    G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
+            # sensors at the tick; at the state's own time the derivative is where the
+            # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
+            rhs(yk, phys, P, G, fk, aux)
+            if at_y:
+                k1_ready = True
+            else:
+                stats[2] += 1
+            if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
+                yk[Y_PE] = aux[AUX_P_E]
+                yk[Y_TE] = aux[AUX_T_E]
+            # pressure sensors (gauge readings with their gain errors), as logged and as
+            # the controller sees them
+            out[k, 0] = p_amb + gain[0] * (yk[Y_PA] - p_amb)
+            out[k, 1] = p_amb + gain[1] * (yk[Y_PB] - p_amb)
+            out[k, 2] = p_amb + gain[2] * (yk[Y_PT] - p_amb)
+            out[k, 3] = p_amb + gain[3] * (yk[Y_PS] - p_amb)
+            out[k, 4] = yk[Y_X]
+            out[k, 5] = aux[AUX_FORCE]
+            out[k, 6] = aux[AUX_Q_SUPPLY]
+            out[k, 7] = aux[AUX_Q_TANK]
+            if record_states:
+                for i in range(N_STATE):
+                    states[k, i] = yk[i]
 
-        # integrate to the next tick, split at delayed valve switches; the sensors'
-        # derivative is the first step's unless a switch falls on the tick boundary
-        t_end = tk[k + 1]
-        tc = t
-        k1_ready = True
-        while True:
-            for j in range(3):
-                if pend_t[j] <= tc + 1e-12:
-                    if pend_v[j] != phys[j]:
-                        k1_ready = False
-                    phys[j] = pend_v[j]
-                    pend_t[j] = np.inf
-            t_next = t_end
-            for j in range(3):
-                if pend_t[j] < t_next:
-                    t_next = pend_t[j]
-            if t_next > tc:
-                h, st = integrate_interval(
-                    y,
-                    tc,
-                    t_next,
-                    h,
-                    phys,
-                    P,
-                    G,
-                    rtol,
-                    atol_vec,
-                    work,
-                    aux,
-                    stats,
-                    k1_ready,
-                    implicit,
+            # valve commands for the coming tick
+            if mode == 1:
+                while i_ev < sched_t.shape[0] and sched_t[i_ev] <= t + 1e-9:
+                    for j in range(3):
+                        cmd[j] = sched_v[i_ev, j]
+                    i_ev += 1
+            else:
+                t_prev = tk[k - 1] if k > 0 else t
+                done = controller_step(
+                    k,
+                    t,
+                    t_prev,
+                    yk[Y_X],
+                    out[k, 0] - p_amb,
+                    out[k, 1] - p_amb,
+                    out[k, 3] - p_amb,
+                    out[k, 2] - p_amb,
+                    cs,
+                    x_hist,
+                    cmd,
+                    K,
+                    setting,
+                    p_crit,
+                    recovery,
+                    n_cycles,
                 )
-                k1_ready = False
-                if st != STATUS_OK:
-                    status = st
+                if done and stop_at_end:
+                    n_used = k + 1
+                    for j in range(3):
+                        out[k, 8 + j] = cmd[j]
+                    ended = True
                     break
-            tc = t_next
-            if tc >= t_end:
+            for j in range(3):
+                out[k, 8 + j] = cmd[j]
+                if cmd[j] != (pend_v[j] if pend_t[j] < np.inf else phys[j]):
+                    pend_v[j] = cmd[j]
+                    pend_t[j] = t + delays[j]
+                    # a switch within 1 ns of a tick boundary falls on the boundary
+                    for kk in range(k, min(k + 1 + int(delays[j] / tick) + 1, n_t)):
+                        if abs(pend_t[j] - tk[kk]) < 1e-9:
+                            pend_t[j] = tk[kk]
+                    t_cut = min(t_cut, pend_t[j])
+            if k == n_t - 1:
+                if mode == 0 and stop_at_end and cs[CS_PHASE] != PH_STOP:
+                    status = STATUS_MAX_DURATION
+                ended = True
                 break
-        if status != STATUS_OK:
-            n_used = k + 1
+            k += 1
+        if ended:
+            break
+        if t_cut < tc - 1e-12:
+            # a switch ordered inside the last step: the step ends there instead
+            dense_value(dense, kind, h_step, (t_cut - t_old) / h_step, y)
+            if y[Y_X] > G[G_L]:
+                y[Y_X] = G[G_L]
+            elif y[Y_X] < 0.0:
+                y[Y_X] = 0.0
+            tc = t_cut
+            k1_ready = False
+        # the switches due now
+        for j in range(3):
+            if pend_t[j] <= tc + 1e-12:
+                if pend_v[j] != phys[j]:
+                    k1_ready = False
+                phys[j] = pend_v[j]
+                pend_t[j] = np.inf
+        # integrate: one step, up to the next switch (and the next tick unless spanning)
+        t_next = tk[k] if not span else tk[n_t - 1]
+        for j in range(3):
+            if pend_t[j] < t_next:
+                t_next = pend_t[j]
+        if not k1_ready:
+            rhs(y, phys, P, G, work[0], aux)
+            stats[2] += 1
+            k1_ready = True
+        t_old = tc
+        tc, h, st, h_step, kind = step(
+            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, h_implicit
+        )
+        if st != STATUS_OK:
+            status = st
+            n_used = k
             break
     return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
