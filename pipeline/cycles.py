@@ -43,10 +43,13 @@ def _first(mask: np.ndarray, start: int, stop: int) -> int | None:
     return int(start + hits[0]) if len(hits) else None
 
 
-def _last_valid(values: np.ndarray, i: int) -> float:
-    """The last non-NaN value at or before index ``i`` (NaN when there is none)."""
-    valid = np.flatnonzero(~np.isnan(values[: i + 1]))
-    return float(values[valid[-1]]) if len(valid) else float("nan")
+def _first_in(hits: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Per window, the first of the increasing indices ``hits`` in ``[start, stop)``; -1 if none."""
+    if hits.size == 0:
+        return np.full(len(start), -1)
+    j = np.searchsorted(hits, start, side="left")
+    first = hits[np.minimum(j, hits.size - 1)]
+    return np.where((j < hits.size) & (first < stop), first, -1)
 
 
 def find_cycles(data: pd.DataFrame, stroke: float = 0.2) -> pd.DataFrame:
@@ -84,33 +87,44 @@ def find_cycles(data: pd.DataFrame, stroke: float = 0.2) -> pd.DataFrame:
     all_off = ~(v1 | v2 | v3)
     stop = _first(all_off, int(starts[-1]), n)
     end_last = stop if stop is not None else n - 1
-    bounds = [*starts.tolist(), end_last]
     dt = float(np.median(np.diff(t))) if n > 1 else 0.0
-    rows = []
-    for k in range(len(starts)):
-        i0, i1 = bounds[k], bounds[k + 1]
-        seg_end = max(i1, i0 + 1)
-        ir = _first(~v2, i0, seg_end)
-        ir = ir if ir is not None else i1
-        i_out = _first(x >= stroke - END_TOLERANCE, i0, ir + 1)
-        i_back = _first(x <= END_TOLERANCE, ir, i1 + 1) if ir < i1 else None
-        tank = v1[ir:i1]
-        xs = x[i0:seg_end]
-        t_end = t[i1] if i1 < n else t[-1] + dt
-        rows.append(
-            {
-                "cycle": k + 1,
-                "t_start": t[i0],
-                "t_end": t_end,
-                "extend_s": t[i_out] - t[i0] if i_out is not None else np.nan,
-                "retract_s": t[i_back] - t[ir] if i_back is not None else np.nan,
-                "exhaust": "tank" if tank.any() else "ambient",
-                "p_t_end": _last_valid(p_t, min(i1, n - 1)),
-                "extend_phase_s": t[ir] - t[i0] if ir < n else np.nan,
-                "retract_phase_s": t_end - t[ir] if ir < n else np.nan,
-                "tank_s": float(tank.sum()) * dt,
-                "t_retract": t[ir] if ir < n else np.nan,
-                "x_max": float(np.nanmax(xs)) if np.isfinite(xs).any() else np.nan,
-            }
-        )
-    return pd.DataFrame(rows, columns=list(CYCLE_COLUMNS))
+    # every cycle at once: sample indices of its start, end, and start of the retraction
+    i0 = starts
+    i1 = np.append(starts[1:], end_last)
+    seg_end = np.maximum(i1, i0 + 1)
+    ir = _first_in(np.flatnonzero(~v2), i0, seg_end)
+    ir = np.where(ir >= 0, ir, i1)
+    i_out = _first_in(np.flatnonzero(x >= stroke - END_TOLERANCE), i0, ir + 1)
+    i_back = np.where(ir < i1, _first_in(np.flatnonzero(x <= END_TOLERANCE), ir, i1 + 1), -1)
+    # samples with Val1 on in the retraction [ir, i1)
+    n_tank = np.concatenate(([0], np.cumsum(v1)))
+    n_tank = n_tank[i1] - n_tank[ir]
+    # last valid tank pressure at or before the end
+    valid_p_t = np.flatnonzero(~np.isnan(p_t))
+    k = np.searchsorted(valid_p_t, np.minimum(i1, n - 1), side="right")
+    p_t_end = (
+        np.where(k > 0, p_t[valid_p_t[np.maximum(k - 1, 0)]], np.nan)
+        if valid_p_t.size
+        else np.full(len(starts), np.nan)
+    )
+    # furthest extension in [i0, seg_end): the windows tile [i0[0], seg_end[-1])
+    n_finite = np.concatenate(([0], np.cumsum(np.isfinite(x))))
+    n_finite = n_finite[seg_end] - n_finite[i0]
+    x_max = np.fmax.reduceat(x[: seg_end[-1]], i0)  # NaN-ignoring, like np.nanmax
+    t_end = np.where(i1 < n, t[np.minimum(i1, n - 1)], t[-1] + dt)
+    t_ir = np.where(ir < n, t[np.minimum(ir, n - 1)], np.nan)
+    values = {
+        "cycle": np.arange(1, len(starts) + 1),
+        "t_start": t[i0],
+        "t_end": t_end,
+        "extend_s": np.where(i_out >= 0, t[i_out] - t[i0], np.nan),
+        "retract_s": np.where(i_back >= 0, t[i_back] - t[ir], np.nan),
+        "exhaust": np.where(n_tank > 0, "tank", "ambient").astype(object),
+        "p_t_end": p_t_end,
+        "extend_phase_s": t_ir - t[i0],
+        "retract_phase_s": t_end - t_ir,
+        "tank_s": n_tank.astype(float) * dt,
+        "t_retract": t_ir,
+        "x_max": np.where(n_finite > 0, x_max, np.nan),
+    }
+    return pd.DataFrame({c: values[c] for c in CYCLE_COLUMNS})

@@ -135,6 +135,43 @@ def test_e_rec_is_zero_within_its_uncertainty_without_recovery(sample_runs, samp
     assert real["E_rec_J"] > 10 * COVERAGE * real["E_rec_J_u"]
 
 
+#: what energy_of_run(uncertainty=False) leaves NaN: the values the propagation produces
+PROPAGATED_CYCLE = ("E_rec_J_u", "E_stored_J_u", "E_W_J_u", "efficiency_u", "E_eq12_J")
+PROPAGATED_RUN = (
+    "E_rec_J_u",
+    "E_stored_J_u",
+    "E_W_J_u",
+    "efficiency_u",
+    "efficiency_stored",
+    "efficiency_stored_u",
+    "efficiency_u_main",
+    "E_eq12_J",
+    "E_eq12_J_u",
+    "efficiency_eq12",
+    "efficiency_eq12_u",
+)
+
+
+def test_without_uncertainty_only_the_propagated_values_are_nan(sample_runs, sample_energy):
+    """``uncertainty=False`` (what ``eer design`` passes) changes nothing else, to the bit."""
+    for rid, run in sample_runs.items():
+        ref, res = sample_energy[rid], energy_of_run(run, uncertainty=False)
+        assert list(res.run) == list(RUN_COLUMNS), rid
+        for col in RUN_COLUMNS:
+            a, b = ref.run[col], res.run[col]
+            if col in PROPAGATED_RUN:
+                assert isinstance(b, float) and math.isnan(b), (rid, col)
+            else:
+                assert a == b or (a != a and b != b), (rid, col, a, b)
+        assert res.cycles[list(PROPAGATED_CYCLE)].isna().all().all(), rid
+        pd.testing.assert_frame_equal(
+            res.cycles.drop(columns=list(PROPAGATED_CYCLE)),
+            ref.cycles.drop(columns=list(PROPAGATED_CYCLE)),
+            check_exact=True,
+        )
+        assert res.notes == ref.notes, rid
+
+
 def test_missing_flow_channel_is_nan_for_efficiency_only(sample_runs):
     run = sample_runs["ps5_pb0.5_vt2"]
     d = run.data.copy()

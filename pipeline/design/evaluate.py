@@ -6,7 +6,9 @@ ambient conditions, load and geometry), is simulated by
 model, the fitted regulator), and the simulated run table goes through the same
 path as a measured one: ``pipeline.cycles.find_cycles``, then ``eer energy``'s
 ``energy_of_run``. The definitions of the columns are therefore those of
-``energy_runs.csv`` (docs/energy.md), and cannot drift from them.
+``energy_runs.csv`` (docs/energy.md), and cannot drift from them. The outcomes are
+nominal values, so ``energy_of_run`` skips its sensor-uncertainty propagation
+(``uncertainty=False``), which changes none of them.
 """
 
 from __future__ import annotations
@@ -103,11 +105,12 @@ def outcomes(sim: pd.DataFrame, meta) -> dict[str, float]:
     from pipeline.ingest.run import Run
 
     cycles = find_cycles(sim)
-    row = energy_of_run(Run(data=sim, meta=meta, source="eer design"), cycles).run
+    run = Run(data=sim, meta=meta, source="eer design")
+    row = energy_of_run(run, cycles, uncertainty=False).run
     out = {c: float(row[c]) for c in ENERGY_OUTCOMES}
     n = len(cycles)
     if n:
-        t0, t1 = float(cycles["t_start"].iloc[0]), float(cycles["t_end"].iloc[-1])
+        t0, t1 = float(cycles["t_start"].to_numpy()[0]), float(cycles["t_end"].to_numpy()[-1])
         mass, _ = window_integral(
             sim["t"].to_numpy(dtype=float), sim["q_supply"].to_numpy(dtype=float), t0, t1
         )

@@ -20,6 +20,7 @@ Choices (see ``docs/energy.md``):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,13 +51,18 @@ class Balance:
     Attributes
     ----------
     cycles : DataFrame
-        One row per cycle: the cycle columns plus ``p_t_end`` [Pa abs] (window
-        mean), ``n_p_t_end`` (samples averaged), ``E_rec_J``, ``E_stored_J``,
-        ``E_W_J`` (cumulative at the cycle's end) [J], ``m_tank_kg`` (mass into
-        the tank by its flow meter, cumulative) [kg], ``dE_W_J`` (this cycle
-        alone) [J], ``E_W_missing_s`` [s], ``E_W_gap_J`` [J], ``efficiency`` [-],
-        and the sensitivity sums ``s_ps``, ``s_pamb`` [J/Pa], ``a2`` [J^2 s^2/kg^2],
-        ``b2`` [J^2/Pa^2] of each cycle's ``dE_W_J``.
+        The cycle table with the balance's columns (a property, built on first
+        use): one row per cycle, the columns of ``found`` then ``columns``.
+    found : DataFrame
+        The cycle table the balance was computed for (``find_cycles``), as given.
+    columns : dict of str to ndarray
+        What the balance adds to it, one value per cycle: ``p_t_end`` [Pa abs]
+        (window mean), ``n_p_t_end`` (samples averaged), ``E_rec_J``,
+        ``E_stored_J``, ``E_W_J`` (cumulative at the cycle's end) [J],
+        ``efficiency`` [-], ``m_tank_kg`` (mass into the tank by its flow meter,
+        cumulative) [kg], ``dE_W_J`` (this cycle alone) [J], ``E_W_missing_s``
+        [s], ``E_W_gap_J`` [J], and the sensitivity sums ``s_ps``, ``s_pamb``
+        [J/Pa], ``a2`` [J^2 s^2/kg^2], ``b2`` [J^2/Pa^2] of each cycle's ``dE_W_J``.
     p_t0 : float
         Tank pressure at the run's start, absolute [Pa].
     n_p_t0 : int
@@ -65,10 +71,22 @@ class Balance:
         What is missing or doubtful, one sentence each.
     """
 
-    cycles: pd.DataFrame
+    found: pd.DataFrame
+    columns: dict[str, np.ndarray]
     p_t0: float
     n_p_t0: int
     notes: list[str] = field(default_factory=list)
+
+    @functools.cached_property
+    def cycles(self) -> pd.DataFrame:
+        """One row per cycle: the columns of ``found`` (their dtypes and order), then
+        :attr:`columns` (which replace any of ``found``'s of the same name).
+
+        Built on first use: a table costs more than the balance itself, and
+        callers that need a few of its columns read :attr:`columns`.
+        """
+        kept = {c: self.found[c].array for c in self.found.columns if c not in self.columns}
+        return pd.DataFrame({**kept, **self.columns})
 
 
 def channel(data: pd.DataFrame, name: str) -> np.ndarray:
@@ -157,14 +175,18 @@ def setting_cycle(data: pd.DataFrame, cycles: pd.DataFrame) -> float:
     v2 = data["val2"].to_numpy(dtype=bool)
     x = data["x"].to_numpy(dtype=float)
     off = np.flatnonzero(v1[:-1] & ~v1[1:]) + 1  # first sample with val1 off again
-    for row in cycles.itertuples(index=False):
-        inside = off[(t[off] > row.t_start) & (t[off] <= row.t_end) & ~v2[off]]
+    t_off, retracting = t[off], ~v2[off]
+    starts, ends = cycles["t_start"].to_numpy(), cycles["t_end"].to_numpy()
+    for k, number in enumerate(cycles["cycle"].to_numpy()):
+        inside = off[(t_off > starts[k]) & (t_off <= ends[k]) & retracting]
         if inside.size and np.nanmax(x[inside]) > SETTING_RELEASE_MIN_X_M:
-            return float(row.cycle)
+            return float(number)
     return float("nan")
 
 
-def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) -> Balance:
+def run_balance(
+    data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t, sensitivities: bool = True
+) -> Balance:
     """Nominal energy balance of a run, per cycle, cumulative from the start of cycle 1.
 
     Parameters
@@ -179,6 +201,10 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
         Ambient temperature [K].
     v_t : float
         Tank volume [m^3].
+    sensitivities : bool
+        Compute the sums only the uncertainty propagation needs (``s_ps``,
+        ``s_pamb``, ``a2``, ``b2``); when ``False`` those columns are NaN and
+        every other one is unchanged.
 
     Returns
     -------
@@ -191,19 +217,19 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
     cols["n_p_t_end"] = np.zeros(n, dtype=int)
     cols["m_tank_kg"] = np.full(n, np.nan)
     if n == 0:
-        empty = _assemble(cycles, cols, np.full(0, np.nan), float("nan"), v_t, p_amb)
-        return Balance(empty, float("nan"), 0, ["no cycles found"])
+        empty = _assemble(cols, np.full(0, np.nan), float("nan"), v_t, p_amb)
+        return Balance(cycles.copy(deep=False), empty, float("nan"), 0, ["no cycles found"])
 
+    y = {name: channel(data, name) for name in ENERGY_CHANNELS}
     present = {}
     for name, need in ENERGY_CHANNELS.items():
-        y = channel(data, name)
-        present[name] = bool(np.isfinite(y).any())
+        present[name] = bool(np.isfinite(y[name]).any())
         if not present[name]:
             why = "no such column" if name not in data.columns else "no valid sample"
             notes.append(f"channel {name} missing ({why}): {need} are NaN")
 
     # tank side: E_rec, E_stored
-    p_t = channel(data, "p_t")
+    p_t = y["p_t"]
     t_start = cycles["t_start"].to_numpy(dtype=float)
     t_end = cycles["t_end"].to_numpy(dtype=float)
     p_end = np.full(n, np.nan)
@@ -218,9 +244,10 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
                 notes.append(f"cycle {i + 1}: no valid tank pressure near its end")
 
     # tank flow meter: mass recovered (for Eq. 12 as printed)
+    dt = f.sample_durations(t)
     m_tank = np.full(n, np.nan)
     if present["q_tank"]:
-        dm, _ = f.window_integral(t, channel(data, "q_tank"), t_start, t_end)
+        dm, _ = f.window_integral(t, y["q_tank"], t_start, t_end, dt=dt)
         m_tank = np.cumsum(dm)
     cols["m_tank_kg"] = m_tank
 
@@ -228,7 +255,7 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
     if present["p_s"] and present["q_supply"]:
         cols.update(
             _supply_sums(
-                t, t_start, t_end, channel(data, "q_supply"), channel(data, "p_s"), p_amb, t_amb
+                t, dt, t_start, t_end, y["q_supply"], y["p_s"], p_amb, t_amb, sensitivities
             )
         )
         missing = float(np.nansum(cols["E_W_missing_s"]))
@@ -238,59 +265,62 @@ def run_balance(data: pd.DataFrame, cycles: pd.DataFrame, *, p_amb, t_amb, v_t) 
                 f"valid samples only (about {float(np.nansum(cols['E_W_gap_J'])):.1f} J not "
                 "counted, added to E_W_u)"
             )
-    return Balance(_assemble(cycles, cols, p_end, p_t0, v_t, p_amb), p_t0, n0, notes)
+    energies = _assemble(cols, p_end, p_t0, v_t, p_amb)
+    return Balance(cycles.copy(deep=False), energies, p_t0, n0, notes)
 
 
 #: per-cycle results of the supply side (NaN when the channels are missing)
 SUPPLY_COLUMNS = ("dE_W_J", "E_W_missing_s", "E_W_gap_J", "s_ps", "s_pamb", "a2", "b2")
 
 
-def _assemble(cycles, cols, p_end, p_t0, v_t, p_amb) -> pd.DataFrame:
-    """The cycle table with the energy columns, built in one go."""
-    out = cycles.reset_index(drop=True)
+def _assemble(cols, p_end, p_t0, v_t, p_amb) -> dict[str, np.ndarray]:
+    """The columns the balance adds to the cycle table (:attr:`Balance.columns`), in order."""
     e_rec = f.recovered_energy(p_end, p_t0, v_t, p_amb)
     e_st = f.stored_energy(p_end, p_t0, v_t, p_amb)
     e_w = np.cumsum(cols["dE_W_J"])  # NaN from a lost cycle on: not silently restarted
-    extra = pd.DataFrame(
-        {
-            "p_t_end": p_end,
-            "n_p_t_end": cols["n_p_t_end"],
-            "E_rec_J": e_rec,
-            "E_stored_J": e_st,
-            "E_W_J": e_w,
-            "efficiency": f.efficiency(e_rec, e_w),
-            "m_tank_kg": cols["m_tank_kg"],
-            **{c: cols[c] for c in SUPPLY_COLUMNS},
-        }
-    )
-    out = out.drop(columns=[c for c in extra.columns if c in out.columns])
-    return pd.concat([out, extra], axis=1)
+    return {
+        "p_t_end": p_end,
+        "n_p_t_end": cols["n_p_t_end"],
+        "E_rec_J": e_rec,
+        "E_stored_J": e_st,
+        "E_W_J": e_w,
+        "efficiency": f.efficiency(e_rec, e_w),
+        "m_tank_kg": cols["m_tank_kg"],
+        **{c: cols[c] for c in SUPPLY_COLUMNS},
+    }
 
 
-def _supply_sums(t, t_start, t_end, q, p_s, p_amb, t_amb) -> dict:
-    """Each cycle's ``dE_W_J``, gap figures and sensitivity sums (:data:`SUPPLY_COLUMNS`)."""
+def _supply_sums(t, dt, t_start, t_end, q, p_s, p_amb, t_amb, sensitivities=True) -> dict:
+    """Each cycle's ``dE_W_J``, gap figures and sensitivity sums (:data:`SUPPLY_COLUMNS`).
+
+    ``dt`` is ``formulas.sample_durations(t)`` [s]; without ``sensitivities``
+    the sensitivity sums are NaN.
+    """
     rt = f.R_AIR * t_amb
-    dt = f.sample_durations(t)
     power = f.air_power(q, p_s, p_amb, t_amb)
     valid = np.isfinite(power)
 
     def integral(y):
-        return f.window_integral(t, np.where(valid, y, np.nan), t_start, t_end)[0]
+        return f.window_integral(t, np.where(valid, y, np.nan), t_start, t_end, dt=dt)[0]
 
-    d_ew, missing = f.window_integral(t, power, t_start, t_end)
-    duration, _ = f.window_integral(t, np.ones_like(t), t_start, t_end)
+    d_ew, missing = f.window_integral(t, power, t_start, t_end, dt=dt)
+    duration, _ = f.window_integral(t, np.ones_like(t), t_start, t_end, dt=dt)
     lost = missing >= duration - 1e-12  # a cycle without one valid sample stays NaN
     # estimate of the air power inside gaps, for the uncertainty only
-    fill = np.interp(t, t[valid], power[valid]) if valid.any() else np.full_like(t, np.nan)
-    gap_j, _ = f.window_integral(t, np.where(valid, np.nan, fill), t_start, t_end)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sums = {
-            "dE_W_J": d_ew,
-            "E_W_missing_s": missing,
-            "E_W_gap_J": gap_j,
-            "s_ps": rt * integral(q / p_s),
-            "s_pamb": rt * integral(q * (1.0 / p_s - 1.0 / p_amb)),
-            "a2": rt**2 * integral(np.log(p_s / p_amb) ** 2 * dt),
-            "b2": rt**2 * integral((q / p_s) ** 2 * dt),
-        }
+    if valid.all():  # no gap: nothing to estimate (the integral of no sample)
+        gap_j = np.zeros(len(t_start))
+    else:
+        fill = np.interp(t, t[valid], power[valid]) if valid.any() else np.full_like(t, np.nan)
+        gap_j, _ = f.window_integral(t, np.where(valid, np.nan, fill), t_start, t_end, dt=dt)
+    sums = {"dE_W_J": d_ew, "E_W_missing_s": missing, "E_W_gap_J": gap_j}
+    if sensitivities:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sums.update(
+                s_ps=rt * integral(q / p_s),
+                s_pamb=rt * integral(q * (1.0 / p_s - 1.0 / p_amb)),
+                a2=rt**2 * integral(np.log(p_s / p_amb) ** 2 * dt),
+                b2=rt**2 * integral((q / p_s) ** 2 * dt),
+            )
+    else:
+        sums.update(dict.fromkeys(("s_ps", "s_pamb", "a2", "b2"), np.full(len(t_start), np.nan)))
     return {col: np.where(lost, np.nan, val) for col, val in sums.items()}

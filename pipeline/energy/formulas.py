@@ -196,7 +196,7 @@ def sample_durations(t):
     return np.append(dt, np.median(dt))
 
 
-def window_integral(t, f, t_a, t_b):
+def window_integral(t, f, t_a, t_b, *, dt=None):
     """Integral of ``f`` over ``[t_a, t_b)`` from its valid (finite) samples.
 
     NaN samples (logger gaps) contribute nothing; their duration is returned
@@ -211,6 +211,9 @@ def window_integral(t, f, t_a, t_b):
         Integrand at the samples [unit of f].
     t_a, t_b : float or ndarray
         Window(s) [s]; a sample belongs to one when ``t_a <= t < t_b``.
+    dt : ndarray, optional
+        ``sample_durations(t)`` [s], when the caller already has it (several
+        integrals on one clock); computed from ``t`` when not given.
 
     Returns
     -------
@@ -221,10 +224,14 @@ def window_integral(t, f, t_a, t_b):
     """
     t = np.asarray(t, dtype=float)
     f = np.asarray(f, dtype=float)
-    dt = sample_durations(t)
+    dt = sample_durations(t) if dt is None else dt
     valid = np.isfinite(f)
-    done = np.concatenate(([0.0], np.cumsum(np.where(valid, f * dt, 0.0))))
-    lost = np.concatenate(([0.0], np.cumsum(np.where(valid, 0.0, dt))))
+    if valid.all():  # no gap (the usual case): the same sums, without the masking
+        done = np.concatenate(([0.0], np.cumsum(f * dt)))
+        lost = np.zeros(t.size + 1)
+    else:
+        done = np.concatenate(([0.0], np.cumsum(np.where(valid, f * dt, 0.0))))
+        lost = np.concatenate(([0.0], np.cumsum(np.where(valid, 0.0, dt))))
     i_a = np.searchsorted(t, t_a, side="left")
     i_b = np.searchsorted(t, t_b, side="left")
     integral, missing = done[i_b] - done[i_a], lost[i_b] - lost[i_a]

@@ -85,7 +85,9 @@ class RunEnergy:
     notes: list[str] = field(default_factory=list)
 
 
-def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
+def energy_of_run(
+    run, cycles: pd.DataFrame | None = None, *, uncertainty: bool = True
+) -> RunEnergy:
     """Energy and efficiency of one run, per cycle (cumulative) and in total.
 
     Parameters
@@ -94,6 +96,14 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
         ``run.data`` the run table, ``run.meta`` its metadata.
     cycles : DataFrame, optional
         ``pipeline.cycles.find_cycles(run.data)``; computed when not given.
+    uncertainty : bool
+        Propagate the sensor uncertainties (``pipeline.energy.uncertainty``),
+        the default and what ``eer energy`` writes. ``False`` skips the
+        propagation, the costliest part, for callers that need the nominal
+        values only (``eer design``): every column it produces is then NaN,
+        i.e. the ``*_u`` columns, ``efficiency_u_main``, ``E_eq12_J``,
+        ``efficiency_stored`` and ``efficiency_eq12``. All other columns are
+        the same either way.
 
     Returns
     -------
@@ -109,60 +119,76 @@ def energy_of_run(run, cycles: pd.DataFrame | None = None) -> RunEnergy:
     p_amb = float(m.ambient_pressure_pa)
     t_amb = float(m.ambient_temperature_k)
     v_t = float(m.tank_volume_m3)
-    bal = run_balance(run.data, cycles, p_amb=p_amb, t_amb=t_amb, v_t=v_t)
-    unc = propagate(bal, noise_sigmas(run.data), p_amb=p_amb, t_amb=t_amb, v_t=v_t)
-    c = bal.cycles
-    rows = pd.DataFrame(
-        {
-            "run_id": m.run_id,
-            "cycle": c["cycle"].astype(int),
-            "t_start_s": c["t_start"],
-            "t_end_s": c["t_end"],
-            "extend_s": c["extend_s"],
-            "retract_s": c["retract_s"],
-            "exhaust": c["exhaust"],
-            "p_t_end_bar": (c["p_t_end"] - p_amb) / PA_PER_BAR,
-            "E_rec_J": c["E_rec_J"],
-            "E_stored_J": c["E_stored_J"],
-            "E_W_J": c["E_W_J"],
-            "efficiency": c["efficiency"],
-            "E_rec_J_u": unc["E_rec"].map(std_dev),
-            "E_stored_J_u": unc["E_stored"].map(std_dev),
-            "E_W_J_u": unc["E_W"].map(std_dev),
-            "efficiency_u": unc["efficiency"].map(std_dev),
-            "dE_W_J": c["dE_W_J"],
-            "E_W_missing_s": c["E_W_missing_s"],
-            "E_eq12_J": unc["E_eq12"].map(_nominal),
-        },
-        columns=list(CYCLE_COLUMNS),
+    bal = run_balance(
+        run.data, cycles, p_amb=p_amb, t_amb=t_amb, v_t=v_t, sensitivities=uncertainty
     )
+    n = len(bal.found)
+    # columns as arrays: the cycles' own, then the balance's (bal.cycles, a table, is not needed)
+    a = {k: bal.found[k].array for k in ("t_start", "t_end", "extend_s", "retract_s", "exhaust")}
+    a.update(bal.columns)
+    p_t_end_bar = (a["p_t_end"] - p_amb) / PA_PER_BAR
+    if uncertainty:
+        unc = propagate(bal, noise_sigmas(run.data), p_amb=p_amb, t_amb=t_amb, v_t=v_t)
+        u = {k: unc[k] for k in unc.columns}
+        std = {k: u[k].map(std_dev).array for k in ("E_rec", "E_stored", "E_W", "efficiency")}
+        e_eq12 = u["E_eq12"].map(_nominal).array
+    else:
+        std = dict.fromkeys(("E_rec", "E_stored", "E_W", "efficiency"), np.full(n, np.nan))
+        e_eq12 = np.full(n, np.nan)
+    values = {
+        "run_id": m.run_id,
+        "cycle": bal.found["cycle"].to_numpy().astype(int),
+        "t_start_s": a["t_start"],
+        "t_end_s": a["t_end"],
+        "extend_s": a["extend_s"],
+        "retract_s": a["retract_s"],
+        "exhaust": a["exhaust"],
+        "p_t_end_bar": p_t_end_bar,
+        "E_rec_J": a["E_rec_J"],
+        "E_stored_J": a["E_stored_J"],
+        "E_W_J": a["E_W_J"],
+        "efficiency": a["efficiency"],
+        "E_rec_J_u": std["E_rec"],
+        "E_stored_J_u": std["E_stored"],
+        "E_W_J_u": std["E_W"],
+        "efficiency_u": std["efficiency"],
+        "dE_W_J": a["dE_W_J"],
+        "E_W_missing_s": a["E_W_missing_s"],
+        "E_eq12_J": e_eq12,
+    }
+    # in CYCLE_COLUMNS order (a frame from a dict is much faster to build without columns=)
+    rows = pd.DataFrame({k: values[k] for k in CYCLE_COLUMNS})
     row = {k: getattr(m, k) for k in _META_COLUMNS}
-    row.update(run_id=m.run_id, n_cycles=len(c), status=RUN_OK, message="; ".join(bal.notes))
-    row["t_3cycles_s"] = (
-        float(c["t_end"].iloc[2] - c["t_start"].iloc[0]) if len(c) >= 3 else float("nan")
-    )
-    row["cycles_to_setting"] = int((c["exhaust"] == "tank").sum())
-    row["setting_cycle"] = setting_cycle(run.data, c)
+    row.update(run_id=m.run_id, n_cycles=n, status=RUN_OK, message="; ".join(bal.notes))
+    row["t_3cycles_s"] = float(a["t_end"][2] - a["t_start"][0]) if n >= 3 else float("nan")
+    row["cycles_to_setting"] = int((np.asarray(a["exhaust"]) == "tank").sum())
+    row["setting_cycle"] = setting_cycle(run.data, bal.found)
     row["p_t0_bar"] = (bal.p_t0 - p_amb) / PA_PER_BAR
-    row["E_W_missing_s"] = float(c["E_W_missing_s"].sum()) if len(c) else float("nan")
-    row["E_W_gap_J"] = float(c["E_W_gap_J"].sum()) if len(c) else float("nan")
-    if len(c):
-        last, ulast = rows.iloc[-1], unc.iloc[-1]
-        row["p_t_end_bar"] = float(last["p_t_end_bar"])
-        for col in ("E_rec_J", "E_stored_J", "E_W_J", "efficiency"):
-            row[col], row[f"{col}_u"] = float(last[col]), float(last[f"{col}_u"])
-        eta_s = _ratio(ulast["E_stored"], ulast["E_W"])
-        row["efficiency_stored"] = _nominal(eta_s)
-        row["efficiency_stored_u"] = std_dev(eta_s)
-        row["efficiency_u_main"] = dominant_source(ulast["efficiency"])
-        row["E_eq12_J"] = _nominal(ulast["E_eq12"])
-        row["E_eq12_J_u"] = std_dev(ulast["E_eq12"])
-        eta_12 = _ratio(ulast["E_eq12"], ulast["E_W"])
-        row["efficiency_eq12"] = _nominal(eta_12)
-        row["efficiency_eq12_u"] = std_dev(eta_12)
+    row["E_W_missing_s"] = float(np.nansum(a["E_W_missing_s"])) if n else float("nan")
+    row["E_W_gap_J"] = float(np.nansum(a["E_W_gap_J"])) if n else float("nan")
+    if n:
+        row["p_t_end_bar"] = float(p_t_end_bar[-1])
+        for col, key in (
+            ("E_rec_J", "E_rec"),
+            ("E_stored_J", "E_stored"),
+            ("E_W_J", "E_W"),
+            ("efficiency", "efficiency"),
+        ):
+            row[col], row[f"{col}_u"] = float(a[col][-1]), float(std[key][-1])
+        if uncertainty:
+            ulast = {k: v.iloc[-1] for k, v in u.items()}
+            eta_s = _ratio(ulast["E_stored"], ulast["E_W"])
+            row["efficiency_stored"] = _nominal(eta_s)
+            row["efficiency_stored_u"] = std_dev(eta_s)
+            row["efficiency_u_main"] = dominant_source(ulast["efficiency"])
+            row["E_eq12_J"] = _nominal(ulast["E_eq12"])
+            row["E_eq12_J_u"] = std_dev(ulast["E_eq12"])
+            eta_12 = _ratio(ulast["E_eq12"], ulast["E_W"])
+            row["efficiency_eq12"] = _nominal(eta_12)
+            row["efficiency_eq12_u"] = std_dev(eta_12)
         # flow meter's mass into the tank / the mass its pressure rise implies at T_amb
-        m_pv = (c["p_t_end"].iloc[-1] - bal.p_t0) * v_t / (R_AIR * t_amb)
-        row["tank_mass_ratio"] = float(c["m_tank_kg"].iloc[-1] / m_pv) if m_pv > 0 else np.nan
+        m_pv = (a["p_t_end"][-1] - bal.p_t0) * v_t / (R_AIR * t_amb)
+        row["tank_mass_ratio"] = float(a["m_tank_kg"][-1] / m_pv) if m_pv > 0 else np.nan
     return RunEnergy(rows, _complete(row), list(bal.notes))
 
 
