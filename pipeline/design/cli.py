@@ -34,6 +34,8 @@ OUTPUTS = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer design``."""
+    from pipeline.design.draws import DRAW_SOLVER
+
     parser.add_argument("--params", default=None, help="params.json of `eer fit` (or a set)")
     parser.add_argument(
         "--out", default=None, help="folder for the design's files (required unless --print-config)"
@@ -68,6 +70,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--samples", type=int, default=32, help="parameter draws for the 95 %% bands (0: none)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the parameter draws")
+    parser.add_argument(
+        "--draw-rtol",
+        type=float,
+        default=None,
+        help="relative tolerance of the draws' simulations (default "
+        f"{DRAW_SOLVER['rtol']:g}; the nominal point uses the validate: section's)",
+    )
+    parser.add_argument(
+        "--draw-atol",
+        type=float,
+        default=None,
+        help=f"absolute tolerance of the draws' simulations, scaled (default {DRAW_SOLVER['atol']:g})",
+    )
     parser.add_argument("--workers", type=int, default=None, help="worker processes")
     parser.add_argument(
         "--scheduler",
@@ -186,10 +201,29 @@ def prepare(args: argparse.Namespace) -> dict:
         **goals,
         "uncertainty": fit_uncertainty(record, pset),
         "solver": cfg.solver.kwargs(),
+        "draw_solver": draw_solver(args),
         "controller": dict(cfg.controller),
         "workers": args.workers if args.workers is not None else cfg.workers,
         "scheduler": scheduler_address(getattr(args, "scheduler", None)),
     }
+
+
+def draw_solver(args) -> dict:
+    """The draws' solver tolerances: ``--draw-rtol``/``--draw-atol`` over :data:`DRAW_SOLVER`."""
+    import math
+
+    from pipeline.design.draws import DRAW_SOLVER
+    from pipeline.errors import ParameterError
+
+    out = dict(DRAW_SOLVER)
+    for key in ("rtol", "atol"):
+        value = getattr(args, f"draw_{key}", None)
+        if value is None:
+            continue
+        if not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(f"--draw-{key} {value}: must be a positive number")
+        out[key] = float(value)
+    return out
 
 
 def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> list[dict]:
@@ -199,7 +233,15 @@ def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> 
 
     base = plan["campaign"].base()
     tasks = [
-        (dict(p), base, plan["params"], draws, plan["solver"], plan["controller"])
+        (
+            dict(p),
+            base,
+            plan["params"],
+            draws,
+            plan["solver"],
+            plan["controller"],
+            plan.get("draw_solver", plan["solver"]),
+        )
         for p in points.to_dict("records")
     ]
     from pipeline.model.jit_cache import announce_compile
@@ -344,6 +386,7 @@ def design_info(plan: dict, args, elapsed: float, n_points: int) -> dict:
         "uncertainty": {"drawn": unc.method, "held": unc.held},
         "objectives": [[list(o) for o in objs] for objs in plan["objective_sets"]],
         "solver": plan["solver"],
+        "draw_solver": plan["draw_solver"],
         "controller": plan["controller"],
         "elapsed_s": round(elapsed, 2),
         "software_version": __version__,

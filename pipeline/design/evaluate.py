@@ -148,8 +148,9 @@ def predict(meta, params, solver=None, controller=None) -> dict[str, float]:
 def evaluate_point(task) -> dict:
     """Nominal prediction and the draws' predictions of one point (a ``map_runs`` task).
 
-    ``task`` = ``(point, base, params_spec, draws, solver, controller)``: ``point`` a
-    ``FACTORS`` dict, ``draws`` a list of ``{name: value}`` parameter sets. Errors
+    ``task`` = ``(point, base, params_spec, draws, solver, controller, draw_solver)``:
+    ``point`` a ``FACTORS`` dict, ``draws`` a list of ``{name: value}`` parameter sets,
+    simulated with the tolerances ``draw_solver`` (the nominal point with ``solver``). Errors
     become data, never an exception: ``{"status": "failed", "error": ...}`` for the
     nominal point, NaN outcomes and a message for a draw that fails.
 
@@ -159,7 +160,7 @@ def evaluate_point(task) -> dict:
         ``nominal`` (outcomes dict or None), ``status``, ``error``, ``draws``
         (list of outcome dicts, NaN where the draw failed), ``draw_errors``.
     """
-    point, base, params_spec, draws, solver, controller = task
+    point, base, params_spec, draws, solver, controller, draw_solver = task
     rid = point_id(point)
     out = {"nominal": None, "status": "ok", "error": "", "draws": [], "draw_errors": []}
     try:
@@ -172,7 +173,7 @@ def evaluate_point(task) -> dict:
     nan = dict.fromkeys(OUTCOMES, np.nan)
     for values in draws:
         try:
-            out["draws"].append(predict(meta, params.with_values(values), solver, controller))
+            out["draws"].append(predict(meta, params.with_values(values), draw_solver, controller))
         except EERError as exc:
             out["draws"].append(nan)
             out["draw_errors"].append(str(exc))

@@ -277,7 +277,10 @@ def recommend(
         why.append("The point lies outside the ranges the model was fitted on (--extrapolate).")
     predicted = {c: finite_or_none(row[c]) for c in OUTCOMES}
     for c in OUTCOMES:
-        predicted[f"{c}_lo"], predicted[f"{c}_hi"] = finite_or_none(row[f"{c}_lo"]), finite_or_none(row[f"{c}_hi"])
+        predicted[f"{c}_lo"], predicted[f"{c}_hi"] = (
+            finite_or_none(row[f"{c}_lo"]),
+            finite_or_none(row[f"{c}_hi"]),
+        )
     return {
         "point": {f: float(row[f]) for f in SETTINGS},
         "predicted": predicted,

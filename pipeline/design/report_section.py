@@ -28,6 +28,8 @@ FRONT_COLUMNS = (
     ("air/cycle [NL]", "air_nl_per_cycle", ".2f", 1.0),
     ("E_rec [J]", "E_rec_J", ".0f", 1.0),
 )
+
+
 def _cell(row, col: str, fmt: str, scale: float) -> str:
     """``value [lo, hi]`` where the design has a band, else the value (:data:`MISSING`
     when there is none)."""

@@ -757,6 +757,54 @@ def sensor_lag(q, q_meas, tau, dy, index):
 
 
 @njit(cache=True)
+def piston_forces(y, P, G):
+    """Pneumatic and friction forces on the piston [N] and its acceleration [m/s^2].
+
+    Eq. 9 with the end stops, which hold the piston while the net force pushes it into
+    them, and the friction law (:func:`friction`; :func:`static_friction` at rest with
+    the Karnopp law). Returns ``(f_pneu, f_fric, acc)``.
+    """
+    x = y[Y_X]
+    v = y[Y_V]
+    length = G[G_L]
+    f_pneu = y[Y_PA] * G[G_A_A] - y[Y_PB] * G[G_A_B] - G[G_P_AMB] * G[G_A_R]
+    if v == 0.0 and P[I_U_TANH] == 0.0:
+        f_fric = static_friction(f_pneu, x, length, P[I_F_S])
+    else:
+        f_fric = friction(
+            v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
+        )
+    acc = (f_pneu - f_fric) / moving_mass(P, G)
+    if x >= length and v >= 0.0 and acc > 0.0:
+        acc = 0.0
+    elif x <= 0.0 and v <= 0.0 and acc < 0.0:
+        acc = 0.0
+    return f_pneu, f_fric, acc
+
+
+@njit(cache=True)
+def sensor_outputs(y, P, G, aux):
+    """The tick outputs of :func:`rhs` that need no flow: force and the lagged flow sensors.
+
+    Writes ``aux``'s force, F_pneu, F_fric, acceleration, q_supply and q_tank (the two
+    flow sensors' lag states) and returns True, when both flow sensors have a lag
+    (``tau_qs``, ``tau_qt`` > 0) and the exhaust line is a volume (``V_e`` > 0);
+    otherwise writes nothing and returns False (the caller evaluates :func:`rhs`).
+    The same functions as :func:`rhs`'s give the same values.
+    """
+    if not (P[I_TAU_QS] > 0.0 and P[I_TAU_QT] > 0.0 and P[I_V_E] > 0.0):
+        return False
+    f_pneu, f_fric, acc = piston_forces(y, P, G)
+    aux[AUX_Q_SUPPLY] = y[Y_QS_MEAS]
+    aux[AUX_Q_TANK] = y[Y_QT_MEAS]
+    aux[AUX_FORCE] = f_pneu - f_fric - P[I_M_P] * acc
+    aux[AUX_F_PNEU] = f_pneu
+    aux[AUX_F_FRIC] = f_fric
+    aux[AUX_ACC] = acc
+    return True
+
+
+@njit(cache=True)
 def rhs(y, valves, P, G, dy, aux):
     """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
 
@@ -788,7 +836,6 @@ def rhs(y, valves, P, G, dy, aux):
     t_amb = G[G_T_AMB]
     a_a = G[G_A_A]
     a_b = G[G_A_B]
-    length = G[G_L]
     bore = G[G_D]
 
     x = y[Y_X]
@@ -902,18 +949,7 @@ def rhs(y, valves, P, G, dy, aux):
         dy[Y_PS] = G[G_PS_SLOPE]  # exact (gas_rates gives it up to round-off)
 
     # piston, Eq. 9, with end stops that hold while the net force pushes into them
-    f_pneu = pa * a_a - pb * a_b - p_amb * G[G_A_R]
-    if v == 0.0 and P[I_U_TANH] == 0.0:
-        f_fric = static_friction(f_pneu, x, length, P[I_F_S])
-    else:
-        f_fric = friction(
-            v, P[I_F_S], P[I_F_C], P[I_BETA], P[I_MU], P[I_U_S], P[I_DELTA], P[I_U_E], P[I_U_TANH]
-        )
-    acc = (f_pneu - f_fric) / moving_mass(P, G)
-    if x >= length and v >= 0.0 and acc > 0.0:
-        acc = 0.0
-    elif x <= 0.0 and v <= 0.0 and acc < 0.0:
-        acc = 0.0
+    f_pneu, f_fric, acc = piston_forces(y, P, G)
     dy[Y_X] = v
     dy[Y_V] = acc
 

@@ -77,6 +77,7 @@ from pipeline.model.physics import (
     N_AUX,
     moving_mass,
     rhs,
+    sensor_outputs,
     set_derived,
 )
 
@@ -409,7 +410,7 @@ def dense_value(dense, kind, h, theta, out):
 
 
 @njit(cache=True)
-def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, h_max_implicit):
+def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
     ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
@@ -419,8 +420,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
     Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
     small one at the stop relaxes through an open port in microseconds (stiff);
-    in motion it is Dormand-Prince 5(4). A Rosenbrock-W step is at most
-    ``h_max_implicit`` [s] long. An accepted explicit step that carries the
+    in motion it is Dormand-Prince 5(4). An accepted explicit step that carries the
     piston onto an end stop (or, with the Karnopp law, to zero speed) ends on it.
 
     Returns
@@ -455,9 +455,6 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             h = t1 - t
             last = True
         if use_implicit and held(y, k1):
-            if h > h_max_implicit:
-                h = h_max_implicit
-                last = False
             if (
                 mem[MEM_JAC_OK] == 0.0
                 or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
@@ -712,10 +709,11 @@ def run_kernel(
     # output, and a valve switch the controller orders for a time inside the step cuts
     # the step there (the dense output's state). Otherwise every tick ends a step.
     span = span_ticks and not supply_input
-    # the Rosenbrock-W steps at the stops stay within one tick's length: longer ones, at
-    # rtol 1e-6, leave errors of ~30 Pa in the resting chamber that their error
+    # the Rosenbrock-W steps at the stops still end at every tick: their dense output is
+    # of order 2 only (100 Pa off in chamber b's rise after a switch at rtol 1e-6), and
+    # longer steps leave errors of ~30 Pa in the resting chamber that their error
     # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
-    h_implicit = tick if span else np.inf
+    implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
     dense = work[17 : 17 + N_DENSE]
@@ -751,10 +749,11 @@ def run_kernel(
                     G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
             # sensors at the tick; at the state's own time the derivative is where the
             # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
-            rhs(yk, phys, P, G, fk, aux)
             if at_y:
+                rhs(yk, phys, P, G, fk, aux)
                 k1_ready = True
-            else:
+            elif not sensor_outputs(yk, P, G, aux):
+                rhs(yk, phys, P, G, fk, aux)
                 stats[2] += 1
             if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
                 yk[Y_PE] = aux[AUX_P_E]
@@ -840,17 +839,19 @@ def run_kernel(
                 phys[j] = pend_v[j]
                 pend_t[j] = np.inf
         # integrate: one step, up to the next switch (and the next tick unless spanning)
-        t_next = tk[k] if not span else tk[n_t - 1]
-        for j in range(3):
-            if pend_t[j] < t_next:
-                t_next = pend_t[j]
         if not k1_ready:
             rhs(y, phys, P, G, work[0], aux)
             stats[2] += 1
             k1_ready = True
+        t_next = tk[n_t - 1] if span else tk[k]
+        if span and implicit_at_rest and held(y, work[0]):
+            t_next = tk[k]
+        for j in range(3):
+            if pend_t[j] < t_next:
+                t_next = pend_t[j]
         t_old = tc
         tc, h, st, h_step, kind = step(
-            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, h_implicit
+            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit
         )
         if st != STATUS_OK:
             status = st
