@@ -251,6 +251,15 @@ STATE_NAMES = (
     "q_supply_meas",  # supply flow sensor reading (first-order lag) [kg/s]
     "q_tank_meas",  # tank flow sensor reading (first-order lag) [kg/s]
     "p_u",  # receiver upstream of the regulator [Pa abs] (regulator model 1; isothermal)
+    # per-path mass integrals [kg] (signed: positive in the named direction), so that each
+    # node's mass balance can be checked (with m_supply and m_tank_in above)
+    "m_sa",  # supply line -> chamber a (Val2 energised)
+    "m_ae",  # chamber a -> exhaust line (meter-out restrictor, or back through its check)
+    "m_sb",  # supply line -> chamber b (Val3 energised)
+    "m_bo",  # chamber b -> ambient (Val3 off)
+    "m_eo",  # exhaust line -> silencer (Val1 off)
+    "m_main",  # main -> receiver (regulator model 1)
+    "m_u",  # receiver -> regulator (regulator model 1)
 )
 (
     Y_X,
@@ -277,7 +286,14 @@ STATE_NAMES = (
     Y_QS_MEAS,
     Y_QT_MEAS,
     Y_PU,
-) = range(24)
+    Y_M_SA,
+    Y_M_AE,
+    Y_M_SB,
+    Y_M_BO,
+    Y_M_EO,
+    Y_M_MAIN,
+    Y_M_U,
+) = range(31)
 N_STATE = len(STATE_NAMES)
 #: the states the step-size control acts on: the 12 physical states, the two
 #: flow-sensor lags and the receiver (the bookkeeping integrals follow along)

@@ -82,6 +82,13 @@ from pipeline.model.layout import (
     Y_EFRIC,
     Y_HSUP,
     Y_HVENT,
+    Y_M_AE,
+    Y_M_BO,
+    Y_M_EO,
+    Y_M_MAIN,
+    Y_M_SA,
+    Y_M_SB,
+    Y_M_U,
     Y_MSUP,
     Y_MTANK,
     Y_MVENT,
@@ -756,7 +763,7 @@ def sensor_lag(q, q_meas, tau, dy, index):
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into rhs: a call costs rhs 12 %
 def piston_forces(y, P, G):
     """Pneumatic and friction forces on the piston [N] and its acceleration [m/s^2].
 
@@ -962,6 +969,13 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_WGAS] = (pa * a_a - pb * a_b) * v
     dy[Y_EFRIC] = f_fric * v
     dy[Y_MTANK] = q_et
+    dy[Y_M_SA] = q_sa
+    dy[Y_M_AE] = q_ae
+    dy[Y_M_SB] = q_sb
+    dy[Y_M_BO] = q_bo
+    dy[Y_M_EO] = q_eo
+    dy[Y_M_MAIN] = q_main
+    dy[Y_M_U] = q_u
 
     # flow sensors: first-order lags (time constants tau_qs, tau_qt; 0 = ideal)
     q_s_meas = sensor_lag(q_reg, y[Y_QS_MEAS], P[I_TAU_QS], dy, Y_QS_MEAS)

@@ -40,7 +40,7 @@ class Result:
     signals : ndarray
         (n_t, 11) in ``SIGNAL_NAMES`` order [SI].
     states : ndarray or None
-        (n_t, 20) in ``STATE_NAMES`` order, if recorded.
+        (n_t, n_state) in ``STATE_NAMES`` order, if recorded.
     status : int
         0 ok, else see layout.STATUS_TEXT.
     stats : ndarray

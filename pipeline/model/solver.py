@@ -152,7 +152,11 @@ def initial_state(G, val3_on, p_u):
 @njit(cache=True)
 def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
     """One Dormand-Prince step from ``y`` with derivative ``k1``; ``ynew`` gets the 5th order
-    solution, ``ks[6]`` its derivative (FSAL); returns the error vector in ks[7]."""
+    solution, ``ks[6]`` its derivative (FSAL); returns the error vector in ks[7].
+
+    The right-hand side reads only the controlled states (layout.CONTROLLED), so the
+    stages and the error are formed for those alone; the bookkeeping integrals get
+    their 5th order update in ``ynew``. (``ks[7]`` holds no error for the others.)"""
     n = y.shape[0]
     k2 = ks[1]
     k3 = ks[2]
@@ -161,25 +165,25 @@ def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
     k6 = ks[5]
     k7 = ks[6]
     err = ks[7]
-    for i in range(n):
+    for i in CONTROLLED:
         ytmp[i] = y[i] + h * A21 * k1[i]
     rhs(ytmp, valves, P, G, k2, aux)
-    for i in range(n):
+    for i in CONTROLLED:
         ytmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
     rhs(ytmp, valves, P, G, k3, aux)
-    for i in range(n):
+    for i in CONTROLLED:
         ytmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
     rhs(ytmp, valves, P, G, k4, aux)
-    for i in range(n):
+    for i in CONTROLLED:
         ytmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
     rhs(ytmp, valves, P, G, k5, aux)
-    for i in range(n):
+    for i in CONTROLLED:
         ytmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
     rhs(ytmp, valves, P, G, k6, aux)
     for i in range(n):
         ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
     rhs(ynew, valves, P, G, k7, aux)
-    for i in range(n):
+    for i in CONTROLLED:
         err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
 
 
@@ -409,12 +413,13 @@ def dense_value(dense, kind, h, theta, out):
             out[i] = dense[0][i] + c1 * dense[1][i] + c2 * dense[2][i]
 
 
-@njit(cache=True)
-def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit):
+@njit(cache=True, inline="always")
+def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
     ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
-    17 to 17 + N_DENSE get the step's dense output (:func:`dense_value`). Rejected
+    17 to 17 + N_DENSE get the step's dense output (:func:`dense_value`) if
+    ``keep_dense``. Rejected
     trials are retried with a smaller step until one is accepted.
 
     While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
@@ -493,10 +498,12 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit):
                     continue
                 h_used = h
                 t_new = t1 if last else t + h
+                if keep_dense:
+                    for i in range(n):
+                        dense[0][i] = y[i]
+                        dense[1][i] = rw[0][i]
+                        dense[2][i] = rw[2][i]
                 for i in range(n):
-                    dense[0][i] = y[i]
-                    dense[1][i] = rw[0][i]
-                    dense[2][i] = rw[2][i]
                     y[i] = ynew[i]
                     k1[i] = rw[3][i]
                 stats[0] += 1
@@ -552,12 +559,13 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit):
                 hit = 2
         h_used = h
         t_new = t1 if last else t + h
-        for i in range(n):
-            dense[0][i] = y[i]
-            dense[1][i] = k1[i]
-        for j in range(1, 7):
+        if keep_dense:
             for i in range(n):
-                dense[1 + j][i] = ks[j][i]
+                dense[0][i] = y[i]
+                dense[1][i] = k1[i]
+            for j in range(1, 7):
+                for i in range(n):
+                    dense[1 + j][i] = ks[j][i]
         for i in range(n):
             y[i] = ynew[i]
         stats[0] += 1
@@ -851,7 +859,7 @@ def run_kernel(
                 t_next = pend_t[j]
         t_old = tc
         tc, h, st, h_step, kind = step(
-            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit
+            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span
         )
         if st != STATUS_OK:
             status = st
