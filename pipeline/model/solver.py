@@ -381,8 +381,11 @@ N_DENSE = 8
 
 
 @njit(cache=True)
-def dense_value(dense, kind, h, theta, out):
+def dense_value(dense, kind, h, theta, out, length):
     """The state at ``t_old + theta h`` within the last accepted step, into ``out``.
+
+    The piston position is kept within the stroke [0, ``length``] [m]: the interpolant
+    of a step that ends on a stop may overshoot it by a rounding error.
 
     ``dense`` rows: 0 the step's start state, then its stages. Dormand-Prince steps use
     their 4th order continuous extension (:data:`DENSE_P`); the Rosenbrock-W steps at
@@ -411,6 +414,10 @@ def dense_value(dense, kind, h, theta, out):
         c2 = h * theta * (theta - 2.0 * ROS_D) / (1.0 - 2.0 * ROS_D)
         for i in range(n):
             out[i] = dense[0][i] + c1 * dense[1][i] + c2 * dense[2][i]
+    if out[Y_X] > length:
+        out[Y_X] = length
+    elif out[Y_X] < 0.0:
+        out[Y_X] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -744,11 +751,7 @@ def run_kernel(
                 yk = y
                 fk = work[0]
             else:
-                dense_value(dense, kind, h_step, (t - t_old) / h_step, ytick)
-                if ytick[Y_X] > G[G_L]:
-                    ytick[Y_X] = G[G_L]
-                elif ytick[Y_X] < 0.0:
-                    ytick[Y_X] = 0.0
+                dense_value(dense, kind, h_step, (t - t_old) / h_step, ytick, G[G_L])
                 yk = ytick
                 fk = ftick
             if supply_input:
@@ -832,11 +835,7 @@ def run_kernel(
             break
         if t_cut < tc - 1e-12:
             # a switch ordered inside the last step: the step ends there instead
-            dense_value(dense, kind, h_step, (t_cut - t_old) / h_step, y)
-            if y[Y_X] > G[G_L]:
-                y[Y_X] = G[G_L]
-            elif y[Y_X] < 0.0:
-                y[Y_X] = 0.0
+            dense_value(dense, kind, h_step, (t_cut - t_old) / h_step, y, G[G_L])
             tc = t_cut
             k1_ready = False
         # the switches due now
