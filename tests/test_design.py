@@ -228,6 +228,8 @@ def test_a_constraint_no_point_meets_says_so(campaign, tmp_path, capsys):
             "supply_pressure_bar 8 outside the fitted 5 to 7",
         ),
         (["--load", "40"], "load_mass_kg 40 outside the fitted 30 to 30"),
+        (["--draw-rtol", "0"], "--draw-rtol 0.0: must be a positive number"),
+        (["--draw-atol", "nan"], "--draw-atol nan: must be a positive number"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_no_output(campaign, tmp_path, capsys, extra, message):
