@@ -36,14 +36,14 @@ def fitted():
     return ParameterSet.from_file_or_name(str(FIT))
 
 
-def _predict(reference_run, params, **kw):
-    sim = Simulator.for_run(reference_run.meta, None, "predict", params=params, solver=kw)
-    return sim
+def _predictor(reference_run, params, **kw):
+    """The PREDICT simulator of ``reference_run``'s operating point."""
+    return Simulator.for_run(reference_run.meta, None, "predict", params=params, solver=kw)
 
 
 @pytest.mark.parametrize("rtol, atol", [(1e-7, 1e-9), (1e-6, 1e-6)])
 def test_spanning_steps_predict_the_same_run(reference_run, fitted, rtol, atol):
-    base = _predict(reference_run, fitted, rtol=rtol, atol=atol)
+    base = _predictor(reference_run, fitted, rtol=rtol, atol=atol)
     span = base.run_result()
     tick = Simulator(base.op, fitted, rtol=rtol, atol=atol, span_ticks=False).run_result()
     assert span.status == 0 and tick.status == 0
@@ -70,7 +70,7 @@ def test_spanning_steps_predict_the_same_run(reference_run, fitted, rtol, atol):
 
 def test_spanning_steps_against_the_tight_reference(reference_run, fitted):
     """The predicted run at validate's tolerances against rtol = atol = 1e-10."""
-    sim = _predict(reference_run, fitted, rtol=1e-7, atol=1e-9)
+    sim = _predictor(reference_run, fitted, rtol=1e-7, atol=1e-9)
     res = sim.run_result()
     ref = Simulator(sim.op, fitted, rtol=1e-10, atol=1e-10).run_result()
     assert (res.signals[:, 8:] == ref.signals[: len(res.t), 8:]).all()

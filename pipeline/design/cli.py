@@ -240,7 +240,7 @@ def evaluate(points, plan: dict, draws: list, quiet: bool, description: str) -> 
             draws,
             plan["solver"],
             plan["controller"],
-            plan.get("draw_solver", plan["solver"]),
+            plan["draw_solver"],
         )
         for p in points.to_dict("records")
     ]

@@ -764,12 +764,13 @@ def sensor_lag(q, q_meas, tau, dy, index):
 
 
 @njit(cache=True, inline="always")  # inlined into rhs: a call costs rhs 12 %
-def piston_forces(y, P, G):
+def piston_forces(y, P, G, aux):
     """Pneumatic and friction forces on the piston [N] and its acceleration [m/s^2].
 
     Eq. 9 with the end stops, which hold the piston while the net force pushes it into
     them, and the friction law (:func:`friction`; :func:`static_friction` at rest with
-    the Karnopp law). Returns ``(f_pneu, f_fric, acc)``.
+    the Karnopp law). Writes them, and the force sensor's reading, into ``aux``
+    (force, F_pneu, F_fric, acceleration); returns ``(f_pneu, f_fric, acc)``.
     """
     x = y[Y_X]
     v = y[Y_V]
@@ -786,6 +787,13 @@ def piston_forces(y, P, G):
         acc = 0.0
     elif x <= 0.0 and v <= 0.0 and acc < 0.0:
         acc = 0.0
+    # the force sensor sits between the rod and the load: it carries what the rod
+    # transmits to the load, M a plus the stop reaction (the stops act on the load side);
+    # the piston and rod's own m_p a stays on the cylinder side
+    aux[AUX_FORCE] = f_pneu - f_fric - P[I_M_P] * acc
+    aux[AUX_F_PNEU] = f_pneu
+    aux[AUX_F_FRIC] = f_fric
+    aux[AUX_ACC] = acc
     return f_pneu, f_fric, acc
 
 
@@ -801,13 +809,9 @@ def sensor_outputs(y, P, G, aux):
     """
     if not (P[I_TAU_QS] > 0.0 and P[I_TAU_QT] > 0.0 and P[I_V_E] > 0.0):
         return False
-    f_pneu, f_fric, acc = piston_forces(y, P, G)
+    piston_forces(y, P, G, aux)
     aux[AUX_Q_SUPPLY] = y[Y_QS_MEAS]
     aux[AUX_Q_TANK] = y[Y_QT_MEAS]
-    aux[AUX_FORCE] = f_pneu - f_fric - P[I_M_P] * acc
-    aux[AUX_F_PNEU] = f_pneu
-    aux[AUX_F_FRIC] = f_fric
-    aux[AUX_ACC] = acc
     return True
 
 
@@ -956,7 +960,7 @@ def rhs(y, valves, P, G, dy, aux):
         dy[Y_PS] = G[G_PS_SLOPE]  # exact (gas_rates gives it up to round-off)
 
     # piston, Eq. 9, with end stops that hold while the net force pushes into them
-    f_pneu, f_fric, acc = piston_forces(y, P, G)
+    _, f_fric, acc = piston_forces(y, P, G, aux)
     dy[Y_X] = v
     dy[Y_V] = acc
 
@@ -984,12 +988,5 @@ def rhs(y, valves, P, G, dy, aux):
     aux[AUX_Q_TANK] = q_t_meas
     aux[AUX_Q_REG] = q_reg
     aux[AUX_Q_ET] = q_et
-    # the force sensor sits between the rod and the load: it carries what the rod
-    # transmits to the load, M a plus the stop reaction (the stops act on the load side);
-    # the piston and rod's own m_p a stays on the cylinder side
-    aux[AUX_FORCE] = f_pneu - f_fric - P[I_M_P] * acc
-    aux[AUX_F_PNEU] = f_pneu
-    aux[AUX_F_FRIC] = f_fric
-    aux[AUX_ACC] = acc
     aux[AUX_P_E] = pe
     aux[AUX_T_E] = te

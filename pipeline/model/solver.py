@@ -373,47 +373,32 @@ DENSE_P = np.array(
         [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
     ]
 )
-#: kinds of the last step's dense output (:func:`dense_value`)
-DENSE_DP45, DENSE_ROS = 0, 1
-#: rows of the dense-output memory: the step's start, then its stages (DP45: K1..K7;
-#: Rosenbrock-W: k1, k2)
+#: rows of the dense-output memory: the step's start, then its stages K1..K7
 N_DENSE = 8
 
 
 @njit(cache=True)
-def dense_value(dense, kind, h, theta, out, length):
-    """The state at ``t_old + theta h`` within the last accepted step, into ``out``.
+def dense_value(dense, h, theta, out, length):
+    """The state at ``t_old + theta h`` within the last accepted explicit step, into ``out``.
 
-    The piston position is kept within the stroke [0, ``length``] [m]: the interpolant
-    of a step that ends on a stop may overshoot it by a rounding error.
-
-    ``dense`` rows: 0 the step's start state, then its stages. Dormand-Prince steps use
-    their 4th order continuous extension (:data:`DENSE_P`); the Rosenbrock-W steps at
-    the stops (order 2) ode23s's continuous extension from their stages k1, k2.
+    Dormand-Prince's 4th order continuous extension (:data:`DENSE_P`) from ``dense``
+    (row 0 the step's start state, then its stages). Rosenbrock-W steps have none: they
+    end on ticks and at switches (``run_kernel``), so no tick and no cut falls inside
+    one. The piston position is kept within the stroke [0, ``length``] [m]: the
+    interpolant of a step that ends on a stop may overshoot it by a rounding error.
     """
     n = out.shape[0]
-    if kind == DENSE_DP45:
-        b = np.zeros(7)
-        for j in range(7):
-            th = theta
-            acc = 0.0
-            for m in range(4):
-                acc += DENSE_P[j, m] * th
-                th *= theta
-            b[j] = h * acc
+    for i in range(n):
+        out[i] = dense[0][i]
+    for j in range(7):
+        th = theta
+        w = 0.0
+        for m in range(4):
+            w += DENSE_P[j, m] * th
+            th *= theta
+        w *= h
         for i in range(n):
-            acc = dense[0][i]
-            for j in range(7):
-                acc += b[j] * dense[1 + j][i]
-            out[i] = acc
-    else:
-        # ode23s's own continuous extension (Shampine and Reichelt 1997, MATLAB's
-        # ntrp23s) from its W-filtered stages: unlike a Hermite cubic through f at the
-        # ends, it does not amplify the stiff components of a long step
-        c1 = h * theta * (1.0 - theta) / (1.0 - 2.0 * ROS_D)
-        c2 = h * theta * (theta - 2.0 * ROS_D) / (1.0 - 2.0 * ROS_D)
-        for i in range(n):
-            out[i] = dense[0][i] + c1 * dense[1][i] + c2 * dense[2][i]
+            out[i] += w * dense[1 + j][i]
     if out[Y_X] > length:
         out[Y_X] = length
     elif out[Y_X] < 0.0:
@@ -425,9 +410,9 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
     ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
-    17 to 17 + N_DENSE get the step's dense output (:func:`dense_value`) if
-    ``keep_dense``. Rejected
-    trials are retried with a smaller step until one is accepted.
+    17 to 17 + N_DENSE get an explicit step's dense output (:func:`dense_value`) if
+    ``keep_dense``. Rejected trials are retried with a smaller step until one is
+    accepted.
 
     While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
     Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
@@ -444,9 +429,8 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     status : int
         layout.STATUS_*.
     h_used : float
-        Length of the accepted step [s] (the dense output's ``h``).
-    kind : int
-        ``DENSE_DP45`` or ``DENSE_ROS``.
+        Length of an accepted explicit step [s] (the dense output's ``h``); 0 for a
+        Rosenbrock-W step, which keeps no dense output.
     """
     jac, lu, piv, mem = implicit
     karnopp = P[I_U_TANH] == 0.0
@@ -460,7 +444,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     n = y.shape[0]
     while True:
         if h < H_MIN:
-            return t, h, STATUS_STEP_UNDERFLOW, 0.0, DENSE_DP45
+            return t, h, STATUS_STEP_UNDERFLOW, 0.0
         last = False
         h_prop = h
         if t + h >= t1 - 1e-12:
@@ -488,7 +472,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                         lu[r, c] = -h * ROS_D * jac[r, c]
                     lu[r, r] += 1.0
                 if not _lu_factor(lu, piv):
-                    return t, h, STATUS_NONFINITE, 0.0, DENSE_ROS
+                    return t, h, STATUS_NONFINITE, 0.0
                 mem[MEM_H_LU] = h
             rw = work[11:17]
             if _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
@@ -503,13 +487,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                         mem[MEM_JAC_OK] = 0.0  # renew a lagged Jacobian before retrying
                     stats[1] += 1
                     continue
-                h_used = h
                 t_new = t1 if last else t + h
-                if keep_dense:
-                    for i in range(n):
-                        dense[0][i] = y[i]
-                        dense[1][i] = rw[0][i]
-                        dense[2][i] = rw[2][i]
                 for i in range(n):
                     y[i] = ynew[i]
                     k1[i] = rw[3][i]
@@ -518,13 +496,13 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                 mem[MEM_JAC_AGE] += 1.0
                 for i in CONTROLLED:
                     if not math.isfinite(y[i]):
-                        return t_new, h, STATUS_NONFINITE, h_used, DENSE_ROS
+                        return t_new, h, STATUS_NONFINITE, 0.0
                 fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
                 if not last:
                     h *= fac
                 else:
                     h = max(h_prop, h * fac)
-                return t_new, h, STATUS_OK, h_used, DENSE_ROS
+                return t_new, h, STATUS_OK, 0.0
             stats[2] += 2  # the piston left its stop within the step: explicit step instead
         _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
         stats[2] += 6
@@ -593,13 +571,13 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             y[Y_X] = 0.0
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
-                return t_new, h, STATUS_NONFINITE, h_used, DENSE_DP45
+                return t_new, h, STATUS_NONFINITE, h_used
         fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
         if not last:
             h *= fac
         else:
             h = max(h_prop, h * fac)  # a step cut at the boundary keeps its proposal
-        return t_new, h, STATUS_OK, h_used, DENSE_DP45
+        return t_new, h, STATUS_OK, h_used
 
 
 @njit(cache=True, nogil=True)  # threads (dask) can run simulations in parallel
@@ -734,9 +712,8 @@ def run_kernel(
     dense = work[17 : 17 + N_DENSE]
     k = 0  # the next tick to evaluate
     tc = tk[0]  # the time of y
-    t_old = tc  # start, length and kind of the last accepted step
+    t_old = tc  # start and length of the last accepted step
     h_step = 0.0
-    kind = DENSE_DP45
     k1_ready = False
     ended = False
     while True:
@@ -746,26 +723,22 @@ def run_kernel(
             t_cut = min(t_cut, pend_t[j])
         while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
             t = tk[k]
-            at_y = abs(t - tc) <= 1e-12
-            if at_y:
-                yk = y
-                fk = work[0]
-            else:
-                dense_value(dense, kind, h_step, (t - t_old) / h_step, ytick, G[G_L])
-                yk = ytick
-                fk = ftick
-            if supply_input:
+            if supply_input:  # (never spanning: every tick is at tc)
                 y[Y_PS] = ps_in[k]
                 if k + 1 < n_t:
                     G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
             # sensors at the tick; at the state's own time the derivative is where the
             # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
-            if at_y:
-                rhs(yk, phys, P, G, fk, aux)
+            if abs(t - tc) <= 1e-12:
+                yk = y
+                rhs(y, phys, P, G, work[0], aux)
                 k1_ready = True
-            elif not sensor_outputs(yk, P, G, aux):
-                rhs(yk, phys, P, G, fk, aux)
-                stats[2] += 1
+            else:  # inside the last (explicit) step
+                yk = ytick
+                dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L])
+                if not sensor_outputs(ytick, P, G, aux):
+                    rhs(ytick, phys, P, G, ftick, aux)
+                    stats[2] += 1
             if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
                 yk[Y_PE] = aux[AUX_P_E]
                 yk[Y_TE] = aux[AUX_T_E]
@@ -835,7 +808,7 @@ def run_kernel(
             break
         if t_cut < tc - 1e-12:
             # a switch ordered inside the last step: the step ends there instead
-            dense_value(dense, kind, h_step, (t_cut - t_old) / h_step, y, G[G_L])
+            dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L])
             tc = t_cut
             k1_ready = False
         # the switches due now
@@ -857,7 +830,7 @@ def run_kernel(
             if pend_t[j] < t_next:
                 t_next = pend_t[j]
         t_old = tc
-        tc, h, st, h_step, kind = step(
+        tc, h, st, h_step = step(
             y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span
         )
         if st != STATUS_OK:
