@@ -8,11 +8,15 @@ path (``m_sa``, ``m_ae``, ``m_sb``, ``m_bo``, ``m_eo``, ``m_main``, ``m_u``, wit
     m(end) - m(start) = (integral of the inflows) - (integral of the outflows).
 
 The tolerance is 1e-9 relative to the node's scale: its initial mass plus the mass
-that went in and out over the run (issue 14). It holds at the tolerances of
-``eer fit``, ``eer validate`` and the design's nominal point (rtol 1e-7, atol 1e-9):
-measured 3.5e-10 at worst (chamber a, REPLAY of ps6_pb1.0_vt4); at rtol 1e-6 the
-balances close only to ~1e-5, the solver's tolerance, since m is not one of the
-integrated states. The quasi-steady exhaust line (V_e = 0) stores nothing, so its
+that went in and out over the run (issue 14). The bookkeeping is exact (every path's
+flow is integrated once and booked on both of its nodes; the settled exhaust line and
+the piston placed on a stop book or keep their gas exactly); what is left is the
+solver's error, since m = p V / (R T) is not an integrated state and a step's error
+control allows each of p and T rtol of their value. So the test runs at rtol 1e-8 /
+atol 1e-10, where the worst node closes to 7e-11 (chamber b, PREDICT of
+ps6_pb1.0_vt4); at the fit's and validate's rtol 1e-7 the same balances close to
+1.1e-9 (chamber b, PREDICT) and 2.5e-10 (REPLAY), at rtol 1e-6 only to ~1e-5. The
+quasi-steady exhaust line (V_e = 0) stores nothing, so its
 in- and outflows must agree on their own.
 """
 
@@ -57,7 +61,7 @@ from pipeline.model.physics import chamber_volumes
 
 FIT = Path(__file__).parent / "data" / "sample_fit.json"
 REL = 1e-9
-SOLVER = {"rtol": 1e-7, "atol": 1e-9}
+SOLVER = {"rtol": 1e-8, "atol": 1e-10}
 
 
 def node_masses(y, P, G) -> dict:
@@ -120,9 +124,7 @@ def test_every_node_balances_its_mass(reference_run, fitted, mode, v_e):
     assert moved >= 4  # a, b, tank, exhaust line and supply line all carry air
     # the vent integral is the sum of its two paths
     vent = y1[Y_MVENT] - y0[Y_MVENT]
-    assert vent == pytest.approx(
-        (y1[Y_M_BO] - y0[Y_M_BO]) + (y1[Y_M_EO] - y0[Y_M_EO]), rel=1e-12
-    )
+    assert vent == pytest.approx((y1[Y_M_BO] - y0[Y_M_BO]) + (y1[Y_M_EO] - y0[Y_M_EO]), rel=1e-12)
 
 
 def test_a_wrong_path_integral_breaks_the_balance(reference_run, fitted):

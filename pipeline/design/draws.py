@@ -33,12 +33,13 @@ from pipeline.formatting import finite_or_none
 
 #: Solver tolerances of the draws' simulations (``--draw-rtol``, ``--draw-atol``). The
 #: nominal point is simulated at ``eer validate``'s (rtol 1e-7, atol 1e-9), so that it
-#: equals validate's predict mode; the draws only spread it. Measured on three sample
-#: operating points (ps5_pb1.5_vt2, ps6_pb1.0_vt4, ps7_pb0.5_vt5, sample fit): at these
-#: tolerances every outcome agrees with rtol 1e-7 to 6 significant digits (efficiency
-#: within 1e-6, t_3cycles_s to the tick), far inside the bands the draws give, and a
-#: simulation costs 25 % less (docs/design.md, "Cost").
-DRAW_SOLVER = {"rtol": 1e-6, "atol": 1e-8}
+#: equals validate's predict mode; the draws only spread it. Measured on 30 draws of the
+#: sample fit at five operating points (ps5_pb0.5_vt2, ps6_pb1.0_vt4, ps7_pb1.5_vt5,
+#: ps7_pb0.5_vt3, ps5_pb1.5_vt5): at these tolerances the counts and t_3cycles_s equal
+#: those at rtol 1e-7, and every other outcome agrees within 3.3e-5 relative (efficiency
+#: 2.7e-5), against band half-widths of 1e-3 at the narrowest (1.5e-3 to 3e-3 median);
+#: a simulation costs 40 % less than at rtol 1e-7 (docs/design.md, "Cost").
+DRAW_SOLVER = {"rtol": 1e-5, "atol": 1e-7}
 
 #: two-sided 95 % quantile of the standard normal [-]
 Z95 = 1.959963984540054

@@ -77,6 +77,7 @@ def njit(*args, **options):
     if args and callable(args[0]):
         return njit(**options)(args[0])
     options.setdefault("cache", True)
+    options.setdefault("error_model", "numpy")
 
     def decorate(func):
         previous = numba.config.CACHE_DIR

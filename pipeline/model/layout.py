@@ -156,6 +156,9 @@ G_NAMES = (
     # warm start of the quasi-steady exhaust junction (V_e = 0), written by physics.rhs
     "pe_guess",  # last junction pressure solved [Pa abs] (0.0: none yet)
     "pe_slope",  # last slope of its flow balance d(q_in - q_out)/dp_e [kg/(s Pa)] (0.0: none)
+    # 1.0 while the cut-off exhaust line is held at ambient pressure (set by the kernel,
+    # physics.settle_exhaust_line), 0.0 while its pressure is a dynamic state
+    "line_settled",
 )
 (
     G_P_SET,
@@ -178,7 +181,8 @@ G_NAMES = (
     G_S_T,
     G_PE_GUESS,
     G_PE_SLOPE,
-) = range(20)
+    G_LINE_SETTLED,
+) = range(21)
 N_G = len(G_NAMES)
 
 #: Controller vector K (ControllerSettings, in this order).

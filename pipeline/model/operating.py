@@ -163,6 +163,7 @@ class OperatingPoint(SIViews):
                 0.0,
                 0.0,  # pe_guess, pe_slope: warm start of the exhaust junction (physics.rhs)
                 0.0,
+                0.0,  # line_settled: set by the kernel (physics.settle_exhaust_line)
             ],
             dtype=np.float64,
         )

@@ -21,6 +21,7 @@ from pipeline.model.layout import (
     G_A_R,
     G_D,
     G_L,
+    G_LINE_SETTLED,
     G_M,
     G_NZ_B,
     G_NZ_CHOKED,
@@ -726,6 +727,22 @@ def chamber_volumes(x, P, G):
 
 
 @njit(cache=True)
+def place_piston(y, x, P, G):
+    """Put the piston at ``x`` [m] (a stop, or clipped to the stroke), keeping the gas.
+
+    The solver lands a step on an end stop within ``X_STOP_TOL`` and then sets x onto it;
+    the chambers' p scale with 1/V at constant T, so that their masses p V / (R T) and
+    internal energies p V / (kappa - 1) are those of before (the move is numerical, not
+    a flow; the mass balances of each node stay exact, tests/test_model_mass_balance.py).
+    """
+    va, vb = chamber_volumes(y[Y_X], P, G)
+    y[Y_X] = x
+    va_new, vb_new = chamber_volumes(x, P, G)
+    y[Y_PA] *= va / va_new
+    y[Y_PB] *= vb / vb_new
+
+
+@njit(cache=True)
 def tank_wall_area(v_t, k_st):
     """Inner wall area of the tank, S_t = k_St V_t^(2/3) [m^2]."""
     return k_st * v_t ** (2.0 / 3.0)
@@ -816,6 +833,64 @@ def sensor_outputs(y, P, G, aux):
 
 
 @njit(cache=True)
+def settle_exhaust_line(y, valves, P, G, tol_p):
+    """Hold a cut-off exhaust line at ambient pressure, or let it go when it is open again.
+
+    With Val2 energised (the line cut off from chamber a) and Val1 off (open to the
+    silencer only) the exhaust line is a dead end on the ambient: it depends on nothing
+    else, and its pressure relaxes to p_amb in microseconds at the fitted volumes
+    (tau_p = V_e / (kappa R T G), G the silencer port's conductance). Left to the explicit
+    solver, that relaxation held every step at its stability limit, a chatter of a
+    fraction of a pascal around ambient through every extension stroke after the first
+    (docs/model.md, "Where the steps go"). Once within ``tol_p`` [Pa] of ambient, the line
+    is *settled*: its pressure is held at p_amb (``G[G_LINE_SETTLED] = 1``) and only its
+    temperature stays a state, relaxing to T_amb through its wall at constant pressure
+    (:func:`rhs`: the air the wall heat expands or contracts leaves or enters through the
+    silencer). The mass the step to p_amb removes leaves through the silencer
+    (``m_eo``, ``m_vent``; its enthalpy c_p T_e dm into ``h_vent``, the wall holding T_e:
+    R T_e dm into ``q_wall``), so the line's balances stay exact. When Val2 or Val1
+    switches, the line's pressure is a dynamic state again, from p_amb.
+
+    Parameters
+    ----------
+    y : ndarray
+        State; ``y[Y_PE]`` and the vent integrals are changed on settling.
+    valves : ndarray
+        Physical valve states val1, val2, val3.
+    P, G : ndarray
+        Parameter and operating-point vectors; ``G[G_LINE_SETTLED]`` is set here.
+    tol_p : float
+        Largest |p_e - p_amb| that settles [Pa].
+
+    Returns
+    -------
+    bool
+        True when ``y`` or the line's treatment changed (the caller renews f(y)).
+    """
+    settled = G[G_LINE_SETTLED] > 0.5
+    if not (P[I_V_E] > 0.0 and valves[1] > 0.5 and valves[0] < 0.5):
+        if settled:
+            G[G_LINE_SETTLED] = 0.0
+            return True
+        return False
+    if settled:
+        return False
+    p_amb = G[G_P_AMB]
+    pe, te = y[Y_PE], y[Y_TE]
+    if not abs(pe - p_amb) <= tol_p:
+        return False
+    dm = P[I_V_E] / (P[I_R] * te) * (pe - p_amb)
+    y[Y_PE] = p_amb
+    y[Y_M_EO] += dm
+    y[Y_MVENT] += dm
+    c_p = P[I_KAPPA] * P[I_R] / (P[I_KAPPA] - 1.0)
+    y[Y_HVENT] += c_p * te * dm
+    y[Y_QWALL] += P[I_R] * te * dm  # dU = c_v T dm: the rest is the wall's, at constant T_e
+    G[G_LINE_SETTLED] = 1.0
+    return True
+
+
+@njit(cache=True)
 def rhs(y, valves, P, G, dy, aux):
     """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
 
@@ -863,6 +938,7 @@ def rhs(y, valves, P, G, dy, aux):
     q_et = 0.0
     q_eo = 0.0
     quasi_steady_e = not P[I_V_E] > 0.0  # V_e = 0: the exhaust line is a junction
+    settled_e = G[G_LINE_SETTLED] > 0.5  # cut off and held at p_amb (settle_exhaust_line)
     if valves[1] > 0.5:
         q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P, nz)
     if quasi_steady_e:
@@ -906,6 +982,13 @@ def rhs(y, valves, P, G, dy, aux):
         p_up = pe - P[I_P_CRACK]
         if p_up > pt:
             q_et = path_flow(p_up, te, pt, tt, PATH_ET, P, nz)
+    elif settled_e:
+        # held at p_amb (settle_exhaust_line): the wall heat Q moves air through the
+        # silencer at constant U = p V / (kappa - 1): out at T_e (Q > 0), in at T_amb
+        pe = p_amb
+        if not iso:
+            q_w = P[I_H_E] * P[I_S_E] * (t_amb - te)
+            q_eo = q_w / (c_p * (te if q_w >= 0.0 else t_amb))
     else:
         q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
     h_et = c_p * te * q_et
@@ -933,6 +1016,9 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_PT], dy[Y_TT] = gas_rates(pt, tt, v_t, 0.0, q_et, h_et, q_wt, r_gas, kappa, iso)
     if quasi_steady_e:  # no storage: in = out for mass and energy (junction_temperature)
         dy[Y_PE], dy[Y_TE] = 0.0, 0.0
+    elif settled_e:  # m = p_amb V_e / (R T_e), dm/dt = -q_eo: dT/dt = T q_eo / m
+        dy[Y_PE] = 0.0
+        dy[Y_TE] = r_gas * te * te * q_eo / (p_amb * P[I_V_E])
     else:
         dy[Y_PE], dy[Y_TE] = gas_rates(
             pe, te, P[I_V_E], 0.0, q_ae - q_et - q_eo, h_ae - h_et - h_eo, q_we, r_gas, kappa, iso

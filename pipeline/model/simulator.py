@@ -112,6 +112,12 @@ class Simulator:
         whose measured values are linear within each tick): the ticks inside a
         step read its dense output (docs/model.md, "Numerics"). False ends a step
         at every tick.
+    settle_line : bool
+        Set the exhaust line to ambient exactly once it is cut off from chamber a
+        (Val2 energised), open only to the silencer (Val1 off), and within
+        ``solver.SETTLE_FACTOR`` error tolerances of ambient (default; the mass and
+        energy it still held are booked as vented; docs/model.md, "Numerics"). False
+        leaves its relaxation to the solver.
     """
 
     def __init__(
@@ -129,6 +135,7 @@ class Simulator:
         record_states: bool = False,
         supply=None,
         span_ticks: bool = True,
+        settle_line: bool = True,
     ):
         self.op = op
         self.params = params if params is not None else ParameterSet.named()
@@ -171,6 +178,7 @@ class Simulator:
         self.atol = float(atol)
         self.record_states = bool(record_states)
         self.span_ticks = bool(span_ticks)
+        self.settle_line = bool(settle_line)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
@@ -283,6 +291,7 @@ class Simulator:
             self.stop_at_end,
             self._ps,
             self.span_ticks,
+            self.settle_line,
         )
         jit_cache.mark_warm()
         return Result(

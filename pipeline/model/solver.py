@@ -25,6 +25,7 @@ from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source
 from pipeline.model.layout import (
     CONTROLLED,
     G_L,
+    G_LINE_SETTLED,
     G_P_AMB,
     G_P_CRIT,
     G_P_SET,
@@ -39,6 +40,7 @@ from pipeline.model.layout import (
     I_D_V3,
     I_G_P0,
     I_P_MAIN,
+    I_R_LAM,
     I_U_TANH,
     I_V_E,
     IMPLICIT,
@@ -76,9 +78,11 @@ from pipeline.model.physics import (
     AUX_T_E,
     N_AUX,
     moving_mass,
+    place_piston,
     rhs,
     sensor_outputs,
     set_derived,
+    settle_exhaust_line,
 )
 
 # Dormand-Prince 5(4) tableau
@@ -109,6 +113,9 @@ X_STOP_TOL = 1e-9
 #: Karnopp friction (u_tanh = 0): a step ending within this speed of zero, decelerating,
 #: lands on the stick state [m/s] (kinetic energy 0.5 M V^2 < 1e-8 J for 100 kg)
 V_STICK_TOL = 1e-5
+#: a cut-off exhaust line is held at ambient pressure within this many error tolerances
+#: of it, or within its port's laminar band if that is wider (physics.settle_exhaust_line)
+SETTLE_FACTOR = 10.0
 
 
 @njit(cache=True)
@@ -557,7 +564,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         if hit != 0:
             y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
             if hit != 2:
-                y[Y_X] = length if hit > 0 else 0.0
+                place_piston(y, length if hit > 0 else 0.0, P, G)
             y[Y_V] = 0.0
             mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
             rhs(y, valves, P, G, k1, aux)
@@ -566,9 +573,9 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             for i in range(n):
                 k1[i] = ks[6][i]
         if y[Y_X] > length:
-            y[Y_X] = length
+            place_piston(y, length, P, G)
         elif y[Y_X] < 0.0:
-            y[Y_X] = 0.0
+            place_piston(y, 0.0, P, G)
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return t_new, h, STATUS_NONFINITE, h_used
@@ -597,6 +604,7 @@ def run_kernel(
     stop_at_end,
     ps_in,
     span_ticks,
+    settle_line,
 ):
     """Simulate the rig on the tick grid ``tk``.
 
@@ -632,6 +640,10 @@ def run_kernel(
         read the step's dense output at the ticks inside it, and a valve switch
         ordered for a time inside the step cuts it there. False ends a step at
         every tick, as the bench's loop does.
+    settle_line : bool
+        Hold the exhaust line at ambient pressure while it is cut off from chamber a and
+        open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
+        False leaves its pressure to the solver throughout.
 
     Returns
     -------
@@ -707,6 +719,10 @@ def run_kernel(
     # longer steps leave errors of ~30 Pa in the resting chamber that their error
     # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
     implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
+    # a cut-off exhaust line this close to ambient is held there (physics.settle_exhaust_line):
+    # the laminar band of its port, where the flow is linear in the pressure difference
+    settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
+    G[G_LINE_SETTLED] = 0.0
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
     dense = work[17 : 17 + N_DENSE]
@@ -818,6 +834,10 @@ def run_kernel(
                     k1_ready = False
                 phys[j] = pend_v[j]
                 pend_t[j] = np.inf
+        # a cut-off exhaust line near ambient is held there; one open again is let go
+        if settle_line and settle_exhaust_line(y, phys, P, G, settle_p):
+            k1_ready = False
+            implicit[3][MEM_JAC_OK] = 0.0  # the line's equations changed
         # integrate: one step, up to the next switch (and the next tick unless spanning)
         if not k1_ready:
             rhs(y, phys, P, G, work[0], aux)
