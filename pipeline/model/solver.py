@@ -413,6 +413,17 @@ def dense_value(dense, h, theta, out, length):
 
 
 @njit(cache=True, inline="always")
+def _onto_stop(y, x, P, G):
+    """Set the piston onto a stop at ``x`` [m]: keeping the chambers' gas
+    (physics.place_piston), or, with a measured p_s (the fit's REPLAY), moving x alone
+    as the kernel before did, so that path stays bit-identical (docs/model.md)."""
+    if G[G_SUPPLY_INPUT] > 0.5:
+        y[Y_X] = x
+    else:
+        place_piston(y, x, P, G)
+
+
+@njit(cache=True, inline="always")
 def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
@@ -564,7 +575,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         if hit != 0:
             y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
             if hit != 2:
-                place_piston(y, length if hit > 0 else 0.0, P, G)
+                _onto_stop(y, length if hit > 0 else 0.0, P, G)
             y[Y_V] = 0.0
             mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
             rhs(y, valves, P, G, k1, aux)
@@ -573,9 +584,9 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             for i in range(n):
                 k1[i] = ks[6][i]
         if y[Y_X] > length:
-            place_piston(y, length, P, G)
+            _onto_stop(y, length, P, G)
         elif y[Y_X] < 0.0:
-            place_piston(y, 0.0, P, G)
+            _onto_stop(y, 0.0, P, G)
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return t_new, h, STATUS_NONFINITE, h_used
@@ -643,7 +654,8 @@ def run_kernel(
     settle_line : bool
         Hold the exhaust line at ambient pressure while it is cut off from chamber a and
         open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
-        False leaves its pressure to the solver throughout.
+        False leaves its pressure to the solver throughout. Not with ``ps_in`` (the
+        fit's REPLAY keeps the kernel of before, bit-identical).
 
     Returns
     -------
@@ -723,6 +735,9 @@ def run_kernel(
     # the laminar band of its port, where the flow is linear in the pressure difference
     settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
     G[G_LINE_SETTLED] = 0.0
+    # not with a measured p_s (the fit's REPLAY): that path stays bit-identical to the
+    # kernel before, whose fit optimum a tolerance-level change can move (docs/model.md)
+    settle = settle_line and not supply_input
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
     dense = work[17 : 17 + N_DENSE]
@@ -835,7 +850,7 @@ def run_kernel(
                 phys[j] = pend_v[j]
                 pend_t[j] = np.inf
         # a cut-off exhaust line near ambient is held there; one open again is let go
-        if settle_line and settle_exhaust_line(y, phys, P, G, settle_p):
+        if settle and settle_exhaust_line(y, phys, P, G, settle_p):
             k1_ready = False
             implicit[3][MEM_JAC_OK] = 0.0  # the line's equations changed
         # integrate: one step, up to the next switch (and the next tick unless spanning)
