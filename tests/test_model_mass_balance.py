@@ -9,8 +9,8 @@ path (``m_sa``, ``m_ae``, ``m_sb``, ``m_bo``, ``m_eo``, ``m_main``, ``m_u``, wit
 
 The tolerance is 1e-9 relative to the node's scale: its initial mass plus the mass
 that went in and out over the run (issue 14). The bookkeeping is exact (every path's
-flow is integrated once and booked on both of its nodes; the settled exhaust line and
-the piston placed on a stop book or keep their gas exactly); what is left is the
+flow is integrated once and booked on both of its nodes; the settled exhaust line and,
+in PREDICT, the piston placed on a stop book or keep their gas exactly); what is left is the
 solver's error, since m = p V / (R T) is not an integrated state and a step's error
 control allows each of p and T rtol of their value. So the test runs at rtol 1e-8 /
 atol 1e-10, where the worst node closes to 7e-11 (chamber b, PREDICT of
