@@ -9,13 +9,13 @@ path (``m_sa``, ``m_ae``, ``m_sb``, ``m_bo``, ``m_eo``, ``m_main``, ``m_u``, wit
 
 The tolerance is 1e-9 relative to the node's scale: its initial mass plus the mass
 that went in and out over the run (issue 14). The bookkeeping is exact (every path's
-flow is integrated once and booked on both of its nodes; the settled exhaust line and,
-in PREDICT, the piston placed on a stop book or keep their gas exactly); what is left is the
+flow is integrated once and booked on both of its nodes; the settled exhaust line of
+PREDICT books the gas its pressure step removes); what is left is the
 solver's error, since m = p V / (R T) is not an integrated state and a step's error
 control allows each of p and T rtol of their value. So the test runs at rtol 1e-8 /
-atol 1e-10, where the worst node closes to 7e-11 (chamber b, PREDICT of
+atol 1e-10, where the worst node closes to 4.2e-10 (chamber a, REPLAY of
 ps6_pb1.0_vt4); at the fit's and validate's rtol 1e-7 the same balances close to
-1.1e-9 (chamber b, PREDICT) and 2.5e-10 (REPLAY), at rtol 1e-6 only to ~1e-5. The
+1.2e-9 (chamber b, PREDICT) and 3.5e-10 (REPLAY), at rtol 1e-6 only to ~1e-5. The
 quasi-steady exhaust line (V_e = 0) stores nothing, so its
 in- and outflows must agree on their own.
 """

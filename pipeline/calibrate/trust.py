@@ -278,6 +278,12 @@ def assess(
                 f"; correlated {c[j]:+.3f} with {names[j]}: the data constrain their "
                 "combination, not each"
             )
+    # an interval holds its own estimate: a profile edge found at the value itself (a flat
+    # side, a bound) can come back a rounding below or above it
+    for i, n in enumerate(names):
+        v = float(values[i])
+        lo, hi = ci[n]
+        ci[n] = (min(float(lo), v), max(float(hi), v))
     trust = Trust(
         ci, method, identified, reason, profiles, splits, widening, components, weighting
     )

@@ -727,22 +727,6 @@ def chamber_volumes(x, P, G):
 
 
 @njit(cache=True)
-def place_piston(y, x, P, G):
-    """Put the piston at ``x`` [m] (a stop, or clipped to the stroke), keeping the gas.
-
-    The solver lands a step on an end stop within ``X_STOP_TOL`` and then sets x onto it;
-    the chambers' p scale with 1/V at constant T, so that their masses p V / (R T) and
-    internal energies p V / (kappa - 1) are those of before (the move is numerical, not
-    a flow; the mass balances of each node stay exact, tests/test_model_mass_balance.py).
-    """
-    va, vb = chamber_volumes(y[Y_X], P, G)
-    y[Y_X] = x
-    va_new, vb_new = chamber_volumes(x, P, G)
-    y[Y_PA] *= va / va_new
-    y[Y_PB] *= vb / vb_new
-
-
-@njit(cache=True)
 def tank_wall_area(v_t, k_st):
     """Inner wall area of the tank, S_t = k_St V_t^(2/3) [m^2]."""
     return k_st * v_t ** (2.0 / 3.0)

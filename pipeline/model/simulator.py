@@ -113,11 +113,11 @@ class Simulator:
         step read its dense output (docs/model.md, "Numerics"). False ends a step
         at every tick.
     settle_line : bool
-        Set the exhaust line to ambient exactly once it is cut off from chamber a
-        (Val2 energised), open only to the silencer (Val1 off), and within
-        ``solver.SETTLE_FACTOR`` error tolerances of ambient (default; the mass and
-        energy it still held are booked as vented; docs/model.md, "Numerics"). False
-        leaves its relaxation to the solver.
+        PREDICT: hold the exhaust line at ambient pressure while it is cut off from
+        chamber a (Val2 energised) and open only to the silencer (Val1 off), once near
+        ambient (default; physics.settle_exhaust_line; docs/model.md, "The cut-off
+        exhaust line is held at ambient pressure"). False leaves its pressure to the
+        solver. REPLAY never settles it (bit-identical to the kernel before).
     """
 
     def __init__(

@@ -78,7 +78,6 @@ from pipeline.model.physics import (
     AUX_T_E,
     N_AUX,
     moving_mass,
-    place_piston,
     rhs,
     sensor_outputs,
     set_derived,
@@ -413,17 +412,6 @@ def dense_value(dense, h, theta, out, length):
 
 
 @njit(cache=True, inline="always")
-def _onto_stop(y, x, P, G):
-    """Set the piston onto a stop at ``x`` [m]: keeping the chambers' gas
-    (physics.place_piston), or, with a measured p_s (the fit's REPLAY), moving x alone
-    as the kernel before did, so that path stays bit-identical (docs/model.md)."""
-    if G[G_SUPPLY_INPUT] > 0.5:
-        y[Y_X] = x
-    else:
-        place_piston(y, x, P, G)
-
-
-@njit(cache=True, inline="always")
 def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
@@ -575,7 +563,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         if hit != 0:
             y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
             if hit != 2:
-                _onto_stop(y, length if hit > 0 else 0.0, P, G)
+                y[Y_X] = length if hit > 0 else 0.0
             y[Y_V] = 0.0
             mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
             rhs(y, valves, P, G, k1, aux)
@@ -584,9 +572,9 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             for i in range(n):
                 k1[i] = ks[6][i]
         if y[Y_X] > length:
-            _onto_stop(y, length, P, G)
+            y[Y_X] = length
         elif y[Y_X] < 0.0:
-            _onto_stop(y, 0.0, P, G)
+            y[Y_X] = 0.0
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return t_new, h, STATUS_NONFINITE, h_used
@@ -654,8 +642,8 @@ def run_kernel(
     settle_line : bool
         Hold the exhaust line at ambient pressure while it is cut off from chamber a and
         open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
-        False leaves its pressure to the solver throughout. Not with ``ps_in`` (the
-        fit's REPLAY keeps the kernel of before, bit-identical).
+        False leaves its pressure to the solver throughout. PREDICT only (``mode`` 0):
+        REPLAY keeps the kernel of before, bit-identical.
 
     Returns
     -------
@@ -735,9 +723,10 @@ def run_kernel(
     # the laminar band of its port, where the flow is linear in the pressure difference
     settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
     G[G_LINE_SETTLED] = 0.0
-    # not with a measured p_s (the fit's REPLAY): that path stays bit-identical to the
-    # kernel before, whose fit optimum a tolerance-level change can move (docs/model.md)
-    settle = settle_line and not supply_input
+    # PREDICT only: REPLAY (the fit's, validate's, the synthetic campaigns of the recovery
+    # tests) stays bit-identical to the kernel before, since a tolerance-level change moves
+    # the fit's optimum (issue 13; docs/model.md)
+    settle = settle_line and mode == 0
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
     dense = work[17 : 17 + N_DENSE]
