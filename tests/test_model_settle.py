@@ -3,8 +3,8 @@
 With Val2 energised and Val1 off the exhaust line is a dead end on the silencer: its
 pressure relaxes to ambient in microseconds. Left to the explicit solver, it chattered
 a fraction of a pascal around ambient at the solver's stability limit, two steps per
-millisecond through every extension stroke after the first (docs/model.md, "Where the
-steps go"). Near ambient the kernel holds its pressure at ambient and keeps only its
+millisecond through every extension stroke after the first (docs/model.md, "The cut-off
+exhaust line is held at ambient pressure"). Near ambient the kernel holds its pressure at ambient and keeps only its
 temperature as a state, relaxing at constant pressure, and books the mass the step to
 ambient removed as vented.
 """
@@ -32,7 +32,8 @@ from pipeline.model.layout import (
     Y_QWALL,
     Y_TE,
 )
-from pipeline.model.physics import settle_exhaust_line
+from pipeline.model.physics import N_AUX, rhs, settle_exhaust_line
+from pipeline.model.solver import initial_state
 
 FIT = Path(__file__).parent / "data" / "sample_fit.json"
 
@@ -114,13 +115,9 @@ def test_the_line_is_left_alone_otherwise(predict_pair, valves, dp):
 
 def test_the_settled_line_relaxes_at_constant_pressure(predict_pair):
     """rhs of a settled line: no pressure change; the wall heat moves T_e and the silencer flow."""
-    from pipeline.model.physics import N_AUX, rhs
-
     sim, _ = predict_pair[True]
     for dt in (-5.0, 5.0):
         y0, P, G = _line_state(sim, 0.0, dt)
-        from pipeline.model.solver import initial_state
-
         y = initial_state(G, True, 6e5)
         y[Y_PE], y[Y_TE] = y0[Y_PE], y0[Y_TE]
         G[G_LINE_SETTLED] = 1.0

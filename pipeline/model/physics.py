@@ -826,7 +826,7 @@ def settle_exhaust_line(y, valves, P, G, tol_p):
     (tau_p = V_e / (kappa R T G), G the silencer port's conductance). Left to the explicit
     solver, that relaxation held every step at its stability limit, a chatter of a
     fraction of a pascal around ambient through every extension stroke after the first
-    (docs/model.md, "Where the steps go"). Once within ``tol_p`` [Pa] of ambient, the line
+    (docs/model.md, "The cut-off exhaust line is held at ambient pressure"). Once within ``tol_p`` [Pa] of ambient, the line
     is *settled*: its pressure is held at p_amb (``G[G_LINE_SETTLED] = 1``) and only its
     temperature stays a state, relaxing to T_amb through its wall at constant pressure
     (:func:`rhs`: the air the wall heat expands or contracts leaves or enters through the
