@@ -20,6 +20,7 @@ from pipeline.model.layout import (
 from pipeline.model.operating import OperatingPoint
 from pipeline.model.params import ParameterSet
 from pipeline.model.solver import run_kernel
+from pipeline.schema import VALVES
 
 #: default solver tolerances: relative, and absolute times the state scale
 #: (0.2 m, 1 m/s, 1e5 Pa, 300 K), see docs/model.md
@@ -58,11 +59,13 @@ class Result:
         """The run table (docs/contracts.md) as a pandas DataFrame."""
         import pandas as pd
 
-        df = pd.DataFrame(self.signals, columns=list(SIGNAL_NAMES))
-        for c in ("val1", "val2", "val3"):
-            df[c] = df[c].to_numpy() > 0.5
-        df.insert(0, "t", self.t)
-        return df
+        # from a dict of columns: a third of the time of a frame from the array whose
+        # valve columns are then replaced (a design evaluates thousands of these)
+        cols = {"t": self.t}
+        for j, c in enumerate(SIGNAL_NAMES):
+            col = self.signals[:, j]
+            cols[c] = col > 0.5 if c in VALVES else col
+        return pd.DataFrame(cols)
 
     def state_frame(self):
         """The full state (incl. temperatures and bookkeeping integrals) as a DataFrame."""
@@ -73,6 +76,37 @@ class Result:
         df = pd.DataFrame(self.states, columns=list(STATE_NAMES))
         df.insert(0, "t", self.t)
         return df
+
+
+#: explicit steps in motion (``Simulator(explicit=...)``)
+EXPLICIT_METHODS = ("auto", "bs23", "dp45")
+#: ``"auto"`` keeps Dormand-Prince 5(4) for REPLAY below this relative tolerance [-]
+DP45_REPLAY_BELOW_RTOL = 1e-6
+
+
+def explicit_method(name: str, mode: int, rtol: float) -> str:
+    """The explicit step in motion, ``"bs23"`` or ``"dp45"``, for a simulation.
+
+    ``"auto"`` is Bogacki-Shampine 3(2) (3 right-hand sides per step, stability
+    interval 2.5 h|lambda|) wherever the step is held back by the stiff exhaust line
+    rather than by accuracy, which on this rig is everywhere measured: against a rtol
+    1e-10 reference it is as accurate as Dormand-Prince 5(4) (6 right-hand sides,
+    interval 3.3) at rtol 1e-7 to 1e-5, for 1.1 to 1.3 times less CPU (docs/model.md,
+    "Numerics"). A REPLAY (``mode`` 1) at rtol below :data:`DP45_REPLAY_BELOW_RTOL`, i.e.
+    the fit's and validate's, keeps Dormand-Prince: its results are bit-identical to the
+    kernel before, and the fit's optimum moves with a tolerance-level change of the
+    replay (issue 13).
+
+    Raises
+    ------
+    ModelError
+        ``name`` is not one of :data:`EXPLICIT_METHODS`.
+    """
+    if name not in EXPLICIT_METHODS:
+        raise ModelError(f"explicit method {name!r}: expected one of {', '.join(EXPLICIT_METHODS)}")
+    if name != "auto":
+        return name
+    return "dp45" if mode == 1 and rtol < DP45_REPLAY_BELOW_RTOL * (1.0 - 1e-9) else "bs23"
 
 
 class Simulator:
@@ -118,6 +152,11 @@ class Simulator:
         ambient (default; physics.settle_exhaust_line; docs/model.md, "The cut-off
         exhaust line is held at ambient pressure"). False leaves its pressure to the
         solver. REPLAY never settles it (bit-identical to the kernel before).
+    explicit : {"auto", "bs23", "dp45"}
+        The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
+        ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine except in a
+        REPLAY at rtol < 1e-6 (the fit's and validate's replays), which keeps
+        Dormand-Prince bit-identical to the kernel before (docs/model.md, "Numerics").
     """
 
     def __init__(
@@ -136,6 +175,7 @@ class Simulator:
         supply=None,
         span_ticks: bool = True,
         settle_line: bool = True,
+        explicit: str = "auto",
     ):
         self.op = op
         self.params = params if params is not None else ParameterSet.named()
@@ -179,6 +219,7 @@ class Simulator:
         self.record_states = bool(record_states)
         self.span_ticks = bool(span_ticks)
         self.settle_line = bool(settle_line)
+        self.explicit = explicit_method(explicit, self.mode, self.rtol)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
@@ -292,6 +333,7 @@ class Simulator:
             self._ps,
             self.span_ticks,
             self.settle_line,
+            self.explicit == "bs23",
         )
         jit_cache.mark_warm()
         return Result(

@@ -1,11 +1,13 @@
-"""Compiled integration of the rig model: Dormand-Prince 5(4) inside each controller tick.
+"""Compiled integration of the rig model: an embedded Runge-Kutta pair across controller ticks.
 
 The bench is a 1 kHz loop acting on sampled signals, so the valves are constant
 between tick boundaries (apart from the valve delays, which split a tick at the
-delayed switching instant). :func:`run_kernel` integrates tick by tick with an
-adaptive embedded Runge-Kutta step (RMS error norm like scipy's RK45), locates
-the end-stop impacts by shortening the step, and evaluates the controller (or
-the replayed valve schedule) and the sensor outputs at every tick boundary.
+delayed switching instant). :func:`run_kernel` integrates with an adaptive embedded
+Runge-Kutta step in motion (RMS error norm like scipy's RK45: Dormand-Prince 5(4), or
+Bogacki-Shampine 3(2) where the simulator chooses it) and, at loose tolerances, a
+Rosenbrock-W step while the piston is held at rest; it locates the end-stop impacts
+by shortening the step, and evaluates the controller (or the replayed valve
+schedule) and the sensor outputs at every tick boundary.
 The controller's tick is :func:`pipeline.model.controller_kernel.controller_step`.
 """
 
@@ -191,6 +193,37 @@ def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
     rhs(ynew, valves, P, G, k7, aux)
     for i in CONTROLLED:
         err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
+
+
+# Bogacki-Shampine 3(2) tableau (FSAL; MATLAB's ode23): 3 new stages per step
+BS_A21 = 1.0 / 2.0
+BS_A32 = 3.0 / 4.0
+BS_B1, BS_B2, BS_B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
+# error coefficients: b (3rd order) minus b* (2nd order, which uses the FSAL stage)
+BS_E1, BS_E2, BS_E3, BS_E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
+
+
+@njit(cache=True)
+def _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
+    """One Bogacki-Shampine 3(2) step from ``y`` with derivative ``k1``, laid out as
+    :func:`_dp45_step`'s: ``ynew`` the 3rd order solution, ``ks[1]``, ``ks[2]`` the
+    stages, ``ks[6]`` the derivative at ``ynew`` (FSAL), ``ks[7]`` the error vector."""
+    n = y.shape[0]
+    k2 = ks[1]
+    k3 = ks[2]
+    k4 = ks[6]
+    err = ks[7]
+    for i in CONTROLLED:
+        ytmp[i] = y[i] + h * BS_A21 * k1[i]
+    rhs(ytmp, valves, P, G, k2, aux)
+    for i in CONTROLLED:
+        ytmp[i] = y[i] + h * BS_A32 * k2[i]
+    rhs(ytmp, valves, P, G, k3, aux)
+    for i in range(n):
+        ynew[i] = y[i] + h * (BS_B1 * k1[i] + BS_B2 * k2[i] + BS_B3 * k3[i])
+    rhs(ynew, valves, P, G, k4, aux)
+    for i in CONTROLLED:
+        err[i] = h * (BS_E1 * k1[i] + BS_E2 * k2[i] + BS_E3 * k3[i] + BS_E4 * k4[i])
 
 
 @njit(cache=True)
@@ -379,16 +412,30 @@ DENSE_P = np.array(
         [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
     ]
 )
+#: Bogacki-Shampine's dense output, the cubic Hermite interpolant of the step's ends
+#: (y, f(y), ynew, f(ynew)), in :data:`DENSE_P`'s form: rows K1, K2, K3, (unused), K4 = ks[6]
+DENSE_BS = np.array(
+    [
+        [1.0, -4.0 / 3.0, 5.0 / 9.0, 0.0],
+        [0.0, 1.0, -2.0 / 3.0, 0.0],
+        [0.0, 4.0 / 3.0, -8.0 / 9.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, -1.0, 1.0, 0.0],
+    ]
+)
 #: rows of the dense-output memory: the step's start, then its stages K1..K7
 N_DENSE = 8
 
 
 @njit(cache=True)
-def dense_value(dense, h, theta, out, length):
+def dense_value(dense, h, theta, out, length, weights):
     """The state at ``t_old + theta h`` within the last accepted explicit step, into ``out``.
 
-    Dormand-Prince's 4th order continuous extension (:data:`DENSE_P`) from ``dense``
-    (row 0 the step's start state, then its stages). Rosenbrock-W steps have none: they
+    ``weights`` is the continuous extension of the step's method: Dormand-Prince's of 4th
+    order (:data:`DENSE_P`) or Bogacki-Shampine's cubic Hermite (:data:`DENSE_BS`), from
+    ``dense`` (row 0 the step's start state, then its stages). Rosenbrock-W steps have none: they
     end on ticks and at switches (``run_kernel``), so no tick and no cut falls inside
     one. The piston position is kept within the stroke [0, ``length``] [m]: the
     interpolant of a step that ends on a stop may overshoot it by a rounding error.
@@ -400,8 +447,10 @@ def dense_value(dense, h, theta, out, length):
         th = theta
         w = 0.0
         for m in range(4):
-            w += DENSE_P[j, m] * th
+            w += weights[j, m] * th
             th *= theta
+        if w == 0.0:
+            continue  # (Bogacki-Shampine leaves rows unused)
         w *= h
         for i in range(n):
             out[i] += w * dense[1 + j][i]
@@ -412,7 +461,7 @@ def dense_value(dense, h, theta, out, length):
 
 
 @njit(cache=True, inline="always")
-def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense):
+def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense, order3):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
     ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
@@ -423,7 +472,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
     Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
     small one at the stop relaxes through an open port in microseconds (stiff);
-    in motion it is Dormand-Prince 5(4). An accepted explicit step that carries the
+    in motion it is Bogacki-Shampine 3(2) with ``order3``, else Dormand-Prince 5(4). An accepted explicit step that carries the
     piston onto an end stop (or, with the Karnopp law, to zero speed) ends on it.
 
     Returns
@@ -441,6 +490,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     jac, lu, piv, mem = implicit
     karnopp = P[I_U_TANH] == 0.0
     use_implicit = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
+    expo = -1.0 / 3.0 if order3 else -0.2
     length = G[G_L]
     k1 = work[0]
     ks = work[1:9]
@@ -510,14 +560,18 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                     h = max(h_prop, h * fac)
                 return t_new, h, STATUS_OK, 0.0
             stats[2] += 2  # the piston left its stop within the step: explicit step instead
-        _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
-        stats[2] += 6
+        if order3:
+            _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
+            stats[2] += 3
+        else:
+            _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
+            stats[2] += 6
         err = _error_norm(y, ynew, ks[7], rtol, atol_vec)
         if not (err <= 1.0):
             if not math.isfinite(err):
                 h *= 0.1
             else:
-                h *= max(0.2, 0.9 * err**-0.2)
+                h *= max(0.2, 0.9 * err**expo)
             stats[1] += 1
             continue
         # end stops: shorten the step onto the impact, then stop the piston (inelastic)
@@ -578,7 +632,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return t_new, h, STATUS_NONFINITE, h_used
-        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
+        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**expo))
         if not last:
             h *= fac
         else:
@@ -604,6 +658,7 @@ def run_kernel(
     ps_in,
     span_ticks,
     settle_line,
+    order3,
 ):
     """Simulate the rig on the tick grid ``tk``.
 
@@ -644,6 +699,10 @@ def run_kernel(
         open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
         False leaves its pressure to the solver throughout. PREDICT only (``mode`` 0):
         REPLAY keeps the kernel of before, bit-identical.
+    order3 : bool
+        The explicit step in motion is Bogacki-Shampine 3(2) (:func:`_bs23_step`, 3
+        right-hand sides per step) instead of Dormand-Prince 5(4) (6). The simulator
+        chooses (``Simulator(explicit=...)``; docs/model.md, "Numerics").
 
     Returns
     -------
@@ -719,6 +778,7 @@ def run_kernel(
     # longer steps leave errors of ~30 Pa in the resting chamber that their error
     # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
     implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
+    dense_w = DENSE_BS if order3 else DENSE_P
     # a cut-off exhaust line this close to ambient is held there (physics.settle_exhaust_line):
     # the laminar band of its port, where the flow is linear in the pressure difference
     settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
@@ -755,7 +815,7 @@ def run_kernel(
                 k1_ready = True
             else:  # inside the last (explicit) step
                 yk = ytick
-                dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L])
+                dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L], dense_w)
                 if not sensor_outputs(ytick, P, G, aux):
                     rhs(ytick, phys, P, G, ftick, aux)
                     stats[2] += 1
@@ -828,7 +888,7 @@ def run_kernel(
             break
         if t_cut < tc - 1e-12:
             # a switch ordered inside the last step: the step ends there instead
-            dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L])
+            dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L], dense_w)
             tc = t_cut
             k1_ready = False
         # the switches due now
@@ -855,7 +915,7 @@ def run_kernel(
                 t_next = pend_t[j]
         t_old = tc
         tc, h, st, h_step = step(
-            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span
+            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span, order3
         )
         if st != STATUS_OK:
             status = st
