@@ -124,15 +124,19 @@ def test_a_dynamic_exhaust_line_still_runs(two_cycles, table1):
     assert pe.max() > 2e5  # the line fills while chamber a exhausts through it
 
 
-def test_mass_balances_close_to_1e9_at_tight_tolerance(table1):
+@pytest.mark.parametrize("method, tol", [("dp45", 1e-9), ("bs23", 1e-10)])
+def test_mass_balances_close_to_1e9_at_tight_tolerance(table1, method, tol):
     """Tank node (air in through the check valve = its mass gain) and all volumes
-    (supplied - vented = the mass gain of a, b, tank, exhaust and supply lines) over a 3-cycle run at rtol = atol = 1e-9. The states are p and T, so the
-    masses p V / (R T) follow the flow integrals to the integration accuracy: measured
-    1e-13 (tank) and 7e-10 (all) at rtol 1e-8, 1e-14 and 1e-11 at 1e-10; 1e-9 is the
-    issue-14 bound."""
+    (supplied - vented = the mass gain of a, b, tank, exhaust and supply lines) over a
+    3-cycle run at rtol = atol = ``tol``, with either explicit step in motion. The states
+    are p and T, so the masses p V / (R T) follow the flow integrals to the integration
+    accuracy: measured for Dormand-Prince 5(4) 8e-13 (tank) and 3e-10 (all) at rtol
+    1e-8, 4e-14 and 2.4e-11 at 1e-9; for Bogacki-Shampine 3(2), of order 3, 7.7e-11 and
+    3.6e-9 at 1e-9, 9.9e-12 and 4.6e-10 at 1e-10. 1e-9 is the issue-14 bound."""
     op = OperatingPoint(6.0, 1.0, 4.0)
     pv = table1.values()
-    res = Simulator(op, table1, cycles=3, rtol=1e-9, atol=1e-9, record_states=True).run_result()
+    sim = Simulator(op, table1, cycles=3, rtol=tol, atol=tol, record_states=True, explicit=method)
+    res = sim.run_result()
     s = res.states
     mass = [
         s[:, 2] * (pv["V0_a"] + op.area_a * s[:, 0]) / (pv["R"] * s[:, 3]),

@@ -43,8 +43,7 @@ def fitted():
     return ParameterSet.from_file_or_name(str(FIT))
 
 
-@pytest.fixture(scope="module")
-def predict_pair(reference_run, fitted):
+def _pair(reference_run, fitted, method):
     """PREDICT at the reference run's point, rtol 1e-6, with and without the settling."""
     out = {}
     for settle in (True, False):
@@ -57,8 +56,15 @@ def predict_pair(reference_run, fitted):
         )
         sim.settle_line = settle
         sim.record_states = True
+        sim.explicit = method
         out[settle] = (sim, sim.run_result())
     return out
+
+
+@pytest.fixture(scope="module")
+def predict_pair(reference_run, fitted):
+    """:func:`_pair` with the default step in motion (Bogacki-Shampine 3(2) at rtol 1e-6)."""
+    return _pair(reference_run, fitted, "bs23")
 
 
 def _line_state(sim, dp, dt):
@@ -132,23 +138,28 @@ def test_the_settled_line_relaxes_at_constant_pressure(predict_pair):
         assert m_dot == pytest.approx(-dy[Y_M_EO], rel=1e-12)
 
 
-def test_settling_saves_steps_and_changes_no_signal_beyond_the_solver_tolerance(predict_pair):
-    (sim, on), (_, off) = predict_pair[True], predict_pair[False]
+@pytest.mark.parametrize("method", ["bs23", "dp45"])
+def test_settling_saves_steps_and_changes_no_signal_beyond_the_solver_tolerance(
+    reference_run, fitted, predict_pair, method
+):
+    pair = predict_pair if method == "bs23" else _pair(reference_run, fitted, method)
+    (sim, on), (_, off) = pair[True], pair[False]
     assert on.status == 0 and off.status == 0
     # the same run: same length, valve commands on the same ticks
     assert on.signals.shape == off.signals.shape
     assert np.array_equal(on.signals[:, 8:], off.signals[:, 8:])
     names = list(sim.signal_names)
     diff = np.max(np.abs(on.signals - off.signals), axis=0)
-    # measured at rtol 1e-6: 2.3 Pa, 3e-8 m, 0.005 N at worst over four operating points;
-    # bounds 10x that, still 1/500 of the pressure sensors' 10 kPa and 1/30 of the
-    # force sensor's 1.5 N accuracy
+    # measured at rtol 1e-6 over four operating points, at worst: Dormand-Prince 5(4)
+    # 4.3 Pa, 4e-8 m, 0.011 N; Bogacki-Shampine 3(2) 18.2 Pa, 3.9e-7 m, 0.053 N. Bounds:
+    # the accuracy targets of issue 14 (0.05 kPa, 0.01 mm; test_model_numerics), and
+    # 1/10 of the force sensor's 1.5 N accuracy
     for s in ("p_a", "p_b", "p_t", "p_s"):
-        assert diff[names.index(s)] < 25.0, s
-    assert diff[names.index("x")] < 1e-6
-    assert diff[names.index("force")] < 0.05
+        assert diff[names.index(s)] < 50.0, s
+    assert diff[names.index("x")] < 1e-5
+    assert diff[names.index("force")] < 0.15
     # the extension strokes after the first no longer crawl: at least 10 % fewer
-    # right-hand sides (measured 17-25 % at four operating points)
+    # right-hand sides (measured 17-29 % at four operating points with either method)
     assert on.stats[2] < 0.9 * off.stats[2]
     # and it did settle: the line is held at ambient pressure on ticks after cycle 1
     G = sim._g

@@ -80,22 +80,22 @@ class Result:
 
 #: explicit steps in motion (``Simulator(explicit=...)``)
 EXPLICIT_METHODS = ("auto", "bs23", "dp45")
-#: ``"auto"`` keeps Dormand-Prince 5(4) for REPLAY below this relative tolerance [-]
-DP45_REPLAY_BELOW_RTOL = 1e-6
+#: ``"auto"`` steps in motion with Bogacki-Shampine 3(2) from this relative tolerance
+#: up, with Dormand-Prince 5(4) below it [-]
+ORDER3_MIN_RTOL = 1e-6
 
 
-def explicit_method(name: str, mode: int, rtol: float) -> str:
-    """The explicit step in motion, ``"bs23"`` or ``"dp45"``, for a simulation.
+def explicit_method(name: str, rtol: float) -> str:
+    """The explicit step in motion, ``"bs23"`` or ``"dp45"``, for a simulation at ``rtol``.
 
     ``"auto"`` is Bogacki-Shampine 3(2) (3 right-hand sides per step, stability
-    interval 2.5 h|lambda|) wherever the step is held back by the stiff exhaust line
-    rather than by accuracy, which on this rig is everywhere measured: against a rtol
-    1e-10 reference it is as accurate as Dormand-Prince 5(4) (6 right-hand sides,
-    interval 3.3) at rtol 1e-7 to 1e-5, for 1.1 to 1.3 times less CPU (docs/model.md,
-    "Numerics"). A REPLAY (``mode`` 1) at rtol below :data:`DP45_REPLAY_BELOW_RTOL`, i.e.
-    the fit's and validate's, keeps Dormand-Prince: its results are bit-identical to the
-    kernel before, and the fit's optimum moves with a tolerance-level change of the
-    replay (issue 13).
+    interval 2.5 on h|lambda|) at rtol >= :data:`ORDER3_MIN_RTOL`, where the stiff
+    exhaust line, not accuracy, holds the step back: there it is as accurate as
+    Dormand-Prince 5(4) (6 right-hand sides, interval 3.3) against a rtol 1e-10
+    reference, for 1.2 to 1.3 times less CPU. Below it (the fit's and validate's rtol
+    1e-7, the tight references) accuracy sets the step, and Dormand-Prince's order 5
+    keeps its mass balance 100 times closer: the results there are those of the kernel
+    before, bit-identical (docs/model.md, "Bogacki-Shampine 3(2) at loose tolerances").
 
     Raises
     ------
@@ -106,7 +106,7 @@ def explicit_method(name: str, mode: int, rtol: float) -> str:
         raise ModelError(f"explicit method {name!r}: expected one of {', '.join(EXPLICIT_METHODS)}")
     if name != "auto":
         return name
-    return "dp45" if mode == 1 and rtol < DP45_REPLAY_BELOW_RTOL * (1.0 - 1e-9) else "bs23"
+    return "bs23" if rtol >= ORDER3_MIN_RTOL * (1.0 - 1e-9) else "dp45"
 
 
 class Simulator:
@@ -154,9 +154,8 @@ class Simulator:
         solver. REPLAY never settles it (bit-identical to the kernel before).
     explicit : {"auto", "bs23", "dp45"}
         The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
-        ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine except in a
-        REPLAY at rtol < 1e-6 (the fit's and validate's replays), which keeps
-        Dormand-Prince bit-identical to the kernel before (docs/model.md, "Numerics").
+        ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine at rtol >=
+        1e-6 and Dormand-Prince below (the fit's and validate's rtol 1e-7).
     """
 
     def __init__(
@@ -219,7 +218,7 @@ class Simulator:
         self.record_states = bool(record_states)
         self.span_ticks = bool(span_ticks)
         self.settle_line = bool(settle_line)
-        self.explicit = explicit_method(explicit, self.mode, self.rtol)
+        self.explicit = explicit_method(explicit, self.rtol)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
