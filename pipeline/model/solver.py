@@ -486,6 +486,9 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     h_used : float
         Length of an accepted explicit step [s] (the dense output's ``h``); 0 for a
         Rosenbrock-W step, which keeps no dense output.
+    fresh : bool
+        ``work[0]`` and ``aux`` are those of :func:`rhs` at the returned ``y`` (its last
+        evaluation), so the tick at ``t_new`` need not evaluate it again.
     """
     jac, lu, piv, mem = implicit
     karnopp = P[I_U_TANH] == 0.0
@@ -500,7 +503,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
     n = y.shape[0]
     while True:
         if h < H_MIN:
-            return t, h, STATUS_STEP_UNDERFLOW, 0.0
+            return t, h, STATUS_STEP_UNDERFLOW, 0.0, False
         last = False
         h_prop = h
         if t + h >= t1 - 1e-12:
@@ -528,7 +531,7 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                         lu[r, c] = -h * ROS_D * jac[r, c]
                     lu[r, r] += 1.0
                 if not _lu_factor(lu, piv):
-                    return t, h, STATUS_NONFINITE, 0.0
+                    return t, h, STATUS_NONFINITE, 0.0, False
                 mem[MEM_H_LU] = h
             rw = work[11:17]
             if _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
@@ -552,13 +555,13 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
                 mem[MEM_JAC_AGE] += 1.0
                 for i in CONTROLLED:
                     if not math.isfinite(y[i]):
-                        return t_new, h, STATUS_NONFINITE, 0.0
+                        return t_new, h, STATUS_NONFINITE, 0.0, False
                 fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
                 if not last:
                     h *= fac
                 else:
                     h = max(h_prop, h * fac)
-                return t_new, h, STATUS_OK, 0.0
+                return t_new, h, STATUS_OK, 0.0, True
             stats[2] += 2  # the piston left its stop within the step: explicit step instead
         if order3:
             _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
@@ -625,19 +628,22 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         else:
             for i in range(n):
                 k1[i] = ks[6][i]
+        fresh = True  # k1 and aux are f(y)'s, unless x is clamped below
         if y[Y_X] > length:
             y[Y_X] = length
+            fresh = False
         elif y[Y_X] < 0.0:
             y[Y_X] = 0.0
+            fresh = False
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
-                return t_new, h, STATUS_NONFINITE, h_used
+                return t_new, h, STATUS_NONFINITE, h_used, False
         fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**expo))
         if not last:
             h *= fac
         else:
             h = max(h_prop, h * fac)  # a step cut at the boundary keeps its proposal
-        return t_new, h, STATUS_OK, h_used
+        return t_new, h, STATUS_OK, h_used, fresh
 
 
 @njit(cache=True, nogil=True)  # threads (dask) can run simulations in parallel
@@ -795,6 +801,11 @@ def run_kernel(
     t_old = tc  # start and length of the last accepted step
     h_step = 0.0
     k1_ready = False
+    # work[0] and aux are rhs's at (y, phys) from the last step's own last evaluation, so a
+    # tick at the step's end need not evaluate it again (not with the quasi-steady
+    # junction, V_e = 0, whose root-find starts from its last root: every call counts)
+    fresh = False
+    reuse = P[I_V_E] > 0.0
     ended = False
     while True:
         # the ticks up to tc (and up to the first switch ordered on the way)
@@ -804,6 +815,7 @@ def run_kernel(
         while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
             t = tk[k]
             if supply_input:  # (never spanning: every tick is at tc)
+                fresh = False
                 y[Y_PS] = ps_in[k]
                 if k + 1 < n_t:
                     G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
@@ -811,10 +823,13 @@ def run_kernel(
             # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
             if abs(t - tc) <= 1e-12:
                 yk = y
-                rhs(y, phys, P, G, work[0], aux)
+                if not (fresh and reuse):
+                    rhs(y, phys, P, G, work[0], aux)
+                    fresh = True
                 k1_ready = True
             else:  # inside the last (explicit) step
                 yk = ytick
+                fresh = False  # aux gets the tick's values
                 dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L], dense_w)
                 if not sensor_outputs(ytick, P, G, aux):
                     rhs(ytick, phys, P, G, ftick, aux)
@@ -891,22 +906,26 @@ def run_kernel(
             dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L], dense_w)
             tc = t_cut
             k1_ready = False
+            fresh = False
         # the switches due now
         for j in range(3):
             if pend_t[j] <= tc + 1e-12:
                 if pend_v[j] != phys[j]:
                     k1_ready = False
+                    fresh = False
                 phys[j] = pend_v[j]
                 pend_t[j] = np.inf
         # a cut-off exhaust line near ambient is held there; one open again is let go
         if settle and settle_exhaust_line(y, phys, P, G, settle_p):
             k1_ready = False
+            fresh = False
             implicit[3][MEM_JAC_OK] = 0.0  # the line's equations changed
         # integrate: one step, up to the next switch (and the next tick unless spanning)
         if not k1_ready:
             rhs(y, phys, P, G, work[0], aux)
             stats[2] += 1
             k1_ready = True
+            fresh = True
         t_next = tk[n_t - 1] if span else tk[k]
         if span and implicit_at_rest and held(y, work[0]):
             t_next = tk[k]
@@ -914,7 +933,7 @@ def run_kernel(
             if pend_t[j] < t_next:
                 t_next = pend_t[j]
         t_old = tc
-        tc, h, st, h_step = step(
+        tc, h, st, h_step, fresh = step(
             y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span, order3
         )
         if st != STATUS_OK:
