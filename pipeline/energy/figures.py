@@ -162,7 +162,8 @@ def plot_tank_pressure(cycles: pd.DataFrame, runs: pd.DataFrame, keys, ax=None, 
     ax.set_xlabel("cycle")
     ax.set_ylabel("tank pressure at cycle end $p_t$ [bar gauge]")
     ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.legend()
+    if drawn or paper is not None:  # (a legend of nothing warns)
+        ax.legend()
     return ax
 
 

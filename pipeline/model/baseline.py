@@ -149,16 +149,18 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
                     pend_t[j] = np.inf
             t_next = min(t_end, pend_t.min())
             while tc < t_next:
-                sol = solve_ivp(
-                    fun,
-                    (tc, t_next),
-                    y,
-                    method="RK45",
-                    rtol=rtol,
-                    atol=atol_vec,
-                    args=(phys.copy(),),
-                    events=(upper, lower),
-                )
+                # a huge trial step's error norm can overflow to inf, which only rejects it
+                with np.errstate(over="ignore"):
+                    sol = solve_ivp(
+                        fun,
+                        (tc, t_next),
+                        y,
+                        method="RK45",
+                        rtol=rtol,
+                        atol=atol_vec,
+                        args=(phys.copy(),),
+                        events=(upper, lower),
+                    )
                 y = sol.y[:, -1].copy()
                 tc = sol.t[-1]
                 if sol.status == 1:  # an end stop: stop the piston there (inelastic)

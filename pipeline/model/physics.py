@@ -141,6 +141,12 @@ JUNCTION_MAXIT = 80
 
 
 @njit(cache=True)
+def specific_heat_p(kappa, r_gas):
+    """Specific heat at constant pressure c_p = kappa R / (kappa - 1) [J/(kg K)]."""
+    return kappa * r_gas / (kappa - 1.0)
+
+
+@njit(cache=True)
 def critical_ratio(kappa):
     """Critical pressure ratio of an ideal nozzle, (2/(kappa+1))^(kappa/(kappa-1)) [-]."""
     return (2.0 / (kappa + 1.0)) ** (kappa / (kappa - 1.0))
@@ -509,7 +515,7 @@ def boundary_inflow(dp_dt, p, temp, vol, h_out, q_out, heat, t_in, r_gas, kappa,
     (float, float)
         Mass inflow [kg/s] (negative: relieving) and its enthalpy flow [W].
     """
-    c_p = kappa * r_gas / (kappa - 1.0)
+    c_p = specific_heat_p(kappa, r_gas)
     if isothermal:
         q_in = vol * dp_dt / (r_gas * temp) + q_out
         return q_in, c_p * (t_in if q_in > 0.0 else temp) * q_in
@@ -867,7 +873,7 @@ def settle_exhaust_line(y, valves, P, G, tol_p):
     y[Y_PE] = p_amb
     y[Y_M_EO] += dm
     y[Y_MVENT] += dm
-    c_p = P[I_KAPPA] * P[I_R] / (P[I_KAPPA] - 1.0)
+    c_p = specific_heat_p(P[I_KAPPA], P[I_R])
     y[Y_HVENT] += c_p * te * dm
     y[Y_QWALL] += P[I_R] * te * dm  # dU = c_v T dm: the rest is the wall's, at constant T_e
     G[G_LINE_SETTLED] = 1.0
@@ -894,7 +900,7 @@ def rhs(y, valves, P, G, dy, aux):
     """
     r_gas = P[I_R]
     kappa = P[I_KAPPA]
-    c_p = kappa * r_gas / (kappa - 1.0)
+    c_p = specific_heat_p(kappa, r_gas)
     iso = P[I_ISOTHERMAL] > 0.5
     if G[G_NZ_B] > 0.0:  # set by the kernel (set_derived)
         nz = (G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC])
