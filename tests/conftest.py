@@ -10,6 +10,12 @@ ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
 #: A run used by many tests: 6 bar supply, 1 bar critical pressure, 4 L tank.
 REFERENCE_RUN = RAW / "ps6_pb1.0_vt4.mcap"
+#: The committed parameter set of the model tests: a fit of the sample campaign.
+SAMPLE_FIT = ROOT / "tests" / "data" / "sample_fit.json"
+#: Accuracy targets of the kernel against a rtol 1e-10 reference (issue 14): pressure
+#: [kPa] and piston position [mm].
+P_KPA = 0.05
+X_MM = 0.01
 #: Fit settings for end-to-end tests of the pipeline (one free parameter, coarse
 #: decimation, few evaluations): quick and deterministic, not a calibration.
 FAST_FIT = {
@@ -71,6 +77,14 @@ def replays_of(run_ids, params, cycles: int = 2, **solver) -> list:
         )
         out.append((real.meta, sim))
     return out
+
+
+@pytest.fixture(scope="session")
+def fitted():
+    """:data:`SAMPLE_FIT` as a ParameterSet."""
+    from pipeline.model import ParameterSet
+
+    return ParameterSet.from_file_or_name(str(SAMPLE_FIT))
 
 
 @pytest.fixture(scope="session")

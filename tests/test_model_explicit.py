@@ -23,23 +23,13 @@ Tolerances:
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import P_KPA, X_MM
 
 from pipeline.errors import ModelError
-from pipeline.model import ParameterSet, Simulator
+from pipeline.model import Simulator
 from pipeline.model.simulator import explicit_method
-
-FIT = Path(__file__).parent / "data" / "sample_fit.json"
-P_KPA = 0.05
-X_MM = 0.01
-
-
-@pytest.fixture(scope="module")
-def fitted():
-    return ParameterSet.from_file_or_name(str(FIT))
 
 
 @pytest.fixture(scope="module")

@@ -22,11 +22,9 @@ in- and outflows must agree on their own.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from pipeline.model import ParameterSet, Simulator
+from pipeline.model import Simulator
 from pipeline.model.layout import (
     G_T_AMB,
     G_V_T,
@@ -59,7 +57,6 @@ from pipeline.model.layout import (
 )
 from pipeline.model.physics import chamber_volumes
 
-FIT = Path(__file__).parent / "data" / "sample_fit.json"
 REL = 1e-9
 SOLVER = {"rtol": 1e-8, "atol": 1e-10}
 
@@ -92,11 +89,6 @@ def node_flows(y0, y1) -> dict:
         "supply line": (d(Y_MSUP), d(Y_M_SA) + d(Y_M_SB)),
         "receiver": (d(Y_M_MAIN), d(Y_M_U)),
     }
-
-
-@pytest.fixture(scope="module")
-def fitted():
-    return ParameterSet.from_file_or_name(str(FIT))
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ Tolerances:
   (physics.JUNCTION_RTOL); the flows here are recomputed independently with
   ``path_flow`` from the pressure it returned, so they agree to that plus the
   round-off of two nozzle formulas (1e-15), far inside 1e-9 of the flow.
-- REF_X_MM 0.01 mm and REF_P_KPA 0.05 kPa: the accuracy targets of issue 4/14 for the
+- X_MM 0.01 mm and P_KPA 0.05 kPa (conftest): the accuracy targets of issue 4/14 for the
   default tolerances against a reference at rtol = atol = 1e-10.
 """
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import P_KPA, X_MM
 
 from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
 from pipeline.model.layout import (
@@ -33,8 +34,6 @@ from pipeline.model.layout import (
 from pipeline.model.physics import exhaust_junction, nozzle_constants, path_flow
 
 JUNCTION_RTOL = 1e-9
-REF_X_MM = 0.01
-REF_P_KPA = 0.05
 
 
 @pytest.fixture(scope="module")
@@ -105,8 +104,8 @@ def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1, v_e):
     assert res.stats[3] > 0  # implicit steps were taken at the stops
     ref = Simulator(sim.op, pset, valves=sim.valves, t=sim.t, rtol=1e-10, atol=1e-10).run()
     sig = res.signals
-    assert np.max(np.abs(sig[:, 4] - ref[:, 4])) * 1e3 < REF_X_MM
-    assert np.max(np.abs(sig[:, :4] - ref[:, :4])) / 1e3 < REF_P_KPA
+    assert np.max(np.abs(sig[:, 4] - ref[:, 4])) * 1e3 < X_MM
+    assert np.max(np.abs(sig[:, :4] - ref[:, :4])) / 1e3 < P_KPA
 
 
 def test_a_dynamic_exhaust_line_still_runs(two_cycles, table1):

@@ -11,12 +11,10 @@ ambient removed as vented.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from pipeline.model import ParameterSet, Simulator
+from pipeline.model import Simulator
 from pipeline.model.layout import (
     G_LINE_SETTLED,
     G_P_AMB,
@@ -34,13 +32,6 @@ from pipeline.model.layout import (
 )
 from pipeline.model.physics import N_AUX, rhs, settle_exhaust_line
 from pipeline.model.solver import initial_state
-
-FIT = Path(__file__).parent / "data" / "sample_fit.json"
-
-
-@pytest.fixture(scope="module")
-def fitted():
-    return ParameterSet.from_file_or_name(str(FIT))
 
 
 def _pair(reference_run, fitted, method):
