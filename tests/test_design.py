@@ -485,3 +485,34 @@ def test_reuse_recommends_again_without_simulating(corners, tmp_path, monkeypatc
     assert rec["objective"] == "minimize air_nl_per_cycle"
     again = pd.read_csv(out / "design.csv")
     assert again["pareto"].tolist() == des["pareto"].tolist()
+
+
+def test_a_point_the_model_cannot_simulate_is_a_row_and_the_others_go_on(
+    campaign, tmp_path, monkeypatch
+):
+    """The kernel's failure (here its status "did not end within max_duration_s", raised
+    as the ModelError ``Simulator.frame`` raises) at one point: that point is a row with
+    ``status`` failed and the message, the other points are predicted and recommended."""
+    from pipeline.design import evaluate
+    from pipeline.errors import ModelError
+
+    real = evaluate.predict
+
+    def failing_at_7_bar(meta, params, solver=None, controller=None):
+        if meta.supply_pressure_bar == 7.0:
+            raise ModelError(f"simulation of {meta.run_id} failed at t = 60.000 s: max duration")
+        return real(meta, params, solver, controller)
+
+    monkeypatch.setattr(evaluate, "predict", failing_at_7_bar)
+    out = tmp_path / "d"
+    space = "supply_pressure_bar=5:7:2,critical_pressure_bar=1.0,tank_volume_l=4"
+    assert design(campaign, out, "--space", space, "--samples", "2") == 0
+    des = pd.read_csv(out / "design.csv")
+    assert len(des) == 2
+    bad, good = des[des["supply_pressure_bar"] == 7.0], des[des["supply_pressure_bar"] == 5.0]
+    assert bad["status"].tolist() == ["failed"] and good["status"].tolist() == ["ok"]
+    assert "ps7_pb1_vt4" in bad["error"].iloc[0] and "max duration" in bad["error"].iloc[0]
+    assert np.isnan(bad["efficiency"].iloc[0]) and np.isfinite(good["efficiency"].iloc[0])
+    assert not bool(bad["pareto"].iloc[0])
+    rec = json.loads((out / "recommendation.json").read_text())
+    assert rec["point"]["supply_pressure_bar"] == 5.0
