@@ -244,9 +244,9 @@ def test_fixed_cycle_count(table1):
 
 def test_replay_of_predicted_valves_reproduces_the_run(run_6_1_4, table1):
     sim, _ = run_6_1_4
-    # REPLAY never settles the cut-off exhaust line (docs/model.md): the same numerics
-    # are PREDICT's without it
-    res = Simulator(sim.op, table1, settle_line=False).run_result()
+    # at the default rtol 1e-6 REPLAY settles the cut-off exhaust line as PREDICT does
+    # (docs/model.md): the same numerics
+    res = Simulator(sim.op, table1).run_result()
     df = res.frame()
     sched = ValveSchedule.from_table(df)
     # on the predicted run's own grid (up to max_duration_s): the steps span ticks, and

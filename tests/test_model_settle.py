@@ -163,3 +163,35 @@ def test_settling_saves_steps_and_changes_no_signal_beyond_the_solver_tolerance(
     off_50ms = np.convolve(~val2, np.ones(50), mode="full")[: val2.size] == 50
     assert np.count_nonzero(off_50ms & later) > 1000
     assert not np.any(at_rest & off_50ms & later)
+
+
+@pytest.mark.parametrize("rtol", [1e-7, 1e-6])
+def test_replay_settles_the_line_at_loose_tolerances_only(reference_run, fitted, rtol):
+    """REPLAY of the measured run (its valve events and p_s): at the fit's rtol 1e-7 the
+    settling is off, bit for bit; at rtol 1e-6 (the Rosenbrock-W steps at rest) it is on,
+    saves steps and stays within the accuracy targets."""
+    out = {}
+    for settle in (True, False):
+        sim = Simulator.for_run(
+            reference_run.meta,
+            reference_run.data,
+            "replay",
+            params=fitted,
+            solver={"rtol": rtol, "atol": rtol * 1e-2},
+        )
+        sim.settle_line = settle
+        out[settle] = sim.run_result()
+    on, off = out[True], out[False]
+    if rtol < 1e-6:
+        assert np.array_equal(on.signals, off.signals)
+        assert on.stats[2] == off.stats[2]
+        return
+    names = list(sim.signal_names)
+    diff = np.max(np.abs(on.signals - off.signals), axis=0)
+    # measured at six runs of the campaign: within 15.0 Pa and 2.3e-8 m, with 11-18 %
+    # fewer right-hand sides; bounds as in the PREDICT test above (issue 14's targets)
+    for s in ("p_a", "p_b", "p_t"):
+        assert diff[names.index(s)] < 50.0, s
+    assert diff[names.index("x")] < 1e-5
+    # the measured p_s ends a step at every tick: fewer, not far fewer, right-hand sides
+    assert on.stats[2] < off.stats[2]

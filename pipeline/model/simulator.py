@@ -151,7 +151,9 @@ class Simulator:
         chamber a (Val2 energised) and open only to the silencer (Val1 off), once near
         ambient (default; physics.settle_exhaust_line; docs/model.md, "The cut-off
         exhaust line is held at ambient pressure"). False leaves its pressure to the
-        solver. REPLAY never settles it (bit-identical to the kernel before).
+        solver. REPLAY settles it at rtol >= 1e-6 only: at the fit's and validate's
+        rtol 1e-7 it is the kernel of before, bit-identical (a change far below the
+        noise moves the fit's optimum; docs/model.md).
     explicit : {"auto", "bs23", "dp45"}
         The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
         ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine at rtol >=

@@ -703,8 +703,9 @@ def run_kernel(
     settle_line : bool
         Hold the exhaust line at ambient pressure while it is cut off from chamber a and
         open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
-        False leaves its pressure to the solver throughout. PREDICT only (``mode`` 0):
-        REPLAY keeps the kernel of before, bit-identical.
+        False leaves its pressure to the solver throughout. PREDICT always; REPLAY
+        (``mode`` 1) only at rtol >= ``IMPLICIT_MIN_RTOL`` (1e-6): below it REPLAY keeps
+        the kernel of before, bit-identical.
     order3 : bool
         The explicit step in motion is Bogacki-Shampine 3(2) (:func:`_bs23_step`, 3
         right-hand sides per step) instead of Dormand-Prince 5(4) (6). The simulator
@@ -789,10 +790,11 @@ def run_kernel(
     # the laminar band of its port, where the flow is linear in the pressure difference
     settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
     G[G_LINE_SETTLED] = 0.0
-    # PREDICT only: REPLAY (the fit's, validate's, the synthetic campaigns of the recovery
-    # tests) stays bit-identical to the kernel before, since a tolerance-level change moves
-    # the fit's optimum (issue 13; docs/model.md)
-    settle = settle_line and mode == 0
+    # PREDICT at every tolerance; REPLAY only at loose tolerances (rtol >= 1e-6, with the
+    # Rosenbrock-W steps at rest): REPLAY at the fit's and validate's rtol 1e-7 (and the
+    # synthetic campaigns of the recovery tests) stays bit-identical to the kernel before,
+    # since a change far below the noise moves the fit's optimum (issue 13; docs/model.md)
+    settle = settle_line and (mode == 0 or implicit_at_rest)
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
     dense = work[17 : 17 + N_DENSE]
