@@ -42,10 +42,27 @@ def _fit(runs, holdout, overrides):
     return params_document(result, cfg), time.perf_counter() - t0
 
 
+def common_cost(doc: dict, ref: dict, weights: dict) -> float:
+    """The chi-square of ``doc``'s optimum on ``ref``'s signal scales, signal ``weights``.
+
+    Each fit with ``discrepancy: rms`` scales its signals by its own residuals, so
+    their printed chi-squares are not comparable; the per-signal RMS residuals [SI]
+    are. Every signal counts ``ndata / n_signals`` residuals (the same runs and
+    decimation in both fits).
+    """
+    fit, rfit = doc["fit"], ref["fit"]
+    scales, rms = rfit["signal_scale"], fit["residual_rms"]
+    n = rfit["ndata"] / len(scales)
+    return float(sum(n * weights.get(s, 1.0) * (rms[s] / scales[s]) ** 2
+                     for s in scales if weights.get(s, 1.0) > 0))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default=None, help="folder of ingested runs")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=None,
+                    help="folder to write both fits' params.json to (baseline.json, perturbed.json)")
     args = ap.parse_args(argv)
 
     from pipeline.calibrate.config import load_fit_config
@@ -76,8 +93,19 @@ def main(argv=None) -> int:
             "multistart": {"seed": base.multistart.seed + 1},
         },
     )
+    if args.out:
+        import json
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, doc in (("baseline", a), ("perturbed", b)):
+            (out / f"{name}.json").write_text(json.dumps(doc, indent=1, default=str))
     print(f"baseline fit {t_a:.1f} s (chi-square {a['fit']['chisqr']:.6g}); perturbed fit "
           f"{t_b:.1f} s (chi-square {b['fit']['chisqr']:.6g}); time ratio {t_b / t_a:.2f}")
+    weights = {sig.name: sig.weight for sig in base.signals}
+    ca, cb = common_cost(a, a, weights), common_cost(b, a, weights)
+    print(f"both on the baseline's signal scales: chi-square {ca:.6g} (baseline) and "
+          f"{cb:.6g} (perturbed), ratio {cb / ca:.3f}")
     print(f"{'parameter':>10s} {'baseline':>12s} {'ci95 lo':>12s} {'ci95 hi':>12s} "
           f"{'perturbed':>12s}  verdict")
     bad = 0
