@@ -100,6 +100,31 @@ def test_profile_reaching_a_bound_is_not_identified():
     assert profs[0].identified and profs[2].identified
 
 
+def test_profile_interval_is_no_narrower_than_the_wald_interval():
+    """``trust.wald_floor``: a converged profile of a linear problem is its Wald interval
+    and is left alone; a profile narrower on one side (refits stopped short of the
+    conditional minimum rise too steeply) is widened to the Wald edge on that side only."""
+    from pipeline.calibrate.trust import wald_floor
+
+    rng = np.random.default_rng(9)
+    x, _ = _design(rng)
+    y = x @ np.array([2.0, -1.0, 0.5]) + rng.normal(0.0, 0.05, N)
+    b = np.linalg.lstsq(x, y, rcond=None)[0]
+    se = np.sqrt(np.diag(np.linalg.inv(x.T @ x)))
+    profs = profile_parameters(_LinearObjective(x, y), x, b, se, ["b0", "b1", "b2"],
+                               np.full(P, -10.0), np.full(P, 10.0), [False] * P, [False] * P,
+                               max_nfev=10)
+    for i, pr in enumerate(profs):
+        wald = (b[i] - Z_95 * se[i], b[i] + Z_95 * se[i])
+        ci, _ = wald_floor(pr.ci95, wald)
+        assert np.allclose(ci, wald, rtol=0.0, atol=0.01 * Z_95 * se[i]), (pr.ci95, wald)
+        inside = (wald[0] + 0.3 * se[i], wald[1] + se[i])  # short below, wider above
+        ci, method = wald_floor(inside, wald)
+        assert ci == (wald[0], inside[1]) and method == "profile-likelihood+wald-floor"
+        ci, method = wald_floor((wald[0] - se[i], wald[1] + se[i]), wald)
+        assert ci == (wald[0] - se[i], wald[1] + se[i]) and method == "profile-likelihood"
+
+
 def test_noise_level_of_a_stepped_signal():
     rng = np.random.default_rng(9)
     y = np.repeat([6e5, 5.2e5, 6e5, 4.8e5], 2500) + rng.normal(0.0, 420.0, 10000)

@@ -70,6 +70,24 @@ class Trust:
         return lines
 
 
+def wald_floor(profile_ci, wald_ci) -> tuple[tuple[float, float], str]:
+    """A profile interval no narrower than the Wald interval: ``(ci95, ci_method)``.
+
+    The profile's threshold reproduces the Wald interval (value +- 1.96 honest stderr)
+    exactly where the problem is linear (:mod:`profile`), and a nonlinear profile may
+    widen it on either side. Where it comes back narrower, its refits (a few
+    evaluations each, warm-started) did not reach the conditional minimum along a
+    valley of the cost, so the rise it measured is too steep: the interval is then
+    widened to the Wald interval on that side (method ``profile-likelihood+wald-floor``).
+    Both intervals are already clipped to the bounds [the parameter's unit].
+    """
+    (plo, phi), (wlo, whi) = profile_ci, wald_ci
+    ci = (min(float(plo), float(wlo)), max(float(phi), float(whi)))
+    if ci == (float(plo), float(phi)):
+        return ci, "profile-likelihood"
+    return ci, "profile-likelihood+wald-floor"
+
+
 def row_groups(resid: Residuals, series: np.ndarray, snames: list[str]) -> dict:
     """Groups of residual rows whose weight the consistency check moves: each signal,
     and two phases of the stroke by their energised valve (val2: extension, val1:
@@ -210,10 +228,21 @@ def assess(
                 advance=advance,
             )
             for pr in profs:
-                ci[pr.name] = pr.ci95
-                method[pr.name] = "profile-likelihood"
+                ci[pr.name], method[pr.name] = wald_floor(pr.ci95, wald[pr.name])
                 identified[pr.name] = pr.identified
                 reason[pr.name] = pr.reason
+                if method[pr.name] != "profile-likelihood":
+                    reason[pr.name] += (
+                        "; widened to its Wald interval (value +- 1.96 stderr), which the "
+                        "profile's short refits undercut"
+                    )
+                    k = names.index(pr.name)
+                    side = [b for b, edge, bound in (("lower", ci[pr.name][0], lower[k]),
+                                                     ("upper", ci[pr.name][1], upper[k]))
+                            if edge == bound]
+                    if side and pr.identified:
+                        identified[pr.name] = False
+                        reason[pr.name] += f": it reaches the {side[0]} bound"
                 profiles[pr.name] = pr.record()
             say(
                 f"profiles: {len(profs)} parameters on {len(profile_runs)} runs, "
@@ -268,7 +297,17 @@ def assess(
                     identified[n] = False
                     reason[n] += "; it compensates a model error"
             weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
-    corr_max = cfg.flags.corr_max
+    corr_max, rel_max = cfg.flags.corr_max, cfg.flags.rel_stderr_max
+    for i, n in enumerate(names):
+        # the flag of fit.flags: a value the data do not pin down is not identified
+        se, v = float(unc.stderr[i]), abs(float(values[i]))
+        rel = se / v if v > 0 else np.inf
+        if not np.isfinite(se) or rel > rel_max:
+            identified[n] = False
+            reason[n] += (
+                f"; its standard error is {rel:.0%} of its value (above "
+                f"fit.flags.rel_stderr_max = {rel_max:g}): the data do not pin it down"
+            )
     for i, n in enumerate(names):
         c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
         j = int(np.argmax(np.abs(c)))
