@@ -239,3 +239,63 @@ def test_a_fit_stopped_at_max_nfev_keeps_its_best_point():
         assert float(r @ r) == pytest.approx(min(obj.costs), rel=1e-12), budget
         worse_last += obj.costs[-1] > min(obj.costs)
     assert worse_last  # the case arises: some budgets end on a worse trial point
+
+
+def test_a_fit_stalled_by_a_poor_jacobian_restarts_with_fresh_differences():
+    """A trust region fed a poor Jacobian (here the first forward differences, kept by
+    Broyden updates, with one column of the wrong sign, as a step across a
+    discontinuity gives) shrinks until ``xtol`` stops it short of the optimum. With
+    ``restart`` and evaluations left, ``minimize`` starts again from there with fresh
+    differences and reaches the optimum; without, it stays stalled."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.objective import Objective, minimize
+    from pipeline.calibrate.problem import Residuals, RunFitData
+
+    t = np.linspace(0.0, 1.0, 200)
+
+    def model(v):
+        return (v[0] * np.exp(-v[1] * t))[:, None]
+
+    meas = model((2.0, 3.0))
+
+    class Ev:  # the evaluator's interface, with an analytic model
+        n_sim = 0
+
+        def simulate(self, vectors, runs=None):
+            return [[model(v)] for v in vectors]
+
+    class FirstJacobianWrong(Objective):
+        calls = 0
+
+        def jacobian_at(self, v, steps=None, columns=None):
+            j = super().jacobian_at(v, steps, columns)
+            type(self).calls += 1
+            if type(self).calls == 1:
+                j[:, 1] *= -1.0
+            return j
+
+    item = RunFitData("r", SimpleNamespace(), t, ("x",), meas, np.ones(t.size, bool), None)
+    cfg = load_fit_config(
+        overrides={"free": {"a": {"min": 0.1, "max": 10.0}, "k": {"min": 0.1, "max": 10.0}},
+                   "local": {"restart_min_nfev": 4}}
+    )
+    cost = {}
+    for restart in (False, True):
+        FirstJacobianWrong.calls = 0
+        res = Residuals([item], ["x"], [0.01], [1.0])
+        obj = FirstJacobianWrong(Ev(), res, [0], ["a", "k"], [1e-6, 1e-6], [0.1, 0.1],
+                                 [10.0, 10.0])
+        obj.refresh_every = 1000  # Broyden updates only, as between full refreshes
+        out = minimize(obj, cfg, np.array([1.0, 1.5]), 60, restart=restart)
+        v = np.array([out.params[n].value for n in ("a", "k")])
+        r = obj.residual_at(v)
+        cost[restart] = float(r @ r)
+        assert out.nfev <= 60
+        if restart:
+            assert out.restarts and out.restarts[0]["cost_after"] < out.restarts[0]["cost_before"]
+            assert np.allclose(v, (2.0, 3.0), rtol=1e-4), v
+        else:
+            assert out.success and out.nfev < 60 - 4, (out.nfev, out.message)
+    # stalled: the cost a restart removes is far above the optimum's (zero here)
+    assert cost[False] > 1e3 * max(cost[True], 1e-12), cost

@@ -116,6 +116,7 @@ class Local(StrictModel):
     xtol: NonNegativeFloat
     gtol: NonNegativeFloat
     accept_nfev_limit: bool
+    restart_min_nfev: Count
 
 
 class LocalOverride(StrictModel):
@@ -128,6 +129,7 @@ class LocalOverride(StrictModel):
     xtol: NonNegativeFloat | None = None
     gtol: NonNegativeFloat | None = None
     accept_nfev_limit: bool | None = None
+    restart_min_nfev: Count | None = None
 
 
 class Uncertainty(StrictModel):

@@ -98,8 +98,12 @@ fit:
   # subset_max_nfev evaluations; 0 = skip), then the signal scales are renewed at that
   # optimum and the fit goes on over all fit runs (up to max_nfev evaluations).
   # accept_nfev_limit: write a fit stopped by max_nfev, marked "stopped-at-nfev-limit"
+  # restart_min_nfev: a phase that stops by a tolerance (xtol, ftol, gtol) with at least
+  # this many evaluations of its budget left starts again from its optimum with fresh
+  # forward differences, since a Broyden-updated Jacobian can stall the trust region
+  # far from the optimum (0 = never; objective.minimize)
   local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
-          gtol: 1.0e-8, accept_nfev_limit: true}
+          gtol: 1.0e-8, accept_nfev_limit: true, restart_min_nfev: 4}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
   # boundary_noise: realisations of fresh sensor noise on the measured boundary p_s

@@ -199,7 +199,7 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
     sub_nfev = cfg.local.subset_max_nfev
     with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
         sub.advance = advance
-        out = minimize(sub, cfg, start, sub_nfev)
+        out = minimize(sub, cfg, start, sub_nfev, restart=True)
     optimum = np.array([out.params[n].value for n in cfg.names])
     if cfg.discrepancy == "rms":
         sims = obj.sims_at(optimum)
@@ -211,6 +211,7 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
         "nfev": int(out.nfev),
         "success": bool(out.success),
         "message": str(out.message),
+        "restarts": list(getattr(out, "restarts", [])),
         "value": optimum.tolist(),
         "time_s": time.perf_counter() - t_start,
     }
@@ -400,6 +401,7 @@ def _local_stage(ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: b
         obj, cfg, local_start, lower, upper,
         max_nfev=cfg.local.max_nfev, bootstrap=unc.bootstrap, seed=unc.seed,
         max_lag=unc.max_lag, title="eer fit: local least-squares", quiet=quiet,
+        restart=True,
     )
     return obj, fit, subset_log
 
@@ -451,6 +453,7 @@ def _stats(fit: StageFit, obj: Objective, n_sim: int, cfg: FitConfig, subset_log
         "n_jacobians_broyden": int(obj.n_broyden),
         "success": bool(out.success),
         "message": str(out.message),
+        "restarts": list(getattr(out, "restarts", [])),
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
         "decimate": cfg.decimate,
         "residual_rms": dict(zip(obj.resid.signals, map(float, fit.rms), strict=True)),

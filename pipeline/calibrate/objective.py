@@ -219,26 +219,73 @@ class Objective:
             return np.zeros((n, len(self.names)))
 
 
-def minimize(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
+def minimize(
+    obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int, restart: bool = False
+):
     """lmfit ``least_squares`` (trf, bounds, ``x_scale='jac'``) of ``obj`` from ``start``.
 
     Tolerances from ``cfg.local`` (``ftol``, ``xtol``, ``gtol``); at most ``max_nfev``
     evaluations. Returns lmfit's result with the best point evaluated as its values.
+
+    With ``restart``, a minimisation that stops by a tolerance while at least
+    ``cfg.local.restart_min_nfev`` evaluations of the budget are left starts again from
+    its optimum with a fresh forward-difference Jacobian, as long as that lowers the cost
+    by more than ``ftol``: with Broyden updates (``fd.refresh_every`` > 1) a poor
+    Jacobian can shrink the trust region until ``xtol`` stops it far from the optimum
+    (issue 13: a 36-run fit stopped so after 27 of 40 evaluations, at 9.6 times the
+    cost of the fit from another start). ``out.restarts`` lists the restarts'
+    ``{"nfev", "cost_before", "cost_after"}``; ``out.nfev`` counts every evaluation.
     """
+    out = _least_squares(obj, cfg, start, max_nfev)
+    out.restarts = []
+    used = int(out.nfev)
+    min_left = int(getattr(cfg.local, "restart_min_nfev", 0) or 0)
+    while restart and min_left > 0 and out.success and max_nfev - used >= min_left:
+        v = np.array([out.params[n].value for n in obj.names])
+        r = obj.residual_at(v)
+        if r is None:
+            break
+        before, left = float(r @ r), max_nfev - used
+        obj._j_last = None  # the next Jacobian is a full forward-difference one
+        nxt = _least_squares(obj, cfg, v, left)
+        used += int(nxt.nfev)
+        w = np.array([nxt.params[n].value for n in obj.names])
+        r = obj.residual_at(w)
+        after = float(r @ r) if r is not None else np.inf
+        nxt.restarts = [*out.restarts, {"nfev": int(nxt.nfev), "cost_before": before,
+                                        "cost_after": after}]
+        if obj.log is not None:
+            obj.log(f"{obj.label}: stopped by {out.message!r} with {left} evaluations left; "
+                    f"restarted with fresh differences: cost {before:.6g} -> {after:.6g}")
+        if not after < before:
+            out.restarts = nxt.restarts
+            break
+        out = nxt
+        if not after < before * (1.0 - float(cfg.local.ftol)):
+            break
+    out.nfev = used
+    return out
+
+
+def _least_squares(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
+    """One lmfit ``least_squares`` run of :func:`minimize` (the best point evaluated)."""
     params = lmfit.Parameters()
     for p, v in zip(cfg.free, start, strict=True):
         params.add(p.name, value=float(np.clip(v, p.min, p.max)), min=p.min, max=p.max)
     mini = lmfit.Minimizer(obj, params)
     loc = cfg.local
     obj.best_cost, obj.best_v = np.inf, None
-    out = mini.least_squares(
-        jac=obj.jac,
-        max_nfev=int(max_nfev),
-        ftol=float(loc.ftol),
-        xtol=float(loc.xtol),
-        gtol=float(loc.gtol),
-        x_scale="jac",
-    )
+    # lmfit's own covariance and correlations of the result (not used: the stage runner
+    # computes the uncertainty) divide by zero where the trust region's Jacobian is singular
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = mini.least_squares(
+            jac=obj.jac,
+            max_nfev=int(max_nfev),
+            ftol=float(loc.ftol),
+            xtol=float(loc.xtol),
+            gtol=float(loc.gtol),
+            x_scale="jac",
+        )
     # lmfit stops at max_nfev inside the objective and reports the point it was then
     # evaluating, often a trial step the trust region was about to reject: take the
     # best point evaluated instead (at convergence that is the accepted one anyway)

@@ -128,6 +128,7 @@ def run_stage(
     title: str,
     quiet: bool = True,
     label: str = "",
+    restart: bool = False,
 ) -> StageFit:
     """Fit ``obj`` from ``start``, then its uncertainty and flags at the optimum.
 
@@ -149,6 +150,9 @@ def run_stage(
         No progress bar.
     label : str
         Prefix of the error messages (``"supply stage: "``).
+    restart : bool
+        Start again with fresh forward differences where the least-squares fit stops by
+        a tolerance early (``objective.minimize``; ``local.restart_min_nfev``).
 
     Raises
     ------
@@ -157,7 +161,7 @@ def run_stage(
     """
     with progress_bar(title, max_nfev, quiet) as advance:
         obj.advance = advance
-        out = minimize(obj, cfg, start, max_nfev)
+        out = minimize(obj, cfg, start, max_nfev, restart=restart)
     obj.advance = None
     values = np.array([out.params[n].value for n in cfg.names])
     r = obj.residual_at(values)
