@@ -299,3 +299,47 @@ def test_a_fit_stalled_by_a_poor_jacobian_restarts_with_fresh_differences():
             assert out.success and out.nfev < 60 - 4, (out.nfev, out.message)
     # stalled: the cost a restart removes is far above the optimum's (zero here)
     assert cost[False] > 1e3 * max(cost[True], 1e-12), cost
+
+
+def test_the_chain_that_fits_every_run_best_goes_on():
+    """``fitting._choose_chain``: each chain's objective weighs its misfit by its own
+    signal scales (renewed at its own optimum), on which a chain that misses one signal
+    by ten times costs about as much as one that fits it. The chains are compared on
+    common scales, and the one that fits every signal better wins."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.fitting import _choose_chain
+    from pipeline.calibrate.problem import Residuals, RunFitData
+
+    rng = np.random.default_rng(3)
+    n = 400
+    meas = np.column_stack([rng.normal(0.0, 1e-3, n), rng.normal(5e5, 1e3, n)])
+    item = RunFitData("r", SimpleNamespace(), np.arange(n) * 1e-3, ("x", "p_b"), meas,
+                      np.ones(n, bool), None)
+
+    class Chain:
+        n_fail = n_jac = n_broyden = 0
+
+        def __init__(self, err_x, err_p):
+            self.sim = meas + np.column_stack([np.full(n, err_x), np.full(n, err_p)])
+            self.resid = Residuals([item], ["x", "p_b"], [5e-6, 1e4], [1.0, 1.0])
+            # this chain's own scales: sqrt(accuracy^2 + its own rms^2)
+            self.resid.scale = np.sqrt(self.resid.sigma**2 + np.array([err_x, err_p]) ** 2)
+
+        def sims_at(self, v):
+            return [self.sim]
+
+    good = Chain(1.0e-3, 3.0e3)  # x 1.0 mm, p_b 3 kPa
+    bad = Chain(0.9e-3, 2.7e4)  # x 0.9 mm, p_b 27 kPa
+    # on its own scales each misfit counts about once per sample, however large it is
+    own = [float(np.sum(((c.sim - meas) / c.resid.scale) ** 2)) for c in (good, bad)]
+    assert 0.5 < own[1] / own[0] < 2.0, own
+    said = []
+    chains = [(bad, np.zeros(2), {"nfev": 40}, np.zeros(2)),
+              (good, np.ones(2), {"nfev": 40}, np.ones(2))]
+    obj, optimum, log = _choose_chain(chains, said.append)
+    assert obj is good and np.array_equal(optimum, np.ones(2))
+    assert [c["chosen"] for c in log["chains"]] == [False, True]
+    assert log["chains"][0]["cost_common"] > log["chains"][1]["cost_common"]
+    assert log["chains"][1]["rms"]["p_b"] == pytest.approx(3.0e3)
+    assert any("goes on" in m for m in said)

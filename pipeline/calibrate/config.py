@@ -104,6 +104,7 @@ class Multistart(StrictModel):
     screen_decimate: PositiveInt
     screen_cycles: Count  # 0: every cycle
     seed: Count
+    chains: PositiveInt  # local-fit end points carried through the run-subset phase
 
 
 class Local(StrictModel):

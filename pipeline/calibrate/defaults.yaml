@@ -85,7 +85,9 @@ fit:
   fd: {rel_step: 1.0e-3, abs_floor: 1.0e-12, check: true, check_factor: 4.0, check_tol: 0.2,
        refresh_every: 4}
   # Global stage: seeded Sobol starts screened on a subset of runs, then short
-  # local fits from the best few; the best one starts the final local fit.
+  # local fits from the best few. `chains` of their end points (best first) each go
+  # through the local stage's run-subset phase; the chain that ends lowest there
+  # (on common signal scales) goes on over all fit runs (1: the best end point only).
   multistart:
     n_starts: 12
     n_local: 2
@@ -94,6 +96,7 @@ fit:
     screen_decimate: 20
     screen_cycles: 2
     seed: 20210218
+    chains: 2
   # Local stage: first on `subset_runs` runs spread over the factorial (up to
   # subset_max_nfev evaluations; 0 = skip), then the signal scales are renewed at that
   # optimum and the fit goes on over all fit runs (up to max_nfev evaluations).

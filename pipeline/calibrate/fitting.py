@@ -50,6 +50,7 @@ from pipeline.calibrate.objective import (
 )
 from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
+    Residuals,
     prepare_run,
     spread_subset,
 )
@@ -112,9 +113,10 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     """Stages 1-3 on the screen runs of ``ev``: multi-start, short local fits, Jacobian check.
 
     A screen run that fails at the start values leaves the screen (FitError when none
-    is left). Returns ``(winner, multistart_log, jacobian_check, steps)``: the best end
-    point of the local fits, the record of every start, the check's report and the
-    forward-difference steps it settled on (they carry over to the local stage).
+    is left). Returns ``(ranked, multistart_log, jacobian_check, steps)``: the end
+    points of the local fits, best first (``ranked[0]`` the winner), the record of every
+    start, the check's report and the forward-difference steps it settled on (they
+    carry over to the local stage).
     """
     ms = cfg.multistart
     ev, _kept, sims0, _failed = _simulatable(ev, start, "start values", "global: screen runs", say)
@@ -133,6 +135,7 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     # n_local = 0: no local fits on the screen runs, the best screened start goes on
     best = np.argsort(costs)[: ms.n_local]
     winner, winner_cost = cands[int(np.argmin(costs))], np.inf
+    ends: list[tuple[float, np.ndarray]] = []
     for i in best:
         if not np.isfinite(costs[i]):
             continue
@@ -143,8 +146,11 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
         c = float(r @ r) if r is not None else np.inf
         log[i].update(local_value=v.tolist(), local_cost=c)
         say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
+        if np.isfinite(c):
+            ends.append((c, v))
         if c < winner_cost:
             winner, winner_cost = v, c
+    ranked = [winner] + [v for _c, v in sorted(ends, key=lambda e: e[0]) if v is not winner]
     # the Jacobian check runs on the screen runs (cheap, same model and solver)
     jcheck = {"ok": None, "runs": [it.run_id for it in ev.items]}
     obj.steps = fd_steps(cfg, winner)
@@ -155,7 +161,7 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
             f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
             f"{worst[0]} rel. diff {worst[1]:.3g}; noisy {jcheck['noisy']}"
         )
-    return winner, log, jcheck, obj.steps.copy()
+    return ranked, log, jcheck, obj.steps.copy()
 
 
 def _simulatable(ev, v, where: str, label: str, say):
@@ -313,9 +319,10 @@ def _fit_campaign(
 
     # 3. global stage: multi-start, short local fits, Jacobian check ----------------------
     t = time.perf_counter()
-    local_best, multistart_log, jcheck, steps = _global_stage(
+    ranked, multistart_log, jcheck, steps = _global_stage(
         evs["screen"], start, cfg, lower, upper, say
     )
+    local_best = ranked[0]
     clock.since("global_s", t)
 
     # 4. local stage on every fit run: run subset, then the shared stage runner ---------
@@ -325,7 +332,8 @@ def _fit_campaign(
     )
     fit_runs = [fit_runs[i] for i in kept]
     obj, fit, subset_log = _local_stage(
-        ev, local_best, sims, steps, cfg, lower, upper, say, quiet
+        ev, local_best, sims, steps, cfg, lower, upper, say, quiet,
+        alternatives=ranked[1 : cfg.multistart.chains],
     )
     fit.start = start  # the fit's start is the configured one, not the subset optimum
     clock.since("local_s", t)
@@ -386,9 +394,16 @@ def _named(fit: StageFit) -> dict[str, float]:
     return dict(zip(fit.names, map(float, fit.values), strict=True))
 
 
-def _local_stage(ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: bool):
+def _local_stage(
+    ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: bool, alternatives=()
+):
     """Stage 4 on the runs of ``ev`` from the global optimum ``v`` (``sims``: the runs
     simulated there): the run-subset phase, then :func:`run_stage` on every run.
+
+    ``alternatives`` are further end points of the global stage (``multistart.chains``):
+    each goes through its own run-subset phase too, and the chain whose subset optimum
+    has the lowest cost over every fit run, on common signal scales
+    (:func:`_choose_chain`), goes on.
 
     Returns ``(objective, fit, subset_log)``.
     """
@@ -396,6 +411,19 @@ def _local_stage(ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: b
     obj = seeded_objective(ev, v, sims, cfg, steps, lower, upper)
     obj.log = say
     local_start, subset_log = _subset_phase(obj, cfg, v, say, quiet, t)
+    if subset_log is not None and len(alternatives):
+        chains = [(obj, local_start, subset_log, v)]
+        for k, w in enumerate(alternatives, start=2):
+            sims_w = ev.simulate([w])[0]
+            if any(isinstance(sm, str) for sm in sims_w):
+                say(f"local: chain {k} left out: a fit run fails at its start")
+                continue
+            say(f"local: chain {k}, from the global stage's end point {k}")
+            obj_w = seeded_objective(ev, w, sims_w, cfg, steps, lower, upper)
+            obj_w.log = say
+            start_w, log_w = _subset_phase(obj_w, cfg, w, say, quiet, time.perf_counter())
+            chains.append((obj_w, start_w, log_w, w))
+        obj, local_start, subset_log = _choose_chain(chains, say)
     unc = cfg.uncertainty
     fit = run_stage(
         obj, cfg, local_start, lower, upper,
@@ -404,6 +432,46 @@ def _local_stage(ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: b
         restart=True,
     )
     return obj, fit, subset_log
+
+
+def _choose_chain(chains, say):
+    """The chain of :func:`_local_stage` whose subset optimum fits every run best.
+
+    ``chains`` are ``(objective, optimum, subset_log, start)``; each objective holds the
+    simulations of every fit run at its optimum (its signal scales were renewed there).
+    Each chain's own scales weigh its own misfit, so the costs are compared on common
+    ones: per signal sqrt(accuracy^2 + the smallest RMS residual of the chains).
+    Returns ``(objective, optimum, subset_log)`` of the winner; its log gets
+    ``chains``, one record per chain.
+    """
+    rms = np.array([
+        o.resid.rms_by_signal(o.sims_at(opt)) for o, opt, _log, _w in chains
+    ])
+    ref = chains[0][0].resid
+    common = Residuals(ref.items, ref.signals, ref.sigma, ref.weight)
+    common.scale = np.sqrt(ref.sigma**2 + rms.min(axis=0) ** 2)
+    costs = []
+    for o, opt, _log, _w in chains:
+        r = common.vector(o.sims_at(opt))
+        costs.append(float(r @ r))
+    best = int(np.argmin(costs))
+    for k, c in enumerate(costs, start=1):
+        say(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
+            + ("; it goes on" if k - 1 == best else ""))
+    obj, optimum, log, _w = chains[best]
+    for o, *_ in chains:
+        if o is not obj:
+            obj.n_fail += o.n_fail
+            obj.n_jac += o.n_jac
+            obj.n_broyden += o.n_broyden
+    log = dict(log)
+    log["chains"] = [
+        {"start": list(map(float, w)), "value": list(map(float, opt)), "nfev": lg["nfev"],
+         "cost_common": c, "rms": dict(zip(ref.signals, map(float, rm), strict=True)),
+         "chosen": k == best}
+        for k, ((_o, opt, lg, w), c, rm) in enumerate(zip(chains, costs, rms, strict=True))
+    ]
+    return obj, optimum, log
 
 
 def _run_sets(fit_runs, cfg: FitConfig):
