@@ -161,7 +161,10 @@ def interrupted_then_done(tmp_path_factory):
     log: list[str] = []
     p = start(eer_run_cmd(work), work)
     wait_for_step(p, "[3/5] eer fit", log)
-    time.sleep(2.0)
+    # inside the fit's local stage (its first evaluation logged; about 5 s of the fit
+    # are still to come here), not a fixed time: on a fast machine the fit may be over
+    # in 2 s
+    wait_for_step(p, "local evaluation 1:", log)
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=TIMEOUT)
     record["sigint"] = {
