@@ -217,7 +217,7 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
         "nfev": int(out.nfev),
         "success": bool(out.success),
         "message": str(out.message),
-        "restarts": list(getattr(out, "restarts", [])),
+        "restarts": list(out.restarts),
         "value": optimum.tolist(),
         "time_s": time.perf_counter() - t_start,
     }
@@ -444,16 +444,12 @@ def _choose_chain(chains, say):
     Returns ``(objective, optimum, subset_log)`` of the winner; its log gets
     ``chains``, one record per chain.
     """
-    rms = np.array([
-        o.resid.rms_by_signal(o.sims_at(opt)) for o, opt, _log, _w in chains
-    ])
+    sims = [o.sims_at(opt) for o, opt, _log, _w in chains]
     ref = chains[0][0].resid
+    rms = np.array([ref.rms_by_signal(sm) for sm in sims])
     common = Residuals(ref.items, ref.signals, ref.sigma, ref.weight)
     common.scale = np.sqrt(ref.sigma**2 + rms.min(axis=0) ** 2)
-    costs = []
-    for o, opt, _log, _w in chains:
-        r = common.vector(o.sims_at(opt))
-        costs.append(float(r @ r))
+    costs = [float(r @ r) for r in map(common.vector, sims)]
     best = int(np.argmin(costs))
     for k, c in enumerate(costs, start=1):
         say(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
@@ -521,7 +517,7 @@ def _stats(fit: StageFit, obj: Objective, n_sim: int, cfg: FitConfig, subset_log
         "n_jacobians_broyden": int(obj.n_broyden),
         "success": bool(out.success),
         "message": str(out.message),
-        "restarts": list(getattr(out, "restarts", [])),
+        "restarts": list(out.restarts),
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
         "decimate": cfg.decimate,
         "residual_rms": dict(zip(obj.resid.signals, map(float, fit.rms), strict=True)),

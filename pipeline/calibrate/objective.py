@@ -239,8 +239,8 @@ def minimize(
     out = _least_squares(obj, cfg, start, max_nfev)
     out.restarts = []
     used = int(out.nfev)
-    min_left = int(getattr(cfg.local, "restart_min_nfev", 0) or 0)
-    while restart and min_left > 0 and out.success and max_nfev - used >= min_left:
+    min_left = int(cfg.local.restart_min_nfev) if restart else 0
+    while min_left > 0 and out.success and max_nfev - used >= min_left:
         v = np.array([out.params[n].value for n in obj.names])
         r = obj.residual_at(v)
         if r is None:

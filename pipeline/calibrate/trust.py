@@ -25,6 +25,7 @@ from pipeline.calibrate import boundary_noise, consistency
 from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import Residuals
 from pipeline.calibrate.profile import Z_95, profile_parameters
+from pipeline.calibrate.uncertainty import identifiability_flags
 from pipeline.errors import ModelError
 from pipeline.progress import progress_bar
 
@@ -298,15 +299,16 @@ def assess(
                     reason[n] += "; it compensates a model error"
             weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
     corr_max, rel_max = cfg.flags.corr_max, cfg.flags.rel_stderr_max
-    for i, n in enumerate(names):
-        # the flag of fit.flags: a value the data do not pin down is not identified
-        se, v = float(unc.stderr[i]), abs(float(values[i]))
-        rel = se / v if v > 0 else np.inf
-        if not np.isfinite(se) or rel > rel_max:
+    # the flags of fit.flags (uncertainty.identifiability_flags): a value the data do not
+    # pin down is not identified
+    for f in identifiability_flags(names, values, unc.stderr, unc.correlation, rel_max,
+                                   corr_max):
+        if f["reason"] in ("rel_stderr", "stderr_undefined"):
+            n = f["parameter"]
             identified[n] = False
             reason[n] += (
-                f"; its standard error is {rel:.0%} of its value (above "
-                f"fit.flags.rel_stderr_max = {rel_max:g}): the data do not pin it down"
+                f"; its standard error is {f.get('rel_stderr', np.nan):.0%} of its value "
+                f"(above fit.flags.rel_stderr_max = {rel_max:g}): the data do not pin it down"
             )
     for i, n in enumerate(names):
         c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
