@@ -19,7 +19,9 @@ _DIRECTION_STYLE = {
 }
 
 
-def plot_friction_map(fmap, curve=None, gains: str = "end-stop", ax=None, title: str = ""):
+def plot_friction_map(
+    fmap, curve=None, gains: str = "end-stop", ax=None, title: str = "", holds=None, f_s=None
+):
     """The measured friction map of one pressure correction beside a fitted curve.
 
     Parameters
@@ -34,6 +36,13 @@ def plot_friction_map(fmap, curve=None, gains: str = "end-stop", ax=None, title:
     ax : matplotlib Axes or None
         Where to draw; None makes a new figure.
     title : str
+    holds : list of dict or None
+        force_checks.json's ``stall_holds[gains]["holds"]`` rows (``held_n``, ``sys_n``
+        [N]): drawn at u = 0 as the forces the seals held standing still, with
+        +- 1.96 ``sys_n``.
+    f_s : tuple or None
+        The fitted break-away force and its 95 % interval ``(value, lo, hi)`` [N],
+        drawn at u = 0 beside the holds.
 
     Returns
     -------
@@ -75,10 +84,25 @@ def plot_friction_map(fmap, curve=None, gains: str = "end-stop", ax=None, title:
         hi = np.array([np.nan if r["hi_n"] is None else r["hi_n"] for r in curve])
         if np.isfinite(lo).any():
             ax.fill_between(v, lo, hi, color="black", alpha=0.15, lw=0, label="95 % band")
+    if holds:
+        held = np.array([h["held_n"] for h in holds], dtype=float)
+        err = 1.959963984540054 * np.array([h["sys_n"] for h in holds], dtype=float)
+        ax.errorbar(
+            np.zeros(held.size), held, yerr=err, linestyle="none", marker="v",
+            color="tab:red", capsize=2,
+            label=f"held standing still ({held.size} stall holds), +- 95 %",
+        )
+    if f_s is not None:
+        v, lo, hi = (float(x) for x in f_s)
+        ax.errorbar(
+            [0.008], [v], yerr=[[v - lo], [hi - v]], linestyle="none", marker="D",
+            color="black", capsize=3, label="fitted break-away force f_s, 95 %",
+        )
     ax.set_xlabel("piston speed |u| [m/s]")
     ax.set_ylabel("friction force |F_f| [N]")
-    ax.set_xlim(left=0.0)
+    at_rest = bool(holds) or f_s is not None
+    ax.set_xlim(left=-0.015 if at_rest else 0.0)  # room for the forces at u = 0
     if title:
         ax.set_title(title)
-    ax.legend(loc="best")
+    ax.legend(loc="upper right" if at_rest else "best", fontsize="small", framealpha=0.8)
     return ax

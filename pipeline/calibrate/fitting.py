@@ -344,6 +344,14 @@ def _fit_campaign(
         cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
         upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
     )
+    hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base)
+    trust.stall_hold_check(trusted, cfg.names, fit.values, hold)
+    if hold is not None:
+        say(
+            f"stall holds: {hold['n_holds']} in the fit runs; the strongest held "
+            f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still ({hold['run_id']}"
+            f" at {hold['x_mm']:.1f} mm)"
+        )
     clock.since("trust_s", t)
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
@@ -468,6 +476,23 @@ def _choose_chain(chains, say):
         for k, ((_o, opt, lg, w), c, rm) in enumerate(zip(chains, costs, rms, strict=True))
     ]
     return obj, optimum, log
+
+
+def _stall_hold(fit_runs, names, values, stderr, base) -> dict | None:
+    """:func:`stall_holds.bound` of the fit runs, read with the fit's pressure gains.
+
+    A fitted gain comes with its standard error; a gain held fixed leaves the readings'
+    uncertainty to the sensor accuracy (``stall_holds``). None without a hold.
+    """
+    from pipeline.calibrate.stall_holds import bound, campaign_holds
+
+    fitted = dict(zip(names, values, strict=True))
+    se = dict(zip(names, stderr, strict=True))
+    start = dict(base.values())
+    gains = {g: float(fitted.get(g, start.get(g, 0.0))) for g in ("g_pa", "g_pb")}
+    if all(g in se and np.isfinite(se[g]) for g in ("g_pa", "g_pb")):
+        gains |= {"se_g_pa": float(se["g_pa"]), "se_g_pb": float(se["g_pb"])}
+    return bound(campaign_holds(fit_runs, gains))
 
 
 def _run_sets(fit_runs, cfg: FitConfig):

@@ -6,7 +6,9 @@
   (the fitted g_pa, g_pb); the piston mass m_p is the direct identification's for
   ``raw`` and ``end-stop``, the fitted one for ``fit``.
 - ``force_checks.json``: the direct identification per run and its campaign summary
-  (:func:`force_checks.force_checks`), with the fitted values beside it.
+  (:func:`force_checks.force_checks`), with the fitted values beside it, and the stall
+  holds (:mod:`pipeline.calibrate.stall_holds`) read with the end-stop and with the
+  fitted gains (``stall_holds``: label -> ``holds`` rows and their ``bound``).
 
 Both are data analysis of every run given (fit and held-out runs alike).
 """
@@ -23,6 +25,7 @@ from pipeline import sensors
 from pipeline.atomic import write_text
 from pipeline.calibrate.force_checks import force_checks
 from pipeline.calibrate.friction_map import friction_map, write_friction_map
+from pipeline.calibrate.stall_holds import bound, campaign_holds
 
 FRICTION_MAP_FILE = "friction_map.csv"
 FORCE_CHECKS_FILE = "force_checks.json"
@@ -179,10 +182,26 @@ def write_force_outputs(runs, doc: dict, params_path: str | Path, log=None) -> N
         fmap = friction_map([], {})
     write_friction_map(map_path, fmap)
     par = doc.get("parameters", {})
+    holds = {}
+    if checks["runs"]:
+        for label, c in corrections(checks, doc).items():
+            if label != "raw":
+                frame = campaign_holds(runs, c)
+                holds[label] = {"holds": frame.to_dict("records"), "bound": bound(frame)}
     record = {
         **checks,
         "fitted": {n: par[n]["value"] for n in ("g_pa", "g_pb", "m_p") if n in par},
+        "stall_holds": holds,
     }
     write_text(checks_path, json.dumps(record, indent=2, allow_nan=False) + "\n")
     for line in comparison_lines(doc, checks, fmap) if log else ():
         log(line)
+    for label, h in holds.items():
+        b = h["bound"]
+        if log and b is not None:
+            log(
+                f"stall holds ({label} gains): {b['n_holds']} in {len(runs)} runs; the "
+                f"seals held up to {b['held_n']:.1f} +- {b['sys_n']:.1f} N standing still "
+                f"({b['run_id']} at {b['x_mm']:.1f} mm); fitted f_s "
+                f"{par.get('f_s', {}).get('value', float('nan')):.1f} N"
+            )

@@ -72,6 +72,47 @@ MAP_COLUMNS = (
 )
 
 
+def friction_balance(
+    run,
+    g_pa: float = 0.0,
+    g_pb: float = 0.0,
+    m_p: float = 0.0,
+    se_g_pa: float | None = None,
+    se_g_pb: float | None = None,
+    se_m_p: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The piston's balance solved for friction at every sample of one run.
+
+    Parameters as :func:`friction_samples`.
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray)
+        Piston velocity u [m/s] (Savitzky-Golay), the signed friction force F_f [N]
+        (the module docstring's balance, every term through the same filter) and its
+        systematic standard uncertainty [N]: the pressure terms (gain uncertainty, or
+        the sensor accuracy of uncorrected readings; the two sensors independent), the
+        force sensor's accuracy and se_m_p |du/dt|, in quadrature.
+    """
+    d = run.data
+    geo = Geometry.of(run.meta)
+    p_amb = float(run.meta.ambient_pressure_pa)
+    t = d["t"].to_numpy(dtype=float)
+    v, a = velocity_acceleration(t, np.nan_to_num(d["x"].to_numpy(dtype=float)))
+    pa = smooth(np.nan_to_num(corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa)))
+    pb = smooth(np.nan_to_num(corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb)))
+    f_sensor = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
+    f_fric = pa * geo.area_a - pb * geo.area_b - f_sensor - m_p * a
+    if se_g_pa is None or se_g_pb is None:
+        u_pa = np.full_like(pa, sensors.PRESSURE.accuracy * geo.area_a)
+        u_pb = np.full_like(pb, sensors.PRESSURE.accuracy * geo.area_b)
+    else:
+        u_pa = np.abs(pa) * geo.area_a * se_g_pa
+        u_pb = np.abs(pb) * geo.area_b * se_g_pb
+    sys_n = np.sqrt(u_pa**2 + u_pb**2 + sensors.FORCE.accuracy**2 + (se_m_p * a) ** 2)
+    return v, f_fric, sys_n
+
+
 def friction_samples(
     run,
     g_pa: float = 0.0,
@@ -105,23 +146,8 @@ def friction_samples(
         pressure terms (accuracy or gain uncertainty, the two sensors independent), the
         force sensor's accuracy (1.5 N) and se_m_p |du/dt|, in quadrature.
     """
-    d = run.data
-    geo = Geometry.of(run.meta)
-    p_amb = float(run.meta.ambient_pressure_pa)
-    t = d["t"].to_numpy(dtype=float)
-    v, a = velocity_acceleration(t, np.nan_to_num(d["x"].to_numpy(dtype=float)))
+    v, f_fric, sys_n = friction_balance(run, g_pa, g_pb, m_p, se_g_pa, se_g_pb, se_m_p)
     keep = free_motion_mask(run, v)
-    pa = smooth(np.nan_to_num(corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa)))
-    pb = smooth(np.nan_to_num(corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb)))
-    f_sensor = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
-    f_fric = pa * geo.area_a - pb * geo.area_b - f_sensor - m_p * a
-    if se_g_pa is None or se_g_pb is None:
-        u_pa = np.full_like(pa, sensors.PRESSURE.accuracy * geo.area_a)
-        u_pb = np.full_like(pb, sensors.PRESSURE.accuracy * geo.area_b)
-    else:
-        u_pa = np.abs(pa) * geo.area_a * se_g_pa
-        u_pb = np.abs(pb) * geo.area_b * se_g_pb
-    sys_n = np.sqrt(u_pa**2 + u_pb**2 + sensors.FORCE.accuracy**2 + (se_m_p * a) ** 2)
     sgn = np.sign(v[keep])
     return pd.DataFrame(
         {

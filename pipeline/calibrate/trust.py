@@ -46,6 +46,7 @@ class Trust:
     widening: dict[str, dict] = field(default_factory=dict)
     components: dict[str, list] = field(default_factory=dict)
     weighting: dict = field(default_factory=dict)
+    stall_hold: dict | None = None
 
     def record(self) -> dict:
         """The ``fit.trust`` record of params.json."""
@@ -55,6 +56,7 @@ class Trust:
             "widening": self.widening,
             "stderr_components": self.components,
             "signal_weighting": self.weighting,
+            "stall_hold": self.stall_hold,
         }
 
     def summary_lines(self) -> list[str]:
@@ -69,6 +71,48 @@ class Trust:
                 lines.append(f"{name}: interval widened to [{lo:.4g}, {hi:.4g}]: "
                              + self.reason[name].split("; ", 1)[-1])
         return lines
+
+
+def stall_hold_check(trust: Trust, names, values, hold: dict | None, name: str = "f_s") -> None:
+    """Check the fitted break-away force against the bench's stall holds (in place).
+
+    ``hold`` is :func:`stall_holds.bound` of the fit runs, with the pressure gains the
+    fit's model uses: the largest friction force the bench's seals held standing still,
+    ``held_n`` +- ``sys_n`` [N]. The break-away force is at least that. If the fitted
+    ``name`` (f_s) [N] lies below it by more than 1.96 combined standard uncertainties
+    (the hold's ``sys_n`` and the fit's, from the upper half of its ``ci95``), the law
+    does not represent the stall: the parameter is ``identified: false``, and its
+    ``ci95`` is widened up to cover the hold (``held_n`` + 1.96 ``sys_n``); the reason
+    says so. The check is recorded in ``trust.stall_hold`` either way.
+    """
+    if hold is None or name not in names:
+        return
+    v = float(values[list(names).index(name)])
+    lo, hi = trust.ci95[name]
+    se_fit = max(float(hi) - v, 0.0) / Z_95
+    se = float(np.hypot(hold["sys_n"], se_fit))
+    z = (hold["held_n"] - v) / se if se > 0 else np.inf
+    contradicted = bool(z > Z_95)
+    trust.stall_hold = {
+        **hold,
+        "parameter": name,
+        "value": v,
+        "z": float(z),
+        "contradicted": contradicted,
+    }
+    if not contradicted:
+        return
+    top = hold["held_n"] + Z_95 * hold["sys_n"]
+    trust.ci95[name] = (float(lo), max(float(hi), float(top)))
+    trust.ci_method[name] += "+stall-hold"
+    trust.identified[name] = False
+    trust.reason[name] += (
+        f"; the bench held {hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still "
+        f"({hold['run_id']} at {hold['x_mm']:.1f} mm for {hold['duration_s']:.2f} s, the "
+        f"strongest of {hold['n_holds']} stall holds): the break-away force is at least "
+        f"that, {z:.1f} standard uncertainties above the fitted {v:.4g} N; the friction "
+        f"law does not represent the stall: interval widened up to {top:.4g} N"
+    )
 
 
 def wald_floor(profile_ci, wald_ci) -> tuple[tuple[float, float], str]:

@@ -115,6 +115,22 @@ def read_friction_map(params_path: str | Path | None) -> pd.DataFrame | None:
     return pd.read_csv(path) if path.exists() else None
 
 
+def read_stall_holds(params_path: str | Path | None, gains: str = "end-stop") -> list[dict]:
+    """The stall holds of force_checks.json beside ``params_path`` (rows read with
+    ``gains``), or an empty list."""
+    import json
+
+    from pipeline.calibrate.force_outputs import FORCE_CHECKS_FILE
+
+    if params_path is None:
+        return []
+    path = Path(params_path).with_name(FORCE_CHECKS_FILE)
+    if not path.exists():
+        return []
+    holds = json.loads(path.read_text()).get("stall_holds") or {}
+    return list((holds.get(gains) or {}).get("holds") or [])
+
+
 def trust_section(params: dict | None, params_path) -> dict:
     """Content of the report's section "How far these parameters can be trusted".
 
@@ -174,7 +190,10 @@ def trust_section(params: dict | None, params_path) -> dict:
     if fmap is not None and len(fmap):
         from pipeline.friction_figure import plot_friction_map
 
-        ax = plot_friction_map(fmap, curve)
+        fs = (params.get("parameters") or {}).get("f_s") or {}
+        band = fs.get("ci95")
+        f_s = (fs["value"], *band) if fs.get("vary") and band else None
+        ax = plot_friction_map(fmap, curve, holds=read_stall_holds(params_path), f_s=f_s)
         out["friction_uri"] = fg.png_data_uri(ax.figure)
         out["friction_points"] = friction_agreement(fmap, curve)
     else:
