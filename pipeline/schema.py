@@ -87,3 +87,10 @@ FIT_STATUS_OK = "success"
 #: ``fit.status`` of a fit stopped by ``local.max_nfev`` with ``local.accept_nfev_limit:
 #: true``: written, marked, ``success`` false; ``eer validate`` accepts it with a warning.
 FIT_STATUS_NFEV = "stopped-at-nfev-limit"
+
+# ---- files eer fit writes beside params.json --------------------------------------------
+
+#: The measured friction map (pipeline.calibrate.friction_map; docs/contracts.md).
+FRICTION_MAP_FILE = "friction_map.csv"
+#: The force sensor's direct identification and the stall holds (docs/contracts.md).
+FORCE_CHECKS_FILE = "force_checks.json"

@@ -26,9 +26,8 @@ from pipeline.atomic import write_text
 from pipeline.calibrate.force_checks import force_checks
 from pipeline.calibrate.friction_map import friction_map, write_friction_map
 from pipeline.calibrate.stall_holds import bound, campaign_holds
+from pipeline.schema import FORCE_CHECKS_FILE, FRICTION_MAP_FILE
 
-FRICTION_MAP_FILE = "friction_map.csv"
-FORCE_CHECKS_FILE = "force_checks.json"
 #: Speeds at which the fit log compares the fitted curve with the map [m/s].
 REPORT_SPEEDS = (0.05, 0.1, 0.2, 0.4)
 

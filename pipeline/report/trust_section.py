@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-#: name of the friction map that ``eer fit`` writes beside params.json
-FRICTION_MAP = "friction_map.csv"
+from pipeline.schema import FORCE_CHECKS_FILE, FRICTION_MAP_FILE
 
 
 def trust_rows(params: dict) -> list[dict]:
@@ -111,7 +110,7 @@ def read_friction_map(params_path: str | Path | None) -> pd.DataFrame | None:
     """The measured friction map beside ``params_path``, or None."""
     if params_path is None:
         return None
-    path = Path(params_path).with_name(FRICTION_MAP)
+    path = Path(params_path).with_name(FRICTION_MAP_FILE)
     return pd.read_csv(path) if path.exists() else None
 
 
@@ -119,8 +118,6 @@ def read_stall_holds(params_path: str | Path | None, gains: str = "end-stop") ->
     """The stall holds of force_checks.json beside ``params_path`` (rows read with
     ``gains``), or an empty list."""
     import json
-
-    from pipeline.calibrate.force_outputs import FORCE_CHECKS_FILE
 
     if params_path is None:
         return []
