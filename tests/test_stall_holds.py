@@ -154,3 +154,23 @@ def test_the_friction_figure_draws_the_holds_and_f_s_at_rest(runs):
     drawn = [ln for ln in ax.lines if ln.get_marker() == "v"]
     assert np.allclose(drawn[0].get_ydata(), [h["held_n"] for h in holds])
     assert np.allclose(drawn[0].get_xdata(), 0.0)
+
+
+def test_stall_hold_bound_raises_f_s_min_to_the_benchs_hold(runs):
+    from pipeline.calibrate.config import load_fit_config
+    from pipeline.calibrate.force_checks import force_checks
+    from pipeline.calibrate.force_outputs import bound_break_away, corrections
+
+    cfg = load_fit_config(None, {"stall_hold_bound": True})
+    f_s = {p.name: p for p in cfg.free}["f_s"]
+    stalling = [runs["ps5_pb0.5_vt2"], runs["ps7_pb0.5_vt2"]]
+    out = bound_break_away(cfg, stalling)
+    b = bound(campaign_holds(stalling, corrections(force_checks(stalling), {})["end-stop"]))
+    g = {p.name: p for p in out.free}["f_s"]
+    assert b["lower_n"] > f_s.min  # the packaged 10 N floor is far below what the bench held
+    assert g.min == pytest.approx(b["lower_n"]) and g.value == pytest.approx(b["held_n"])
+    assert g.max == f_s.max and out.names == cfg.names
+    # no hold, or the option off: the configuration as it was
+    assert bound_break_away(cfg, [runs["ps6_pb1.0_vt4"]]).free == cfg.free
+    off = load_fit_config(None, {})
+    assert not off.stall_hold_bound and bound_break_away(off, stalling) is off

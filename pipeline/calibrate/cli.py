@@ -105,6 +105,10 @@ def _run(args: argparse.Namespace, log) -> int:
         from pipeline.calibrate.force_outputs import hold_direct
 
         cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
+    if cfg.stall_hold_bound:
+        from pipeline.calibrate.force_outputs import bound_break_away
+
+        cfg = bound_break_away(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)

@@ -192,6 +192,7 @@ class FitSection(StrictModel):
     supply_stage: SupplyStageSection
     signals: dict[str, SignalEntry]
     hold_direct: list[Holdable]
+    stall_hold_bound: bool
     discrepancy: Literal["rms", "none"]
     decimate: PositiveInt
     solver: Solver
@@ -281,6 +282,8 @@ class FitConfig:
     raw: dict[str, Any] = field(default_factory=dict)
     #: names of HOLDABLE to hold at the direct identification (``fit.hold_direct``)
     hold_direct: list[str] = field(default_factory=list)
+    #: bound f_s from below by the fit runs' stall holds (``fit.stall_hold_bound``)
+    stall_hold_bound: bool = False
     #: values held fixed in the start set, with their provenance (set by eer fit)
     held: dict[str, float] = field(default_factory=dict)
     #: supply stage: parameters set for it (``fit.supply_stage.set``)
@@ -344,6 +347,7 @@ def fit_config(fit: FitSection, raw: dict[str, Any], where: str) -> FitConfig:
         supply=fit.supply,
         raw=copy.deepcopy(raw),
         hold_direct=list(fit.hold_direct),
+        stall_hold_bound=bool(fit.stall_hold_bound),
     )
     stage = fit.supply_stage
     if cfg.supply == "measured" and stage.enabled and stage.free:

@@ -70,6 +70,11 @@ fit:
   # Hold any of g_pa, g_pb, m_p at the force sensor's direct identification on the fit
   # runs (end-stop gains, piston mass; docs/calibration.md) instead of fitting them.
   hold_direct: []
+  # Bound the break-away force f_s from below by the bench's stall holds on the fit runs
+  # (the piston standing still mid-stroke while the pressures push it, read with the
+  # end-stop gains; stall_holds.py, docs/calibration.md): f_s's min becomes the
+  # strongest hold's one-sided lower bound, its start the hold itself. No hold: no change.
+  stall_hold_bound: false
   # Model discrepancy: after the global stage each signal's scale becomes
   # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
   # others (the sensor accuracy stays the floor). `none` keeps the sensor accuracy.

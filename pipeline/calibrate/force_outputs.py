@@ -113,6 +113,41 @@ def hold_direct(cfg, runs, log=None):
     return replace(cfg, free=[p for p in cfg.free if p.name not in held], held={**cfg.held, **held})
 
 
+def bound_break_away(cfg, runs, log=None):
+    """``cfg`` with ``fit.stall_hold_bound`` applied: f_s bounded below by ``runs``' holds.
+
+    The holds (:mod:`pipeline.calibrate.stall_holds`) are read with the end-stop gains
+    (no fit involved); the strongest one's one-sided lower bound ``lower_n`` [N]
+    becomes f_s's ``min`` and its ``held_n`` the start value (within the configured
+    bounds). Without f_s free, a force channel or a hold, ``cfg`` is returned unchanged
+    (and the log says why).
+    """
+    from dataclasses import replace
+
+    if not cfg.stall_hold_bound or "f_s" not in cfg.names:
+        return cfg
+    checks = force_checks(runs)
+    b = bound(campaign_holds(runs, corrections(checks, {})["end-stop"])) if checks["runs"] else None
+    if b is None:
+        if log:
+            log("fit.stall_hold_bound: no stall hold in the fit runs; f_s keeps its bounds")
+        return cfg
+    free = []
+    for p in cfg.free:
+        if p.name == "f_s" and b["lower_n"] > p.min:
+            lo = min(b["lower_n"], p.max)
+            start = min(max(b["held_n"], p.value if p.value is not None else lo, lo), p.max)
+            p = replace(p, min=lo, value=start)
+            if log:
+                log(
+                    f"fit.stall_hold_bound: f_s >= {lo:.1f} N, start {start:.1f} N (the bench "
+                    f"held {b['held_n']:.1f} +- {b['sys_n']:.1f} N standing still, "
+                    f"{b['run_id']} at {b['x_mm']:.1f} mm; end-stop gains)"
+                )
+        free.append(p)
+    return replace(cfg, free=free)
+
+
 def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
     """Fit-log lines: fitted against directly measured values, curve against map."""
     par = doc.get("parameters", {})
