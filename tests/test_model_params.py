@@ -51,6 +51,7 @@ def test_named_sets_are_the_files():
         "yu2021-table1",
         "yu2021-table1-iso6358",
         "yu2021-table1-isothermal",
+        "yu2021-table1-stick",
     }
 
 
@@ -121,6 +122,9 @@ def test_overlays_change_only_what_they_say(sets):
     isot = _differences(base, sets["yu2021-table1-isothermal"])
     assert isot == {"isothermal": {"value", "provenance"}}
     assert sets["yu2021-table1-isothermal"]["isothermal"].value == 1.0
+    stick = _differences(base, sets["yu2021-table1-stick"])
+    assert stick == {"u_tanh": {"value", "provenance"}}
+    assert sets["yu2021-table1-stick"]["u_tanh"].value == 0.0  # the kernel's stick state
 
 
 def test_overlay_files_list_only_changes():
