@@ -111,6 +111,10 @@ def main(argv=None) -> int:
 
     cpu0 = _cpu()
     t0 = time.perf_counter()
+    # fit.hold_direct and fit.stall_hold_bound, as eer fit applies them
+    from pipeline.calibrate.force_outputs import direct_measurements
+
+    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
     result = fit_campaign(runs, cfg, holdout=holdout)
     total = time.perf_counter() - t0
     cpu = _cpu() - cpu0

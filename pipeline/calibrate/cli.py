@@ -101,14 +101,10 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
-    if cfg.hold_direct:
-        from pipeline.calibrate.force_outputs import hold_direct
+    if cfg.hold_direct or cfg.stall_hold_bound:
+        from pipeline.calibrate.force_outputs import direct_measurements
 
-        cfg = hold_direct(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
-    if cfg.stall_hold_bound:
-        from pipeline.calibrate.force_outputs import bound_break_away
-
-        cfg = bound_break_away(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
+        cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)

@@ -148,6 +148,13 @@ def bound_break_away(cfg, runs, log=None):
     return replace(cfg, free=free)
 
 
+def direct_measurements(cfg, runs, log=None):
+    """``cfg`` with ``fit.hold_direct`` and ``fit.stall_hold_bound`` applied on ``runs``
+    (the fit runs): what every caller of ``fit_campaign`` applies first, so that
+    ``eer fit`` and the benchmarks fit the same problem."""
+    return bound_break_away(hold_direct(cfg, runs, log), runs, log)
+
+
 def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
     """Fit-log lines: fitted against directly measured values, curve against map."""
     par = doc.get("parameters", {})
