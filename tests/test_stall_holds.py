@@ -174,3 +174,12 @@ def test_stall_hold_bound_raises_f_s_min_to_the_benchs_hold(runs):
     assert bound_break_away(cfg, [runs["ps6_pb1.0_vt4"]]).free == cfg.free
     off = load_fit_config(None, {})
     assert not off.stall_hold_bound and bound_break_away(off, stalling) is off
+    # eer fit and the benchmarks apply it with fit.hold_direct, in one call
+    from pipeline.calibrate.force_outputs import direct_measurements
+
+    assert direct_measurements(off, stalling) is off
+    both = direct_measurements(
+        load_fit_config(None, {"stall_hold_bound": True, "hold_direct": ["g_pa"]}), stalling
+    )
+    assert "g_pa" not in both.names and "g_pa" in both.held
+    assert {p.name: p for p in both.free}["f_s"].min == pytest.approx(b["lower_n"])
