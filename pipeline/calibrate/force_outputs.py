@@ -136,7 +136,8 @@ def bound_break_away(cfg, runs, log=None):
     for p in cfg.free:
         if p.name == "f_s" and b["lower_n"] > p.min:
             lo = min(b["lower_n"], p.max)
-            start = min(max(b["held_n"], p.value if p.value is not None else lo, lo), p.max)
+            # held_n >= lower_n: the start is the hold, or a configured start above it
+            start = min(max(b["held_n"], p.value if p.value is not None else lo), p.max)
             p = replace(p, min=lo, value=start)
             if log:
                 log(

@@ -10,7 +10,7 @@ with F_sensor the force sensor (the load's M du/dt, 0 at rest: force_checks). So
 seals hold |F_f| without moving: the break-away (static) friction force is at least
 the largest |F_f| of the hold. That is a measurement, made without the model, against
 which the fitted break-away force ``f_s`` is checked (:func:`bound`, used by the trust
-stage: trust.hold_check).
+stage: trust.stall_hold_check).
 
 A hold: at least :data:`MIN_HOLD_S` of samples whose Savitzky-Golay speed
 (:mod:`kinematics`) stays below :data:`V_REST`, whose displacement stays within
@@ -42,7 +42,7 @@ import pandas as pd
 
 from pipeline.calibrate.force_checks import STOP_CLEARANCE, SWITCH_HALF_WIDTH, Geometry
 from pipeline.calibrate.friction_map import friction_balance
-from pipeline.calibrate.kinematics import near_events, valve_switches
+from pipeline.calibrate.kinematics import near_events, sample_period, valve_switches
 
 #: At rest: Savitzky-Golay speed below this [m/s] (8 times its noise of 1.2e-4 m/s at
 #: the bench's displacement noise, kinematics; a creep of 1 mm/s is not a hold).
@@ -114,7 +114,7 @@ def stall_holds(
     clear = (x > STOP_CLEARANCE) & (x < geo.stroke - STOP_CLEARANCE)
     calm = ~near_events(valve_switches(d), half) & ~near_events(~finite, half)
     rest = clear & calm & (np.abs(v) < V_REST)
-    dt = float(np.median(np.diff(t)))
+    dt = sample_period(t)
     rows = []
     for i0, i1 in _segments(rest):
         if (i1 - i0) * dt < MIN_HOLD_S:
