@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import qmc
 
-from pipeline.calibrate import boundary_noise, trust, uncertainty
+from pipeline.calibrate import boundary_noise, direct_checks, trust, uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.evaluators import RunSubset, open_evaluators
 from pipeline.calibrate.objective import (
@@ -352,6 +352,7 @@ def _fit_campaign(
             f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still ({hold['run_id']}"
             f" at {hold['x_mm']:.1f} mm)"
         )
+    _direct_checks(trusted, fit_runs, cfg.names, fit.values, fit.unc, base, say)
     clock.since("trust_s", t)
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
@@ -493,6 +494,35 @@ def _stall_hold(fit_runs, names, values, stderr, base) -> dict | None:
     if all(g in se and np.isfinite(se[g]) for g in ("g_pa", "g_pb")):
         gains |= {"se_g_pa": float(se["g_pa"]), "se_g_pb": float(se["g_pb"])}
     return bound(campaign_holds(fit_runs, gains))
+
+
+def _direct_checks(trusted, fit_runs, names, values, unc, base, say) -> None:
+    """The fitted gains and friction curve against the force sensor's direct
+    measurements on the fit runs (:mod:`direct_checks`; ``trusted`` in place)."""
+    ref = direct_checks.end_stop_reference(fit_runs)
+    if ref is None:
+        say("direct checks: no fit run has a force channel at both end stops; none made")
+        return
+    trusted.end_stop_gains = direct_checks.gain_check(
+        trusted, names, values, unc.stderr, ref["gains"]
+    )
+    for g, c in trusted.end_stop_gains["gains"].items():
+        say(
+            f"{g}: fitted {100 * c['fitted']:.3g} +- {100 * c['se_fitted']:.2g} %, end stops "
+            f"{100 * c['measured']:.3g} +- {100 * c['se_measured']:.2g} % (z = {c['z']:.1f})"
+        )
+    law = dict(base.with_values(dict(zip(names, map(float, values), strict=True))).values())
+    sigma = direct_checks.curve_sigma(names, unc.stderr, trusted.ci95)
+    rec = direct_checks.map_check(trusted, names, law, sigma, unc.correlation, ref["map"])
+    trusted.friction_map = rec
+    if rec is not None:
+        n_bad = sum(r["contradicted"] for r in rec["rows"])
+        say(
+            f"friction curve against the measured map (end-stop gains): {n_bad} of "
+            f"{len(rec['rows'])} bins beyond |z| {rec['z_crit']:.2f}; largest offset "
+            f"{rec['max_offset_n']:+.1f} N"
+            + (f"; flagged {', '.join(rec['flagged'])}" if rec["flagged"] else "")
+        )
 
 
 def _run_sets(fit_runs, cfg: FitConfig):

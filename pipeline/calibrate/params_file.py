@@ -170,27 +170,27 @@ def _wald_fields(value: float, se: float, free, at_bound: bool, flags: list) -> 
     }
 def friction_curve_of_fit(result) -> list[dict[str, Any]]:
     """``friction_curve`` rows of a fit: |F_f| at 0.02-0.5 m/s with the 95 % band from the
-    fit's stderr and correlations (:mod:`pipeline.calibrate.friction_curve`)."""
+    fit's intervals and correlations (:mod:`pipeline.calibrate.friction_curve`), widened
+    to cover the measured friction map where the trust stage found the curve contradicted
+    by it (:func:`pipeline.calibrate.direct_checks.widen_curve`)."""
+    from pipeline.calibrate.direct_checks import widen_curve
     from pipeline.calibrate.friction_curve import covariance_from_stderr, friction_curve
 
     cov = covariance_from_stderr(interval_sigma(result), result.unc.correlation)
-    return friction_curve(dict(result.params.values()), result.names, cov)
+    rows = friction_curve(dict(result.params.values()), result.names, cov)
+    trust = getattr(result, "trust", None)
+    return widen_curve(rows, None if trust is None else trust.friction_map)
 
 
 def interval_sigma(result) -> np.ndarray:
     """Per free parameter the larger of ``stderr`` and the half-width of its ``ci95`` over
-    1.96 [parameter units]: a derived quantity's band carries the widening of the
-    intervals (subset spread, weight sensitivity) as well as the standard error."""
-    sigma = np.asarray(result.unc.stderr, dtype=float).copy()
+    1.96 [parameter units] (:func:`pipeline.calibrate.direct_checks.curve_sigma`)."""
+    from pipeline.calibrate.direct_checks import curve_sigma
+
     trust = getattr(result, "trust", None)
     if trust is None:
-        return sigma
-    for i, name in enumerate(result.names):
-        lo, hi = trust.ci95[name]
-        half = 0.5 * (hi - lo) / 1.96
-        if np.isfinite(half) and half > sigma[i]:
-            sigma[i] = half
-    return sigma
+        return np.asarray(result.unc.stderr, dtype=float).copy()
+    return curve_sigma(result.names, result.unc.stderr, trust.ci95)
 
 
 def write_params(path: str | Path, result, cfg) -> dict[str, Any]:

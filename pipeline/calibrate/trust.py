@@ -47,6 +47,8 @@ class Trust:
     components: dict[str, list] = field(default_factory=dict)
     weighting: dict = field(default_factory=dict)
     stall_hold: dict | None = None
+    end_stop_gains: dict | None = None
+    friction_map: dict | None = None
 
     def record(self) -> dict:
         """The ``fit.trust`` record of params.json."""
@@ -57,7 +59,24 @@ class Trust:
             "stderr_components": self.components,
             "signal_weighting": self.weighting,
             "stall_hold": self.stall_hold,
+            "end_stop_gains": self.end_stop_gains,
+            "friction_map": self.friction_map,
         }
+
+    def contradict(self, name: str, why: str, cover=None, method: str | None = None) -> None:
+        """Mark ``name`` not identified because a measurement contradicts it (in place).
+
+        ``why`` is appended to its reason; ``cover`` ``(lo, hi)`` [its unit], if given,
+        widens its ``ci95`` to cover that range, and ``method`` is appended to its
+        ``ci_method`` (e.g. ``"+end-stop"``).
+        """
+        if cover is not None:
+            lo, hi = self.ci95[name]
+            self.ci95[name] = (min(float(lo), float(cover[0])), max(float(hi), float(cover[1])))
+        if method:
+            self.ci_method[name] += method
+        self.identified[name] = False
+        self.reason[name] += "; " + why
 
     def summary_lines(self) -> list[str]:
         """One line in words per parameter that is not identified or was widened."""
@@ -103,15 +122,15 @@ def stall_hold_check(trust: Trust, names, values, hold: dict | None, name: str =
     if not contradicted:
         return
     top = hold["held_n"] + Z_95 * hold["sys_n"]
-    trust.ci95[name] = (float(lo), max(float(hi), float(top)))
-    trust.ci_method[name] += "+stall-hold"
-    trust.identified[name] = False
-    trust.reason[name] += (
-        f"; the bench held {hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still "
+    trust.contradict(
+        name,
+        f"the bench held {hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still "
         f"({hold['run_id']} at {hold['x_mm']:.1f} mm for {hold['duration_s']:.2f} s, the "
         f"strongest of {hold['n_holds']} stall holds): the break-away force is at least "
         f"that, {z:.1f} standard uncertainties above the fitted {v:.4g} N; the friction "
-        f"law does not represent the stall: interval widened up to {top:.4g} N"
+        f"law does not represent the stall: interval widened up to {top:.4g} N",
+        cover=(lo, top),
+        method="+stall-hold",
     )
 
 

@@ -152,6 +152,7 @@ def trust_section(params: dict | None, params_path) -> dict:
         return out
     fit = params.get("fit") or {}
     out["summary"] = list(fit.get("trust_summary") or [])
+    out["direct"] = direct_check_lines(fit.get("trust") or {})
     n_bad = sum(not r["identified"] for r in rows)
     out["headline"] = (
         f"{len(rows) - n_bad} of {len(rows)} free parameters are identified by these data; "
@@ -196,6 +197,32 @@ def trust_section(params: dict | None, params_path) -> dict:
     else:
         out["notes"].append("No measured friction map beside params.json (friction_map.csv).")
     return out
+
+
+def direct_check_lines(trust: dict) -> list[str]:
+    """Sentences on the fit's direct checks (params.json ``fit.trust.end_stop_gains`` and
+    ``fit.trust.friction_map``, :mod:`pipeline.calibrate.direct_checks`)."""
+    lines = []
+    gains = (trust.get("end_stop_gains") or {}).get("gains") or {}
+    for name, c in gains.items():
+        verdict = "contradicted: not identified" if c["contradicted"] else "consistent"
+        lines.append(
+            f"{name}: fitted {100 * c['fitted']:.3g} +- {100 * c['se_fitted']:.2g} %, measured "
+            f"at the settled end stops {100 * c['measured']:.3g} +- {100 * c['se_measured']:.2g} % "
+            f"(z = {c['z']:.1f}): {verdict}."
+        )
+    fm = trust.get("friction_map")
+    if fm:
+        n_bad = sum(r["contradicted"] for r in fm["rows"])
+        text = (
+            f"Friction curve against the map (end-stop gains): mean offset "
+            f"{fm['mean_offset_n']:+.1f} +- {fm['se_mean_offset_n']:.1f} N (z = "
+            f"{fm['z_mean']:.1f}), {n_bad} of {len(fm['rows'])} bins contradicted"
+        )
+        if fm["contradicted"]:
+            text += f"; not identified: {', '.join(fm['flagged']) or 'none free'}"
+        lines.append(text + ".")
+    return lines
 
 
 def _float(v) -> float:
