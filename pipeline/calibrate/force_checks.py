@@ -176,9 +176,9 @@ def end_stop_gains(run) -> dict:
     into = (ret & (f_read < -INTO_STOP_MARGIN_N)) | (ext & (f_read > INTO_STOP_MARGIN_N))
     m = into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
     if not np.isfinite(force).any():
-        raise ValueError(f"{run.run_id}: no force channel")
+        raise ValueError(f"{run.meta.run_id}: no force channel")
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():
-        raise ValueError(f"{run.run_id}: too few settled samples at both end stops")
+        raise ValueError(f"{run.meta.run_id}: too few settled samples at both end stops")
     design = np.column_stack([pa[m], -pb[m]])
     coef, *_ = np.linalg.lstsq(design, force[m], rcond=None)
     resid = force[m] - design @ coef
@@ -228,7 +228,7 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0) -> dict:
     v, a = velocity_acceleration(t, np.nan_to_num(x))
     m = free_motion_mask(run, v)
     if m.sum() < 100:
-        raise ValueError(f"{run.run_id}: too few free-motion samples ({int(m.sum())})")
+        raise ValueError(f"{run.meta.run_id}: too few free-motion samples ({int(m.sum())})")
     f_s = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
     f_p = smooth(np.nan_to_num(pneumatic_force(run, g_pa, g_pb)))
     design = np.column_stack([a[m], np.ones(m.sum())])
@@ -275,7 +275,7 @@ def force_checks(runs) -> dict:
             continue
         rows.append(
             {
-                "run_id": run.run_id,
+                "run_id": run.meta.run_id,
                 **{k: v for k, v in gains.items() if k != "n"},
                 "n_stop": gains["n"],
                 **{k: v for k, v in inertia.items() if k != "n"},

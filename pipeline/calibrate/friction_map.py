@@ -151,7 +151,7 @@ def friction_samples(
     sgn = np.sign(v[keep])
     return pd.DataFrame(
         {
-            "run_id": run.run_id,
+            "run_id": run.meta.run_id,
             "direction": np.where(sgn > 0, "extend", "retract"),
             "speed_m_s": np.abs(v[keep]),
             "force_n": sgn * f_fric[keep],

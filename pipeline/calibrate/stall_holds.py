@@ -125,7 +125,7 @@ def stall_holds(
         k = i0 + int(np.argmax(np.abs(f_f[seg])))
         rows.append(
             {
-                "run_id": run.run_id,
+                "run_id": run.meta.run_id,
                 "t_start_s": float(t[i0]),
                 "t_end_s": float(t[i1 - 1]),
                 "duration_s": float(t[i1 - 1] - t[i0]),
