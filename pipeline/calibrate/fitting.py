@@ -344,7 +344,11 @@ def _fit_campaign(
         cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
         upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
     )
-    hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base)
+    ref = direct_checks.end_stop_reference(fit_runs)  # the force sensor's measurements
+    held_se = {  # a gain held at the end stops' value (fit.hold_direct) has their error
+        g: ref["gains"][f"se_{g}"] for g in direct_checks.GAINS if ref and g in cfg.held
+    }
+    hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base, held_se)
     trust.stall_hold_check(trusted, cfg.names, fit.values, hold)
     if hold is not None:
         say(
@@ -352,7 +356,7 @@ def _fit_campaign(
             f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still ({hold['run_id']}"
             f" at {hold['x_mm']:.1f} mm)"
         )
-    _direct_checks(trusted, fit_runs, cfg.names, fit.values, fit.unc, base, say)
+    _direct_checks(trusted, ref, cfg.names, fit.values, fit.unc, base, say)
     clock.since("trust_s", t)
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
@@ -479,16 +483,18 @@ def _choose_chain(chains, say):
     return obj, optimum, log
 
 
-def _stall_hold(fit_runs, names, values, stderr, base) -> dict | None:
+def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | None:
     """:func:`stall_holds.bound` of the fit runs, read with the fit's pressure gains.
 
-    A fitted gain comes with its standard error; a gain held fixed leaves the readings'
-    uncertainty to the sensor accuracy (``stall_holds``). None without a hold.
+    A fitted gain comes with its standard error, a gain held at a measurement with the
+    measurement's (``held_se``: name -> standard error [-]); a gain held otherwise leaves
+    the readings' uncertainty to the sensor accuracy (``stall_holds``). None without a
+    hold.
     """
     from pipeline.calibrate.stall_holds import bound, campaign_holds
 
     fitted = dict(zip(names, values, strict=True))
-    se = dict(zip(names, stderr, strict=True))
+    se = dict(zip(names, stderr, strict=True)) | dict(held_se or {})
     start = dict(base.values())
     gains = {g: float(fitted.get(g, start.get(g, 0.0))) for g in ("g_pa", "g_pb")}
     if all(g in se and np.isfinite(se[g]) for g in ("g_pa", "g_pb")):
@@ -496,10 +502,10 @@ def _stall_hold(fit_runs, names, values, stderr, base) -> dict | None:
     return bound(campaign_holds(fit_runs, gains))
 
 
-def _direct_checks(trusted, fit_runs, names, values, unc, base, say) -> None:
+def _direct_checks(trusted, ref, names, values, unc, base, say) -> None:
     """The fitted gains and friction curve against the force sensor's direct
-    measurements on the fit runs (:mod:`direct_checks`; ``trusted`` in place)."""
-    ref = direct_checks.end_stop_reference(fit_runs)
+    measurements on the fit runs (``ref``: :func:`direct_checks.end_stop_reference`;
+    :mod:`direct_checks`; ``trusted`` in place)."""
     if ref is None:
         say("direct checks: no fit run has a force channel at both end stops; none made")
         return
