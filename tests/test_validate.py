@@ -67,7 +67,7 @@ def test_three_cycle_time_error_of_a_stretched_run_is_one_percent(measured):
     assert m["nrmse_p_t"] == pytest.approx(1e4 / rng, rel=1e-9)
 
 
-def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path):
+def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path, monkeypatch):
     from pipeline.cli import main
     from pipeline.model import ParameterSet
 
@@ -78,6 +78,7 @@ def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path):
     params = tmp_path / "params.json"
     ParameterSet.named().save(params)
     out = tmp_path / "val" / "metrics.csv"
+    monkeypatch.chdir(tmp_path)
     status = main(
         [
             "validate",
@@ -91,10 +92,13 @@ def test_eer_validate_writes_the_contract_columns_and_summary(tmp_path):
             "ps7_pb1.0_vt2",
             "--workers",
             "1",
+            "--plots",
+            "none",  # no figures, not a folder ./none
             "--quiet",
         ]
     )
     assert status == 0
+    assert not (tmp_path / "none").exists()
     frame = pd.read_csv(out)
     assert tuple(frame.columns[: len(COLUMNS)]) == COLUMNS
     assert len(frame) == 4 and set(frame["mode"]) == {"replay", "predict"}

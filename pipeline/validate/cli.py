@@ -42,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plots",
         default=None,
-        help="folder for measured-vs-simulated figures of the holdout runs (optional)",
+        help="folder for measured-vs-simulated figures of the holdout runs (optional; "
+        "'none', the default, writes no figures)",
     )
     parser.add_argument(
         "--traces",
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     write_csv(out, frame, float_format="%.6g")
     summ = summary(frame)
     write_text(out.with_suffix(".summary.json"), json.dumps(summ, indent=2) + "\n")
-    if args.plots:
+    if args.plots and args.plots.lower() != "none":  # not a folder called ./none
         from pipeline.model import ParameterSet
         from pipeline.validate.figures import save_overlays
 
