@@ -2,9 +2,9 @@
 (pipeline.calibrate.direct_checks).
 
 The truth is known on a simulated rig: two operating points predicted by the model with
-a known friction law, and pressure sensors with known gain errors applied to the
-readings (reading = p_amb + (1 + g) (p - p_amb)) plus noise like the bench's. The checks
-see only the readings (x, force, p_a, p_b), as on a bench. On the sample campaign the
+a known friction law, and pressure sensors with known gain errors and zero offsets
+applied to the readings (reading = p_amb + (1 + g) (p - p_amb) + o) plus noise like the
+bench's. The checks see only the readings (x, force, p_a, p_b), as on a bench. On the sample campaign the
 real fit's friction curve (tests/data/sample_fit.json) is compared with the real map.
 """
 
@@ -26,7 +26,11 @@ TRUTH = {
     "A_ae": 6e-6, "A_sa": 3e-5, "A_sb": 3e-5, "A_reg": 3e-5, "A_bo": 5e-6, "A_eo": 3e-5,
 }  # fmt: skip
 GAINS = {"g_pa": 0.008, "g_pb": -0.005}
-#: The end-stop gains of the simulated rig against its truth: the force sensor's
+#: zero offsets of the rig's pressure readings [Pa]: 3 and 2 kPa are 9 and 6 N on the
+#: areas, which an end-stop fit without its intercept reads as gain errors of ~0.5 %
+OFFSETS = {"g_pa": 3.0e3, "g_pb": -2.0e3}
+#: The end-stop gains of the simulated rig against its truth (the pooled fit of both
+#: runs, whose intercept takes the offsets): the force sensor's
 #: 0.4 N noise and the pressures' 300 Pa over thousands of stop samples leave ~1e-4;
 #: the estimate's stated uncertainty (run spread and 1.5 N of ~1.7 kN: ~9e-4) is the
 #: scale the check uses, so the truth must lie well within it.
@@ -49,8 +53,11 @@ def _rig_run(meta, seed):
     p_amb = float(meta.ambient_pressure_pa)
     table["x"] += rng.normal(0.0, 2.4e-6, len(table))
     table["force"] += rng.normal(0.0, 0.4, len(table))
-    for c, g in (("p_a", GAINS["g_pa"]), ("p_b", GAINS["g_pb"])):
-        table[c] = p_amb + (1.0 + g) * (table[c] - p_amb) + rng.normal(0.0, 300.0, len(table))
+    for c, g in (("p_a", "g_pa"), ("p_b", "g_pb")):
+        table[c] = (
+            p_amb + (1.0 + GAINS[g]) * (table[c] - p_amb) + OFFSETS[g]
+            + rng.normal(0.0, 300.0, len(table))
+        )
     return Run(table, meta, "simulated")
 
 

@@ -14,7 +14,11 @@ import numpy as np
 import pytest
 from conftest import RAW
 
-from pipeline.calibrate.force_checks import end_stop_gains, motion_inertia
+from pipeline.calibrate.force_checks import (
+    end_stop_gains,
+    motion_inertia,
+    pooled_end_stop_gains,
+)
 from pipeline.calibrate.friction_curve import (
     CURVE_SPEEDS,
     friction_curve,
@@ -303,8 +307,12 @@ def test_hold_direct_takes_the_gains_and_m_p_out_of_the_fit(runs, gains):
     held = hold_direct(cfg, runs)
     assert not {"g_pa", "g_pb", "m_p"} & set(held.names)
     assert len(held.names) == len(cfg.names) - 3
-    assert held.held["g_pa"] == pytest.approx(np.median([g["g_pa"] for g in gains]))
-    assert held.held["g_pb"] == pytest.approx(np.median([g["g_pb"] for g in gains]))
+    # the pooled end-stop fit, which agrees with each run's own within 0.05 % (the
+    # gains are the sensors', the same in every run)
+    pooled = pooled_end_stop_gains(runs)
+    for g in ("g_pa", "g_pb"):
+        assert held.held[g] == pytest.approx(pooled[g], rel=1e-12)
+        assert held.held[g] == pytest.approx(np.median([r[g] for r in gains]), abs=5e-4)
     assert M_P_RANGE[0] < held.held["m_p"] < M_P_RANGE[1]
     assert hold_direct(load_fit_config(), runs).held == {}  # default: nothing held
     with pytest.raises(ParameterError, match="valid: g_pa, g_pb, m_p"):

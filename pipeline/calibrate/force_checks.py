@@ -74,11 +74,14 @@ def corrected_gauge(p_read: np.ndarray, p_amb: float, gain: float = 0.0) -> np.n
     return (np.asarray(p_read, dtype=float) - p_amb) / (1.0 + gain)
 
 
-def pneumatic_force(run, g_pa: float = 0.0, g_pb: float = 0.0) -> np.ndarray:
+def pneumatic_force(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: float = 0.0) -> np.ndarray:
     """Net pneumatic force on the piston, p_a A_a - p_b A_b - p_amb A_r [N].
 
     With A_a = A_b + A_r this is (p_a - p_amb) A_a - (p_b - p_amb) A_b: the model's
-    ``F_pneu`` (physics.rhs), from the readings corrected by the gains ``g_pa, g_pb``.
+    ``F_pneu`` (physics.rhs), from the readings corrected by the gains ``g_pa, g_pb``,
+    plus ``stop_offset_n`` [N], the readings' combined zero offset that the end stops
+    measure (:func:`end_stop_gains`; it carries the force sensor's offset too, so that
+    this force minus the force reading is offset-free).
     """
     geo = Geometry.of(run.meta)
     p_amb = float(run.meta.ambient_pressure_pa)
@@ -86,6 +89,7 @@ def pneumatic_force(run, g_pa: float = 0.0, g_pb: float = 0.0) -> np.ndarray:
     return (
         corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa) * geo.area_a
         - corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb) * geo.area_b
+        + stop_offset_n
     )
 
 
@@ -143,24 +147,25 @@ def force_residual_mask(run) -> np.ndarray:
     return settled | free_motion_mask(run, v)
 
 
-def end_stop_gains(run) -> dict:
-    """Pressure-sensor gains g_pa, g_pb from the force at the settled end stops.
+def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The settled end-stop samples of one run that :func:`end_stop_gains` fits.
 
-    Least squares over every settled stop sample whose pneumatic force pushes into the
-    stop by more than :data:`INTO_STOP_MARGIN_N` of
-    F = (p_a,read - p_amb) A_a / (1 + g_pa) - (p_b,read - p_amb) A_b / (1 + g_pb):
-    both stops together (at each stop the exhausting chamber still holds pressure, so
-    both chambers enter; the two stops make the problem well conditioned).
+    Every settled stop sample whose pneumatic force (readings as logged) pushes into
+    the stop by more than :data:`INTO_STOP_MARGIN_N`: pulled away by less than the
+    break-away force, static friction holds the piston and shares the force (the
+    model's stick state reads 0 there); the margin keeps the few-percent gains from
+    deciding.
 
     Returns
     -------
-    dict
-        ``g_pa``, ``g_pb`` [-], their standard errors ``se_g_pa``, ``se_g_pb`` [-]
-        (least squares with the residual RMS; samples are autocorrelated, so these
-        are lower bounds), ``rms_n`` residual RMS [N], ``mean_retracted_n``,
-        ``mean_extended_n`` mean residual at each stop [N] (a force that the stop
-        holds besides the pressures, e.g. seal friction, would show here),
-        ``abs_force_n`` median |F| of the samples [N], ``n``.
+    tuple of ndarray
+        (p_a,read - p_amb) A_a, (p_b,read - p_amb) A_b, the force reading [N], and the
+        masks of those samples at the retracted and at the extended stop.
+
+    Raises
+    ------
+    ValueError
+        No force channel, or too few settled samples at both stops (the run named).
     """
     d = run.data
     geo = Geometry.of(run.meta)
@@ -169,9 +174,6 @@ def end_stop_gains(run) -> dict:
     force = d["force"].to_numpy(dtype=float)
     pa = corrected_gauge(d["p_a"].to_numpy(), p_amb) * geo.area_a
     pb = corrected_gauge(d["p_b"].to_numpy(), p_amb) * geo.area_b
-    # only where the pressures push the piston into the stop: pulled away by less than
-    # the break-away force, static friction holds it and shares the force (the model's
-    # stick state reads 0 there); the margin keeps the few-percent gains from deciding
     f_read = pa - pb
     into = (ret & (f_read < -INTO_STOP_MARGIN_N)) | (ext & (f_read > INTO_STOP_MARGIN_N))
     m = into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
@@ -179,27 +181,101 @@ def end_stop_gains(run) -> dict:
         raise ValueError(f"{run.meta.run_id}: no force channel")
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():
         raise ValueError(f"{run.meta.run_id}: too few settled samples at both end stops")
-    design = np.column_stack([pa[m], -pb[m]])
-    coef, *_ = np.linalg.lstsq(design, force[m], rcond=None)
-    resid = force[m] - design @ coef
-    dof = max(int(m.sum()) - 2, 1)
-    cov = np.linalg.inv(design.T @ design) * float(resid @ resid) / dof
-    gains = 1.0 / coef - 1.0
-    se = np.sqrt(np.diag(cov)) / coef**2  # d(1/c - 1)/dc = -1/c^2
+    return pa[m], pb[m], force[m], ret[m], ext[m]
+
+
+def _stop_fit(pa, pb, force) -> dict:
+    """F = c_a pa - c_b pb + F_0 by least squares: gains, offset, their errors, residuals."""
+    # the intercept: the zero offsets of the pressure sensors (on their areas) and of
+    # the force sensor, combined; without it they would be read as gain errors
+    design = np.column_stack([pa, -pb, np.ones(pa.size)])
+    coef, *_ = np.linalg.lstsq(design, force, rcond=None)
+    resid = force - design @ coef
+    dof = max(pa.size - 3, 1)
+    cov = np.linalg.pinv(design.T @ design) * float(resid @ resid) / dof
+    gains = 1.0 / coef[:2] - 1.0
+    se = np.sqrt(np.diag(cov))[:2] / coef[:2] ** 2  # d(1/c - 1)/dc = -1/c^2
     return {
         "g_pa": float(gains[0]),
         "g_pb": float(gains[1]),
         "se_g_pa": float(se[0]),
         "se_g_pb": float(se[1]),
-        "rms_n": float(np.sqrt(np.mean(resid**2))),
-        "mean_retracted_n": float(resid[ret[m]].mean()),
-        "mean_extended_n": float(resid[ext[m]].mean()),
-        "abs_force_n": float(np.median(np.abs(force[m]))),
-        "n": int(m.sum()),
+        "stop_offset_n": float(coef[2]),
+        "se_stop_offset_n": float(np.sqrt(cov[2, 2])),
+        "resid": resid,
     }
 
 
-def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0) -> dict:
+def end_stop_gains(run) -> dict:
+    """Pressure-sensor gains g_pa, g_pb from the force at the settled end stops.
+
+    Least squares over the samples of :func:`stop_samples` of
+    F = (p_a,read - p_amb) A_a / (1 + g_pa) - (p_b,read - p_amb) A_b / (1 + g_pb) + F_0,
+    F_0 the combined zero offset of the readings (the pressure sensors' offsets on their
+    areas and the force sensor's; an offset left out would be read as a gain error):
+    both stops together (at each stop the exhausting chamber still holds pressure, so
+    both chambers enter; the two stops make the problem well conditioned). One run
+    has one supply pressure; where its stop pressures barely vary, the gains and F_0
+    are hard to tell apart, and :func:`pooled_end_stop_gains` (every run, several
+    supply pressures) separates them.
+
+    Returns
+    -------
+    dict
+        ``g_pa``, ``g_pb`` [-], their standard errors ``se_g_pa``, ``se_g_pb`` [-],
+        ``stop_offset_n`` F_0 and its standard error ``se_stop_offset_n`` [N]
+        (least squares with the residual RMS; samples are autocorrelated, so these
+        are lower bounds), ``rms_n`` residual RMS [N], ``mean_retracted_n``,
+        ``mean_extended_n`` mean residual at each stop [N] (a force that the stop
+        holds besides the pressures, e.g. seal friction, would show here),
+        ``abs_force_n`` median |F| of the samples [N], ``n``.
+    """
+    pa, pb, force, ret, ext = stop_samples(run)
+    fit = _stop_fit(pa, pb, force)
+    resid = fit.pop("resid")
+    return {
+        **fit,
+        "rms_n": float(np.sqrt(np.mean(resid**2))),
+        "mean_retracted_n": float(resid[ret].mean()),
+        "mean_extended_n": float(resid[ext].mean()),
+        "abs_force_n": float(np.median(np.abs(force))),
+        "n": int(pa.size),
+    }
+
+
+def pooled_end_stop_gains(runs) -> dict | None:
+    """:func:`end_stop_gains` over the stop samples of every run at once.
+
+    The sensors are the campaign's, and runs at several supply pressures give the stop
+    pressures the spread that separates the gains from the zero offset F_0. Runs
+    without usable stops are left out; None if none is left.
+
+    Returns
+    -------
+    dict or None
+        ``g_pa``, ``g_pb``, ``se_g_pa``, ``se_g_pb`` [-], ``stop_offset_n``,
+        ``se_stop_offset_n``, ``rms_n`` [N], ``n`` samples, ``n_runs``.
+    """
+    parts = []
+    for run in runs:
+        try:
+            parts.append(stop_samples(run)[:3])
+        except ValueError:
+            continue
+    if not parts:
+        return None
+    pa, pb, force = (np.concatenate([p[k] for p in parts]) for k in range(3))
+    fit = _stop_fit(pa, pb, force)
+    resid = fit.pop("resid")
+    return {
+        **fit,
+        "rms_n": float(np.sqrt(np.mean(resid**2))),
+        "n": int(pa.size),
+        "n_runs": len(parts),
+    }
+
+
+def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: float = 0.0) -> dict:
     """The load's mass and the piston's from the free-motion samples.
 
     Two least-squares fits on the smoothed signals (:mod:`pipeline.calibrate.kinematics`):
@@ -215,6 +291,8 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0) -> dict:
     run : Run
     g_pa, g_pb : float
         Pressure gains to correct the readings with [-] (e.g. :func:`end_stop_gains`).
+    stop_offset_n : float
+        The readings' combined zero offset [N] (:func:`end_stop_gains`).
 
     Returns
     -------
@@ -230,7 +308,7 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0) -> dict:
     if m.sum() < 100:
         raise ValueError(f"{run.meta.run_id}: too few free-motion samples ({int(m.sum())})")
     f_s = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
-    f_p = smooth(np.nan_to_num(pneumatic_force(run, g_pa, g_pb)))
+    f_p = smooth(np.nan_to_num(pneumatic_force(run, g_pa, g_pb, stop_offset_n)))
     design = np.column_stack([a[m], np.ones(m.sum())])
     (mass, offset), *_ = np.linalg.lstsq(design, f_s[m], rcond=None)
     r_load = f_s[m] - design @ (mass, offset)
@@ -263,13 +341,14 @@ def force_checks(runs) -> dict:
     dict
         ``runs``: one dict per run (``run_id``, the numbers of both functions,
         ``load_mass_meta_kg``); ``summary``: name -> {``median``, ``p16``, ``p84``};
-        ``failed``: list of messages.
+        ``failed``: list of messages; ``pooled``: :func:`pooled_end_stop_gains` of the
+        runs (None without a run).
     """
     rows, failed = [], []
     for run in runs:
         try:
             gains = end_stop_gains(run)
-            inertia = motion_inertia(run, gains["g_pa"], gains["g_pb"])
+            inertia = motion_inertia(run, gains["g_pa"], gains["g_pb"], gains["stop_offset_n"])
         except ValueError as exc:
             failed.append(str(exc))
             continue
@@ -285,11 +364,13 @@ def force_checks(runs) -> dict:
         )
     summary = {}
     if rows:
-        for key in ("g_pa", "g_pb", "load_mass_kg", "offset_n", "m_p_kg", "rms_n", "abs_force_n"):
+        for key in ("g_pa", "g_pb", "stop_offset_n", "load_mass_kg", "offset_n", "m_p_kg",
+                    "rms_n", "abs_force_n"):
             vals = np.array([r[key] for r in rows])
             summary[key] = {
                 "median": float(np.median(vals)),
                 "p16": float(np.percentile(vals, 16)),
                 "p84": float(np.percentile(vals, 84)),
             }
-    return {"runs": rows, "summary": summary, "failed": failed}
+    return {"runs": rows, "summary": summary, "failed": failed,
+            "pooled": pooled_end_stop_gains(runs) if rows else None}

@@ -42,25 +42,42 @@ def _half_spread(summary: dict, key: str) -> float:
     return 0.5 * (summary[key]["p84"] - summary[key]["p16"])
 
 
+def measured(checks: dict) -> dict[str, float]:
+    """The campaign's directly measured values by parameter name: ``g_pa``, ``g_pb`` [-]
+    and ``stop_offset_n`` [N] from the pooled end-stop fit
+    (:func:`force_checks.pooled_end_stop_gains`; the runs' medians where it is missing)
+    and ``m_p`` [kg], the runs' median."""
+    s, pooled = checks["summary"], checks.get("pooled")
+    src = pooled or {k: s[k]["median"] for k in ("g_pa", "g_pb", "stop_offset_n")}
+    return {
+        "g_pa": float(src["g_pa"]),
+        "g_pb": float(src["g_pb"]),
+        "stop_offset_n": float(src["stop_offset_n"]),
+        "m_p": float(s["m_p_kg"]["median"]),
+    }
+
+
 def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     """The three pressure corrections of the map from the checks and a params.json ``doc``.
 
-    Uncertainty of the end-stop gains: the half 16-84 % spread over runs and the force
-    sensor's accuracy relative to the median stop force (1.5 N of ~1.7 kN), in
-    quadrature; of the fitted gains and m_p: their stderr in params.json.
+    The end-stop gains and zero offset ``stop_offset_n`` [N] are the pooled fit's
+    (:func:`measured`). Their uncertainty: the half 16-84 % spread of the runs' own
+    gains, the force sensor's accuracy relative to the median stop force (1.5 N of
+    ~1.7 kN) and the pooled fit's standard error, in quadrature; of the fitted gains
+    and m_p: their stderr in params.json. The fitted gains have no offset (the
+    model's sensors have none).
     """
     s = checks["summary"]
     rel_force = sensors.FORCE.accuracy / s["abs_force_n"]["median"]
-    m_p = s["m_p_kg"]["median"]
+    meas = measured(checks)
+    se_pool = checks.get("pooled") or {}
     se_m_p = _half_spread(s, "m_p_kg")
     out = {
-        "raw": {"m_p": m_p, "se_m_p": se_m_p},
+        "raw": {"m_p": meas["m_p"], "se_m_p": se_m_p},
         "end-stop": {
-            "g_pa": s["g_pa"]["median"],
-            "g_pb": s["g_pb"]["median"],
-            "se_g_pa": math.hypot(_half_spread(s, "g_pa"), rel_force),
-            "se_g_pb": math.hypot(_half_spread(s, "g_pb"), rel_force),
-            "m_p": m_p,
+            **meas,
+            "se_g_pa": math.hypot(_half_spread(s, "g_pa"), rel_force, se_pool.get("se_g_pa", 0.0)),
+            "se_g_pb": math.hypot(_half_spread(s, "g_pb"), rel_force, se_pool.get("se_g_pb", 0.0)),
             "se_m_p": se_m_p,
         },
     }
@@ -84,15 +101,11 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     return out
 
 
-#: force_checks summary key of each holdable parameter
-_DIRECT_KEY = {"g_pa": "g_pa", "g_pb": "g_pb", "m_p": "m_p_kg"}
-
-
 def hold_direct(cfg, runs, log=None):
     """``cfg`` with ``fit.hold_direct`` applied: those parameters measured on ``runs``.
 
-    The end-stop gains and m_p (:func:`force_checks.force_checks`, medians over the
-    runs) replace the start set's values and leave the free list; without any force
+    The end-stop gains (the pooled fit) and m_p (the runs' median; :func:`measured`)
+    replace the start set's values and leave the free list; without any force
     channel the configuration is returned unchanged (and the log says so).
     """
     from dataclasses import replace
@@ -104,7 +117,7 @@ def hold_direct(cfg, runs, log=None):
         if log:
             log("fit.hold_direct: no run has a force channel; nothing held")
         return cfg
-    held = {n: float(checks["summary"][_DIRECT_KEY[n]]["median"]) for n in cfg.hold_direct}
+    held = {n: measured(checks)[n] for n in cfg.hold_direct}
     if log:
         log(
             "held at the direct identification: "
@@ -169,7 +182,7 @@ def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
         if name in par and key in s:
             lines.append(
                 f"{name}: fitted {scale * par[name]['value']:.3g} {unit}, measured "
-                f"{scale * s[key]['median']:.3g} {unit} (runs 16-84 %: "
+                f"{scale * measured(checks)[name]:.3g} {unit} (runs 16-84 %: "
                 f"{scale * s[key]['p16']:.3g} to {scale * s[key]['p84']:.3g})"
             )
     if "load_mass_kg" in s:

@@ -80,6 +80,7 @@ def friction_balance(
     se_g_pa: float | None = None,
     se_g_pb: float | None = None,
     se_m_p: float = 0.0,
+    stop_offset_n: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The piston's balance solved for friction at every sample of one run.
 
@@ -102,7 +103,7 @@ def friction_balance(
     pa = smooth(np.nan_to_num(corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa)))
     pb = smooth(np.nan_to_num(corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb)))
     f_sensor = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
-    f_fric = pa * geo.area_a - pb * geo.area_b - f_sensor - m_p * a
+    f_fric = pa * geo.area_a - pb * geo.area_b + stop_offset_n - f_sensor - m_p * a
     if se_g_pa is None or se_g_pb is None:
         u_pa = np.full_like(pa, sensors.PRESSURE.accuracy * geo.area_a)
         u_pb = np.full_like(pb, sensors.PRESSURE.accuracy * geo.area_b)
@@ -121,6 +122,7 @@ def friction_samples(
     se_g_pa: float | None = None,
     se_g_pb: float | None = None,
     se_m_p: float = 0.0,
+    stop_offset_n: float = 0.0,
 ) -> pd.DataFrame:
     """Friction magnitude at every free-motion sample of one run.
 
@@ -137,6 +139,9 @@ def friction_samples(
         the pressure-sensor accuracy (10 kPa absolute, each sensor) applies instead.
     se_m_p : float
         Standard uncertainty of ``m_p`` [kg].
+    stop_offset_n : float
+        The readings' combined zero offset measured at the end stops [N]
+        (:func:`force_checks.end_stop_gains`), added to the pneumatic force.
 
     Returns
     -------
@@ -146,7 +151,9 @@ def friction_samples(
         pressure terms (accuracy or gain uncertainty, the two sensors independent), the
         force sensor's accuracy (1.5 N) and se_m_p |du/dt|, in quadrature.
     """
-    v, f_fric, sys_n = friction_balance(run, g_pa, g_pb, m_p, se_g_pa, se_g_pb, se_m_p)
+    v, f_fric, sys_n = friction_balance(
+        run, g_pa, g_pb, m_p, se_g_pa, se_g_pb, se_m_p, stop_offset_n
+    )
     keep = free_motion_mask(run, v)
     sgn = np.sign(v[keep])
     return pd.DataFrame(
@@ -203,7 +210,8 @@ def friction_map(runs, corrections: dict[str, dict] | None = None) -> pd.DataFra
     runs : list of Run
     corrections : dict or None
         Label -> correction, each a dict with ``g_pa``, ``g_pb`` [-] and their standard
-        uncertainties ``se_g_pa``, ``se_g_pb`` [-], ``m_p`` [kg] and ``se_m_p`` [kg];
+        uncertainties ``se_g_pa``, ``se_g_pb`` [-], ``m_p`` [kg] and ``se_m_p`` [kg],
+        optionally ``stop_offset_n`` [N] (the end stops' zero offset; default 0);
         a label whose ``se_g_*`` are None means raw readings (sensor accuracy as the
         systematic). None gives ``{"raw": {}}``.
 
@@ -226,6 +234,7 @@ def friction_map(runs, corrections: dict[str, dict] | None = None) -> pd.DataFra
                     c.get("se_g_pa"),
                     c.get("se_g_pb"),
                     float(c.get("se_m_p", 0.0)),
+                    float(c.get("stop_offset_n", 0.0)),
                 )
                 for run in runs
             ],

@@ -80,6 +80,7 @@ def stall_holds(
     g_pb: float = 0.0,
     se_g_pa: float | None = None,
     se_g_pb: float | None = None,
+    stop_offset_n: float = 0.0,
 ) -> pd.DataFrame:
     """The holds of one run (:data:`HOLD_COLUMNS`, units in the module docstring).
 
@@ -92,6 +93,9 @@ def stall_holds(
     se_g_pa, se_g_pb : float or None
         Standard uncertainty of those gains [-]; None: the pressure-sensor accuracy
         applies instead (uncorrected readings).
+    stop_offset_n : float
+        The readings' combined zero offset measured at the end stops [N]
+        (:func:`force_checks.end_stop_gains`; 0 for the model's own readings).
 
     Returns
     -------
@@ -109,7 +113,9 @@ def stall_holds(
     if finite.sum() < MIN_HOLD_S / 1e-3:
         return pd.DataFrame(columns=list(HOLD_COLUMNS))
     # at rest du/dt = 0: the balance without the piston's inertia (m_p = 0)
-    v, f_f, sys_n = friction_balance(run, g_pa, g_pb, 0.0, se_g_pa, se_g_pb)
+    v, f_f, sys_n = friction_balance(
+        run, g_pa, g_pb, 0.0, se_g_pa, se_g_pb, stop_offset_n=stop_offset_n
+    )
     half = SWITCH_HALF_WIDTH
     clear = (x > STOP_CLEARANCE) & (x < geo.stroke - STOP_CLEARANCE)
     calm = ~near_events(valve_switches(d), half) & ~near_events(~finite, half)
@@ -141,7 +147,7 @@ def stall_holds(
 
 def campaign_holds(runs, gains: dict | None = None) -> pd.DataFrame:
     """:func:`stall_holds` of every run, with one set of gains (``g_pa``, ``g_pb``,
-    ``se_g_pa``, ``se_g_pb``; None or empty: as logged)."""
+    ``se_g_pa``, ``se_g_pb``, optionally ``stop_offset_n``; None or empty: as logged)."""
     gains = gains or {}
     parts = [
         stall_holds(
@@ -150,6 +156,7 @@ def campaign_holds(runs, gains: dict | None = None) -> pd.DataFrame:
             gains.get("g_pb", 0.0),
             gains.get("se_g_pa"),
             gains.get("se_g_pb"),
+            gains.get("stop_offset_n", 0.0),
         )
         for r in runs
     ]
