@@ -101,10 +101,9 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
-    if cfg.hold_direct or cfg.stall_hold_bound:
-        from pipeline.calibrate.force_outputs import direct_measurements
+    from pipeline.calibrate.force_outputs import direct_measurements
 
-        cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
+    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)

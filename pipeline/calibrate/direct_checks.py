@@ -6,12 +6,13 @@ pressure-sensor gains, friction, flow areas and heat transfer compensate each ot
 the fit are also measured directly, with no model inside, from the force sensor:
 
 1. **The pressure-sensor gains** ``g_pa``, ``g_pb``: at the settled end stops the
-   force sensor reads the pneumatic force itself (:func:`force_checks.end_stop_gains`,
-   the campaign median, with the run-to-run spread and the force sensor's accuracy as
-   its uncertainty: :func:`force_outputs.corrections`). :func:`gain_check` compares
+   force sensor reads the pneumatic force itself (:func:`force_checks.pooled_end_stop_gains`,
+   with an intercept for the readings' zero offset; its uncertainty the run-to-run
+   spread, the force sensor's accuracy and the pooled fit's error:
+   :func:`force_outputs.corrections`). :func:`gain_check` compares
    each fitted gain with it.
 2. **The friction force against piston speed**: the friction map read with those
-   end-stop gains (:mod:`friction_map`). :func:`map_check` compares the fitted
+   end-stop gains and offset (:mod:`friction_map`). :func:`map_check` compares the fitted
    friction curve (:mod:`friction_curve`, its band from the fit's intervals and
    correlations) with every bin of the map.
 
@@ -73,8 +74,8 @@ def end_stop_reference(runs) -> dict | None:
     Returns
     -------
     dict or None
-        ``gains``: ``g_pa``, ``g_pb``, ``se_g_pa``, ``se_g_pb`` [-], ``m_p``, ``se_m_p``
-        [kg] (:func:`force_outputs.corrections`); ``map``: the friction map
+        ``gains``: ``g_pa``, ``g_pb``, ``se_g_pa``, ``se_g_pb`` [-], ``stop_offset_n``
+        [N], ``m_p``, ``se_m_p`` [kg] (:func:`force_outputs.corrections`); ``map``: the friction map
         (:func:`friction_map.friction_map`, ``gains`` = ``end-stop``); ``n_runs``.
     """
     from pipeline.calibrate.force_checks import force_checks
@@ -158,11 +159,6 @@ def _map_stat(row) -> float:
     return MEDIAN_SE_FACTOR * 0.5 * (row["p84_n"] - row["p16_n"]) / math.sqrt(max(row["n_runs"], 1))
 
 
-def _map_se(row) -> float:
-    """Standard uncertainty of a map bin's median [N] (module docstring)."""
-    return math.hypot(float(row["sys_n"]), _map_stat(row))
-
-
 def map_check(trust, names, law: dict, sigma, correlation, fmap) -> dict | None:
     """The fitted friction curve against the measured map, bin by bin (``trust`` in place).
 
@@ -200,10 +196,11 @@ def map_check(trust, names, law: dict, sigma, correlation, fmap) -> dict | None:
     speeds = sel["v_median_m_s"].to_numpy(dtype=float)
     curve = friction_curve(law, names, cov, speeds=speeds)
     z_crit = float(norm.ppf(1.0 - 0.025 / len(sel)))
+    stat = np.array([_map_stat(b) for _, b in sel.iterrows()])
     rows = []
-    for (_, b), c in zip(sel.iterrows(), curve, strict=True):
+    for (_, b), c, st in zip(sel.iterrows(), curve, stat, strict=True):
         se_fit = 0.0 if c["lo_n"] is None else (c["hi_n"] - c["lo_n"]) / (2 * Z_95)
-        se_m = _map_se(b)
+        se_m = math.hypot(float(b["sys_n"]), st)  # the module docstring's uncertainty
         se = math.hypot(se_fit, se_m)
         z = (c["force_n"] - b["force_n"]) / se if se > 0 else math.inf
         rows.append({
@@ -215,7 +212,6 @@ def map_check(trust, names, law: dict, sigma, correlation, fmap) -> dict | None:
         })
     worst = max(rows, key=lambda r: abs(r["z"]))
     d = np.array([r["fitted_n"] - r["measured_n"] for r in rows])
-    stat = np.array([_map_stat(b) for _, b in sel.iterrows()])
     # the mean offset over the bins: the curve's and the gains' errors taken as fully
     # correlated between bins (they do not average out: an upper bound of the variance),
     # the bins' statistical errors as independent

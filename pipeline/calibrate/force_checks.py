@@ -184,8 +184,9 @@ def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, n
     return pa[m], pb[m], force[m], ret[m], ext[m]
 
 
-def _stop_fit(pa, pb, force) -> dict:
-    """F = c_a pa - c_b pb + F_0 by least squares: gains, offset, their errors, residuals."""
+def _stop_fit(pa, pb, force) -> tuple[dict, np.ndarray]:
+    """F = c_a pa - c_b pb + F_0 by least squares: (gains, offset, their errors and the
+    residual RMS; the residuals [N])."""
     # the intercept: the zero offsets of the pressure sensors (on their areas) and of
     # the force sensor, combined; without it they would be read as gain errors
     design = np.column_stack([pa, -pb, np.ones(pa.size)])
@@ -202,8 +203,8 @@ def _stop_fit(pa, pb, force) -> dict:
         "se_g_pb": float(se[1]),
         "stop_offset_n": float(coef[2]),
         "se_stop_offset_n": float(np.sqrt(cov[2, 2])),
-        "resid": resid,
-    }
+        "rms_n": float(np.sqrt(np.mean(resid**2))),
+    }, resid
 
 
 def end_stop_gains(run) -> dict:
@@ -231,11 +232,9 @@ def end_stop_gains(run) -> dict:
         ``abs_force_n`` median |F| of the samples [N], ``n``.
     """
     pa, pb, force, ret, ext = stop_samples(run)
-    fit = _stop_fit(pa, pb, force)
-    resid = fit.pop("resid")
+    fit, resid = _stop_fit(pa, pb, force)
     return {
         **fit,
-        "rms_n": float(np.sqrt(np.mean(resid**2))),
         "mean_retracted_n": float(resid[ret].mean()),
         "mean_extended_n": float(resid[ext].mean()),
         "abs_force_n": float(np.median(np.abs(force))),
@@ -265,11 +264,9 @@ def pooled_end_stop_gains(runs) -> dict | None:
     if not parts:
         return None
     pa, pb, force = (np.concatenate([p[k] for p in parts]) for k in range(3))
-    fit = _stop_fit(pa, pb, force)
-    resid = fit.pop("resid")
+    fit, _ = _stop_fit(pa, pb, force)
     return {
         **fit,
-        "rms_n": float(np.sqrt(np.mean(resid**2))),
         "n": int(pa.size),
         "n_runs": len(parts),
     }

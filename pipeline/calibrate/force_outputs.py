@@ -101,23 +101,25 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     return out
 
 
-def hold_direct(cfg, runs, log=None):
+def hold_direct(cfg, runs, log=None, checks=None):
     """``cfg`` with ``fit.hold_direct`` applied: those parameters measured on ``runs``.
 
     The end-stop gains (the pooled fit) and m_p (the runs' median; :func:`measured`)
     replace the start set's values and leave the free list; without any force
-    channel the configuration is returned unchanged (and the log says so).
+    channel the configuration is returned unchanged (and the log says so). ``checks``:
+    :func:`force_checks.force_checks` of ``runs`` if already made.
     """
     from dataclasses import replace
 
     if not cfg.hold_direct:
         return cfg
-    checks = force_checks(runs)
+    checks = force_checks(runs) if checks is None else checks
     if not checks["runs"]:
         if log:
             log("fit.hold_direct: no run has a force channel; nothing held")
         return cfg
-    held = {n: measured(checks)[n] for n in cfg.hold_direct}
+    meas = measured(checks)
+    held = {n: meas[n] for n in cfg.hold_direct}
     if log:
         log(
             "held at the direct identification: "
@@ -126,20 +128,21 @@ def hold_direct(cfg, runs, log=None):
     return replace(cfg, free=[p for p in cfg.free if p.name not in held], held={**cfg.held, **held})
 
 
-def bound_break_away(cfg, runs, log=None):
+def bound_break_away(cfg, runs, log=None, checks=None):
     """``cfg`` with ``fit.stall_hold_bound`` applied: f_s bounded below by ``runs``' holds.
 
     The holds (:mod:`pipeline.calibrate.stall_holds`) are read with the end-stop gains
     (no fit involved); the strongest one's one-sided lower bound ``lower_n`` [N]
     becomes f_s's ``min`` and its ``held_n`` the start value (within the configured
     bounds). Without f_s free, a force channel or a hold, ``cfg`` is returned unchanged
-    (and the log says why).
+    (and the log says why). ``checks``: :func:`force_checks.force_checks` of ``runs`` if
+    already made.
     """
     from dataclasses import replace
 
     if not cfg.stall_hold_bound or "f_s" not in cfg.names:
         return cfg
-    checks = force_checks(runs)
+    checks = force_checks(runs) if checks is None else checks
     b = bound(campaign_holds(runs, corrections(checks, {})["end-stop"])) if checks["runs"] else None
     if b is None:
         if log:
@@ -165,14 +168,19 @@ def bound_break_away(cfg, runs, log=None):
 def direct_measurements(cfg, runs, log=None):
     """``cfg`` with ``fit.hold_direct`` and ``fit.stall_hold_bound`` applied on ``runs``
     (the fit runs): what every caller of ``fit_campaign`` applies first, so that
-    ``eer fit`` and the benchmarks fit the same problem."""
-    return bound_break_away(hold_direct(cfg, runs, log), runs, log)
+    ``eer fit`` and the benchmarks fit the same problem. The force checks of ``runs``
+    are made once, for both."""
+    if not (cfg.hold_direct or cfg.stall_hold_bound):
+        return cfg
+    checks = force_checks(runs)
+    return bound_break_away(hold_direct(cfg, runs, log, checks), runs, log, checks)
 
 
 def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
     """Fit-log lines: fitted against directly measured values, curve against map."""
     par = doc.get("parameters", {})
     s = checks["summary"]
+    meas = measured(checks) if s else {}
     lines = []
     for name, key, unit, scale in (
         ("g_pa", "g_pa", "%", 100.0),
@@ -182,7 +190,7 @@ def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
         if name in par and key in s:
             lines.append(
                 f"{name}: fitted {scale * par[name]['value']:.3g} {unit}, measured "
-                f"{scale * measured(checks)[name]:.3g} {unit} (runs 16-84 %: "
+                f"{scale * meas[name]:.3g} {unit} (runs 16-84 %: "
                 f"{scale * s[key]['p16']:.3g} to {scale * s[key]['p84']:.3g})"
             )
     if "load_mass_kg" in s:
