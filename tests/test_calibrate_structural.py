@@ -187,3 +187,19 @@ def test_structural_mismatch_shows_in_the_fit_record(structural):
     for s in splits:
         assert len(s["groups"]) == 2 and s["dof"] == 1
         assert set(s["p_value"]) == set(FREE)
+
+
+def test_end_stop_gains_cover_the_generator(structural):
+    """The direct check's reference, measured from the force sensor at the stops, is a
+    claim about the rig as well: within 1.96 of its stated uncertainty of the
+    generator's gains, whose pressure sensors also lag by 1 ms and carry offsets (a
+    fit over every stop sample read g_pa 0.94 % for 0.5 %, z 4.9)."""
+    doc, _ = structural
+    gains = doc["fit"]["trust"]["end_stop_gains"]["gains"]
+    for name, col in (("g_pa", "p_a"), ("g_pb", "p_b")):
+        g = gains[name]
+        assert abs(g["measured"] - GAIN[col]) <= 1.96 * g["se_measured"], (name, g)
+        # a fitted gain the measurement contradicts is flagged (widened to cover it)
+        if g["contradicted"]:
+            p = doc["parameters"][name]
+            assert not p["identified"] and p["ci95"][0] <= g["measured"] <= p["ci95"][1]

@@ -43,7 +43,14 @@ LAW_SE = (2.0, 1.0, 5.0, 3.0, 0.002)
 OFFSET_N = 15.0
 
 
-def _rig_run(meta, seed):
+#: A first-order lag of the rig's pressure sensors behind the force sensor [s]: 1 ms,
+#: an industrial transmitter's response (docs/calibration.md, item 7).
+LAG_S = 1e-3
+
+
+def _rig_run(meta, seed, lag_s=0.0):
+    from scipy.signal import lfilter
+
     from pipeline.ingest.run import Run
     from pipeline.model import OperatingPoint, ParameterSet, simulate
 
@@ -54,20 +61,33 @@ def _rig_run(meta, seed):
     table["x"] += rng.normal(0.0, 2.4e-6, len(table))
     table["force"] += rng.normal(0.0, 0.4, len(table))
     for c, g in (("p_a", "g_pa"), ("p_b", "g_pb")):
+        p = table[c].to_numpy()
+        if lag_s > 0.0:  # the 1 kHz samples through a first-order lag
+            alpha = np.exp(-1e-3 / lag_s)
+            p = lfilter([1.0 - alpha], [1.0, -alpha], p - p[0]) + p[0]
         table[c] = (
-            p_amb + (1.0 + GAINS[g]) * (table[c] - p_amb) + OFFSETS[g]
+            p_amb + (1.0 + GAINS[g]) * (p - p_amb) + OFFSETS[g]
             + rng.normal(0.0, 300.0, len(table))
         )
     return Run(table, meta, "simulated")
 
 
-@pytest.fixture(scope="module")
-def rig():
+def _rig(lag_s=0.0):
     from pipeline import read_run
 
     metas = [read_run(RAW / f"{n}.mcap").meta for n in ("ps6_pb1.0_vt4", "ps5_pb1.5_vt3")]
-    runs = [_rig_run(m, 20261224 + k) for k, m in enumerate(metas)]
+    runs = [_rig_run(m, 20261224 + k, lag_s) for k, m in enumerate(metas)]
     return direct_checks.end_stop_reference(runs)
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return _rig()
+
+
+@pytest.fixture(scope="module")
+def lagged_rig():
+    return _rig(LAG_S)
 
 
 def _law(values):
@@ -96,6 +116,15 @@ def test_end_stops_measure_the_rigs_pressure_gains(rig):
         assert g[name] == pytest.approx(true, abs=GAIN_TOL)
         assert 0 < g[f"se_{name}"] < 2e-3  # run spread and the force sensor's accuracy
     assert set(rig["map"]["direction"]) == {"extend", "retract"}
+
+
+def test_end_stops_are_blind_to_a_pressure_sensor_lag(lagged_rig):
+    # while a chamber fills at the stop a 1 ms lag reads ~10 kPa low: a fit over every
+    # stop sample took g_pa 0.94 % for a true 0.5 % (the structural generator); the
+    # quasi-static samples alone leave the lag's error far below the tolerance
+    g = lagged_rig["gains"]
+    for name, true in GAINS.items():
+        assert g[name] == pytest.approx(true, abs=GAIN_TOL)
 
 
 def test_the_true_friction_law_passes_the_map_check(rig):

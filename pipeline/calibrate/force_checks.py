@@ -25,6 +25,7 @@ import numpy as np
 from pipeline.calibrate.kinematics import (
     WINDOW,
     near_events,
+    sample_period,
     smooth,
     valve_switches,
     velocity_acceleration,
@@ -36,6 +37,19 @@ STOP_TOL = 2e-5
 STOP_HALF_WIDTH = 20
 #: pneumatic force into the stop above which a settled stop sample enters the gains [N]
 INTO_STOP_MARGIN_N = 50.0
+#: A stop sample enters the gains only where each chamber's force (p - p_amb) A changes
+#: by less than this rate [N/s], the slope of a straight line over ``RATE_WINDOW``
+#: samples: a pressure sensor lagging the force sensor by tau reads tau dp/dt low, so
+#: quasi-static samples make the gains blind to a lag up to ``LAG_MAX_S`` (its force
+#: error RATE_MAX_N_S LAG_MAX_S = 1 N, under the force sensor's 1.5 N).
+RATE_MAX_N_S = 500.0
+#: The sensor lag the rate limit is made for [s]: industrial pressure transmitters
+#: answer in 1-5 ms, tubing and filters included; 2 ms covers most (docs/calibration.md).
+LAG_MAX_S = 2e-3
+#: Window of the rate's straight-line fit [samples at 1 kHz]: 101 ms, over which the
+#: bench's pressure noise (~440 Pa, ~1.3 N on a chamber's area) leaves ~5 N/s of slope
+#: noise, far below the limit.
+RATE_WINDOW = 101
 #: Free motion: at least this far from either stop over the whole filter window [m]
 #: (40 times the displacement noise: no sample of the window touches a stop, whose
 #: reaction would enter the smoothed balance).
@@ -147,6 +161,22 @@ def force_residual_mask(run) -> np.ndarray:
     return settled | free_motion_mask(run, v)
 
 
+def quasi_static(force_n: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Samples where a chamber's force ``force_n`` [N] changes slower than
+    :data:`RATE_MAX_N_S`: the slope of a straight line over :data:`RATE_WINDOW` samples
+    (Savitzky-Golay, order 1), ``t`` the sample times [s]. NaN samples are not."""
+    from scipy.signal import savgol_filter
+
+    finite = np.isfinite(force_n)
+    if finite.sum() <= RATE_WINDOW:
+        return np.zeros(force_n.shape, dtype=bool)
+    rate = savgol_filter(
+        np.where(finite, force_n, 0.0), RATE_WINDOW, 1, deriv=1, delta=sample_period(t),
+        mode="interp",
+    )
+    return finite & ~near_events(~finite, RATE_WINDOW // 2) & (np.abs(rate) < RATE_MAX_N_S)
+
+
 def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The settled end-stop samples of one run that :func:`end_stop_gains` fits.
 
@@ -154,7 +184,10 @@ def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, n
     the stop by more than :data:`INTO_STOP_MARGIN_N`: pulled away by less than the
     break-away force, static friction holds the piston and shares the force (the
     model's stick state reads 0 there); the margin keeps the few-percent gains from
-    deciding.
+    deciding. Of those, the quasi-static ones only (:func:`quasi_static`, each
+    chamber's force): while a chamber fills or empties at the stop, a pressure sensor
+    that lags the force sensor by 1 ms reads up to ~10 kPa off, which a fit over all
+    stop samples takes for a gain error (0.94 % for a true 0.5 %, tested).
 
     Returns
     -------
@@ -179,8 +212,12 @@ def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, n
     m = into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
     if not np.isfinite(force).any():
         raise ValueError(f"{run.meta.run_id}: no force channel")
+    t = d["t"].to_numpy(dtype=float)
+    m &= quasi_static(pa, t) & quasi_static(pb, t)
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():
-        raise ValueError(f"{run.meta.run_id}: too few settled samples at both end stops")
+        raise ValueError(
+            f"{run.meta.run_id}: too few settled, quasi-static samples at both end stops"
+        )
     return pa[m], pb[m], force[m], ret[m], ext[m]
 
 
