@@ -118,6 +118,7 @@ class Local(StrictModel):
     gtol: NonNegativeFloat
     accept_nfev_limit: bool
     restart_min_nfev: Count
+    finish_chains: PositiveInt  # chains that go on over all fit runs (> 1: basin check)
 
 
 class LocalOverride(StrictModel):
@@ -229,6 +230,18 @@ class FitSection(StrictModel):
         if not v:
             raise ValueError("lists none")
         return v
+
+    @model_validator(mode="after")
+    def _chains_to_finish(self):
+        if self.local.finish_chains > self.multistart.chains:
+            raise ValueError(
+                f"local.finish_chains = {self.local.finish_chains} is more than the "
+                f"{self.multistart.chains} chain(s) of multistart.chains"
+            )
+        if self.local.finish_chains > 1 and not self.local.subset_runs:
+            raise ValueError("local.finish_chains > 1 needs the run-subset phase "
+                             "(local.subset_runs > 0)")
+        return self
 
 
 # ---- the typed configuration the fit reads ----------------------------------------------

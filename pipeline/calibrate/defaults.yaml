@@ -110,8 +110,12 @@ fit:
   # this many evaluations of its budget left starts again from its optimum with fresh
   # forward differences, since a Broyden-updated Jacobian can stall the trust region
   # far from the optimum (0 = never; objective.minimize)
+  # finish_chains: how many chains (best first at the end of the run-subset phase) go on
+  # over all fit runs, each with max_nfev evaluations; the lowest at the end on common
+  # signal scales is the fit (1: the best only; 2: the basin check, about twice the
+  # all-runs phase's time; docs/calibration.md, "The basin check")
   local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
-          gtol: 1.0e-8, accept_nfev_limit: true, restart_min_nfev: 4}
+          gtol: 1.0e-8, accept_nfev_limit: true, restart_min_nfev: 4, finish_chains: 1}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
   # boundary_noise: realisations of fresh sensor noise on the measured boundary p_s

@@ -416,7 +416,9 @@ def _local_stage(
     ``alternatives`` are further end points of the global stage (``multistart.chains``):
     each goes through its own run-subset phase too, and the chain whose subset optimum
     has the lowest cost over every fit run, on common signal scales
-    (:func:`_choose_chain`), goes on.
+    (:func:`_choose_chain`), goes on; with ``fit.local.finish_chains`` > 1 that many
+    go on, each over every fit run, and the lowest at the end is the fit
+    (:func:`_finish_chains`, the basin check).
 
     Returns ``(objective, fit, subset_log)``.
     """
@@ -436,15 +438,83 @@ def _local_stage(
             obj_w.log = say
             start_w, log_w = _subset_phase(obj_w, cfg, w, say, quiet, time.perf_counter())
             chains.append((obj_w, start_w, log_w, w))
+        if cfg.local.finish_chains > 1 and len(chains) > 1:
+            return _finish_chains(chains, cfg, lower, upper, say, quiet)
         obj, local_start, subset_log = _choose_chain(chains, say)
+    elif cfg.local.finish_chains > 1:
+        say("local: no basin check (fit.local.finish_chains): one chain only (no run-subset "
+            "phase with these runs, or one global end point)")
+    return obj, _all_runs_phase(obj, cfg, local_start, lower, upper, quiet), subset_log
+
+
+def _all_runs_phase(obj, cfg: FitConfig, start, lower, upper, quiet: bool, label: str = ""):
+    """The local stage over every fit run from ``start``: :func:`run_stage` with
+    ``fit.local.max_nfev`` and the uncertainty settings."""
     unc = cfg.uncertainty
-    fit = run_stage(
-        obj, cfg, local_start, lower, upper,
+    return run_stage(
+        obj, cfg, start, lower, upper,
         max_nfev=cfg.local.max_nfev, bootstrap=unc.bootstrap, seed=unc.seed,
         max_lag=unc.max_lag, title="eer fit: local least-squares", quiet=quiet,
-        restart=True,
+        label=label, restart=True,
     )
-    return obj, fit, subset_log
+
+
+def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
+    """The basin check (``fit.local.finish_chains`` > 1): the best ``finish_chains``
+    chains by their subset optimum's cost over every fit run (:func:`_choose_chain`'s
+    ranking) each go on over all fit runs, and the one that ends lowest on common signal
+    scales is the fit.
+
+    The subset optimum's cost does not foretell where the all-runs phase ends: on the
+    sample campaign a chain that was 35 % lower there ended 4 % higher over all runs,
+    in another optimum (docs/calibration.md, "The basin check"). Each finished chain
+    costs a whole all-runs phase. Returns ``(objective, fit, subset_log)`` like
+    :func:`_local_stage`; ``subset_log["chains"]`` records each chain's ``finished``
+    (its final cost on common scales, evaluations, status).
+    """
+    _obj, _opt, log = _choose_chain(chains, say)
+    ranked = np.argsort([c["cost_common"] for c in log["chains"]])[: cfg.local.finish_chains]
+    finished = []
+    for k in ranked:
+        o, start, _lg, _w = chains[k]
+        say(f"local: chain {k + 1} goes on over all fit runs (basin check)")
+        finished.append((int(k), o, _all_runs_phase(o, cfg, start, lower, upper, quiet,
+                                                    label=f"chain {k + 1}: ")))
+    costs, _rms = _common_costs([(o, f.values) for _k, o, f in finished])
+    best = int(np.argmin(costs))
+    for (k, _o, f), c in zip(finished, costs, strict=True):
+        say(f"local: chain {k + 1} ends at cost {c:.6g} over all fit runs (common scales) "
+            f"after {f.out.nfev} evaluations" + ("; it is the fit" if k == finished[best][0] else ""))
+        log["chains"][k]["finished"] = {"cost_common": c, "nfev": int(f.out.nfev),
+                                        "success": bool(f.out.success),
+                                        "value": list(map(float, f.values))}
+    k_best, obj, fit = finished[best]
+    _merge_counts(obj, [o for _k, o, _f in finished])
+    for k, rec in enumerate(log["chains"]):
+        rec["chosen"] = k == k_best
+    chosen = chains[k_best][2]
+    return obj, fit, {**chosen, "chains": log["chains"]}
+
+
+def _common_costs(points):
+    """Costs and per-signal RMS residuals of ``points`` (``(objective, parameter
+    vector)`` pairs over the same runs) on common signal scales: per signal
+    sqrt(accuracy^2 + the smallest RMS residual of the points)."""
+    sims = [o.sims_at(v) for o, v in points]
+    ref = points[0][0].resid
+    rms = np.array([ref.rms_by_signal(sm) for sm in sims])
+    common = Residuals(ref.items, ref.signals, ref.sigma, ref.weight)
+    common.scale = np.sqrt(ref.sigma**2 + rms.min(axis=0) ** 2)
+    return [float(r @ r) for r in map(common.vector, sims)], rms
+
+
+def _merge_counts(obj, objectives) -> None:
+    """Add the failure, Jacobian and Broyden counts of ``objectives`` to ``obj``'s."""
+    for o in objectives:
+        if o is not obj:
+            obj.n_fail += o.n_fail
+            obj.n_jac += o.n_jac
+            obj.n_broyden += o.n_broyden
 
 
 def _choose_chain(chains, say):
@@ -457,26 +527,18 @@ def _choose_chain(chains, say):
     Returns ``(objective, optimum, subset_log)`` of the winner; its log gets
     ``chains``, one record per chain.
     """
-    sims = [o.sims_at(opt) for o, opt, _log, _w in chains]
-    ref = chains[0][0].resid
-    rms = np.array([ref.rms_by_signal(sm) for sm in sims])
-    common = Residuals(ref.items, ref.signals, ref.sigma, ref.weight)
-    common.scale = np.sqrt(ref.sigma**2 + rms.min(axis=0) ** 2)
-    costs = [float(r @ r) for r in map(common.vector, sims)]
+    costs, rms = _common_costs([(o, opt) for o, opt, _log, _w in chains])
+    signals = chains[0][0].resid.signals
     best = int(np.argmin(costs))
     for k, c in enumerate(costs, start=1):
         say(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
             + ("; it goes on" if k - 1 == best else ""))
     obj, optimum, log, _w = chains[best]
-    for o, *_ in chains:
-        if o is not obj:
-            obj.n_fail += o.n_fail
-            obj.n_jac += o.n_jac
-            obj.n_broyden += o.n_broyden
+    _merge_counts(obj, [o for o, *_ in chains])
     log = dict(log)
     log["chains"] = [
         {"start": list(map(float, w)), "value": list(map(float, opt)), "nfev": lg["nfev"],
-         "cost_common": c, "rms": dict(zip(ref.signals, map(float, rm), strict=True)),
+         "cost_common": c, "rms": dict(zip(signals, map(float, rm), strict=True)),
          "chosen": k == best}
         for k, ((_o, opt, lg, w), c, rm) in enumerate(zip(chains, costs, rms, strict=True))
     ]

@@ -1,0 +1,66 @@
+"""The basin check (``fit.local.finish_chains``): several chains finished over all runs.
+
+On the sample campaign the chain that the run-subset phase ranks first can end, over
+all fit runs, in a worse optimum than the runner-up (docs/calibration.md, "The basin
+check"). With ``finish_chains: 2`` both go on over every fit run and the one that ends
+lower on common signal scales is the fit. Checked here on a small real problem
+(three sample-campaign runs cut after two cycles): both chains are finished and
+recorded, the fit is the one that ends lowest, and its end point is the one written.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import RAW
+from test_calibrate_robustness import FREE, RUNS, START, _Cut
+
+from pipeline.calibrate.config import load_fit_config
+from pipeline.calibrate.fitting import fit_campaign
+from pipeline.calibrate.params_file import params_document
+from pipeline.config import ConfigError
+from pipeline.ingest import read_run
+
+
+def _cfg(**local):
+    return load_fit_config(
+        overrides={
+            "start_set": str(START),
+            "free": FREE,
+            "multistart": {"n_starts": 6, "n_local": 2, "local_max_nfev": 4, "chains": 2,
+                           "screen_runs": 3, "screen_cycles": 1},
+            "local": {"subset_runs": 1, "subset_max_nfev": 6, "max_nfev": 10, **local},
+            "uncertainty": {"bootstrap": 20},
+            "profile": {"enabled": False},
+            "consistency": {"enabled": False},
+            "workers": 2,
+            "supply_stage": {"enabled": False},
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def basin_fit():
+    runs = [_Cut(read_run(RAW / f"{r}.mcap")) for r in RUNS]
+    cfg = _cfg(finish_chains=2)
+    return params_document(fit_campaign(runs, cfg), cfg)
+
+
+def test_both_chains_finish_and_the_lowest_is_the_fit(basin_fit):
+    chains = basin_fit["fit"]["local_subset"]["chains"]
+    assert len(chains) == 2 and all("finished" in c for c in chains)
+    costs = [c["finished"]["cost_common"] for c in chains]
+    chosen = [c["chosen"] for c in chains]
+    assert chosen.count(True) == 1 and chosen[int(np.argmin(costs))]
+    fin = chains[chosen.index(True)]["finished"]
+    names = basin_fit["fit"]["free"]
+    written = [basin_fit["parameters"][n]["value"] for n in names]
+    assert written == pytest.approx(fin["value"], rel=1e-12)
+    for c in chains:  # each went on over every fit run with its own budget
+        assert 0 < c["finished"]["nfev"] <= 10 + 4  # max_nfev (+ a restart's few)
+
+
+def test_more_chains_to_finish_than_carried_is_a_config_error():
+    with pytest.raises(ConfigError, match="finish_chains"):
+        load_fit_config(overrides={"local": {"finish_chains": 3},
+                                   "multistart": {"chains": 2}})
