@@ -40,12 +40,13 @@ INTO_STOP_MARGIN_N = 50.0
 #: A stop sample enters the gains only where each chamber's force (p - p_amb) A changes
 #: by less than this rate [N/s], the slope of a straight line over ``RATE_WINDOW``
 #: samples: a pressure sensor lagging the force sensor by tau reads tau dp/dt low, so
-#: quasi-static samples make the gains blind to a lag up to ``LAG_MAX_S`` (its force
-#: error RATE_MAX_N_S LAG_MAX_S = 1 N, under the force sensor's 1.5 N).
-RATE_MAX_N_S = 500.0
-#: The sensor lag the rate limit is made for [s]: industrial pressure transmitters
-#: answer in 1-5 ms, tubing and filters included; 2 ms covers most (docs/calibration.md).
-LAG_MAX_S = 2e-3
+#: at most RATE_MAX_N_S tau per quasi-static sample, 1.5 N (the force sensor's
+#: accuracy) at tau = 1.5 ms, and the filling and the emptying chamber's errors have
+#: opposite signs. On the structural generator a lag of 1 / 2 / 5 ms leaves the gains
+#: 0.003 / 0.005 / 0.013 % off (0.44 % over every stop sample at 1 ms). Tighter limits
+#: leave too few samples at the extended stop, whose dwell is short (10 on one sample
+#: run at 500 N/s, 66 at 1000).
+RATE_MAX_N_S = 1000.0
 #: Window of the rate's straight-line fit [samples at 1 kHz]: 101 ms, over which the
 #: bench's pressure noise (~440 Pa, ~1.3 N on a chamber's area) leaves ~5 N/s of slope
 #: noise, far below the limit.
