@@ -13,8 +13,10 @@ value lies inside it (or the baseline says ``identified: false``), the chi-squar
 both, and the time of each fit with their ratio. The exit status is 1 when an
 identified parameter of the perturbed fit lies outside the baseline's interval.
 
-Run: ``.venv/bin/python benchmarks/fit_robustness.py [--runs DIR] [--workers 2]``
-(about twice the time of ``eer fit``).
+Run: ``.venv/bin/python benchmarks/fit_robustness.py [--runs DIR] [--workers 2]
+[--config params.yaml]`` (about twice the time of ``eer fit``). ``--config`` takes
+another ``params.yaml``, e.g. one with the basin check (``fit.local: {max_nfev: 48,
+finish_chains: 2}``, about 17 min in all; docs/calibration.md, "The basin check").
 """
 
 from __future__ import annotations
@@ -30,12 +32,11 @@ ROOT = Path(__file__).resolve().parents[1]
 JITTER = (1.04, 0.97)  # rtol, atol factors of the perturbed fit
 
 
-def _fit(runs, holdout, overrides):
+def _fit(runs, holdout, overrides, config: Path = ROOT / "params.yaml"):
     from pipeline.calibrate.config import load_fit_config
     from pipeline.calibrate.fitting import fit_campaign
     from pipeline.calibrate.params_file import params_document
 
-    config = ROOT / "params.yaml"
     cfg = load_fit_config(config if config.exists() else None, overrides)
     t0 = time.perf_counter()
     # fit.hold_direct and fit.stall_hold_bound, as eer fit applies them
@@ -65,6 +66,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default=None, help="folder of ingested runs")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--config", default=str(ROOT / "params.yaml"),
+                    help="params.yaml whose fit section both fits use (default: the project's)")
     ap.add_argument("--out", default=None,
                     help="folder to write both fits' params.json to (baseline.json, perturbed.json)")
     args = ap.parse_args(argv)
@@ -85,8 +88,9 @@ def main(argv=None) -> int:
         )
     runs = load_runs(runs_dir)
     holdout = select_holdout([r.meta for r in runs], "default")
-    base = load_fit_config(ROOT / "params.yaml")
-    a, t_a = _fit(runs, holdout, {"workers": args.workers})
+    config = Path(args.config)
+    base = load_fit_config(config)
+    a, t_a = _fit(runs, holdout, {"workers": args.workers}, config)
     b, t_b = _fit(
         runs,
         holdout,
@@ -96,6 +100,7 @@ def main(argv=None) -> int:
                        "atol": base.solver.atol * JITTER[1]},
             "multistart": {"seed": base.multistart.seed + 1},
         },
+        config,
     )
     if args.out:
         import json
