@@ -64,3 +64,48 @@ def test_more_chains_to_finish_than_carried_is_a_config_error():
     with pytest.raises(ConfigError, match="finish_chains"):
         load_fit_config(overrides={"local": {"finish_chains": 3},
                                    "multistart": {"chains": 2}})
+
+
+def test_a_chain_whose_model_fails_is_left_out(monkeypatch):
+    """A chain whose all-runs phase fails (the model fails at its end point) leaves the
+    basin check to the others, and the fit is the best of those."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate import fitting
+    from pipeline.calibrate.problem import Residuals, RunFitData
+    from pipeline.errors import FitError
+
+    rng = np.random.default_rng(5)
+    n = 200
+    meas = np.column_stack([rng.normal(0.0, 1e-3, n), rng.normal(5e5, 1e3, n)])
+    item = RunFitData("r", SimpleNamespace(), np.arange(n) * 1e-3, ("x", "p_b"), meas,
+                      np.ones(n, bool), None)
+
+    class Chain:
+        n_fail = n_jac = n_broyden = 0
+
+        def __init__(self, err):
+            self.err = err
+            self.resid = Residuals([item], ["x", "p_b"], [5e-6, 1e4], [1.0, 1.0])
+
+        def sims_at(self, v):
+            return [meas + self.err * (1.0 + float(np.sum(v)))]
+
+    def phase(obj, cfg, start, lower, upper, quiet, label=""):
+        if obj.err.max() > 1e3:  # this chain's model fails
+            raise FitError(f"{label}model fails at the fitted values")
+        return SimpleNamespace(values=start * 0.5, out=SimpleNamespace(nfev=3, success=True))
+
+    monkeypatch.setattr(fitting, "_all_runs_phase", phase)
+    chains = [(Chain(np.array([1e-4, 2e3])), np.ones(2), {"nfev": 6}, np.ones(2)),
+              (Chain(np.array([5e-4, 5e2])), np.ones(2), {"nfev": 6}, np.ones(2))]
+    cfg = SimpleNamespace(local=SimpleNamespace(finish_chains=2))
+    said = []
+    obj, fit, log = fitting._finish_chains(chains, cfg, None, None, said.append, True)
+    assert obj is chains[1][0] and np.array_equal(fit.values, np.full(2, 0.5))
+    assert "finished" not in log["chains"][0] and log["chains"][1]["chosen"]
+    assert any("left out of the basin check" in m for m in said)
+    # every chain failing is the fit's failure
+    chains[1][0].err = np.array([5e-4, 5e3])
+    with pytest.raises(FitError, match="model fails"):
+        fitting._finish_chains(chains, cfg, None, None, said.append, True)

@@ -474,12 +474,20 @@ def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
     """
     _obj, _opt, log = _choose_chain(chains, say)
     ranked = np.argsort([c["cost_common"] for c in log["chains"]])[: cfg.local.finish_chains]
-    finished = []
+    finished, failed = [], []
     for k in ranked:
         o, start, _lg, _w = chains[k]
         say(f"local: chain {k + 1} goes on over all fit runs (basin check)")
-        finished.append((int(k), o, _all_runs_phase(o, cfg, start, lower, upper, quiet,
-                                                    label=f"chain {k + 1}: ")))
+        try:
+            fit_k = _all_runs_phase(o, cfg, start, lower, upper, quiet,
+                                    label=f"chain {k + 1}: ")
+        except FitError as exc:  # the model fails at this chain's end point: the others go on
+            say(f"local: chain {k + 1} left out of the basin check: {exc}")
+            failed.append(exc)
+            continue
+        finished.append((int(k), o, fit_k))
+    if not finished:
+        raise failed[0]
     costs, _rms = _common_costs([(o, f.values) for _k, o, f in finished])
     best = int(np.argmin(costs))
     for (k, _o, f), c in zip(finished, costs, strict=True):
