@@ -55,6 +55,24 @@ def one_parameter_fit(max_nfev: int) -> dict:
     }
 
 
+def two_signal_run(n: int, seed: int):
+    """A stand-in run for the chain-selection tests of ``fitting``: ``n`` samples of x
+    [m] (noise 1 mm) and p_b [Pa abs] (5 bar, noise 1 kPa). Returns ``(meas, item,
+    residuals)``: the (n, 2) measurements, the run's ``RunFitData`` and a factory of
+    fresh ``Residuals`` over it (accuracies 5 um and 10 kPa, weights 1)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from pipeline.calibrate.problem import Residuals, RunFitData
+
+    rng = np.random.default_rng(seed)
+    meas = np.column_stack([rng.normal(0.0, 1e-3, n), rng.normal(5e5, 1e3, n)])
+    item = RunFitData("r", SimpleNamespace(), np.arange(n) * 1e-3, ("x", "p_b"), meas,
+                      np.ones(n, bool), None)
+    return meas, item, lambda: Residuals([item], ["x", "p_b"], [5e-6, 1e4], [1.0, 1.0])
+
+
 def replays_of(run_ids, params, cycles: int = 2, **solver) -> list:
     """The model's replay of the first ``cycles`` cycles of sample-campaign runs (their
     logged valve events and time base), for synthetic recovery campaigns: a list of

@@ -71,22 +71,19 @@ def test_a_chain_whose_model_fails_is_left_out(monkeypatch):
     basin check to the others, and the fit is the best of those."""
     from types import SimpleNamespace
 
+    from conftest import two_signal_run
+
     from pipeline.calibrate import fitting
-    from pipeline.calibrate.problem import Residuals, RunFitData
     from pipeline.errors import FitError
 
-    rng = np.random.default_rng(5)
-    n = 200
-    meas = np.column_stack([rng.normal(0.0, 1e-3, n), rng.normal(5e5, 1e3, n)])
-    item = RunFitData("r", SimpleNamespace(), np.arange(n) * 1e-3, ("x", "p_b"), meas,
-                      np.ones(n, bool), None)
+    meas, _item, residuals = two_signal_run(200, 5)
 
     class Chain:
         n_fail = n_jac = n_broyden = 0
 
         def __init__(self, err):
             self.err = err
-            self.resid = Residuals([item], ["x", "p_b"], [5e-6, 1e4], [1.0, 1.0])
+            self.resid = residuals()
 
         def sims_at(self, v):
             return [meas + self.err * (1.0 + float(np.sum(v)))]

@@ -306,23 +306,19 @@ def test_the_chain_that_fits_every_run_best_goes_on():
     signal scales (renewed at its own optimum), on which a chain that misses one signal
     by ten times costs about as much as one that fits it. The chains are compared on
     common scales, and the one that fits every signal better wins."""
-    from types import SimpleNamespace
+    from conftest import two_signal_run
 
     from pipeline.calibrate.fitting import _choose_chain
-    from pipeline.calibrate.problem import Residuals, RunFitData
 
-    rng = np.random.default_rng(3)
     n = 400
-    meas = np.column_stack([rng.normal(0.0, 1e-3, n), rng.normal(5e5, 1e3, n)])
-    item = RunFitData("r", SimpleNamespace(), np.arange(n) * 1e-3, ("x", "p_b"), meas,
-                      np.ones(n, bool), None)
+    meas, _item, residuals = two_signal_run(n, 3)
 
     class Chain:
         n_fail = n_jac = n_broyden = 0
 
         def __init__(self, err_x, err_p):
             self.sim = meas + np.column_stack([np.full(n, err_x), np.full(n, err_p)])
-            self.resid = Residuals([item], ["x", "p_b"], [5e-6, 1e4], [1.0, 1.0])
+            self.resid = residuals()
             # this chain's own scales: sqrt(accuracy^2 + its own rms^2)
             self.resid.scale = np.sqrt(self.resid.sigma**2 + np.array([err_x, err_p]) ** 2)
 
