@@ -466,13 +466,13 @@ def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
     scales is the fit.
 
     The subset optimum's cost does not foretell where the all-runs phase ends: on the
-    sample campaign a chain that was 35 % lower there ended 4 % higher over all runs,
+    sample campaign a chain that was 35 % lower there ended 8 % higher over all runs,
     in another optimum (docs/calibration.md, "The basin check"). Each finished chain
     costs a whole all-runs phase. Returns ``(objective, fit, subset_log)`` like
     :func:`_local_stage`; ``subset_log["chains"]`` records each chain's ``finished``
     (its final cost on common scales, evaluations, status).
     """
-    _obj, _opt, log = _choose_chain(chains, say)
+    _obj, _opt, log = _choose_chain(chains, say, verdict="; it ranks first")
     ranked = np.argsort([c["cost_common"] for c in log["chains"]])[: cfg.local.finish_chains]
     finished, failed = [], []
     for k in ranked:
@@ -525,22 +525,22 @@ def _merge_counts(obj, objectives) -> None:
             obj.n_broyden += o.n_broyden
 
 
-def _choose_chain(chains, say):
+def _choose_chain(chains, say, verdict: str = "; it goes on"):
     """The chain of :func:`_local_stage` whose subset optimum fits every run best.
 
     ``chains`` are ``(objective, optimum, subset_log, start)``; each objective holds the
     simulations of every fit run at its optimum (its signal scales were renewed there).
     Each chain's own scales weigh its own misfit, so the costs are compared on common
     ones: per signal sqrt(accuracy^2 + the smallest RMS residual of the chains).
-    Returns ``(objective, optimum, subset_log)`` of the winner; its log gets
-    ``chains``, one record per chain.
+    ``verdict`` ends the winner's log line. Returns ``(objective, optimum,
+    subset_log)`` of the winner; its log gets ``chains``, one record per chain.
     """
     costs, rms = _common_costs([(o, opt) for o, opt, _log, _w in chains])
     signals = chains[0][0].resid.signals
     best = int(np.argmin(costs))
     for k, c in enumerate(costs, start=1):
         say(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
-            + ("; it goes on" if k - 1 == best else ""))
+            + (verdict if k - 1 == best else ""))
     obj, optimum, log, _w = chains[best]
     _merge_counts(obj, [o for o, *_ in chains])
     log = dict(log)
