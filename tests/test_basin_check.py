@@ -106,3 +106,35 @@ def test_a_chain_whose_model_fails_is_left_out(monkeypatch):
     chains[1][0].err = np.array([5e-4, 5e3])
     with pytest.raises(FitError, match="model fails"):
         fitting._finish_chains(chains, cfg, None, None, said.append, True)
+
+
+def test_the_report_says_which_chain_is_the_fit(basin_fit):
+    """The report's trust section names the chain that ended lowest and each finished
+    chain's cost, as params.json records them."""
+    from pipeline.report.trust_section import basin_lines
+
+    chains = basin_fit["fit"]["local_subset"]["chains"]
+    (line,) = basin_lines(basin_fit["fit"])
+    k = 1 + [c["chosen"] for c in chains].index(True)
+    assert line.startswith("Basin check:")
+    assert f"chain {k} ended lowest and is the fit" in line
+    for c in chains:
+        assert f"{c['finished']['cost_common']:.6g} after {c['finished']['nfev']}" in line
+
+
+def test_the_report_warns_when_one_unconverged_chain_went_on(basin_fit):
+    """Without the basin check, a fit stopped at its evaluation limit is said to be able
+    to end in another optimum elsewhere, with the setting that checks it; a converged one
+    is not warned of, and a fit with one chain gets no sentence."""
+    from pipeline.report.trust_section import basin_lines
+    from pipeline.schema import FIT_STATUS_NFEV
+
+    chains = [{k: v for k, v in c.items() if k != "finished"}
+              for c in basin_fit["fit"]["local_subset"]["chains"]]
+    fit = {"status": FIT_STATUS_NFEV, "local_subset": {"chains": chains}}
+    (line,) = basin_lines(fit)
+    assert line.startswith("No basin check:") and "another optimum" in line
+    assert "finish_chains: 2" in line
+    (line,) = basin_lines({**fit, "status": "success"})
+    assert "another optimum" not in line
+    assert basin_lines({"status": FIT_STATUS_NFEV, "local_subset": {}}) == []

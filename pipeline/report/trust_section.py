@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.schema import FIT_STATUS_NFEV as STOPPED
 from pipeline.schema import FORCE_CHECKS_FILE, FRICTION_MAP_FILE
 
 
@@ -153,6 +154,7 @@ def trust_section(params: dict | None, params_path) -> dict:
     fit = params.get("fit") or {}
     out["summary"] = list(fit.get("trust_summary") or [])
     out["direct"] = direct_check_lines(fit.get("trust") or {})
+    out["basin"] = basin_lines(fit)
     n_bad = sum(not r["identified"] for r in rows)
     out["headline"] = (
         f"{len(rows) - n_bad} of {len(rows)} free parameters are identified by these data; "
@@ -223,6 +225,41 @@ def direct_check_lines(trust: dict) -> list[str]:
             text += f"; not identified: {', '.join(fm['flagged']) or 'none free'}"
         lines.append(text + ".")
     return lines
+
+
+def basin_lines(fit: dict) -> list[str]:
+    """Sentences on the chains of the local stage (params.json ``fit.local_subset.chains``
+    and ``fit.status``): which chain is the fit, and whether another optimum was ruled out
+    (the basin check, ``fit.local.finish_chains``; docs/calibration.md)."""
+    chains = (fit.get("local_subset") or {}).get("chains") or []
+    if not chains:
+        return []
+    costs = ", ".join(f"chain {k}: {c['cost_common']:.6g}" for k, c in enumerate(chains, 1))
+    first = 1 + min(range(len(chains)), key=lambda k: chains[k]["cost_common"])
+    chosen = 1 + next((k for k, c in enumerate(chains) if c.get("chosen")), first - 1)
+    done = [(k, c["finished"]) for k, c in enumerate(chains, 1) if c.get("finished")]
+    ranked = (f"{len(chains)} chains ended the run-subset phase (cost over every fit run on "
+              f"common signal scales, {costs}); chain {first} ranked first")
+    if len(done) > 1:
+        ends = ", ".join(f"chain {k}: {f['cost_common']:.6g} after {f['nfev']} evaluations"
+                         for k, f in done)
+        return [
+            f"Basin check: {ranked}. Chains {', '.join(str(k) for k, _f in done)} each went "
+            f"on over every fit run ({ends}); chain {chosen} ended lowest and is the fit"
+            + (", not the subset phase's first." if chosen != first else ".")
+        ]
+    line = f"No basin check: {ranked}, and only it went on over every fit run."
+    if fit.get("status") == STOPPED:
+        line += (
+            " That phase stopped at its evaluation limit (fit.local.max_nfev) before it "
+            "converged, and the subset ranking does not foretell where it ends: on another "
+            "CPU, worker count or tolerance the fit can end in another optimum, and a value "
+            "that moves between optima is a claim about the rig only within an interval "
+            "that covers both (benchmarks/fit_robustness.py measures which move). "
+            "fit.local: {max_nfev: 48, finish_chains: 2} converges and finishes both "
+            "chains, at two to two and a half times the fit's time (docs/calibration.md, \"The basin check\")."
+        )
+    return [line]
 
 
 def _float(v) -> float:
