@@ -29,36 +29,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from scipy.signal import lfilter
+from structural_rig import FIT_HOLDS, GAIN, TRUTH, sensed
 
 from pipeline.calibrate.config import load_fit_config
 from pipeline.calibrate.fitting import fit_campaign
 from pipeline.calibrate.params_file import write_params
 
 RUNS = ("ps5_pb1.0_vt2", "ps5_pb1.0_vt4", "ps7_pb1.0_vt2", "ps7_pb1.0_vt4")
-#: bench noise at rest (ps5_pb1.5_vt2, idle 0.35 s), as in test_calibrate_recovery
-NOISE = {"p_a": 440.0, "p_b": 450.0, "p_t": 410.0, "p_s": 420.0, "x": 2.3e-6, "force": 0.41}
-OFFSET = {"p_a": 3.0e3, "p_b": -2.0e3, "p_t": 1.0e3}  # [Pa]
-GAIN = {"p_a": 0.005, "p_b": -0.003, "p_t": 0.002}  # [-]
-LAG_S = 1.0e-3  # pressure sensor time constant [s]
-TRUTH = {
-    "h_a": 40.0,
-    "h_b": 25.0,
-    "h_t": 15.0,
-    "f_s": 140.0,
-    "f_c": 70.0,
-    "beta": 60.0,
-    "delta": 2.0,
-    "u_tanh": 3.0e-3,
-    "A_sa": 3.0e-5,
-    "A_ae": 8.0e-6,
-    "A_bo": 3.0e-5,
-    "d_v1": 0.004,
-    "d_v2": 0.012,
-    "d_v3": 0.020,
-}
-#: what the fitted model holds differently (its own structure)
-FIT_HOLDS = {"delta": 1.0, "u_tanh": 1.0e-3, "d_v1": 0.015, "d_v3": 0.015}
 FREE = {
     "h_a": {"min": 1.0, "max": 300.0, "log": True, "value": 25.0},
     "h_b": {"min": 1.0, "max": 300.0, "log": True, "value": 35.0},
@@ -88,23 +65,16 @@ SPEEDS = (0.05, 0.1, 0.2)  # [m/s]
 
 
 def _generator_runs(truth):
-    """The structurally different generator: the model with the generator's friction law
-    and delays, then the sensors' offsets, lag and noise applied to its outputs."""
+    """The structurally different generator (:mod:`structural_rig`): the model with the
+    generator's friction law and delays, then the sensors' offsets, lag and noise
+    applied to its outputs."""
     from conftest import replays_of
 
     rng = np.random.default_rng(20261218)
-    alpha = np.exp(-1e-3 / LAG_S)  # 1 kHz samples
-    runs = []
-    for meta, sim in replays_of(RUNS, truth, rtol=1e-9, atol=1e-9):
-        p_amb = float(meta.ambient_pressure_pa)
-        for col in ("p_a", "p_b", "p_t"):
-            y = sim[col].to_numpy()
-            lagged = lfilter([1 - alpha], [1, -alpha], y - y[0]) + y[0]
-            sim[col] = p_amb + (1 + GAIN[col]) * (lagged - p_amb) + OFFSET[col]
-        for col, sd in NOISE.items():
-            sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
-        runs.append(SimpleNamespace(meta=meta, data=sim))
-    return runs
+    return [
+        SimpleNamespace(meta=meta, data=sensed(sim, float(meta.ambient_pressure_pa), rng))
+        for meta, sim in replays_of(RUNS, truth, rtol=1e-9, atol=1e-9)
+    ]
 
 
 @pytest.fixture(scope="module")
