@@ -72,12 +72,15 @@ def _rig_run(meta, seed, lag_s=0.0):
     return Run(table, meta, "simulated")
 
 
-def _rig(lag_s=0.0):
+def _rig_runs(lag_s=0.0):
     from pipeline import read_run
 
     metas = [read_run(RAW / f"{n}.mcap").meta for n in ("ps6_pb1.0_vt4", "ps5_pb1.5_vt3")]
-    runs = [_rig_run(m, 20261224 + k, lag_s) for k, m in enumerate(metas)]
-    return direct_checks.end_stop_reference(runs)
+    return [_rig_run(m, 20261224 + k, lag_s) for k, m in enumerate(metas)]
+
+
+def _rig(lag_s=0.0):
+    return direct_checks.end_stop_reference(_rig_runs(lag_s))
 
 
 @pytest.fixture(scope="module")
@@ -86,8 +89,13 @@ def rig():
 
 
 @pytest.fixture(scope="module")
-def lagged_rig():
-    return _rig(LAG_S)
+def lagged_runs():
+    return _rig_runs(LAG_S)
+
+
+@pytest.fixture(scope="module")
+def lagged_rig(lagged_runs):
+    return direct_checks.end_stop_reference(lagged_runs)
 
 
 def _law(values):
@@ -125,6 +133,40 @@ def test_end_stops_are_blind_to_a_pressure_sensor_lag(lagged_rig):
     g = lagged_rig["gains"]
     for name, true in GAINS.items():
         assert g[name] == pytest.approx(true, abs=GAIN_TOL)
+
+
+def test_the_map_corrects_a_pressure_sensor_lag(lagged_runs, lagged_rig):
+    """In motion a 1 ms lag of the pressure readings moves the map by several newtons
+    where the pressures change fast; the lag measured at the stops
+    (force_checks.pressure_lag) corrects it, and the rig's true law passes the check
+    with the mean offset of the rig without a lag (< 2 N)."""
+    from pipeline.calibrate.friction_map import friction_map
+
+    g = lagged_rig["gains"]
+    # the discrete 1 ms lag of 1 kHz samples reads as ~0.6 ms of tau dp/dt (the
+    # regression's own measure, which the correction uses): well above zero, far
+    # below 1 ms, tightly determined
+    assert 0.3e-3 < g["lag_s"] < 1.0e-3 and g["se_lag_s"] < 0.1 * g["lag_s"]
+    _trust, rec = _check(lagged_rig, _law(TRUTH))
+    assert not rec["contradicted"] and rec["flagged"] == [], rec
+    assert abs(rec["mean_offset_n"]) < 2.0 and abs(rec["max_offset_n"]) < 1.5
+    # without the correction the same readings miss the law by more
+    blind = friction_map(lagged_runs, {"end-stop": {**g, "lag_s": 0.0, "se_lag_s": 0.0}})
+    _t, rec_blind = _check({"map": blind}, _law(TRUTH))
+    assert abs(rec_blind["max_offset_n"]) > 2.0 * abs(rec["max_offset_n"])
+
+
+def test_the_sample_campaign_shows_no_pressure_lag():
+    """The bench's pressure sensors and force sensor are in step: the measured lag is
+    within 0.01 ms of zero (so the map is read as before), with a stated uncertainty."""
+    from pipeline import read_run
+    from pipeline.calibrate.force_checks import pooled_end_stop_gains, pressure_lag
+
+    runs = [read_run(RAW / f"ps{ps}_pb{pb}_vt{vt}.mcap")
+            for ps in (5, 7) for pb in ("0.5", "1.5") for vt in (2, 5)]
+    lag = pressure_lag(runs, pooled_end_stop_gains(runs))
+    assert lag["n_runs"] == len(runs) and lag["n"] > 10_000
+    assert abs(lag["lag_s"]) < 1e-5 and 0 < lag["se_lag_s"] < 1e-5, lag
 
 
 def test_the_true_friction_law_passes_the_map_check(rig):

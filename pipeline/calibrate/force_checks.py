@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.calibrate.kinematics import (
+    ORDER,
     WINDOW,
     near_events,
     sample_period,
@@ -178,6 +179,25 @@ def quasi_static(force_n: np.ndarray, t: np.ndarray) -> np.ndarray:
     return finite & ~near_events(~finite, RATE_WINDOW // 2) & (np.abs(rate) < RATE_MAX_N_S)
 
 
+def _stop_masks(run):
+    """The settled stop samples of one run whose pneumatic force (readings as logged)
+    pushes into the stop by more than :data:`INTO_STOP_MARGIN_N`, every channel finite:
+    (p_a,read - p_amb) A_a, (p_b,read - p_amb) A_b, the force reading [N], that mask
+    and the masks of the retracted and the extended stop (full-length arrays)."""
+    d = run.data
+    geo = Geometry.of(run.meta)
+    p_amb = float(run.meta.ambient_pressure_pa)
+    ret, ext = stop_masks(d["x"].to_numpy(dtype=float), geo.stroke)
+    force = d["force"].to_numpy(dtype=float)
+    if not np.isfinite(force).any():
+        raise ValueError(f"{run.meta.run_id}: no force channel")
+    pa = corrected_gauge(d["p_a"].to_numpy(), p_amb) * geo.area_a
+    pb = corrected_gauge(d["p_b"].to_numpy(), p_amb) * geo.area_b
+    f_read = pa - pb
+    into = (ret & (f_read < -INTO_STOP_MARGIN_N)) | (ext & (f_read > INTO_STOP_MARGIN_N))
+    return pa, pb, force, into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb), ret, ext
+
+
 def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The settled end-stop samples of one run that :func:`end_stop_gains` fits.
 
@@ -201,25 +221,94 @@ def stop_samples(run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, n
     ValueError
         No force channel, or too few settled samples at both stops (the run named).
     """
-    d = run.data
-    geo = Geometry.of(run.meta)
-    p_amb = float(run.meta.ambient_pressure_pa)
-    ret, ext = stop_masks(d["x"].to_numpy(dtype=float), geo.stroke)
-    force = d["force"].to_numpy(dtype=float)
-    pa = corrected_gauge(d["p_a"].to_numpy(), p_amb) * geo.area_a
-    pb = corrected_gauge(d["p_b"].to_numpy(), p_amb) * geo.area_b
-    f_read = pa - pb
-    into = (ret & (f_read < -INTO_STOP_MARGIN_N)) | (ext & (f_read > INTO_STOP_MARGIN_N))
-    m = into & np.isfinite(force) & np.isfinite(pa) & np.isfinite(pb)
-    if not np.isfinite(force).any():
-        raise ValueError(f"{run.meta.run_id}: no force channel")
-    t = d["t"].to_numpy(dtype=float)
-    m &= quasi_static(pa, t) & quasi_static(pb, t)
+    pa, pb, force, m, ret, ext = _stop_masks(run)
+    t = run.data["t"].to_numpy(dtype=float)
+    m = m & quasi_static(pa, t) & quasi_static(pb, t)
     if m.sum() < 10 or not ret[m].any() or not ext[m].any():
         raise ValueError(
             f"{run.meta.run_id}: too few settled, quasi-static samples at both end stops"
         )
     return pa[m], pb[m], force[m], ret[m], ext[m]
+
+
+def lag_samples(run, gains: dict) -> tuple[np.ndarray, np.ndarray]:
+    """What the force sensor reads beyond the pneumatic force at the settled stops, and
+    the rate of that force, for :func:`pressure_lag`.
+
+    Every settled stop sample pushing into the stop (:func:`stop_samples` without the
+    quasi-static limit: the filling and emptying ones carry the lag). ``gains``: the
+    pooled end-stop fit (``g_pa``, ``g_pb`` [-], ``stop_offset_n`` [N]).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        F_sensor - F_pneu [N] (F_pneu read with ``gains``, :func:`pneumatic_force`), and
+        dF_pneu/dt [N/s] (Savitzky-Golay, the kinematics' window), at those samples.
+    """
+    _pa, _pb, force, m, _ret, _ext = _stop_masks(run)
+    t = run.data["t"].to_numpy(dtype=float)
+    f_p = pneumatic_force(run, gains["g_pa"], gains["g_pb"], gains["stop_offset_n"])
+    rate = rate_of(f_p, t)
+    m = m & np.isfinite(rate) & ~near_events(~np.isfinite(f_p), WINDOW // 2)
+    return (force - f_p)[m], rate[m]
+
+
+def rate_of(signal: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """d(signal)/dt by the kinematics' Savitzky-Golay differentiator (:data:`WINDOW`
+    samples, cubic) [signal unit / s]; NaN samples read as 0 (callers mask them)."""
+    from scipy.signal import savgol_filter
+
+    return savgol_filter(np.nan_to_num(np.asarray(signal, dtype=float)), WINDOW, ORDER,
+                         deriv=1, delta=sample_period(t), mode="interp")
+
+
+def pressure_lag(runs, gains: dict) -> dict | None:
+    """The pressure sensors' lag behind the force sensor, from the settled end stops.
+
+    At a settled stop the force sensor reads the pneumatic force. A pressure reading
+    that lags by tau (first order) reads about tau dp/dt low, so there
+    F_sensor - F_pneu = tau dF_pneu/dt + noise: tau by least squares through the
+    origin over every run's stop samples (:func:`lag_samples`), one lag for both
+    pressure sensors. tau < 0 means the force sensor lags the pressures. While a
+    chamber fills or empties at a stop dF_pneu/dt reaches 1e5-1e6 N/s, so a lag of
+    0.1 ms shows as 10-100 N. The friction map corrects the readings with it
+    (:func:`friction_map.friction_balance`).
+
+    Returns
+    -------
+    dict or None
+        ``lag_s`` tau [s] and its standard uncertainty ``se_lag_s`` [s]: the least
+        squares' error and the half 16-84 % spread of the runs' own lags, in quadrature
+        (neighbouring samples are correlated, so the first alone is a lower bound);
+        ``runs_p16_s``, ``runs_p84_s`` [s], ``n`` samples, ``n_runs``. None without a
+        run whose stops give samples with a rate.
+    """
+    per_run, resid_all, rate_all = [], [], []
+    for run in runs:
+        try:
+            resid, rate = lag_samples(run, gains)
+        except ValueError:
+            continue
+        if resid.size < 10 or not np.any(rate):
+            continue
+        per_run.append(float(rate @ resid / (rate @ rate)))
+        resid_all.append(resid)
+        rate_all.append(rate)
+    if not per_run:
+        return None
+    resid, rate = np.concatenate(resid_all), np.concatenate(rate_all)
+    lag = float(rate @ resid / (rate @ rate))
+    e = resid - lag * rate
+    se_ls = float(np.sqrt(e @ e / max(resid.size - 1, 1) / (rate @ rate)))
+    p16, p84 = (float(np.percentile(per_run, q)) for q in (16, 84))
+    return {
+        "lag_s": lag,
+        "se_lag_s": float(np.hypot(se_ls, 0.5 * (p84 - p16))),
+        "runs_p16_s": p16,
+        "runs_p84_s": p84,
+        "n": int(resid.size),
+        "n_runs": len(per_run),
+    }
 
 
 def _stop_fit(pa, pb, force) -> tuple[dict, np.ndarray]:
@@ -377,7 +466,8 @@ def force_checks(runs) -> dict:
         ``runs``: one dict per run (``run_id``, the numbers of both functions,
         ``load_mass_meta_kg``); ``summary``: name -> {``median``, ``p16``, ``p84``};
         ``failed``: list of messages; ``pooled``: :func:`pooled_end_stop_gains` of the
-        runs (None without a run).
+        runs (None without a run); ``pressure_lag``: :func:`pressure_lag` with those
+        gains (None without them).
     """
     rows, failed = [], []
     for run in runs:
@@ -407,5 +497,6 @@ def force_checks(runs) -> dict:
                 "p16": float(np.percentile(vals, 16)),
                 "p84": float(np.percentile(vals, 84)),
             }
-    return {"runs": rows, "summary": summary, "failed": failed,
-            "pooled": pooled_end_stop_gains(runs) if rows else None}
+    pooled = pooled_end_stop_gains(runs) if rows else None
+    return {"runs": rows, "summary": summary, "failed": failed, "pooled": pooled,
+            "pressure_lag": pressure_lag(runs, pooled) if pooled else None}

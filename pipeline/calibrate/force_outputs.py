@@ -46,14 +46,17 @@ def measured(checks: dict) -> dict[str, float]:
     """The campaign's directly measured values by parameter name: ``g_pa``, ``g_pb`` [-]
     and ``stop_offset_n`` [N] from the pooled end-stop fit
     (:func:`force_checks.pooled_end_stop_gains`; the runs' medians where it is missing)
-    and ``m_p`` [kg], the runs' median."""
+    and ``m_p`` [kg], the runs' median; ``lag_s`` [s], the pressure sensors' lag behind
+    the force sensor (:func:`force_checks.pressure_lag`, 0 where it is missing)."""
     s, pooled = checks["summary"], checks.get("pooled")
     src = pooled or {k: s[k]["median"] for k in ("g_pa", "g_pb", "stop_offset_n")}
+    lag = checks.get("pressure_lag") or {}
     return {
         "g_pa": float(src["g_pa"]),
         "g_pb": float(src["g_pb"]),
         "stop_offset_n": float(src["stop_offset_n"]),
         "m_p": float(s["m_p_kg"]["median"]),
+        "lag_s": float(lag.get("lag_s", 0.0)),
     }
 
 
@@ -65,7 +68,9 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     gains, the force sensor's accuracy relative to the median stop force (1.5 N of
     ~1.7 kN) and the pooled fit's standard error, in quadrature; of the fitted gains
     and m_p: their stderr in params.json. The fitted gains have no offset (the
-    model's sensors have none).
+    model's sensors have none). The end-stop correction also carries the pressure
+    sensors' measured lag (``lag_s``, ``se_lag_s`` [s], :func:`force_checks.pressure_lag`);
+    the raw and the fitted ones none (the model's sensors have no lag).
     """
     s = checks["summary"]
     rel_force = sensors.FORCE.accuracy / s["abs_force_n"]["median"]
@@ -79,6 +84,7 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
             "se_g_pa": math.hypot(_half_spread(s, "g_pa"), rel_force, se_pool.get("se_g_pa", 0.0)),
             "se_g_pb": math.hypot(_half_spread(s, "g_pb"), rel_force, se_pool.get("se_g_pb", 0.0)),
             "se_m_p": se_m_p,
+            "se_lag_s": float((checks.get("pressure_lag") or {}).get("se_lag_s", 0.0)),
         },
     }
     par = doc.get("parameters", {})
@@ -193,6 +199,14 @@ def comparison_lines(doc: dict, checks: dict, fmap) -> list[str]:
                 f"{scale * meas[name]:.3g} {unit} (runs 16-84 %: "
                 f"{scale * s[key]['p16']:.3g} to {scale * s[key]['p84']:.3g})"
             )
+    lag = checks.get("pressure_lag")
+    if lag:
+        lines.append(
+            f"pressure sensors' lag behind the force sensor (settled end stops): "
+            f"{1e3 * lag['lag_s']:.3f} +- {1e3 * lag['se_lag_s']:.3f} ms (runs 16-84 %: "
+            f"{1e3 * lag['runs_p16_s']:.3f} to {1e3 * lag['runs_p84_s']:.3f}); the "
+            "end-stop map is corrected for it"
+        )
     if "load_mass_kg" in s:
         lines.append(
             f"load inertia from the force sensor: {s['load_mass_kg']['median']:.2f} kg "

@@ -47,7 +47,7 @@ import pandas as pd
 
 from pipeline import sensors
 from pipeline.atomic import write_csv
-from pipeline.calibrate.force_checks import Geometry, corrected_gauge, free_motion_mask
+from pipeline.calibrate.force_checks import Geometry, corrected_gauge, free_motion_mask, rate_of
 from pipeline.calibrate.kinematics import smooth, velocity_acceleration
 
 #: Speed bins [m/s]: 0.05 wide, centred on 0.05, 0.10, ..., 0.50 (so 0.05, 0.1, 0.2
@@ -81,10 +81,15 @@ def friction_balance(
     se_g_pb: float | None = None,
     se_m_p: float = 0.0,
     stop_offset_n: float = 0.0,
+    lag_s: float = 0.0,
+    se_lag_s: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The piston's balance solved for friction at every sample of one run.
 
-    Parameters as :func:`friction_samples`.
+    Parameters as :func:`friction_samples`. A pressure lag ``lag_s`` > 0 adds
+    lag_s dF_pneu/dt to the pneumatic force (a first-order lag reads tau dp/dt low);
+    ``lag_s`` < 0 (the force sensor lags) adds |lag_s| dF_sensor/dt to the force
+    reading. Rates by :func:`force_checks.rate_of`.
 
     Returns
     -------
@@ -93,24 +98,34 @@ def friction_balance(
         (the module docstring's balance, every term through the same filter) and its
         systematic standard uncertainty [N]: the pressure terms (gain uncertainty, or
         the sensor accuracy of uncorrected readings; the two sensors independent), the
-        force sensor's accuracy and se_m_p |du/dt|, in quadrature.
+        force sensor's accuracy, se_m_p |du/dt| and se_lag_s times the lagging force's
+        rate, in quadrature.
     """
     d = run.data
     geo = Geometry.of(run.meta)
     p_amb = float(run.meta.ambient_pressure_pa)
     t = d["t"].to_numpy(dtype=float)
     v, a = velocity_acceleration(t, np.nan_to_num(d["x"].to_numpy(dtype=float)))
-    pa = smooth(np.nan_to_num(corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa)))
-    pb = smooth(np.nan_to_num(corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb)))
-    f_sensor = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
+    pa_raw = np.nan_to_num(corrected_gauge(d["p_a"].to_numpy(), p_amb, g_pa))
+    pb_raw = np.nan_to_num(corrected_gauge(d["p_b"].to_numpy(), p_amb, g_pb))
+    f_raw = np.nan_to_num(d["force"].to_numpy(dtype=float))
+    pa, pb, f_sensor = smooth(pa_raw), smooth(pb_raw), smooth(f_raw)
     f_fric = pa * geo.area_a - pb * geo.area_b + stop_offset_n - f_sensor - m_p * a
+    u_lag = 0.0
+    if lag_s or se_lag_s:
+        lagging = pa_raw * geo.area_a - pb_raw * geo.area_b if lag_s >= 0 else f_raw
+        rate = rate_of(lagging, t)
+        f_fric += lag_s * rate  # p + tau dp/dt, or F_sensor + |tau| dF/dt subtracted
+        u_lag = se_lag_s * np.abs(rate)
     if se_g_pa is None or se_g_pb is None:
         u_pa = np.full_like(pa, sensors.PRESSURE.accuracy * geo.area_a)
         u_pb = np.full_like(pb, sensors.PRESSURE.accuracy * geo.area_b)
     else:
         u_pa = np.abs(pa) * geo.area_a * se_g_pa
         u_pb = np.abs(pb) * geo.area_b * se_g_pb
-    sys_n = np.sqrt(u_pa**2 + u_pb**2 + sensors.FORCE.accuracy**2 + (se_m_p * a) ** 2)
+    sys_n = np.sqrt(
+        u_pa**2 + u_pb**2 + sensors.FORCE.accuracy**2 + (se_m_p * a) ** 2 + u_lag**2
+    )
     return v, f_fric, sys_n
 
 
@@ -123,6 +138,8 @@ def friction_samples(
     se_g_pb: float | None = None,
     se_m_p: float = 0.0,
     stop_offset_n: float = 0.0,
+    lag_s: float = 0.0,
+    se_lag_s: float = 0.0,
 ) -> pd.DataFrame:
     """Friction magnitude at every free-motion sample of one run.
 
@@ -142,6 +159,10 @@ def friction_samples(
     stop_offset_n : float
         The readings' combined zero offset measured at the end stops [N]
         (:func:`force_checks.end_stop_gains`), added to the pneumatic force.
+    lag_s, se_lag_s : float
+        The pressure sensors' lag behind the force sensor and its standard uncertainty
+        [s] (:func:`force_checks.pressure_lag`; < 0: the force sensor lags), corrected
+        for (:func:`friction_balance`).
 
     Returns
     -------
@@ -152,7 +173,7 @@ def friction_samples(
         force sensor's accuracy (1.5 N) and se_m_p |du/dt|, in quadrature.
     """
     v, f_fric, sys_n = friction_balance(
-        run, g_pa, g_pb, m_p, se_g_pa, se_g_pb, se_m_p, stop_offset_n
+        run, g_pa, g_pb, m_p, se_g_pa, se_g_pb, se_m_p, stop_offset_n, lag_s, se_lag_s
     )
     keep = free_motion_mask(run, v)
     sgn = np.sign(v[keep])
@@ -211,7 +232,8 @@ def friction_map(runs, corrections: dict[str, dict] | None = None) -> pd.DataFra
     corrections : dict or None
         Label -> correction, each a dict with ``g_pa``, ``g_pb`` [-] and their standard
         uncertainties ``se_g_pa``, ``se_g_pb`` [-], ``m_p`` [kg] and ``se_m_p`` [kg],
-        optionally ``stop_offset_n`` [N] (the end stops' zero offset; default 0);
+        optionally ``stop_offset_n`` [N] (the end stops' zero offset; default 0) and
+        ``lag_s``, ``se_lag_s`` [s] (the pressure sensors' lag; default 0);
         a label whose ``se_g_*`` are None means raw readings (sensor accuracy as the
         systematic). None gives ``{"raw": {}}``.
 
@@ -235,6 +257,8 @@ def friction_map(runs, corrections: dict[str, dict] | None = None) -> pd.DataFra
                     c.get("se_g_pb"),
                     float(c.get("se_m_p", 0.0)),
                     float(c.get("stop_offset_n", 0.0)),
+                    float(c.get("lag_s", 0.0)),
+                    float(c.get("se_lag_s", 0.0)),
                 )
                 for run in runs
             ],
