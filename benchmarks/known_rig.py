@@ -12,7 +12,7 @@ exactly as on a bench's logs.
 
 Printed: every free parameter whose meaning the two models share (the wall heat
 transfer, the effective areas, the dead volumes, Val2's and Val3's delays, the pressure
-gains) with the generator's value, the fit's value and ``ci95``, ``identified`` and
+gains, and the zero offsets where they are free) with the generator's value, the fit's value and ``ci95``, ``identified`` and
 whether the claim holds (the interval covers the truth, or the parameter is flagged);
 the friction force at 0.05 / 0.1 / 0.2 / 0.4 m/s against ``friction_curve`` (a claim
 while every varied friction parameter is identified); the end stops' gains against the
@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 #: free parameters of the same meaning in the generator and the fitted model
 SHARED = ("h_a", "h_b", "h_t", "A_sa", "A_sb", "A_ae", "A_et", "A_eo", "A_bo", "V0_a",
-          "V0_b", "V_e", "d_v2", "d_v3", "g_pa", "g_pb", "g_pt")
+          "V0_b", "V_e", "d_v2", "d_v3", "g_pa", "g_pb", "g_pt", "o_pa", "o_pb", "o_pt")
 FRICTION = ("f_s", "f_c", "beta", "mu", "u_s")
 SPEEDS = (0.05, 0.1, 0.2, 0.4)  # [m/s]
 SEED = 20261224
@@ -50,7 +50,7 @@ SEED = 20261224
 def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
     """Write the generator's campaign to ``out`` (one MCAP per run of ``raw``); returns
     the generator's parameter values [SI] and gains [-]."""
-    from structural_rig import GAIN, TRUTH, sensed
+    from structural_rig import GAIN, OFFSET, TRUTH, sensed
 
     from pipeline.ingest import read_run
     from pipeline.ingest.mcap_writer import write_run_mcap
@@ -72,7 +72,9 @@ def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
             print(f"  generated {path.stem}: {sim['t'].iloc[-1]:.2f} s ({k}/{len(files)})",
                   flush=True)
     values = dict(truth.values())
-    return {**values, "g_pa": GAIN["p_a"], "g_pb": GAIN["p_b"], "g_pt": GAIN["p_t"]}
+    sensors = {f"{k}_{c.replace('_', '')}": table[c] for k, table in (("g", GAIN), ("o", OFFSET))
+               for c in ("p_a", "p_b", "p_t")}
+    return {**values, **sensors}
 
 
 def claims(doc: dict, truth: dict) -> tuple[list[list], list[list], list[str]]:

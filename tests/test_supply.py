@@ -210,6 +210,49 @@ def test_sensor_gain_columns_are_exact(reference_run):
     assert np.count_nonzero(jac[nv : 2 * nv, 0]) > nv // 2
 
 
+def test_sensor_offset_columns_are_exact_and_the_gains_see_the_offsets(reference_run):
+    """A zero offset's Jacobian column (no simulation) and a gain's beside a free or a
+    held offset equal their finite differences; a logged p_s read with an offset o_ps is
+    taken back to the same boundary (the same p_a as without both)."""
+    from types import SimpleNamespace
+
+    from pipeline.calibrate.evaluators import Evaluator
+    from pipeline.calibrate.objective import Objective
+    from pipeline.calibrate.problem import Residuals, prepare_run
+
+    d = reference_run.data
+    run = SimpleNamespace(meta=reference_run.meta, data=d[d["t"] <= 2.0])
+    sig = ("x", "p_a", "p_b", "p_t")
+    items = [prepare_run(run, sig, 10, supply=True)]
+    names = ["g_pa", "o_pa", "g_pt"]
+    v = np.array([0.01, 4.0e3, -0.005])
+    rig = RIG.with_values({"o_pt": -3.0e3})  # held, not free
+    with Evaluator(items, rig, names, {"rtol": 1e-7, "atol": 1e-9}, 1) as ev:
+        res = Residuals(items, list(sig), [5e-6, 1e4, 1e4, 1e4], [1.0] * 4)
+        obj = Objective(
+            ev, res, [0], names, [1e-4, 10.0, 1e-4], [-0.03, -2e4, -0.03], [0.03, 2e4, 0.03]
+        )
+        assert obj.gain_signal == {0: "p_a", 2: "p_t"} and obj.offset_signal == {1: "p_a"}
+        jac = obj.jacobian_at(v)
+        assert ev.n_sim == 1  # the point itself: gains and offsets cost no simulation
+        for i, h in ((0, 1e-4), (1, 10.0), (2, 1e-4)):
+            w = v.copy()
+            w[i] += h
+            fd = (obj.uncached_residuals([w])[0] - obj.residual_at(v)) / h
+            assert np.allclose(jac[:, i], fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+    nv = int(items[0].valid.sum())
+    assert not jac[:nv, 1].any() and not jac[2 * nv :, 1].any()  # o_pa acts on p_a only
+    assert np.all(jac[nv : 2 * nv, 1] == jac[nv, 1]) and jac[nv, 1] > 0  # 1 / scale
+
+    # the boundary: p_s logged 5 kPa high with o_ps = 5 kPa is the same true supply
+    op, valves, t = OperatingPoint.from_meta(run.meta), ValveSchedule.from_table(run.data), (
+        run.data["t"].to_numpy())
+    ps = run.data["p_s"].to_numpy()
+    a = simulate(op, RIG, valves=valves, t=t, supply=ps)
+    b = simulate(op, RIG.with_values({"o_ps": 5.0e3}), valves=valves, t=t, supply=ps + 5.0e3)
+    assert np.allclose(a["p_a"], b["p_a"], rtol=0, atol=1e-3)  # [Pa]
+
+
 def test_report_lists_the_supply_stage_among_the_fitted_parameters():
     from pipeline.report.sections import fitted_parameter_names
 

@@ -554,7 +554,8 @@ def _choose_chain(chains, say, verdict: str = "; it goes on"):
 
 
 def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | None:
-    """:func:`stall_holds.bound` of the fit runs, read with the fit's pressure gains.
+    """:func:`stall_holds.bound` of the fit runs, read with the fit's pressure gains (and
+    zero offsets, where the fit has them).
 
     A fitted gain comes with its standard error, a gain held at a measurement with the
     measurement's (``held_se``: name -> standard error [-]); a gain held otherwise leaves
@@ -566,9 +567,14 @@ def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | N
     fitted = dict(zip(names, values, strict=True))
     se = dict(zip(names, stderr, strict=True)) | dict(held_se or {})
     start = dict(base.values())
-    gains = {g: float(fitted.get(g, start.get(g, 0.0))) for g in ("g_pa", "g_pb")}
+    from pipeline.calibrate.force_checks import Geometry, offset_force_n
+
+    value = {g: float(fitted.get(g, start.get(g, 0.0))) for g in ("g_pa", "g_pb", "o_pa", "o_pb")}
+    gains = {g: value[g] for g in ("g_pa", "g_pb")}
     if all(g in se and np.isfinite(se[g]) for g in ("g_pa", "g_pb")):
         gains |= {"se_g_pa": float(se["g_pa"]), "se_g_pb": float(se["g_pb"])}
+    if fit_runs and (value["o_pa"] or value["o_pb"]):  # the fit's zero offsets, as a force
+        gains["stop_offset_n"] = offset_force_n(Geometry.of(fit_runs[0].meta), *value.values())
     return bound(campaign_holds(fit_runs, gains))
 
 

@@ -109,6 +109,14 @@ def pneumatic_force(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: fl
     )
 
 
+def offset_force_n(geo: Geometry, g_pa: float, g_pb: float, o_pa: float, o_pb: float) -> float:
+    """The pressure sensors' zero offsets ``o_pa``, ``o_pb`` [Pa] (the model's sensor law,
+    reading - p_amb = (1 + g) (p - p_amb) + o) as the force to add to
+    :func:`pneumatic_force` of gain-corrected readings [N]: -(A_a o_pa / (1 + g_pa) -
+    A_b o_pb / (1 + g_pb)), what ``stop_offset_n`` is for the end stops' readings."""
+    return -(geo.area_a * o_pa / (1.0 + g_pa) - geo.area_b * o_pb / (1.0 + g_pb))
+
+
 def stop_masks(x: np.ndarray, stroke: float) -> tuple[np.ndarray, np.ndarray]:
     """Samples settled at the retracted (x = 0) and at the extended (x = stroke) stop."""
     x = np.asarray(x, dtype=float)

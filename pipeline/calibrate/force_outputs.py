@@ -23,7 +23,7 @@ import numpy as np
 
 from pipeline import sensors
 from pipeline.atomic import write_text
-from pipeline.calibrate.force_checks import force_checks
+from pipeline.calibrate.force_checks import Geometry, force_checks, offset_force_n
 from pipeline.calibrate.friction_map import friction_map, write_friction_map
 from pipeline.calibrate.stall_holds import bound, campaign_holds
 from pipeline.schema import FORCE_CHECKS_FILE, FRICTION_MAP_FILE
@@ -60,7 +60,7 @@ def measured(checks: dict) -> dict[str, float]:
     }
 
 
-def corrections(checks: dict, doc: dict) -> dict[str, dict]:
+def corrections(checks: dict, doc: dict, geo: Geometry | None = None) -> dict[str, dict]:
     """The three pressure corrections of the map from the checks and a params.json ``doc``.
 
     The end-stop gains and zero offset ``stop_offset_n`` [N] are the pooled fit's
@@ -68,7 +68,9 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
     gains, the force sensor's accuracy relative to the median stop force (1.5 N of
     ~1.7 kN) and the pooled fit's standard error, in quadrature; of the fitted gains
     and m_p: their stderr in params.json. The fitted gains have no offset (the
-    model's sensors have none). The end-stop correction also carries the pressure
+    model's sensors have none) unless the fit has zero offsets ``o_pa``, ``o_pb``
+    [Pa], which ``geo`` (the runs' areas) turns into its ``stop_offset_n``
+    (:func:`force_checks.offset_force_n`). The end-stop correction also carries the pressure
     sensors' measured lag (``lag_s``, ``se_lag_s`` [s], :func:`force_checks.pressure_lag`);
     the raw and the fitted ones none (the model's sensors have no lag).
     """
@@ -104,6 +106,10 @@ def corrections(checks: dict, doc: dict) -> dict[str, dict]:
         "m_p": value("m_p"),
         "se_m_p": stderr("m_p"),
     }
+    if geo is not None:
+        out["fit"]["stop_offset_n"] = offset_force_n(
+            geo, value("g_pa"), value("g_pb"), value("o_pa"), value("o_pb")
+        )
     return out
 
 
@@ -254,14 +260,14 @@ def write_force_outputs(runs, doc: dict, params_path: str | Path, log=None) -> N
     for msg in checks["failed"] if log else ():
         log(f"force checks: {msg}")
     if checks["runs"]:
-        fmap = friction_map(runs, corrections(checks, doc))
+        fmap = friction_map(runs, corrections(checks, doc, Geometry.of(runs[0].meta)))
     else:  # no run with a force channel: empty outputs, and the log says why
         fmap = friction_map([], {})
     write_friction_map(map_path, fmap)
     par = doc.get("parameters", {})
     holds = {}
     if checks["runs"]:
-        for label, c in corrections(checks, doc).items():
+        for label, c in corrections(checks, doc, Geometry.of(runs[0].meta)).items():
             if label != "raw":
                 frame = campaign_holds(runs, c)
                 holds[label] = {"holds": frame.to_dict("records"), "bound": bound(frame)}

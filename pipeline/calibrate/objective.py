@@ -19,6 +19,8 @@ from pipeline.errors import ModelError
 
 #: sensor-gain parameters and the run-table signal each one scales (pipeline.model)
 SENSOR_GAINS = {"g_pa": "p_a", "g_pb": "p_b", "g_pt": "p_t"}
+#: sensor zero offsets [Pa] and the signal each one shifts
+SENSOR_OFFSETS = {"o_pa": "p_a", "o_pb": "p_b", "o_pt": "p_t"}
 
 
 class Objective:
@@ -61,6 +63,19 @@ class Objective:
             i: SENSOR_GAINS[n]
             for i, n in enumerate(self.names)
             if n in SENSOR_GAINS and SENSOR_GAINS[n] in resid.signals
+        }
+        # ... and so do the zero offsets; a gain's column needs its signal's offset:
+        # the free value's index, or the held value [Pa]
+        self.offset_signal = {
+            i: SENSOR_OFFSETS[n]
+            for i, n in enumerate(self.names)
+            if n in SENSOR_OFFSETS and SENSOR_OFFSETS[n] in resid.signals
+        }
+        base = getattr(evaluator, "base_params", None)
+        held = dict(base.values()) if base is not None else {}
+        self._offset_of = {
+            sig: self.names.index(o) if o in self.names else float(held.get(o, 0.0))
+            for o, sig in SENSOR_OFFSETS.items()
         }
         self._n_ref = None
         self.refresh_every = 1
@@ -160,7 +175,7 @@ class Objective:
         wanted = range(v.size) if columns is None else sorted(set(columns))
         pts, hs, idx = [], [], []
         for i in wanted:
-            if i in self.gain_signal:
+            if i in self.gain_signal or i in self.offset_signal:
                 continue
             h = steps[i]
             if v[i] + h > self.upper[i]:
@@ -180,7 +195,12 @@ class Objective:
         raw = self._raw.get(v.tobytes())
         for i in wanted:
             if i in self.gain_signal:
-                out[:, i] = self.resid.gain_column(raw, self.runs, self.gain_signal[i], v[i])
+                sig = self.gain_signal[i]
+                o = self._offset_of[sig]
+                o = float(v[o]) if isinstance(o, int) else o
+                out[:, i] = self.resid.gain_column(raw, self.runs, sig, v[i], o)
+            elif i in self.offset_signal:
+                out[:, i] = self.resid.offset_column(raw, self.runs, self.offset_signal[i])
         return out
 
     def jac(self, params):

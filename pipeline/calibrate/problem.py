@@ -163,12 +163,27 @@ class Residuals:
             parts.append(d.T.ravel())
         return np.concatenate(parts)
 
-    def gain_column(self, sims, runs, signal: str, gain: float) -> np.ndarray:
+    def gain_column(self, sims, runs, signal: str, gain: float, offset: float = 0.0) -> np.ndarray:
         """Exact Jacobian column of a sensor gain g of ``signal`` at the simulated ``sims``.
 
-        The reading is p_amb + (1 + g) (p - p_amb), so d(reading)/dg = (reading - p_amb) /
-        (1 + g); scaled and laid out like :meth:`vector` [1/-].
+        The reading is p_amb + (1 + g) (p - p_amb) + o (``offset`` o [Pa]), so
+        d(reading)/dg = (reading - p_amb - o) / (1 + g); scaled and laid out like
+        :meth:`vector` [1/-].
         """
+        return self._signal_column(
+            sims, runs, signal,
+            lambda sim, p_amb: (sim - p_amb - offset) / (1.0 + gain),
+        )
+
+    def offset_column(self, sims, runs, signal: str) -> np.ndarray:
+        """Exact Jacobian column of a sensor zero offset o of ``signal`` [Pa]:
+        d(reading)/do = 1 on every sample of that signal; scaled and laid out like
+        :meth:`vector` [1/Pa]."""
+        return self._signal_column(sims, runs, signal, lambda sim, p_amb: np.ones_like(sim))
+
+    def _signal_column(self, sims, runs, signal: str, slope) -> np.ndarray:
+        """A Jacobian column that moves one signal's readings only: ``slope(reading,
+        p_amb)`` [signal unit per parameter unit] on that signal, 0 elsewhere."""
         runs = list(range(len(self.items))) if runs is None else list(runs)
         j = self.signals.index(signal)
         parts = []
@@ -176,7 +191,7 @@ class Residuals:
             item = self.items[r]
             sim = valid_rows(sims[k], item)
             d = np.zeros_like(sim)
-            d[:, j] = (sim[:, j] - float(item.meta.ambient_pressure_pa)) / (1.0 + gain)
+            d[:, j] = slope(sim[:, j], float(item.meta.ambient_pressure_pa))
             parts.append((d * (self.weight / self.scale)).T.ravel())
         return np.concatenate(parts)
 

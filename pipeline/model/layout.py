@@ -79,6 +79,10 @@ PARAM_NAMES = (
     "g_pb",
     "g_pt",
     "g_ps",
+    "o_pa",
+    "o_pb",
+    "o_pt",
+    "o_ps",
 )
 _P = {name: i for i, name in enumerate(PARAM_NAMES)}
 I_R = _P["R"]
@@ -129,6 +133,9 @@ I_V_U = _P["V_u"]
 #: first of the four pressure-sensor gain errors, in the order p_a, p_b, p_t, p_s
 I_G_P0 = _P["g_pa"]
 assert PARAM_NAMES[I_G_P0 : I_G_P0 + 4] == ("g_pa", "g_pb", "g_pt", "g_ps")
+#: first of the four pressure-sensor zero offsets [Pa], in the same order
+I_O_P0 = _P["o_pa"]
+assert PARAM_NAMES[I_O_P0 : I_O_P0 + 4] == ("o_pa", "o_pb", "o_pt", "o_ps")
 N_PARAMS = len(PARAM_NAMES)
 
 #: Operating-point vector G.

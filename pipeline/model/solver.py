@@ -41,6 +41,7 @@ from pipeline.model.layout import (
     I_D_V2,
     I_D_V3,
     I_G_P0,
+    I_O_P0,
     I_P_MAIN,
     I_R_LAM,
     I_U_TANH,
@@ -734,11 +735,13 @@ def run_kernel(
     aux = np.empty(N_AUX)
     G = G.copy()  # the supply-input slots are written per tick
     gain = np.empty(4)
+    offset = np.empty(4)  # zero offsets [Pa]
     for j in range(4):
         gain[j] = 1.0 + P[I_G_P0 + j]
+        offset[j] = P[I_O_P0 + j]
     supply_input = ps_in.shape[0] == tk.shape[0]
     if supply_input:  # the logged supply pressure, back to the true one
-        ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB]) / gain[3]
+        ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB] - offset[3]) / gain[3]
     G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
     G[G_PS_SLOPE] = 0.0
     G[G_PE_GUESS] = 0.0  # the exhaust junction starts without a warm start
@@ -839,12 +842,12 @@ def run_kernel(
             if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
                 yk[Y_PE] = aux[AUX_P_E]
                 yk[Y_TE] = aux[AUX_T_E]
-            # pressure sensors (gauge readings with their gain errors), as logged and as
-            # the controller sees them
-            out[k, 0] = p_amb + gain[0] * (yk[Y_PA] - p_amb)
-            out[k, 1] = p_amb + gain[1] * (yk[Y_PB] - p_amb)
-            out[k, 2] = p_amb + gain[2] * (yk[Y_PT] - p_amb)
-            out[k, 3] = p_amb + gain[3] * (yk[Y_PS] - p_amb)
+            # pressure sensors (gauge readings with their gain errors and zero offsets),
+            # as logged and as the controller sees them
+            out[k, 0] = p_amb + gain[0] * (yk[Y_PA] - p_amb) + offset[0]
+            out[k, 1] = p_amb + gain[1] * (yk[Y_PB] - p_amb) + offset[1]
+            out[k, 2] = p_amb + gain[2] * (yk[Y_PT] - p_amb) + offset[2]
+            out[k, 3] = p_amb + gain[3] * (yk[Y_PS] - p_amb) + offset[3]
             out[k, 4] = yk[Y_X]
             out[k, 5] = aux[AUX_FORCE]
             out[k, 6] = aux[AUX_Q_SUPPLY]

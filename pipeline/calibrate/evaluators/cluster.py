@@ -82,6 +82,7 @@ class DaskEvaluator:
 
         self.items = list(items)
         self.names = list(names)
+        self.base_params = base_params  # the values of the parameters not in names
         self.n_sim = 0
         self.on_batch: Callable[[int], None] | None = None
         self._own = client is None

@@ -109,6 +109,7 @@ class Evaluator:
     def __init__(self, items, base_params, names, solver, workers: int = 1, *, pool=None, tag=RUNS):
         self.items = list(items)
         self.names = list(names)
+        self.base_params = base_params  # the values of the parameters not in names
         self.n_sim = 0
         self.on_batch: Callable[[int], None] | None = None
         self.tag = tag
@@ -163,6 +164,7 @@ class RunSubset:
         self.ev = evaluator
         self.indices = list(indices)
         self.items = [evaluator.items[i] for i in self.indices]
+        self.base_params = getattr(evaluator, "base_params", None)
 
     @property
     def n_sim(self) -> int:

@@ -554,3 +554,35 @@ parameters:
     vary: true
     provenance: 'engineering default (not in Yu 2021 Table 1): a calibrated sensor (paper section 4: 1 % accuracy)'
     description: 'gain error of the p_s sensor: reading - p_amb = (1 + g) (p_s - p_amb)'
+  o_pa:
+    value: 0.0
+    unit: Pa
+    min: -20000.0
+    max: 20000.0
+    vary: true
+    provenance: 'engineering default (not in Yu 2021 Table 1): a zeroed sensor (a transmitter''s zero drifts by ~0.1-0.5 % of its 1 MPa span)'
+    description: 'zero offset of the p_a sensor: reading - p_amb = (1 + g) (p_a - p_amb) + o'
+  o_pb:
+    value: 0.0
+    unit: Pa
+    min: -20000.0
+    max: 20000.0
+    vary: true
+    provenance: 'engineering default (not in Yu 2021 Table 1): a zeroed sensor (a transmitter''s zero drifts by ~0.1-0.5 % of its 1 MPa span)'
+    description: 'zero offset of the p_b sensor: reading - p_amb = (1 + g) (p_b - p_amb) + o'
+  o_pt:
+    value: 0.0
+    unit: Pa
+    min: -20000.0
+    max: 20000.0
+    vary: true
+    provenance: 'engineering default (not in Yu 2021 Table 1): a zeroed sensor (a transmitter''s zero drifts by ~0.1-0.5 % of its 1 MPa span)'
+    description: 'zero offset of the p_t sensor: reading - p_amb = (1 + g) (p_t - p_amb) + o'
+  o_ps:
+    value: 0.0
+    unit: Pa
+    min: -20000.0
+    max: 20000.0
+    vary: true
+    provenance: 'engineering default (not in Yu 2021 Table 1): a zeroed sensor (a transmitter''s zero drifts by ~0.1-0.5 % of its 1 MPa span)'
+    description: 'zero offset of the p_s sensor: reading - p_amb = (1 + g) (p_s - p_amb) + o'
