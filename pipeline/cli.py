@@ -158,5 +158,31 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+#: exit statuses of an interrupted command (Ctrl-C, SIGTERM)
+INTERRUPTED = (130, 143)
+
+
+def entry() -> None:
+    """The ``eer`` console script and ``python -m pipeline``: :func:`main`, then exit.
+
+    An interrupted command leaves at once (``os._exit``, after flushing its output and
+    logs): its temporary files are gone by then (the atomic writes clean up as the
+    interrupt unwinds them) and its worker processes stopped, but the interpreter's own
+    exit joins every executor thread and child process without a timeout, and a pool
+    stopped in the middle of forking a worker could hold it there for ever (seen once
+    under load in tests/test_pipeline.py).
+    """
+    status = main()
+    if status in INTERRUPTED:
+        import logging
+        import os
+
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -11,6 +11,7 @@ resolved once by :func:`scheduler_address` at the CLI edge and passed down.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -111,6 +112,7 @@ def map_runs(
                 results[i] = fn(item)
                 advance()
             return results
+        before = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
         try:
             futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
@@ -118,16 +120,24 @@ def map_runs(
                 results[futures[fut]] = fut.result()
                 advance()
         except BaseException:
-            _abandon(pool)  # Ctrl-C / SIGTERM: do not wait for the rest of the queue
+            # Ctrl-C / SIGTERM: do not wait for the rest of the queue
+            _abandon(pool, [c for c in multiprocessing.active_children() if c not in before])
             raise
         pool.shutdown(wait=True)
     return results
 
 
-def _abandon(pool: ProcessPoolExecutor) -> None:
+def _abandon(pool: ProcessPoolExecutor, started=()) -> None:
     """Cancel what has not started and stop the workers (they clean up their own
-    temporary files: the atomic writes remove them when interrupted)."""
+    temporary files: the atomic writes remove them when interrupted).
+
+    ``started``: the child processes that appeared since the pool was made. A signal
+    that lands while the pool forks a worker can leave it out of the pool's own table;
+    alive and waiting for work, it would hold the interpreter's exit (multiprocessing
+    joins its children there) for ever, so it is stopped with the others.
+    """
     processes = list((getattr(pool, "_processes", None) or {}).values())
+    processes += [c for c in started if c not in processes]
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         if proc.is_alive():

@@ -73,7 +73,7 @@ class EvaluatorPool:
 
     def evaluator(self, tag: str) -> Evaluator:
         """An :class:`Evaluator` of set ``tag`` on these workers (closing it keeps them)."""
-        return Evaluator(self.sets[tag], None, self._args[2], None, pool=self, tag=tag)
+        return Evaluator(self.sets[tag], self._args[1], self._args[2], None, pool=self, tag=tag)
 
 
 class Evaluator:
