@@ -13,11 +13,16 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from pipeline.progress import progress_bar
+
+#: prctl(2) option: the signal a process gets when its parent exits (Linux)
+PR_SET_PDEATHSIG = 1
 
 
 def default_workers() -> int:
@@ -113,7 +118,10 @@ def map_runs(
                 advance()
             return results
         before = set(multiprocessing.active_children())
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(items)))
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(items)), initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        )
         try:
             futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
             for fut in as_completed(futures):
@@ -125,6 +133,28 @@ def map_runs(
             raise
         pool.shutdown(wait=True)
     return results
+
+
+def die_with_parent(parent: int) -> None:
+    """In a pool's worker process: be killed when ``parent`` (the pid that made the pool)
+    exits (Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; elsewhere nothing), and leave at
+    once if it is already gone.
+
+    A signal that lands while the pool forks a worker can leave that worker out of
+    every table of the parent (the pool's, multiprocessing's), so nothing stops it; it
+    waits for work for ever and holds the pipes it inherited (the caller's stdout and
+    stderr) open. Seen under load in tests/test_pipeline.py: SIGTERM in validate's
+    pool, the test's ``communicate`` waiting 600 s on the orphan's stderr.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+        except (OSError, AttributeError):  # no prctl in this libc: the parent's cleanup only
+            pass
+    if os.getppid() != parent:
+        os._exit(0)
 
 
 def _abandon(pool: ProcessPoolExecutor, started=()) -> None:

@@ -67,7 +67,7 @@ class EvaluatorPool:
                 self.workers,
                 mp_context=get_context("spawn"),
                 initializer=init_process,
-                initargs=self._args,
+                initargs=(*self._args, os.getpid()),
             )
         return self._pool.map(process_task, tasks, chunksize=1)
 

@@ -91,9 +91,15 @@ class WorkerState:
 _PROCESS: WorkerState | None = None
 
 
-def init_process(sets, base, names, solver) -> None:
-    """Initializer of a local pool's worker process: its :class:`WorkerState`."""
+def init_process(sets, base, names, solver, parent: int | None = None) -> None:
+    """Initializer of a local pool's worker process: its :class:`WorkerState`; with
+    ``parent`` (the pool's process id) it dies with that process
+    (:func:`pipeline.parallel.die_with_parent`)."""
     global _PROCESS
+    if parent is not None:
+        from pipeline.parallel import die_with_parent
+
+        die_with_parent(parent)
     _PROCESS = WorkerState(sets, base, list(names), dict(solver or {}))
 
 
