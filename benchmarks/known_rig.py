@@ -80,7 +80,7 @@ def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
 def claims(doc: dict, truth: dict) -> tuple[list[list], list[list], list[str]]:
     """The fit's claims about the generator: rows of the parameter table, rows of the
     friction table, and the failures (a claim whose interval misses the truth)."""
-    from pipeline.model.physics import friction
+    from pipeline.calibrate.friction_curve import friction_magnitude
 
     params, fails, rows = doc["parameters"], [], []
     for name in SHARED:
@@ -99,8 +99,7 @@ def claims(doc: dict, truth: dict) -> tuple[list[list], list[list], list[str]]:
     frows = []
     for v in SPEEDS:
         r = curve[v]
-        f_true = float(friction(v, *(truth[k] for k in (
-            "f_s", "f_c", "beta", "mu", "u_s", "delta", "u_e", "u_tanh"))))
+        f_true = friction_magnitude(v, truth)
         covered = r["lo_n"] <= f_true <= r["hi_n"]
         ok = covered or not claimed
         frows.append([v, f_true, r["force_n"], r["lo_n"], r["hi_n"],

@@ -574,7 +574,10 @@ def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | N
     if all(g in se and np.isfinite(se[g]) for g in ("g_pa", "g_pb")):
         gains |= {"se_g_pa": float(se["g_pa"]), "se_g_pb": float(se["g_pb"])}
     if fit_runs and (value["o_pa"] or value["o_pb"]):  # the fit's zero offsets, as a force
-        gains["stop_offset_n"] = offset_force_n(Geometry.of(fit_runs[0].meta), *value.values())
+        gains["stop_offset_n"] = offset_force_n(
+            Geometry.of(fit_runs[0].meta), value["g_pa"], value["g_pb"], value["o_pa"],
+            value["o_pb"],
+        )
     return bound(campaign_holds(fit_runs, gains))
 
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.calibrate.kinematics import (
-    ORDER,
     WINDOW,
     near_events,
+    rate,
     sample_period,
     smooth,
     valve_switches,
@@ -256,18 +256,9 @@ def lag_samples(run, gains: dict) -> tuple[np.ndarray, np.ndarray]:
     _pa, _pb, force, m, _ret, _ext = _stop_masks(run)
     t = run.data["t"].to_numpy(dtype=float)
     f_p = pneumatic_force(run, gains["g_pa"], gains["g_pb"], gains["stop_offset_n"])
-    rate = rate_of(f_p, t)
-    m = m & np.isfinite(rate) & ~near_events(~np.isfinite(f_p), WINDOW // 2)
-    return (force - f_p)[m], rate[m]
-
-
-def rate_of(signal: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """d(signal)/dt by the kinematics' Savitzky-Golay differentiator (:data:`WINDOW`
-    samples, cubic) [signal unit / s]; NaN samples read as 0 (callers mask them)."""
-    from scipy.signal import savgol_filter
-
-    return savgol_filter(np.nan_to_num(np.asarray(signal, dtype=float)), WINDOW, ORDER,
-                         deriv=1, delta=sample_period(t), mode="interp")
+    dfdt = rate(t, f_p)
+    m = m & ~near_events(~np.isfinite(f_p), WINDOW // 2)
+    return (force - f_p)[m], dfdt[m]
 
 
 def pressure_lag(runs, gains: dict) -> dict | None:

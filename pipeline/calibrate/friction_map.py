@@ -47,8 +47,8 @@ import pandas as pd
 
 from pipeline import sensors
 from pipeline.atomic import write_csv
-from pipeline.calibrate.force_checks import Geometry, corrected_gauge, free_motion_mask, rate_of
-from pipeline.calibrate.kinematics import smooth, velocity_acceleration
+from pipeline.calibrate.force_checks import Geometry, corrected_gauge, free_motion_mask
+from pipeline.calibrate.kinematics import rate, smooth, velocity_acceleration
 
 #: Speed bins [m/s]: 0.05 wide, centred on 0.05, 0.10, ..., 0.50 (so 0.05, 0.1, 0.2
 #: and 0.4 m/s are bin centres), plus 0.02-0.025 at the low end.
@@ -89,7 +89,7 @@ def friction_balance(
     Parameters as :func:`friction_samples`. A pressure lag ``lag_s`` > 0 adds
     lag_s dF_pneu/dt to the pneumatic force (a first-order lag reads tau dp/dt low);
     ``lag_s`` < 0 (the force sensor lags) adds |lag_s| dF_sensor/dt to the force
-    reading. Rates by :func:`force_checks.rate_of`.
+    reading. Rates by :func:`kinematics.rate`.
 
     Returns
     -------
@@ -114,9 +114,9 @@ def friction_balance(
     u_lag = 0.0
     if lag_s or se_lag_s:
         lagging = pa_raw * geo.area_a - pb_raw * geo.area_b if lag_s >= 0 else f_raw
-        rate = rate_of(lagging, t)
-        f_fric += lag_s * rate  # p + tau dp/dt, or F_sensor + |tau| dF/dt subtracted
-        u_lag = se_lag_s * np.abs(rate)
+        dfdt = rate(t, lagging)
+        f_fric += lag_s * dfdt  # p + tau dp/dt, or F_sensor + |tau| dF/dt subtracted
+        u_lag = se_lag_s * np.abs(dfdt)
     if se_g_pa is None or se_g_pb is None:
         u_pa = np.full_like(pa, sensors.PRESSURE.accuracy * geo.area_a)
         u_pb = np.full_like(pb, sensors.PRESSURE.accuracy * geo.area_b)

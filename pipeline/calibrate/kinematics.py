@@ -39,6 +39,13 @@ def smooth(signal: np.ndarray, window: int = WINDOW, order: int = ORDER) -> np.n
     return savgol_filter(np.asarray(signal, dtype=float), window, order, mode="interp")
 
 
+def rate(t: np.ndarray, signal: np.ndarray, window: int = WINDOW, order: int = ORDER) -> np.ndarray:
+    """d(signal)/dt by the Savitzky-Golay differentiator of the velocity [signal unit/s];
+    ``t`` the sample times [s]. NaN samples read as 0 (callers mask them)."""
+    y = np.nan_to_num(np.asarray(signal, dtype=float))
+    return savgol_filter(y, window, order, deriv=1, delta=sample_period(t), mode="interp")
+
+
 def velocity_acceleration(
     t: np.ndarray, x: np.ndarray, window: int = WINDOW, order: int = ORDER
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -58,10 +65,9 @@ def velocity_acceleration(
     (ndarray, ndarray)
         Velocity [m/s] and acceleration [m/s^2] at every sample.
     """
-    dt = sample_period(t)
     x = np.asarray(x, dtype=float)
-    v = savgol_filter(x, window, order, deriv=1, delta=dt, mode="interp")
-    a = savgol_filter(x, window, order, deriv=2, delta=dt, mode="interp")
+    v = rate(t, x, window, order)
+    a = savgol_filter(x, window, order, deriv=2, delta=sample_period(t), mode="interp")
     return v, a
 
 

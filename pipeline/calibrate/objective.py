@@ -72,11 +72,7 @@ class Objective:
             if n in SENSOR_OFFSETS and SENSOR_OFFSETS[n] in resid.signals
         }
         base = getattr(evaluator, "base_params", None)
-        held = dict(base.values()) if base is not None else {}
-        self._offset_of = {
-            sig: self.names.index(o) if o in self.names else float(held.get(o, 0.0))
-            for o, sig in SENSOR_OFFSETS.items()
-        }
+        self._held = dict(base.values()) if base is not None else {}
         self._n_ref = None
         self.refresh_every = 1
         self.log = None
@@ -196,12 +192,17 @@ class Objective:
         for i in wanted:
             if i in self.gain_signal:
                 sig = self.gain_signal[i]
-                o = self._offset_of[sig]
-                o = float(v[o]) if isinstance(o, int) else o
-                out[:, i] = self.resid.gain_column(raw, self.runs, sig, v[i], o)
+                out[:, i] = self.resid.gain_column(raw, self.runs, sig, v[i], self._offset(v, sig))
             elif i in self.offset_signal:
                 out[:, i] = self.resid.offset_column(raw, self.runs, self.offset_signal[i])
         return out
+
+    def _offset(self, v: np.ndarray, signal: str) -> float:
+        """The zero offset of ``signal``'s sensor at ``v`` [Pa]: free, or held."""
+        name = next(o for o, sig in SENSOR_OFFSETS.items() if sig == signal)
+        if name in self.names:
+            return float(v[self.names.index(name)])
+        return float(self._held.get(name, 0.0))
 
     def jac(self, params):
         """lmfit ``Dfun``: Jacobian of the residuals [n_resid x n_free].
