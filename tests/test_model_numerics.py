@@ -20,9 +20,11 @@ from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedul
 from pipeline.model.layout import (
     G_NZ_B,
     G_NZ_CHOKED,
+    G_NZ_LAMINAR,
     G_NZ_SUBSONIC,
     I_KAPPA,
     I_R,
+    I_R_LAM,
     PATH_AE,
     PATH_EA,
     PATH_EO,
@@ -64,8 +66,8 @@ def test_exhaust_junction_balances_its_flows(two_cycles, junction_set, val1):
     sim, res = two_cycles
     P = sim.parameter_vector()
     G = sim.op.vector()
-    nz = nozzle_constants(P[I_KAPPA], P[I_R])
-    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC] = nz
+    nz = nozzle_constants(P[I_KAPPA], P[I_R], P[I_R_LAM])
+    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC], G[G_NZ_LAMINAR] = nz
     pv = junction_set.values()
     c_p = pv["kappa"] * pv["R"] / (pv["kappa"] - 1.0)
     wall = pv["h_e"] * pv["S_e"]

@@ -28,7 +28,7 @@ from pipeline.model.physics import (
 HAND_RTOL = 1e-4  # hand values carry 5 significant digits
 EXACT_RTOL = 1e-12
 R, KAPPA, R_LAM = 287.0, 1.4, 0.995
-NZ = nozzle_constants(KAPPA, R)
+NZ = nozzle_constants(KAPPA, R, R_LAM)
 
 
 def test_critical_ratio_of_air():

@@ -98,7 +98,9 @@ def test_regulator_flows_droop_and_receiver():
     G = OperatingPoint(6.0, 1.0, 4.0).vector()
     p_sp = G[0]
     t = 293.0
-    nz = nozzle_constants(P[PARAM_NAMES.index("kappa")], P[PARAM_NAMES.index("R")])
+    nz = nozzle_constants(
+        P[PARAM_NAMES.index("kappa")], P[PARAM_NAMES.index("R")], P[PARAM_NAMES.index("r_lam")]
+    )
     assert regulator_flows(9e5 + 1e5, p_sp, t, p_sp, P, G, nz)[0] == 0.0  # at the set point
     q = [regulator_flows(10e5, p_sp - d, t, p_sp, P, G, nz)[0] for d in (1e4, 2e4, 4e4, 8e4)]
     assert all(np.diff(q) > 0)  # more droop, more flow

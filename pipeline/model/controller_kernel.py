@@ -67,7 +67,7 @@ def controller_init(K):
     return cs, np.zeros(max(n_win, 1) + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _end_wait_over(waited, p_drive, setting, K):
     """At an end position: dwell over, and the driving chamber (gauge [Pa]) at its
     fraction of the setting or the wait timed out."""
@@ -76,7 +76,7 @@ def _end_wait_over(waited, p_drive, setting, K):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def controller_step(
     k, t, t_prev, x, pa_g, pb_g, ps_g, pt_g, cs, x_hist, cmd, K, setting, p_crit, recovery, n_cycles
 ):

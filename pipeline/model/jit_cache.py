@@ -28,6 +28,7 @@ import tempfile
 from pathlib import Path
 
 import numba
+import numba.core.options
 
 log = logging.getLogger(__name__)
 
@@ -72,12 +73,29 @@ def cache_dir() -> Path:
     return candidates[-1]
 
 
-def njit(*args, **options):
-    """``numba.njit`` with ``cache=True`` in :func:`cache_dir` (same options otherwise)."""
+#: numba's switch of its runtime's reference counting for one function (``_nrt``, an
+#: option of numba's CPU target since 2015; absent, every function keeps the runtime)
+_NRT_OPTION = "_nrt" if hasattr(numba.core.options.DefaultOptions, "_nrt") else None
+
+
+def njit(*args, nrt: bool = True, **options):
+    """``numba.njit`` with ``cache=True`` in :func:`cache_dir` (same options otherwise).
+
+    ``nrt=False`` compiles the function without numba's runtime (NRT): no atomic
+    reference count on its array arguments and views at every call. Such a function
+    cannot allocate or return an array (numba refuses to compile it if it tries); it
+    may read and write the arrays it is given. The model's inner functions (the
+    right-hand side, the steps, the tick loop) are compiled so: with the runtime the
+    ``lock``-prefixed increments and decrements took 59 % of a fit replay's CPU
+    (``perf``, 2026-12-24; docs/model.md, "Reference counts"). Where numba lacks the
+    option the function keeps the runtime: slower, the same results.
+    """
     if args and callable(args[0]):
-        return njit(**options)(args[0])
+        return njit(nrt=nrt, **options)(args[0])
     options.setdefault("cache", True)
     options.setdefault("error_model", "numpy")
+    if not nrt and _NRT_OPTION is not None:
+        options[_NRT_OPTION] = False
 
     def decorate(func):
         previous = numba.config.CACHE_DIR

@@ -159,6 +159,7 @@ G_NAMES = (
     "nz_b",  # nozzle critical pressure ratio [-] (physics.nozzle_constants)
     "nz_choked",  # nozzle choked-flow coefficient [sqrt(K) s/m]
     "nz_subsonic",  # nozzle subsonic-flow coefficient [sqrt(K) s/m]
+    "nz_laminar",  # nozzle's laminar-band root sqrt(r^(2/kappa) - r^((kappa+1)/kappa)) at r_lam [-]
     "S_t",  # tank wall area [m^2] (physics.tank_wall_area)
     # warm start of the quasi-steady exhaust junction (V_e = 0), written by physics.rhs
     "pe_guess",  # last junction pressure solved [Pa abs] (0.0: none yet)
@@ -185,11 +186,12 @@ G_NAMES = (
     G_NZ_B,
     G_NZ_CHOKED,
     G_NZ_SUBSONIC,
+    G_NZ_LAMINAR,
     G_S_T,
     G_PE_GUESS,
     G_PE_SLOPE,
     G_LINE_SETTLED,
-) = range(21)
+) = range(22)
 N_G = len(G_NAMES)
 
 #: Controller vector K (ControllerSettings, in this order).

@@ -157,7 +157,8 @@ class OperatingPoint(SIViews):
                 1.0 if self.recovery else 0.0,
                 0.0,  # supply_input: set by the kernel when a measured p_s is replayed
                 0.0,  # ps_slope
-                0.0,  # nz_b, nz_choked, nz_subsonic, S_t: set by the kernel
+                0.0,  # nz_b, nz_choked, nz_subsonic, nz_laminar, S_t: set by the kernel
+                0.0,
                 0.0,
                 0.0,
                 0.0,

@@ -25,6 +25,7 @@ from pipeline.model.layout import (
     G_M,
     G_NZ_B,
     G_NZ_CHOKED,
+    G_NZ_LAMINAR,
     G_NZ_SUBSONIC,
     G_P_AMB,
     G_P_SET,
@@ -140,43 +141,49 @@ JUNCTION_QTOL = 1e-16
 JUNCTION_MAXIT = 80
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def specific_heat_p(kappa, r_gas):
     """Specific heat at constant pressure c_p = kappa R / (kappa - 1) [J/(kg K)]."""
     return kappa * r_gas / (kappa - 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def critical_ratio(kappa):
     """Critical pressure ratio of an ideal nozzle, (2/(kappa+1))^(kappa/(kappa-1)) [-]."""
     return (2.0 / (kappa + 1.0)) ** (kappa / (kappa - 1.0))
 
 
-@njit(cache=True)
-def nozzle_constants(kappa, r_gas):
+@njit(cache=True, nrt=False)
+def nozzle_constants(kappa, r_gas, r_lam):
     """Constants of the ideal nozzle (the kernel computes them once per run, set_derived).
 
     Parameters
     ----------
     kappa, r_gas : float
         Ratio of specific heats [-] and gas constant [J/(kg K)].
+    r_lam : float
+        Pressure ratio where the laminar band begins [-] (``r_lam`` of the parameters).
 
     Returns
     -------
-    (float, float, float)
+    (float, float, float, float)
         Critical pressure ratio b [-]; the choked flow per unit area, p_h and
         1/sqrt(T_h), (2/(kappa+1))^(1/(kappa-1)) sqrt(2 kappa/(R (kappa+1)))
-        [sqrt(K) s/m]; the subsonic coefficient sqrt(2 kappa/(R (kappa-1))) [same].
+        [sqrt(K) s/m]; the subsonic coefficient sqrt(2 kappa/(R (kappa-1))) [same];
+        the subsonic root at ``r_lam``, sqrt(r_lam^(2/kappa) - r_lam^((kappa+1)/kappa))
+        [-], on which the laminar band's linear flow ends (two powers a call saved:
+        at the end stops nearly every flow is in that band).
     """
     return (
         critical_ratio(kappa),
         (2.0 / (kappa + 1.0)) ** (1.0 / (kappa - 1.0))
         * math.sqrt(2.0 * kappa / (r_gas * (kappa + 1.0))),
         math.sqrt(2.0 * kappa / (r_gas * (kappa - 1.0))),
+        math.sqrt(max(r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa), 0.0)),
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     """Mass flow through an ideal nozzle, Eq. 1 with its square root restored.
 
@@ -199,10 +206,12 @@ def nozzle_flow(p_h, t_h, p_l, area, kappa, r_gas, r_lam):
     float
         Mass flow from the high to the low side [kg/s] (>= 0).
     """
-    return nozzle_flow_nz(p_h, t_h, p_l, area, kappa, r_lam, nozzle_constants(kappa, r_gas))
+    return nozzle_flow_nz(
+        p_h, t_h, p_l, area, kappa, r_lam, nozzle_constants(kappa, r_gas, r_lam)
+    )
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def nozzle_flow_nz(p_h, t_h, p_l, area, kappa, r_lam, nz):
     """:func:`nozzle_flow` with its constants ``nz`` (:func:`nozzle_constants`) given."""
     if not t_h > 0.0:
@@ -212,19 +221,18 @@ def nozzle_flow_nz(p_h, t_h, p_l, area, kappa, r_lam, nz):
     r = p_l / p_h
     if r >= 1.0:
         return 0.0
-    b, d, bb = nz
+    b, d, bb, lam = nz
     scale = area * p_h / math.sqrt(t_h)
     if r <= b:
         return scale * d
     if r > r_lam and r_lam > b:
-        f = r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa)
-        return scale * bb * math.sqrt(max(f, 0.0)) * (1.0 - r) / (1.0 - r_lam)
+        return scale * bb * lam * (1.0 - r) / (1.0 - r_lam)
     q = r ** (1.0 / kappa)
     f = q * (q - r)  # r^(2/kappa) - r^((kappa+1)/kappa)
     return scale * bb * math.sqrt(max(f, 0.0))
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def iso6358_flow(p_h, t_h, p_l, conductance, b, r_lam):
     """Mass flow by ISO 6358 (sonic conductance C, critical ratio b).
 
@@ -266,7 +274,7 @@ def iso6358_flow(p_h, t_h, p_l, conductance, b, r_lam):
     return scale * math.sqrt(max(1.0 - s * s, 0.0))
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def path_flow(p1, t1, p2, t2, path, P, nz):
     """Signed mass flow from side 1 to side 2 through one flow path.
 
@@ -298,7 +306,7 @@ def path_flow(p1, t1, p2, t2, path, P, nz):
     return -nozzle_flow_nz(p2, t2, p1, P[I_A0 + path], P[I_KAPPA], P[I_R_LAM], nz)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def forward_flow_slopes(p_h, t_h, p_l, path, P, nz):
     """Flow from the high to the low side of one path and its pressure derivatives.
 
@@ -346,14 +354,13 @@ def forward_flow_slopes(p_h, t_h, p_l, path, P, nz):
         area = P[I_A0 + path]
         if area <= 0.0:
             return 0.0, 0.0, 0.0
-        b, d, bb = nz
+        b, d, bb, lam = nz
         kappa = P[I_KAPPA]
         coef = area / math.sqrt(t_h)
         if r <= b:
             return coef * p_h * d, coef * d, 0.0
         if r > r_lam and r_lam > b:
-            f = r_lam ** (2.0 / kappa) - r_lam ** ((kappa + 1.0) / kappa)
-            c = coef * bb * math.sqrt(max(f, 0.0)) / (1.0 - r_lam)
+            c = coef * bb * lam / (1.0 - r_lam)
             return c * (p_h - p_l), c, -c
         q1 = r ** (1.0 / kappa)
         f = q1 * (q1 - r)
@@ -365,7 +372,7 @@ def forward_flow_slopes(p_h, t_h, p_l, path, P, nz):
     return coef * p_h * phi, coef * (phi - r * dphi), coef * dphi
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     """Friction force of the cylinder, Eq. 10 made continuous and smooth [N].
 
@@ -402,7 +409,7 @@ def friction(u, f_s, f_c, beta, mu, u_s, delta, u_e, u_tanh):
     return mag * math.tanh(u / u_tanh)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def static_friction(f_app, x, length, f_s):
     """Friction force of a piston at rest (u = 0) under the applied force ``f_app`` [N].
 
@@ -435,13 +442,13 @@ def static_friction(f_app, x, length, f_s):
     return f_s if f_app > 0.0 else -f_s
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def moving_mass(P, G):
     """Mass the piston equation accelerates: the load M plus piston and rod m_p [kg]."""
     return G[G_M] + P[I_M_P]
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def regulator_flows(p_u, ps, ts, p_sp, P, G, nz):
     """Proportional regulator fed by a receiver (regulator model 1).
 
@@ -485,7 +492,7 @@ def regulator_flows(p_u, ps, ts, p_sp, P, G, nz):
     return q_reg, q_main
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def boundary_inflow(dp_dt, p, temp, vol, h_out, q_out, heat, t_in, r_gas, kappa, isothermal):
     """Inflow that makes a volume follow an imposed pressure (the measured supply line).
 
@@ -523,7 +530,7 @@ def boundary_inflow(dp_dt, p, temp, vol, h_out, q_out, heat, t_in, r_gas, kappa,
     return h_in / (c_p * (t_in if h_in > 0.0 else temp)), h_in
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def junction_temperature(q_in, t_in, wall, c_p, t_amb):
     """Temperature of the air leaving a zero-volume junction, from its energy balance [K].
 
@@ -549,7 +556,7 @@ def junction_temperature(q_in, t_in, wall, c_p, t_amb):
     return t_amb  # no flow, no wall: zero mass, the value does not enter any balance
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def series_balance(p, p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, nz):
     """Flow balance of a zero-volume junction between two restrictions in series.
 
@@ -585,7 +592,7 @@ def series_balance(p, p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb,
     return q_in - q_out, dqin - dqout, q_in, t_j
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def series_junction(p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P, G, nz):
     """Pressure of a zero-volume junction between two restrictions: q_in(p) = q_out(p).
 
@@ -627,7 +634,7 @@ def series_junction(p_h, t_h, p_l, crack, path_in, path_out, wall, c_p, t_amb, P
     return p0, q0, t0
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p):
     """The exhaust line as a quasi-steady junction (V_e = 0): its pressure and flows.
 
@@ -684,7 +691,7 @@ def exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p):
     return pa, t_amb, 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def gas_rates(p, temp, vol, dvol, dm, dh, heat, r_gas, kappa, isothermal):
     """Pressure and temperature rates of a gas volume (Eqs. 4-8, 11).
 
@@ -726,19 +733,19 @@ def gas_rates(p, temp, vol, dvol, dm, dh, heat, r_gas, kappa, isothermal):
     return dp, dtemp
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def chamber_volumes(x, P, G):
     """Volumes of chambers a and b with their dead volumes [m^3]."""
     return P[I_V0_A] + G[G_A_A] * x, P[I_V0_B] + G[G_A_B] * (G[G_L] - x)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def tank_wall_area(v_t, k_st):
     """Inner wall area of the tank, S_t = k_St V_t^(2/3) [m^2]."""
     return k_st * v_t ** (2.0 / 3.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def set_derived(P, G):
     """Write the run's constants derived from the parameters into ``G`` (in place).
 
@@ -746,11 +753,13 @@ def set_derived(P, G):
     (:func:`tank_wall_area`) do not change within a run; the kernel sets them once so
     that :func:`rhs` does not recompute them at every call (G_NZ_B > 0 marks them set).
     """
-    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC] = nozzle_constants(P[I_KAPPA], P[I_R])
+    G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC], G[G_NZ_LAMINAR] = nozzle_constants(
+        P[I_KAPPA], P[I_R], P[I_R_LAM]
+    )
     G[G_S_T] = tank_wall_area(G[G_V_T], P[I_K_ST])
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def sensor_lag(q, q_meas, tau, dy, index):
     """First-order sensor lag: writes d(q_meas)/dt into ``dy[index]``, returns the reading.
 
@@ -770,7 +779,7 @@ def sensor_lag(q, q_meas, tau, dy, index):
     return q
 
 
-@njit(cache=True, inline="always")  # inlined into rhs: a call costs rhs 12 %
+@njit(cache=True, nrt=False, inline="always")  # inlined into rhs: a call costs rhs 12 %
 def piston_forces(y, P, G, aux):
     """Pneumatic and friction forces on the piston [N] and its acceleration [m/s^2].
 
@@ -804,7 +813,7 @@ def piston_forces(y, P, G, aux):
     return f_pneu, f_fric, acc
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def sensor_outputs(y, P, G, aux):
     """The tick outputs of :func:`rhs` that need no flow: force and the lagged flow sensors.
 
@@ -822,7 +831,7 @@ def sensor_outputs(y, P, G, aux):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def settle_exhaust_line(y, valves, P, G, tol_p):
     """Hold a cut-off exhaust line at ambient pressure, or let it go when it is open again.
 
@@ -880,7 +889,7 @@ def settle_exhaust_line(y, valves, P, G, tol_p):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def rhs(y, valves, P, G, dy, aux):
     """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
 
@@ -903,10 +912,10 @@ def rhs(y, valves, P, G, dy, aux):
     c_p = specific_heat_p(kappa, r_gas)
     iso = P[I_ISOTHERMAL] > 0.5
     if G[G_NZ_B] > 0.0:  # set by the kernel (set_derived)
-        nz = (G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC])
+        nz = (G[G_NZ_B], G[G_NZ_CHOKED], G[G_NZ_SUBSONIC], G[G_NZ_LAMINAR])
         s_t = G[G_S_T]
     else:
-        nz = nozzle_constants(kappa, r_gas)
+        nz = nozzle_constants(kappa, r_gas, P[I_R_LAM])
         s_t = tank_wall_area(G[G_V_T], P[I_K_ST])
     p_amb = G[G_P_AMB]
     t_amb = G[G_T_AMB]

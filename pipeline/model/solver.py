@@ -158,7 +158,7 @@ def initial_state(G, val3_on, p_u):
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _dp45_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
     """One Dormand-Prince step from ``y`` with derivative ``k1``; ``ynew`` gets the 5th order
     solution, ``ks[6]`` its derivative (FSAL); returns the error vector in ks[7].
@@ -204,7 +204,7 @@ BS_B1, BS_B2, BS_B3 = 2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0
 BS_E1, BS_E2, BS_E3, BS_E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
     """One Bogacki-Shampine 3(2) step from ``y`` with derivative ``k1``, laid out as
     :func:`_dp45_step`'s: ``ynew`` the 3rd order solution, ``ks[1]``, ``ks[2]`` the
@@ -227,7 +227,7 @@ def _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux):
         err[i] = h * (BS_E1 * k1[i] + BS_E2 * k2[i] + BS_E3 * k3[i] + BS_E4 * k4[i])
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _error_norm(y, ynew, err, rtol, atol_vec):
     acc = 0.0
     for i in CONTROLLED:
@@ -254,7 +254,7 @@ LU_H_RATIO = 1.25
 IMPLICIT_MIN_RTOL = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _lu_factor(a, piv):
     """In-place LU factorisation with partial pivoting of the square ``a``; False if singular."""
     n = a.shape[0]
@@ -281,7 +281,7 @@ def _lu_factor(a, piv):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _lu_solve(lu, piv, b):
     """Solve in place with the factors of :func:`_lu_factor`."""
     n = lu.shape[0]
@@ -301,7 +301,7 @@ def _lu_solve(lu, piv, b):
         b[i] = acc / lu[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def held(y, f):
     """The piston is held at rest (f = dy/dt): on an end stop that carries the net force,
     or, with the Karnopp friction law (``u_tanh`` = 0), anywhere while static friction
@@ -309,7 +309,7 @@ def held(y, f):
     return y[Y_V] == 0.0 and f[Y_V] == 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _jacobian(y, f0, valves, P, G, scale, jac, ytmp, ftmp, aux):
     """Forward-difference Jacobian of the implicit states (layout.IMPLICIT) at ``y``."""
     for c in range(N_IMPLICIT):
@@ -324,7 +324,7 @@ def _jacobian(y, f0, valves, P, G, scale, jac, ytmp, ftmp, aux):
             jac[r, c] = (ftmp[IMPLICIT[r]] - f0[IMPLICIT[r]]) / d
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _w_solve(lu, piv, v, tmp):
     """v <- W^-1 v on the implicit states (the other rows of W are the identity)."""
     for r in range(N_IMPLICIT):
@@ -334,7 +334,7 @@ def _w_solve(lu, piv, v, tmp):
         v[IMPLICIT[r]] = tmp[r]
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def _ros_step(y, h, f0, valves, P, G, rw, lu, piv, ynew, aux):
     """One Rosenbrock-W step (ode23s) from ``y`` with f0 = f(y) and the factors of W.
 
@@ -430,7 +430,7 @@ DENSE_BS = np.array(
 N_DENSE = 8
 
 
-@njit(cache=True)
+@njit(cache=True, nrt=False)
 def dense_value(dense, h, theta, out, length, weights):
     """The state at ``t_old + theta h`` within the last accepted explicit step, into ``out``.
 
@@ -461,7 +461,7 @@ def dense_value(dense, h, theta, out, length, weights):
         out[Y_X] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nrt=False, inline="always")
 def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense, order3):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
@@ -774,10 +774,6 @@ def run_kernel(
 
     cs, x_hist = controller_init(K)
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
-    i_ev = 0
-    h = h0
-    status = STATUS_OK
-    n_used = n_t
     # Steps may span ticks (``span_ticks``, not with a measured supply pressure, which is
     # linear within each tick): the state at a tick inside a step is the step's dense
     # output, and a valve switch the controller orders for a time inside the step cuts
@@ -800,6 +796,32 @@ def run_kernel(
     settle = settle_line and (mode == 0 or implicit_at_rest)
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)
+    n_used, status = _tick_loop(
+        P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol_vec, h0,
+        record_states, stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle,
+        settle_p, order3, dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain,
+        offset, cmd, phys, pend_t, pend_v, y, cs, x_hist, out, states, stats, work,
+        implicit, aux, ytick, ftick
+    )
+    return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
+
+
+@njit(cache=True, nrt=False, nogil=True)
+def _tick_loop(
+    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol_vec, h0, record_states,
+    stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle, settle_p, order3,
+    dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain, offset, cmd, phys,
+    pend_t, pend_v, y, cs, x_hist, out, states, stats, work, implicit, aux, ytick,
+    ftick,
+):
+    """The tick loop of :func:`run_kernel`, on the arrays it allocated (compiled without
+    numba's reference counts: ``jit_cache.njit(nrt=False)``). Fills ``out``, ``states``,
+    ``stats`` and the work arrays in place; returns ``(n_used, status)``."""
+    n_t = tk.shape[0]
+    i_ev = 0
+    h = h0
+    status = STATUS_OK
+    n_used = n_t
     dense = work[17 : 17 + N_DENSE]
     k = 0  # the next tick to evaluate
     tc = tk[0]  # the time of y
@@ -945,4 +967,4 @@ def run_kernel(
             status = st
             n_used = k
             break
-    return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
+    return n_used, status
