@@ -207,3 +207,26 @@ def test_iso6358_reference_state_is_the_anr_of_constants():
     assert physics.RHO0 == constants.RHO_ANR == 1.185
     assert physics.T0 == constants.T_ANR == 293.15
     assert (params._RHO0, params._T0) == (physics.RHO0, physics.T0)
+
+
+def test_inner_kernel_functions_run_without_reference_counts():
+    # numba's atomic reference counts took 59 % of a fit replay's CPU (docs/model.md,
+    # "Reference counts"): the right-hand side, the steps and the tick loop are compiled
+    # without them, while the functions that allocate keep numba's runtime
+    from pipeline.model import jit_cache, physics, solver
+
+    assert jit_cache._NRT_OPTION == "_nrt"  # the installed numba has the switch
+    for fn in (physics.rhs, physics.path_flow, solver.step, solver._dp45_step, solver._tick_loop):
+        assert fn.targetoptions.get("_nrt") is False, fn
+    for fn in (solver.run_kernel, solver.initial_state, solver.implicit_memory):
+        assert fn.targetoptions.get("_nrt", True) is not False, fn
+    # a function without the runtime refuses to allocate: numba does not compile it
+    import numba
+    import numpy as np
+
+    @jit_cache.njit(nrt=False, cache=False)
+    def allocates(n):
+        return np.zeros(n).sum()
+
+    with pytest.raises(numba.core.errors.TypingError):
+        allocates(3)
