@@ -202,13 +202,13 @@ class Simulator:
             )
             n = round(t_end / dt) + 1
             t = np.arange(n) * dt
-        t = np.ascontiguousarray(np.asarray(t, dtype=np.float64))
+        t = kernel_array(t)
         if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
             raise ModelError("simulation times t must be finite and increasing (at least 2)")
         self.t = t
         self.mode = 0 if valves is None else 1
         if valves is not None:
-            self._st, self._sv = np.ascontiguousarray(valves.t), np.ascontiguousarray(valves.states)
+            self._st, self._sv = kernel_array(valves.t), kernel_array(valves.states)
         else:
             self._st, self._sv = np.zeros(0), np.zeros((0, 3))
         self._ps = supply_boundary(supply, t) if supply is not None else np.zeros(0)
@@ -426,7 +426,19 @@ def supply_boundary(supply, t) -> np.ndarray:
         raise ModelError("the measured supply pressure has fewer than two finite samples")
     if not ok.all():
         ps = np.interp(t, t[ok], ps[ok])
-    return np.ascontiguousarray(ps)
+    return kernel_array(ps)
+
+
+def kernel_array(a) -> np.ndarray:
+    """``a`` as the kernel takes its arrays: float64, C-contiguous and writable.
+
+    numba compiles one specialisation of the kernel per combination of array types,
+    and a read-only array (a pandas column's ``to_numpy``, an array unpickled in a
+    worker) is another type: four compiles of 10-40 s each on a fresh machine where one
+    does (session 16). Copies only when ``a`` is not already such an array.
+    """
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    return a if a.flags.writeable else a.copy()
 
 
 def simulate(
