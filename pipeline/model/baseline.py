@@ -101,13 +101,15 @@ def simulate_solve_ivp(sim, rtol: float, atol: float, schedule: ValveSchedule | 
     pend_t = np.full(3, np.inf)
     pend_v = np.zeros(3)
     y = initial_state.py_func(G, phys[2] > 0.5, P[I_P_MAIN] + G[G_P_AMB])
-    dy = np.empty(N_STATE)
-    aux = np.empty(N_AUX)
+    dy = np.zeros(N_STATE)
+    aux = np.zeros(N_AUX)
     out = np.full((t.size, 8), np.nan)
     i_ev = 0
 
     def fun(_t, yy, valves):
-        d = np.empty(N_STATE)
+        # zeros: rhs leaves dE_impact/dt unwritten (impacts jump, as in the kernel's
+        # zeroed work arrays); np.empty gave it stale memory, which the step control saw
+        d = np.zeros(N_STATE)
         py.rhs(yy, valves, P, G, d, aux)
         return d
 
