@@ -259,18 +259,16 @@ def write_force_outputs(runs, doc: dict, params_path: str | Path, log=None) -> N
     map_path, checks_path = output_paths(params_path)
     for msg in checks["failed"] if log else ():
         log(f"force checks: {msg}")
-    if checks["runs"]:
-        fmap = friction_map(runs, corrections(checks, doc, Geometry.of(runs[0].meta)))
-    else:  # no run with a force channel: empty outputs, and the log says why
-        fmap = friction_map([], {})
+    # no run with a force channel: empty outputs, and the log says why
+    corr = corrections(checks, doc, Geometry.of(runs[0].meta)) if checks["runs"] else {}
+    fmap = friction_map(runs if corr else [], corr)
     write_friction_map(map_path, fmap)
     par = doc.get("parameters", {})
     holds = {}
-    if checks["runs"]:
-        for label, c in corrections(checks, doc, Geometry.of(runs[0].meta)).items():
-            if label != "raw":
-                frame = campaign_holds(runs, c)
-                holds[label] = {"holds": frame.to_dict("records"), "bound": bound(frame)}
+    for label, c in corr.items():
+        if label != "raw":
+            frame = campaign_holds(runs, c)
+            holds[label] = {"holds": frame.to_dict("records"), "bound": bound(frame)}
     record = {
         **checks,
         "fitted": {n: par[n]["value"] for n in ("g_pa", "g_pb", "m_p") if n in par},
