@@ -13,7 +13,7 @@ APT_STAMP := $(VENV)/.system-deps-stamp
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[test,numerics]"
 	@touch $(STAMP)
 
 venv: $(STAMP)

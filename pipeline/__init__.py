@@ -5,8 +5,14 @@ SI units inside (Pa absolute, m, kg/s, s, K); conversions happen once, in the re
 
 from __future__ import annotations
 
-from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
+# first of all: pin numpy's and OpenBLAS's CPU-dependent arithmetic before numpy loads
+# (pipeline.fp_env: the same optimum on every x86-64 machine; EER_NATIVE_FP=1 opts out)
+from pipeline import fp_env as _fp_env
+
+_fp_env.pin_once()
+
+from importlib import import_module  # noqa: E402
+from importlib.metadata import PackageNotFoundError, version  # noqa: E402
 
 try:
     __version__ = version("eer-pipeline")

@@ -6,6 +6,10 @@ from pathlib import Path
 
 import pytest
 
+# before numpy: pipeline pins the floating-point paths of numpy and OpenBLAS
+# (pipeline.fp_env), so that the suite runs on the paths of every other machine
+import pipeline  # noqa: F401
+
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"
 #: A run used by many tests: 6 bar supply, 1 bar critical pressure, 4 L tank.

@@ -157,6 +157,10 @@ def test_params_file_is_a_loadable_parameter_set(recovered, tmp_path):
         assert key in doc
     for key in ("chisqr", "redchi", "aic", "bic", "nfev", "success", "message"):
         assert key in doc["fit"]
+    from pipeline import fp_env
+
+    fp = doc["fit"]["fp_environment"]  # the floating-point paths the fit ran on
+    assert fp["env"] == fp_env.pinned_values() and fp["versions"]["numpy"]
     names = doc["correlation"]["names"]
     m = np.array(doc["correlation"]["matrix"], dtype=float)
     assert m.shape == (len(names), len(names)) and np.allclose(np.diag(m), 1.0)

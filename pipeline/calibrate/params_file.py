@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import __version__
+from pipeline import __version__, fp_env
 from pipeline.atomic import write_text
 from pipeline.errors import FitError
 from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
@@ -115,6 +115,8 @@ def params_document(result, cfg) -> dict[str, Any]:
         "jacobian_check": result.jacobian_check,
         "timings_s": dict(getattr(result, "timings", {}) or {}),
         "multistart": result.multistart,
+        # the floating-point paths of this fit (pipeline.fp_env): pinned or the machine's
+        "fp_environment": fp_env.record(),
     }
     trust = getattr(result, "trust", None)
     if trust is not None:

@@ -1,0 +1,85 @@
+"""The floating-point pin (pipeline.fp_env): which variables it sets, when it cannot,
+and that numpy and OpenBLAS of a process that imports pipeline first follow them."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from pipeline import fp_env
+
+AVX2_FMA = {"sse4_2", "avx", "avx2", "fma"}
+
+
+def test_values_per_machine():
+    x86 = fp_env.pinned_values("x86_64", AVX2_FMA)
+    assert x86 == {
+        "NPY_DISABLE_CPU_FEATURES": fp_env.NUMPY_TARGETS,
+        "OPENBLAS_NUM_THREADS": "1",
+        "OPENBLAS_CORETYPE": "Haswell",
+    }
+    # a CPU without AVX2/FMA cannot run the Haswell kernels: OpenBLAS keeps its choice
+    old = fp_env.pinned_values("x86_64", {"sse4_2", "avx"})
+    assert "OPENBLAS_CORETYPE" not in old and old["OPENBLAS_NUM_THREADS"] == "1"
+    assert fp_env.pinned_values("aarch64", {"asimd"}) == {}
+
+
+def test_pin_sets_the_environment_and_says_when_it_is_late():
+    env: dict[str, str] = {}
+    rec = fp_env.pin(env, loaded=["sys"])
+    assert env == fp_env.pinned_values() == rec["env"]
+    assert rec["pinned"] is bool(env)
+    late = fp_env.pin({}, loaded=["numpy"])
+    assert late["pinned"] is False
+    assert ("numpy was imported before pipeline" in late["reason"]) is bool(env)
+
+
+def test_opt_out_leaves_the_environment_alone():
+    env = {fp_env.NATIVE_ENV: "1", "OPENBLAS_NUM_THREADS": "8"}
+    rec = fp_env.pin(env, loaded=[])
+    assert env == {fp_env.NATIVE_ENV: "1", "OPENBLAS_NUM_THREADS": "8"}
+    assert rec["pinned"] is False and fp_env.NATIVE_ENV in rec["reason"]
+
+
+def _child(code: str, **extra) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != fp_env.NATIVE_ENV}
+    env.update(extra)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+CHILD = (
+    "import json, os, pipeline, numpy\n"
+    "from numpy._core._multiarray_umath import __cpu_features__ as f, __cpu_dispatch__ as d\n"
+    "from pipeline import fp_env\n"
+    "print(json.dumps({'dispatched_on': [n for n in d if f.get(n)],\n"
+    "  'threads': os.environ.get('OPENBLAS_NUM_THREADS'), 'record': fp_env.record()}))"
+)
+
+
+def test_a_process_that_imports_pipeline_first_runs_numpy_on_its_baseline():
+    # the user's own OPENBLAS_NUM_THREADS is overridden: the pin decides
+    got = _child(CHILD, OPENBLAS_NUM_THREADS="4")
+    assert set(got["record"]["versions"]) >= {"numpy", "scipy", "numba", "lmfit"}
+    if not fp_env.pinned_values():  # not x86-64: nothing pinned, and the record says why
+        assert got["record"]["pinned"] is False and got["record"]["reason"]
+        return
+    assert got["dispatched_on"] == []
+    assert got["threads"] == "1"
+    assert got["record"]["pinned"] is True
+    assert got["record"]["env"] == fp_env.pinned_values()
+
+
+def test_the_opt_out_keeps_numpy_on_the_machines_own_paths():
+    got = _child(CHILD, **{fp_env.NATIVE_ENV: "1", "OPENBLAS_NUM_THREADS": "4"})
+    assert got["threads"] == "4" and got["record"]["pinned"] is False
+
+
+def test_this_test_process_is_pinned():
+    """conftest imports pipeline before numpy: the suite runs on the pinned paths."""
+    rec = fp_env.record()
+    assert rec["pinned"] is bool(fp_env.pinned_values()), rec
