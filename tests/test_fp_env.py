@@ -83,3 +83,17 @@ def test_this_test_process_is_pinned():
     """conftest imports pipeline before numpy: the suite runs on the pinned paths."""
     rec = fp_env.record()
     assert rec["pinned"] is bool(fp_env.pinned_values()), rec
+
+
+def test_the_report_says_which_floating_point_paths_the_fit_took():
+    from pipeline.report.trust_section import fp_lines
+
+    rec = fp_env.record()
+    (line,) = fp_lines({"fp_environment": rec})
+    assert f"numpy {rec['versions']['numpy']}" in line
+    if rec["pinned"]:
+        assert line.startswith("Floating point: pinned") and "to the bit" in line
+    native = fp_env.pin({fp_env.NATIVE_ENV: "1"}, loaded=[])
+    (line,) = fp_lines({"fp_environment": {**native, "versions": rec["versions"]}})
+    assert line.startswith("Floating point: not pinned") and fp_env.NATIVE_ENV in line
+    assert fp_lines({}) == []  # a params.json of an older eer fit

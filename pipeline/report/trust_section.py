@@ -154,7 +154,7 @@ def trust_section(params: dict | None, params_path) -> dict:
     fit = params.get("fit") or {}
     out["summary"] = list(fit.get("trust_summary") or [])
     out["direct"] = direct_check_lines(fit.get("trust") or {})
-    out["basin"] = basin_lines(fit)
+    out["basin"] = basin_lines(fit) + fp_lines(fit)
     n_bad = sum(not r["identified"] for r in rows)
     out["headline"] = (
         f"{len(rows) - n_bad} of {len(rows)} free parameters are identified by these data; "
@@ -252,14 +252,39 @@ def basin_lines(fit: dict) -> list[str]:
     if fit.get("status") == STOPPED:
         line += (
             " That phase stopped at its evaluation limit (fit.local.max_nfev) before it "
-            "converged, and the subset ranking does not foretell where it ends: on another "
-            "CPU, worker count or tolerance the fit can end in another optimum, and a value "
+            "converged, and the subset ranking does not foretell where it ends: with another "
+            "seed or tolerance, or on another CPU without the floating-point pin, the fit "
+            "can end in another optimum, and a value "
             "that moves between optima is a claim about the rig only within an interval "
             "that covers both (benchmarks/fit_robustness.py measures which move). "
             "fit.local: {max_nfev: 48, finish_chains: 2} converges and finishes both "
             "chains, at two to two and a half times the fit's time (docs/calibration.md, \"The basin check\")."
         )
     return [line]
+
+
+def fp_lines(fit: dict) -> list[str]:
+    """A sentence on the floating-point paths the fit ran on (params.json
+    ``fit.fp_environment``, written by :mod:`pipeline.fp_env`); none for an older file."""
+    fp = fit.get("fp_environment")
+    if not fp:
+        return []
+    versions = ", ".join(f"{k} {v}" for k, v in (fp.get("versions") or {}).items() if v)
+    if fp.get("pinned"):
+        line = (
+            "Floating point: pinned (numpy's baseline loops, OpenBLAS's "
+            f"{(fp.get('env') or {}).get('OPENBLAS_CORETYPE', 'own')} kernels on one thread; "
+            f"{versions}). The same code and versions give this fit to the bit on every "
+            "x86-64 machine with AVX2 and FMA (docs/calibration.md, \"The same optimum on "
+            "any machine\")."
+        )
+        if fp.get("reason"):
+            line = line[:-1] + f"; {fp['reason']}."
+        return [line]
+    return [
+        f"Floating point: not pinned ({fp.get('reason') or 'no reason recorded'}; {versions}). "
+        "Another CPU can take this fit to another point of its optimum's valley."
+    ]
 
 
 def _float(v) -> float:
