@@ -34,6 +34,10 @@ import tempfile
 import time
 from pathlib import Path
 
+# first: pipeline pins numpy's and OpenBLAS's floating-point paths (pipeline.fp_env)
+import pipeline  # noqa: F401
+
+# isort: split
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
