@@ -9,6 +9,7 @@ with two serial evaluators alive at once.
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -50,6 +51,10 @@ def test_shared_pool_equals_one_serial_evaluator_per_set(sets):
         pool.evaluator("screen").close()
         again = pool.evaluator("fit").simulate(vectors[:1], runs=[2])
         sub = RunSubset(pool.evaluator("fit"), [2, 0]).simulate(vectors[1:])
+        # the workers' state went through one file, which lives as long as the pool
+        state = Path(pool._payload) / "state.pickle"
+        assert state.is_file() and state.stat().st_size > 0
+    assert not state.parent.exists()
     # two serial evaluators alive at once, called in turn: each keeps its own runs
     with (
         Evaluator(sets["fit"], _base(), NAMES, SOLVER, 1) as ev_fit,

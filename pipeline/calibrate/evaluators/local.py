@@ -9,13 +9,21 @@ some of its runs.
 from __future__ import annotations
 
 import os
+import pickle
+import shutil
+import tempfile
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
 import numpy as np
 
-from pipeline.calibrate.evaluators.worker import RUNS, WorkerState, init_process, process_task
+from pipeline.calibrate.evaluators.worker import (
+    RUNS,
+    WorkerState,
+    init_process_from_file,
+    process_task,
+)
 
 
 class EvaluatorPool:
@@ -23,7 +31,10 @@ class EvaluatorPool:
 
     Starting a worker costs about 2 s (a Python process, the package, the compiled
     model); a fit that opened a pool per stage paid that three times. Each set keeps
-    its own simulators in the workers.
+    its own simulators in the workers. The workers read their state from one file
+    that the pool writes when it starts and removes when it closes: the start of a
+    2-worker pool for the 36 runs took 2.2-2.8 s so, against 3.4-4.7 s with the state
+    in each worker's start message (session 17).
 
     Parameters
     ----------
@@ -38,6 +49,7 @@ class EvaluatorPool:
         longest = max((len(v) for v in self.sets.values()), default=1)
         self.workers = max(1, min(int(workers), os.cpu_count() or 1, longest or 1))
         self._pool = None
+        self._payload: str | None = None  # folder of the workers' state file
         self._args = (self.sets, base_params, list(names), dict(solver or {}))
         # serial: this pool's own state, so that two serial evaluators never share one
         self._state = WorkerState(*self._args) if self.workers == 1 else None
@@ -53,6 +65,9 @@ class EvaluatorPool:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        if self._payload is not None:
+            shutil.rmtree(self._payload, ignore_errors=True)
+            self._payload = None
 
     def run(self, tasks):
         """Results ``(k, run_index, simulation)`` of ``tasks`` ``(k, tag, run_index,
@@ -63,11 +78,18 @@ class EvaluatorPool:
             from pipeline.model.jit_cache import announce_compile
 
             announce_compile()  # the workers' first simulation may compile the kernel
+            # the workers' state goes through a file, written once: in the start message
+            # of each worker it was written while that worker imported the package, one
+            # worker after the other (2.6 s each for the fit's runs, session 16)
+            self._payload = tempfile.mkdtemp(prefix="eer-pool-")
+            path = os.path.join(self._payload, "state.pickle")
+            with open(path, "wb") as fh:
+                pickle.dump(self._args, fh, protocol=pickle.HIGHEST_PROTOCOL)
             self._pool = ProcessPoolExecutor(
                 self.workers,
                 mp_context=get_context("spawn"),
-                initializer=init_process,
-                initargs=(*self._args, os.getpid()),
+                initializer=init_process_from_file,
+                initargs=(path, os.getpid()),
             )
         return self._pool.map(process_task, tasks, chunksize=1)
 

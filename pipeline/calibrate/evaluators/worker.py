@@ -91,6 +91,22 @@ class WorkerState:
 _PROCESS: WorkerState | None = None
 
 
+def init_process_from_file(path: str, parent: int | None = None) -> None:
+    """Initializer of a local pool's worker process whose state was written to ``path``
+    (a pickle of ``(sets, base, names, solver)``, :class:`~pipeline.calibrate.evaluators.
+    local.EvaluatorPool`): as :func:`init_process`.
+
+    The pool passes a path and not the state itself: the state (the runs' tables, tens
+    of MB) would travel in the start message of each worker, which the parent writes
+    while that worker imports the package, one worker after the other.
+    """
+    import pickle
+
+    with open(path, "rb") as fh:
+        sets, base, names, solver = pickle.load(fh)
+    init_process(sets, base, names, solver, parent)
+
+
 def init_process(sets, base, names, solver, parent: int | None = None) -> None:
     """Initializer of a local pool's worker process: its :class:`WorkerState`; with
     ``parent`` (the pool's process id) it dies with that process
