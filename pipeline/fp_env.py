@@ -15,9 +15,11 @@ EPYC), by switching its choice with its own environment variable:
 * **OpenBLAS's threads**: the same SVD differs between 1 and 2 threads, and a machine
   with more cores runs more threads.
 
-The compiled model kernel (numba, no fast-math) gave the same bits when compiled for the
-generic x86-64, Haswell and the host CPU, and glibc's libm takes the same FMA variants of
-``pow``, ``exp`` and ``log`` on every CPU with AVX2 and FMA: it needs nothing.
+numba's code needs nothing (no fast-math): a loop of ``pow``, ``exp``, ``log`` and ``tanh``
+gave the same bits compiled for the generic x86-64, Haswell and the host CPU, and the
+whole pinned fit the same bits with its kernel compiled for Haswell and for Intel's
+AVX-512. glibc's libm selects the same FMA variants of ``pow``, ``exp`` and ``log`` on
+every CPU with AVX2 and FMA (with FMA masked off, ``GLIBC_TUNABLES``, its bits differ).
 
 :func:`pin` sets, before numpy is loaded (``import pipeline`` calls it first):
 
