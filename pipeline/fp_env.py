@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import sys
 
 #: set to 1 to keep each machine's own (fastest) floating-point paths
@@ -143,19 +144,80 @@ def pin(environ=None, loaded=None) -> dict:
     return {"pinned": not late, "env": dict(values), "reason": "; ".join(notes)}
 
 
-def record() -> dict:
-    """What :func:`pin` did in this process (params.json's ``fit.fp_environment``),
-    with the versions of the numerical packages."""
-    out = dict(_RECORD if _RECORD is not None else {"pinned": False, "env": {}, "reason": "pin() not run"})
-    from importlib.metadata import PackageNotFoundError, version
+#: the extra of pyproject.toml with the exact versions the pin assumes
+EXTRA = "numerics"
 
-    versions = {}
-    for pkg in ("numpy", "scipy", "numba", "llvmlite", "lmfit"):
+_EXTRA_PIN = re.compile(r'^\s*([A-Za-z0-9_.\-]+)\s*==\s*([^;\s]+)\s*;\s*extra\s*==\s*"' + EXTRA + '"')
+
+
+def extra_versions(requirements) -> dict[str, str]:
+    """The exact versions of the ``numerics`` extra, by package name, from the package's
+    requirement strings (``importlib.metadata.requires``)."""
+    out = {}
+    for req in requirements or ():
+        m = _EXTRA_PIN.match(req)
+        if m:
+            out[m.group(1).lower()] = m.group(2)
+    return out
+
+
+def version_mismatches(expected: dict[str, str], installed: dict[str, str | None]) -> list[str]:
+    """``"name installed (numerics: expected)"`` for every package whose installed
+    version differs from the extra's."""
+    return [
+        f"{name} {installed.get(name)} ({EXTRA}: {want})"
+        for name, want in sorted(expected.items())
+        if installed.get(name) != want
+    ]
+
+
+def numpy_dispatched() -> list[str] | None:
+    """numpy's dispatched CPU targets that are in use in this process (empty when the
+    pin took effect); None when numpy is not loaded or does not say."""
+    if "numpy" not in sys.modules:
+        return None
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # pragma: no cover - numpy < 2
         try:
-            versions[pkg] = version(pkg)
+            from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        except ImportError:
+            return None
+    return [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
+
+
+def record() -> dict:
+    """What :func:`pin` did in this process (params.json's ``fit.fp_environment``).
+
+    Besides :func:`pin`'s ``pinned``, ``env`` and ``reason``: ``versions`` of the
+    numerical packages, ``versions_match`` (they are those of the ``numerics`` extra)
+    and ``machine``. ``pinned`` is checked against numpy itself: a numpy whose target
+    names differ from :data:`NUMPY_TARGETS` still dispatches, and is not pinned.
+    """
+    from importlib.metadata import PackageNotFoundError, requires, version
+
+    out = dict(_RECORD if _RECORD is not None else {"pinned": False, "env": {}, "reason": "pin() not run"})
+    notes = [out["reason"]] if out.get("reason") else []
+    active = numpy_dispatched()
+    if out.get("pinned") and active:
+        out["pinned"] = False
+        notes.append(f"numpy still dispatches {', '.join(active)} (its target names differ)")
+    try:
+        expected = extra_versions(requires("eer-pipeline"))
+    except PackageNotFoundError:  # pragma: no cover - a source tree without metadata
+        expected = {}
+    installed = {}
+    for pkg in sorted({"numpy", "scipy", "numba", "llvmlite", "lmfit", *expected}):
+        try:
+            installed[pkg] = version(pkg)
         except PackageNotFoundError:  # pragma: no cover - a broken install
-            versions[pkg] = None
-    out["versions"] = versions
+            installed[pkg] = None
+    wrong = version_mismatches(expected, installed)
+    if wrong:
+        notes.append(f"versions other than the {EXTRA} extra's: {', '.join(wrong)}")
+    out["reason"] = "; ".join(notes)
+    out["versions"] = {k: installed[k] for k in ("numpy", "scipy", "numba", "llvmlite", "lmfit")}
+    out["versions_match"] = bool(expected) and not wrong
     out["machine"] = platform.machine()
     return out
 

@@ -97,3 +97,38 @@ def test_the_report_says_which_floating_point_paths_the_fit_took():
     (line,) = fp_lines({"fp_environment": {**native, "versions": rec["versions"]}})
     assert line.startswith("Floating point: not pinned") and fp_env.NATIVE_ENV in line
     assert fp_lines({}) == []  # a params.json of an older eer fit
+    other = {**rec, "pinned": True, "versions_match": False, "reason": "numpy 2.2.0"}
+    (line,) = fp_lines({"fp_environment": other})
+    assert "not those of the numerics extra" in line and "numpy 2.2.0" in line
+
+
+def test_the_numerics_extra_is_read_from_the_package_metadata():
+    from importlib.metadata import requires
+
+    reqs = ['numpy==2.4.6; extra == "numerics"', "pandas>=2.1", 'pytest>=8; extra == "test"',
+            'SciPy == 1.17.1 ; extra == "numerics"']
+    assert fp_env.extra_versions(reqs) == {"numpy": "2.4.6", "scipy": "1.17.1"}
+    assert fp_env.version_mismatches({"numpy": "2.4.6"}, {"numpy": "2.2.0"}) == [
+        "numpy 2.2.0 (numerics: 2.4.6)"
+    ]
+    assert fp_env.version_mismatches({"numpy": "2.4.6"}, {"numpy": "2.4.6"}) == []
+    # this package's own metadata: the extra pins numpy, scipy, numba and lmfit
+    assert {"numpy", "scipy", "numba", "lmfit"} <= set(
+        fp_env.extra_versions(requires("eer-pipeline")))
+
+
+def test_a_numpy_that_still_dispatches_is_not_called_pinned():
+    """With the opt-out numpy dispatches to the CPU's targets; had the pin's names not
+    matched them, the record must say so instead of claiming the pin."""
+    code = (
+        "import json, pipeline, numpy\n"
+        "from pipeline import fp_env\n"
+        "fp_env._RECORD = {'pinned': True, 'env': {}, 'reason': ''}  # as if pin() had run\n"
+        "print(json.dumps({'active': fp_env.numpy_dispatched(), 'record': fp_env.record()}))"
+    )
+    got = _child(code, **{fp_env.NATIVE_ENV: "1"})
+    if got["active"]:  # a CPU with targets above numpy's baseline
+        assert got["record"]["pinned"] is False
+        assert "numpy still dispatches" in got["record"]["reason"]
+    else:
+        assert got["record"]["pinned"] is True

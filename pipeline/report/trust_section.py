@@ -270,21 +270,28 @@ def fp_lines(fit: dict) -> list[str]:
     if not fp:
         return []
     versions = ", ".join(f"{k} {v}" for k, v in (fp.get("versions") or {}).items() if v)
-    if fp.get("pinned"):
-        line = (
-            "Floating point: pinned (numpy's baseline loops, OpenBLAS's "
-            f"{(fp.get('env') or {}).get('OPENBLAS_CORETYPE', 'own')} kernels on one thread; "
-            f"{versions}). The same code and versions give this fit to the bit on every "
-            "x86-64 machine with AVX2 and FMA (docs/calibration.md, \"The same optimum on "
-            "any machine\")."
+    reason = fp.get("reason") or ""
+    if not fp.get("pinned"):
+        return [
+            f"Floating point: not pinned ({reason or 'no reason recorded'}; {versions}). "
+            "Another CPU can take this fit to another point of its optimum's valley."
+        ]
+    line = (
+        "Floating point: pinned (numpy's baseline loops, OpenBLAS's "
+        f"{(fp.get('env') or {}).get('OPENBLAS_CORETYPE', 'own')} kernels on one thread; "
+        f"{versions})."
+    )
+    if fp.get("versions_match", True):
+        line += (
+            " The same code and versions give this fit to the bit on every x86-64 machine "
+            "with AVX2 and FMA (docs/calibration.md, \"The same optimum on any machine\")."
         )
-        if fp.get("reason"):
-            line = line[:-1] + f"; {fp['reason']}."
-        return [line]
-    return [
-        f"Floating point: not pinned ({fp.get('reason') or 'no reason recorded'}; {versions}). "
-        "Another CPU can take this fit to another point of its optimum's valley."
-    ]
+    else:
+        line += (
+            " But the numerical packages are not those of the numerics extra, so an "
+            "install with the extra's versions can end elsewhere."
+        )
+    return [line + (f" ({reason})" if reason else "")]
 
 
 def _float(v) -> float:
