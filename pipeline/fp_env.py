@@ -32,7 +32,7 @@ every CPU with AVX2 and FMA (with FMA masked off, ``GLIBC_TUNABLES``, its bits d
 The worker processes are started from this environment and inherit it. Together with
 the exact versions of the numerical packages (``pyproject.toml``'s ``numerics`` extra,
 which ``make`` installs), a fit then takes the same arithmetic path on every x86-64
-machine with AVX2 and FMA. The cost is about 1 % of a fit: the parent's SVD of the
+machine with AVX2 and FMA and the same C library (glibc's libm). The cost is about 1 % of a fit: the parent's SVD of the
 Jacobian on one thread (docs/calibration.md, "The same optimum on any machine").
 
 ``EER_NATIVE_FP=1`` leaves the environment alone: each machine's fastest paths, and its
