@@ -32,8 +32,9 @@ every CPU with AVX2 and FMA (with FMA masked off, ``GLIBC_TUNABLES``, its bits d
 The worker processes are started from this environment and inherit it. Together with
 the exact versions of the numerical packages (``pyproject.toml``'s ``numerics`` extra,
 which ``make`` installs), a fit then takes the same arithmetic path on every x86-64
-machine with AVX2 and FMA and the same C library (glibc's libm). The cost is about 1 % of a fit: the parent's SVD of the
-Jacobian on one thread (docs/calibration.md, "The same optimum on any machine").
+machine with AVX2 and FMA and the same C library (glibc's libm). The cost is about 1 %
+of a fit: the parent's SVD of the Jacobian on one thread (docs/calibration.md, "The
+same optimum on any machine").
 
 ``EER_NATIVE_FP=1`` leaves the environment alone: each machine's fastest paths, and its
 own optimum. On other architectures (ARM) nothing is pinned.
@@ -58,6 +59,9 @@ OPENBLAS_CORE = "Haswell"
 
 #: the modules that read the environment when they are loaded
 _READERS = ("numpy", "scipy")
+
+#: the packages whose versions the record names
+RECORDED = ("numpy", "scipy", "numba", "llvmlite", "lmfit")
 
 _RECORD: dict | None = None
 
@@ -119,18 +123,10 @@ def pin(environ=None, loaded=None) -> dict:
     environ = os.environ if environ is None else environ
     loaded = set(sys.modules if loaded is None else loaded)
     if environ.get(NATIVE_ENV, "").strip() not in ("", "0"):
-        return {
-            "pinned": False,
-            "env": {},
-            "reason": f"{NATIVE_ENV} is set: each machine's own floating-point paths",
-        }
+        return _unpinned(f"{NATIVE_ENV} is set: each machine's own floating-point paths")
     values = pinned_values()
     if not values:
-        return {
-            "pinned": False,
-            "env": {},
-            "reason": f"not an x86-64 CPU ({platform.machine()}): nothing pinned",
-        }
+        return _unpinned(f"not an x86-64 CPU ({platform.machine()}): nothing pinned")
     environ.update(values)
     late = [m for m in _READERS if m in loaded]
     notes = []
@@ -144,10 +140,18 @@ def pin(environ=None, loaded=None) -> dict:
     return {"pinned": not late, "env": dict(values), "reason": "; ".join(notes)}
 
 
+def _unpinned(reason: str) -> dict:
+    """The record of a process whose floating-point paths are left to the machine."""
+    return {"pinned": False, "env": {}, "reason": reason}
+
+
 #: the extra of pyproject.toml with the exact versions the pin assumes
 EXTRA = "numerics"
 
-_EXTRA_PIN = re.compile(r'^\s*([A-Za-z0-9_.\-]+)\s*==\s*([^;\s]+)\s*;\s*extra\s*==\s*"' + EXTRA + '"')
+#: ``name==version; extra == "numerics"``, as ``importlib.metadata.requires`` gives it
+_EXTRA_PIN = re.compile(
+    r'^\s*([A-Za-z0-9_.\-]+)\s*==\s*([^;\s]+)\s*;\s*extra\s*==\s*"' + EXTRA + '"'
+)
 
 
 def extra_versions(requirements) -> dict[str, str]:
@@ -196,7 +200,7 @@ def record() -> dict:
     """
     from importlib.metadata import PackageNotFoundError, requires, version
 
-    out = dict(_RECORD if _RECORD is not None else {"pinned": False, "env": {}, "reason": "pin() not run"})
+    out = dict(_RECORD if _RECORD is not None else _unpinned("pin() not run"))
     notes = [out["reason"]] if out.get("reason") else []
     active = numpy_dispatched()
     if out.get("pinned") and active:
@@ -207,7 +211,7 @@ def record() -> dict:
     except PackageNotFoundError:  # pragma: no cover - a source tree without metadata
         expected = {}
     installed = {}
-    for pkg in sorted({"numpy", "scipy", "numba", "llvmlite", "lmfit", *expected}):
+    for pkg in sorted({*RECORDED, *expected}):
         try:
             installed[pkg] = version(pkg)
         except PackageNotFoundError:  # pragma: no cover - a broken install
@@ -216,7 +220,7 @@ def record() -> dict:
     if wrong:
         notes.append(f"versions other than the {EXTRA} extra's: {', '.join(wrong)}")
     out["reason"] = "; ".join(notes)
-    out["versions"] = {k: installed[k] for k in ("numpy", "scipy", "numba", "llvmlite", "lmfit")}
+    out["versions"] = {k: installed[k] for k in RECORDED}
     out["versions_match"] = bool(expected) and not wrong
     out["machine"] = platform.machine()
     return out
