@@ -54,14 +54,23 @@ class StrictModel(BaseModel):
 
 
 class Solver(StrictModel):
-    """Model solver tolerances: ``rtol`` [-] and ``atol`` [scaled state units]."""
+    """Model solver settings: tolerances ``rtol`` [-] and ``atol`` [scaled state units];
+    ``supply_spacing`` [ticks], the knot spacing of a replayed measured supply pressure
+    (1: every sample, linear within each tick; more: :func:`pipeline.model.boundary.
+    knotted_supply`, a least-squares line with knots that far apart where p_s moves no
+    faster than its noise, and the solver's steps spanning the ticks between knots)."""
 
     rtol: Annotated[float, Field(gt=0, allow_inf_nan=False)]
     atol: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    supply_spacing: Annotated[int, Field(ge=1, le=1000)] = 1
 
     def kwargs(self) -> dict[str, float]:
-        """The tolerances as keyword arguments of the simulator."""
-        return {"rtol": self.rtol, "atol": self.atol}
+        """The settings as keyword arguments of the simulator (``supply_spacing`` only
+        when it is not 1, the samples themselves)."""
+        out: dict[str, float] = {"rtol": self.rtol, "atol": self.atol}
+        if self.supply_spacing != 1:
+            out["supply_spacing"] = self.supply_spacing
+        return out
 
 
 def nearest_key(key: object, valid: Sequence[str]) -> str | None:

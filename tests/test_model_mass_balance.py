@@ -92,13 +92,14 @@ def node_flows(y0, y1) -> dict:
 
 
 @pytest.mark.parametrize(
-    "mode, v_e",
-    [("predict", None), ("replay", None), ("predict", 0.0)],
-    ids=["predict", "replay-measured-supply", "predict-junction"],
+    "mode, v_e, spacing",
+    [("predict", None, 1), ("replay", None, 1), ("replay", None, 10), ("predict", 0.0, 1)],
+    ids=["predict", "replay-measured-supply", "replay-knotted-supply", "predict-junction"],
 )
-def test_every_node_balances_its_mass(reference_run, fitted, mode, v_e):
+def test_every_node_balances_its_mass(reference_run, fitted, mode, v_e, spacing):
     table = reference_run.data if mode == "replay" else None
-    sim = Simulator.for_run(reference_run.meta, table, mode, params=fitted, solver=SOLVER)
+    solver = SOLVER | ({"supply_spacing": spacing} if spacing > 1 else {})
+    sim = Simulator.for_run(reference_run.meta, table, mode, params=fitted, solver=solver)
     sim.record_states = True
     values = None if v_e is None else {"V_e": v_e}
     res = sim.run_result(values)

@@ -9,6 +9,7 @@ import numpy as np
 
 from pipeline.errors import ModelError, ParameterError
 from pipeline.model import jit_cache
+from pipeline.model.boundary import knotted_supply
 from pipeline.model.control import ControllerSettings, ValveSchedule
 from pipeline.model.layout import (
     PARAM_NAMES,
@@ -158,6 +159,12 @@ class Simulator:
         The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
         ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine at rtol >=
         1e-6 and Dormand-Prince below (the fit's and validate's rtol 1e-7).
+    supply_spacing : int
+        With ``supply``: 1 (default) replays the samples, linear within each tick;
+        more makes the boundary a least-squares line with a knot every that many
+        ticks, and at every tick where p_s moves faster than its noise (the sags
+        after a switch; :func:`pipeline.model.boundary.knotted_supply`), so that the
+        solver's steps span the ticks between knots (docs/model.md).
     """
 
     def __init__(
@@ -177,6 +184,7 @@ class Simulator:
         span_ticks: bool = True,
         settle_line: bool = True,
         explicit: str = "auto",
+        supply_spacing: int = 1,
     ):
         self.op = op
         self.params = params if params is not None else ParameterSet.named()
@@ -212,6 +220,9 @@ class Simulator:
         else:
             self._st, self._sv = np.zeros(0), np.zeros((0, 3))
         self._ps = supply_boundary(supply, t) if supply is not None else np.zeros(0)
+        self._knot = np.zeros(0, dtype=np.int64)
+        if self._ps.size and int(supply_spacing) > 1:
+            self._ps, self._knot = knotted_supply(t, self._ps, int(supply_spacing))
         if self._ps.size and valves is None:
             raise ModelError("a measured supply pressure can only be replayed with valve events")
         self.cycles = int(cycles or 0)
@@ -335,6 +346,7 @@ class Simulator:
             self.span_ticks,
             self.settle_line,
             self.explicit == "bs23",
+            self._knot,
         )
         jit_cache.mark_warm()
         return Result(

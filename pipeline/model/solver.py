@@ -666,6 +666,7 @@ def run_kernel(
     span_ticks,
     settle_line,
     order3,
+    ps_knot,
 ):
     """Simulate the rig on the tick grid ``tk``.
 
@@ -711,6 +712,13 @@ def run_kernel(
         The explicit step in motion is Bogacki-Shampine 3(2) (:func:`_bs23_step`, 3
         right-hand sides per step) instead of Dormand-Prince 5(4) (6). The simulator
         chooses (``Simulator(explicit=...)``; docs/model.md, "Numerics").
+    ps_knot : ndarray of int64
+        With ``ps_in``: for each tick the first knot at or after it (an index into
+        ``tk``; a knot is a tick k with ``ps_knot[k] == k``, the first and the last
+        tick always), ``ps_in`` being linear between knots (a knotted boundary,
+        :func:`pipeline.model.boundary.knotted_supply`). Steps then span the ticks
+        between knots (with ``span_ticks``) and end at every knot. Empty: ``ps_in``
+        is linear within each tick only, and every tick ends a step.
 
     Returns
     -------
@@ -778,7 +786,8 @@ def run_kernel(
     # linear within each tick): the state at a tick inside a step is the step's dense
     # output, and a valve switch the controller orders for a time inside the step cuts
     # the step there (the dense output's state). Otherwise every tick ends a step.
-    span = span_ticks and not supply_input
+    knotted = supply_input and ps_knot.shape[0] == n_t
+    span = span_ticks and (knotted or not supply_input)
     # the Rosenbrock-W steps at the stops still end at every tick: their dense output is
     # of order 2 only (100 Pa off in chamber b's rise after a switch at rtol 1e-6), and
     # longer steps leave errors of ~30 Pa in the resting chamber that their error
@@ -801,7 +810,7 @@ def run_kernel(
         record_states, stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle,
         settle_p, order3, dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain,
         offset, cmd, phys, pend_t, pend_v, y, cs, x_hist, out, states, stats, work,
-        implicit, aux, ytick, ftick
+        implicit, aux, ytick, ftick, knotted, ps_knot
     )
     return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
 
@@ -812,7 +821,7 @@ def _tick_loop(
     stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle, settle_p, order3,
     dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain, offset, cmd, phys,
     pend_t, pend_v, y, cs, x_hist, out, states, stats, work, implicit, aux, ytick,
-    ftick,
+    ftick, knotted, ps_knot,
 ):
     """The tick loop of :func:`run_kernel`, on the arrays it allocated (compiled without
     numba's reference counts: ``jit_cache.njit(nrt=False)``). Fills ``out``, ``states``,
@@ -841,7 +850,14 @@ def _tick_loop(
             t_cut = min(t_cut, pend_t[j])
         while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
             t = tk[k]
-            if supply_input:  # (never spanning: every tick is at tc)
+            if knotted:  # linear between knots: every knot is at tc, where the slope changes
+                if ps_knot[k] == k and abs(t - tc) <= 1e-12:
+                    fresh = False
+                    y[Y_PS] = ps_in[k]
+                    if k + 1 < n_t:
+                        e = ps_knot[k + 1]
+                        G[G_PS_SLOPE] = (ps_in[e] - ps_in[k]) / (tk[e] - t)
+            elif supply_input:  # (never spanning: every tick is at tc)
                 fresh = False
                 y[Y_PS] = ps_in[k]
                 if k + 1 < n_t:
@@ -953,7 +969,10 @@ def _tick_loop(
             stats[2] += 1
             k1_ready = True
             fresh = True
-        t_next = tk[n_t - 1] if span else tk[k]
+        if knotted and span:
+            t_next = tk[ps_knot[k]]
+        else:
+            t_next = tk[n_t - 1] if span else tk[k]
         if span and implicit_at_rest and held(y, work[0]):
             t_next = tk[k]
         for j in range(3):
