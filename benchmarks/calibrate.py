@@ -34,13 +34,13 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 180.0
 
 
-def _cpu() -> float:
+def _cpu() -> tuple[float, float]:
     """CPU seconds of this process and of its finished children (the worker pools)."""
     import resource
 
     own = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+    return own.ru_utime + own.ru_stime, kids.ru_utime + kids.ru_stime
 
 
 def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         f"{args.workers} workers {t_par:.2f} s, ratio {t_serial / t_par:.2f}x"
     )
 
-    cpu0 = _cpu()
+    own0, kids0 = _cpu()
     t0 = time.perf_counter()
     # fit.hold_direct and fit.stall_hold_bound, as eer fit applies them
     from pipeline.calibrate.force_outputs import direct_measurements
@@ -121,7 +121,8 @@ def main(argv=None) -> int:
     cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
     result = fit_campaign(runs, cfg, holdout=holdout)
     total = time.perf_counter() - t0
-    cpu = _cpu() - cpu0
+    own1, kids1 = _cpu()
+    cpu = (own1 - own0) + (kids1 - kids0)
     tm = result.timings
     print(
         f"joint fit incl. multi-start: {total:.1f} s (target {TARGET_S:.0f} s, "
@@ -139,6 +140,14 @@ def main(argv=None) -> int:
         f"  CPU time of the fit (this process + its workers): {cpu:.1f} s = "
         f"{cpu / max(total, 1e-9):.2f} cores busy on average (the machine is shared: "
         f"fewer than {args.workers} means other processes took the rest)"
+    )
+    # the fit's time is its path (how many simulations, how far from the optimum) times
+    # the cost of one simulation: the second does not depend on the path's luck (the
+    # supply stage's simulations are in the workers' CPU but not in the count: ~5 %)
+    print(
+        f"  per simulation: {(kids1 - kids0) / max(st['n_simulations'], 1) * 1e3:.1f} ms of "
+        f"the workers' CPU; this process {own1 - own0:.1f} s CPU (docs/model.md, "
+        f"\"The knotted boundary\")"
     )
     if tmp is not None:
         tmp.cleanup()

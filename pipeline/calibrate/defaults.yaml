@@ -82,8 +82,11 @@ fit:
   # Residuals on every `decimate`-th sample of the 1 kHz base (the model still ticks at
   # 1 kHz; uncertainty counts the autocorrelation of the decimated residuals).
   decimate: 5
-  # Model solver tolerances during the fit.
-  solver: {rtol: 1.0e-7, atol: 1.0e-9}
+  # Model solver tolerances during the fit. supply_spacing [ticks]: 1 replays the logged
+  # p_s sample by sample; N > 1 makes it a least-squares line with a knot every N ticks
+  # and at every tick of its sags (steps then span the ticks between knots; 1.5x fewer
+  # right-hand sides near the optimum; docs/model.md, "The knotted boundary").
+  solver: {rtol: 1.0e-7, atol: 1.0e-9, supply_spacing: 1}
   # Finite differences: relative step per parameter (step = rel_step * max(|value|, abs_floor)).
   # refresh_every: full forward differences every that many Jacobians, Broyden
   # rank-one updates in between (1 = always full).

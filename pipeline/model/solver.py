@@ -782,10 +782,12 @@ def run_kernel(
 
     cs, x_hist = controller_init(K)
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
-    # Steps may span ticks (``span_ticks``, not with a measured supply pressure, which is
-    # linear within each tick): the state at a tick inside a step is the step's dense
-    # output, and a valve switch the controller orders for a time inside the step cuts
-    # the step there (the dense output's state). Otherwise every tick ends a step.
+    # Steps may span ticks (``span_ticks``; with a measured supply pressure only when it
+    # is knotted, ``ps_knot``: the samples are linear within each tick, a knotted
+    # boundary between its knots, where steps end): the state at a tick inside a step is
+    # the step's dense output, and a valve switch the controller orders for a time
+    # inside the step cuts the step there (the dense output's state). Otherwise every
+    # tick ends a step.
     knotted = supply_input and ps_knot.shape[0] == n_t
     span = span_ticks and (knotted or not supply_input)
     # the Rosenbrock-W steps at the stops still end at every tick: their dense output is

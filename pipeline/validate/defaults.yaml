@@ -3,8 +3,9 @@ validate:
   # replay: the logged valve events drive the model; predict: the model's own
   # controller (the bench program) from the operating point alone.
   modes: [replay, predict]
-  # Model solver tolerances.
-  solver: {rtol: 1.0e-7, atol: 1.0e-9}
+  # Model solver tolerances; supply_spacing as for fit.solver (1: the logged p_s sample
+  # by sample, the replay the metrics are defined on).
+  solver: {rtol: 1.0e-7, atol: 1.0e-9, supply_spacing: 1}
   # Controller threshold overrides for predict mode (names of the model's
   # ControllerSettings); empty = the bench program's documented thresholds.
   controller: {}
