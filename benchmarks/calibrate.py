@@ -7,11 +7,16 @@ Prints, in one process:
   ratio;
 * the wall time of the whole ``fit_campaign`` (global multi-start stage + final local
   least-squares + uncertainty) with the project's fit configuration, its stages, the
-  number of simulations, and the ratio of the fit time to the 180 s target.
+  number of simulations, the ratio of the fit time to the 180 s target, and the CPU
+  per simulation;
+* with ``--seeds N``, the same for N multi-start seeds and their medians: one fit's
+  time moves by a factor 1.4 with the seed alone (docs/model.md, "The knotted
+  boundary"), so a ratio of two codes' fit times means something only as a ratio of
+  medians.
 
 Run: ``.venv/bin/python benchmarks/calibrate.py [--runs DIR] [--config params.yaml]
-[--workers 2] [--holdout none|default]``. Without ``--runs`` the sample campaign in
-``raw_data/`` is ingested into a temporary folder first (not timed).
+[--workers 2] [--holdout none|default] [--seeds 1]``. Without ``--runs`` the sample
+campaign in ``raw_data/`` is ingested into a temporary folder first (not timed).
 """
 
 from __future__ import annotations
@@ -65,16 +70,65 @@ def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     return dt, float(np.linalg.norm(res.vector(sims)))
 
 
+def _timed_fit(runs, cfg, holdout, t_serial: float, workers: int) -> tuple[float, float]:
+    """One ``fit_campaign`` (after ``fit.hold_direct`` and ``fit.stall_hold_bound``, as
+    eer fit applies them) timed and printed; returns (wall time [s], CPU per simulation
+    [s], the process and its workers)."""
+    from pipeline.calibrate.fitting import fit_campaign
+    from pipeline.calibrate.force_outputs import direct_measurements
+
+    own0, kids0 = _cpu()
+    t0 = time.perf_counter()
+    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
+    result = fit_campaign(runs, cfg, holdout=holdout)
+    total = time.perf_counter() - t0
+    own1, kids1 = _cpu()
+    cpu = (own1 - own0) + (kids1 - kids0)
+    tm = result.timings
+    print(
+        f"joint fit incl. multi-start: {total:.1f} s (target {TARGET_S:.0f} s, "
+        f"ratio to target {total / TARGET_S:.2f}); global {tm.get('global_s', 0):.1f} s, "
+        f"local {tm.get('local_s', 0):.1f} s, supply stage {tm.get('supply_s', 0):.1f} s"
+    )
+    st = result.stats
+    n_sim = max(st["n_simulations"], 1)
+    print(
+        f"  simulations {st['n_simulations']}, nfev {st['nfev']}, Jacobians "
+        f"{st['n_jacobians']} ({st['n_jacobians_broyden']} Broyden), status {st['status']}, "
+        f"redchi {st['redchi']:.3g}"
+    )
+    print(f"  fit time in campaign evaluations (serial): {total / t_serial:.1f}")
+    print(
+        f"  CPU time of the fit (this process + its workers): {cpu:.1f} s = "
+        f"{cpu / max(total, 1e-9):.2f} cores busy on average (the machine is shared: "
+        f"fewer than {workers} means other processes took the rest)"
+    )
+    # the fit's time is its path (how many simulations, how far from the optimum) times
+    # the cost of one simulation: the second does not depend on the path's luck (the
+    # supply stage's simulations are in the workers' CPU but not in the count: ~5 %)
+    print(
+        f"  per simulation: {(kids1 - kids0) / n_sim * 1e3:.1f} ms of the workers' CPU; "
+        f"this process {own1 - own0:.1f} s CPU (docs/model.md, \"The knotted boundary\")"
+    )
+    return total, cpu / n_sim
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default=None, help="folder of ingested runs")
     ap.add_argument("--config", default=str(ROOT / "params.yaml"))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--holdout", default="none", help="'none' (all 36 runs) or 'default'")
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="fit this many times: the configured multi-start seed, then 1, 2, ...; prints "
+        "the median (one fit's time moves by a factor 1.4 with the seed; docs/model.md)",
+    )
     args = ap.parse_args(argv)
 
     from pipeline.calibrate.config import load_fit_config
-    from pipeline.calibrate.fitting import fit_campaign
     from pipeline.campaign import select_holdout
     from pipeline.ingest.reader import load_runs
 
@@ -113,42 +167,23 @@ def main(argv=None) -> int:
         f"{args.workers} workers {t_par:.2f} s, ratio {t_serial / t_par:.2f}x"
     )
 
-    own0, kids0 = _cpu()
-    t0 = time.perf_counter()
-    # fit.hold_direct and fit.stall_hold_bound, as eer fit applies them
-    from pipeline.calibrate.force_outputs import direct_measurements
-
-    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
-    result = fit_campaign(runs, cfg, holdout=holdout)
-    total = time.perf_counter() - t0
-    own1, kids1 = _cpu()
-    cpu = (own1 - own0) + (kids1 - kids0)
-    tm = result.timings
-    print(
-        f"joint fit incl. multi-start: {total:.1f} s (target {TARGET_S:.0f} s, "
-        f"ratio to target {total / TARGET_S:.2f}); global {tm.get('global_s', 0):.1f} s, "
-        f"local {tm.get('local_s', 0):.1f} s, supply stage {tm.get('supply_s', 0):.1f} s"
-    )
-    st = result.stats
-    print(
-        f"  simulations {st['n_simulations']}, nfev {st['nfev']}, Jacobians "
-        f"{st['n_jacobians']} ({st['n_jacobians_broyden']} Broyden), status {st['status']}, "
-        f"redchi {st['redchi']:.3g}"
-    )
-    print(f"  fit time in campaign evaluations (serial): {total / t_serial:.1f}")
-    print(
-        f"  CPU time of the fit (this process + its workers): {cpu:.1f} s = "
-        f"{cpu / max(total, 1e-9):.2f} cores busy on average (the machine is shared: "
-        f"fewer than {args.workers} means other processes took the rest)"
-    )
-    # the fit's time is its path (how many simulations, how far from the optimum) times
-    # the cost of one simulation: the second does not depend on the path's luck (the
-    # supply stage's simulations are in the workers' CPU but not in the count: ~5 %)
-    print(
-        f"  per simulation: {(kids1 - kids0) / max(st['n_simulations'], 1) * 1e3:.1f} ms of "
-        f"the workers' CPU; this process {own1 - own0:.1f} s CPU (docs/model.md, "
-        f"\"The knotted boundary\")"
-    )
+    seeds = [cfg.multistart.seed]
+    seeds += [s for s in range(1, max(args.seeds, 1) + 1) if s != seeds[0]][: args.seeds - 1]
+    rows = []
+    for seed in seeds:
+        if len(seeds) > 1:
+            print(f"seed {seed}:")
+        over = {"workers": args.workers, "multistart": {"seed": seed}}
+        rows.append(_timed_fit(runs, load_fit_config(config, over), holdout, t_serial,
+                               args.workers))
+    if len(rows) > 1:
+        times = [r[0] for r in rows]
+        per = [r[1] for r in rows]
+        print(
+            f"over {len(rows)} seeds: fit time median {np.median(times):.1f} s "
+            f"(min {min(times):.1f}, max {max(times):.1f}); CPU per simulation median "
+            f"{np.median(per) * 1e3:.1f} ms (the process and its workers)"
+        )
     if tmp is not None:
         tmp.cleanup()
     return 0
