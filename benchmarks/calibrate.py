@@ -22,6 +22,7 @@ campaign in ``raw_data/`` is ingested into a temporary folder first (not timed).
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
@@ -167,8 +168,8 @@ def main(argv=None) -> int:
         f"{args.workers} workers {t_par:.2f} s, ratio {t_serial / t_par:.2f}x"
     )
 
-    seeds = [cfg.multistart.seed]
-    seeds += [s for s in range(1, max(args.seeds, 1) + 1) if s != seeds[0]][: args.seeds - 1]
+    others = (s for s in itertools.count(1) if s != cfg.multistart.seed)
+    seeds = [cfg.multistart.seed, *itertools.islice(others, max(args.seeds, 1) - 1)]
     rows = []
     for seed in seeds:
         if len(seeds) > 1:

@@ -220,11 +220,11 @@ class Simulator:
         else:
             self._st, self._sv = np.zeros(0), np.zeros((0, 3))
         self._ps = supply_boundary(supply, t) if supply is not None else np.zeros(0)
+        if self._ps.size and valves is None:
+            raise ModelError("a measured supply pressure can only be replayed with valve events")
         self._knot = np.zeros(0, dtype=np.int64)
         if self._ps.size and int(supply_spacing) > 1:
             self._ps, self._knot = knotted_supply(t, self._ps, int(supply_spacing))
-        if self._ps.size and valves is None:
-            raise ModelError("a measured supply pressure can only be replayed with valve events")
         self.cycles = int(cycles or 0)
         self.rtol = float(rtol)
         self.atol = float(atol)

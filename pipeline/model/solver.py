@@ -852,18 +852,15 @@ def _tick_loop(
             t_cut = min(t_cut, pend_t[j])
         while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
             t = tk[k]
-            if knotted:  # linear between knots: every knot is at tc, where the slope changes
-                if ps_knot[k] == k and abs(t - tc) <= 1e-12:
-                    fresh = False
-                    y[Y_PS] = ps_in[k]
-                    if k + 1 < n_t:
-                        e = ps_knot[k + 1]
-                        G[G_PS_SLOPE] = (ps_in[e] - ps_in[k]) / (tk[e] - t)
-            elif supply_input:  # (never spanning: every tick is at tc)
+            # the supply input is linear up to its next knot: every tick of the samples
+            # (never spanning: every tick is at tc), a knotted boundary's own knots
+            # (steps end at them, so each is at tc)
+            if supply_input and (not knotted or (ps_knot[k] == k and abs(t - tc) <= 1e-12)):
                 fresh = False
                 y[Y_PS] = ps_in[k]
                 if k + 1 < n_t:
-                    G[G_PS_SLOPE] = (ps_in[k + 1] - ps_in[k]) / (tk[k + 1] - t)
+                    e = ps_knot[k + 1] if knotted else k + 1
+                    G[G_PS_SLOPE] = (ps_in[e] - ps_in[k]) / (tk[e] - t)
             # sensors at the tick; at the state's own time the derivative is where the
             # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
             if abs(t - tc) <= 1e-12:
