@@ -12,16 +12,22 @@ Prints, in one process:
 * with ``--seeds N``, the same for N multi-start seeds and their medians: one fit's
   time moves by a factor 1.4 with the seed alone (docs/model.md, "The knotted
   boundary"), so a ratio of two codes' fit times means something only as a ratio of
-  medians.
+  medians;
+* with ``--batches``, where the fit's wall time goes: its simulation batches by stage,
+  the forward-difference Jacobians (batches of at least ``JAC_MIN_VECTORS`` parameter
+  vectors) apart from the single evaluations, and the fit's time without the Jacobians
+  (what analytic sensitivities could at best leave; docs/model.md, "What bounds the
+  fit's time").
 
 Run: ``.venv/bin/python benchmarks/calibrate.py [--runs DIR] [--config params.yaml]
-[--workers 2] [--holdout none|default] [--seeds 1]``. Without ``--runs`` the sample
+[--workers 2] [--holdout none|default] [--seeds 1] [--batches]``. Without ``--runs`` the sample
 campaign in ``raw_data/`` is ingested into a temporary folder first (not timed).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import os
 import subprocess
@@ -38,6 +44,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 180.0
+#: a simulation batch of at least this many parameter vectors is a forward-difference
+#: Jacobian (19 columns simulated for the project's 22 free parameters: the pressure
+#: gains' columns need no simulation); an evaluation batch has one vector, or a few
+JAC_MIN_VECTORS = 10
+#: the fit's stages in the order they run, as ``FitResult.timings`` times them [s]
+STAGES = ("prepare_s", "global_s", "local_s", "trust_s")
 
 
 def _cpu() -> tuple[float, float]:
@@ -71,7 +83,65 @@ def _campaign_eval(runs, cfg, workers: int) -> tuple[float, float]:
     return dt, float(np.linalg.norm(res.vector(sims)))
 
 
-def _timed_fit(runs, cfg, holdout, t_serial: float, workers: int) -> tuple[float, float]:
+class _BatchLog:
+    """Every simulation batch of the fit's local evaluators, timed: (start [s after
+    ``t0``], parameter vectors, runs, wall [s]). A context manager that wraps
+    ``Evaluator.simulate`` while it is open (the benchmark's instrument only)."""
+
+    def __init__(self):
+        self.rows: list[tuple[float, int, int, float]] = []
+        self.t0 = time.perf_counter()
+
+    def __enter__(self):
+        from pipeline.calibrate.evaluators import local
+
+        self._cls, self._orig = local.Evaluator, local.Evaluator.simulate
+        orig, rows, log = self._orig, self.rows, self
+
+        def simulate(ev, vectors, runs=None):
+            vectors = list(vectors)
+            n_runs = len(ev.items) if runs is None else len(list(runs))
+            t = time.perf_counter()
+            out = orig(ev, vectors, runs)
+            rows.append((t - log.t0, len(vectors), n_runs, time.perf_counter() - t))
+            return out
+
+        self._cls.simulate = simulate
+        return self
+
+    def __exit__(self, *exc):
+        self._cls.simulate = self._orig
+        self.wall = time.perf_counter() - self.t0  # the fit's wall time [s]
+
+    def report(self, timings: dict) -> None:
+        """Print the batches' wall time by stage and kind, and the fit without its
+        Jacobians (``timings``: the fit's stage times [s], from the fit's start)."""
+        total = self.wall
+        edges = np.cumsum([timings.get(k, 0.0) for k in STAGES])
+        names = [k[:-2] for k in STAGES] + ["supply"]
+        table: dict[tuple[str, str], list[float]] = {}
+        for start, n_vec, n_runs, wall in self.rows:
+            stage = names[int(np.searchsorted(edges, start, side="right"))]
+            kind = "Jacobian" if n_vec >= JAC_MIN_VECTORS else "evaluation"
+            row = table.setdefault((stage, kind), [0, 0, 0.0])
+            row[0] += 1
+            row[1] += n_vec * n_runs
+            row[2] += wall
+        print("  simulation batches (stage, kind: batches, simulations, wall time):")
+        for (stage, kind), (n, sims, wall) in sorted(table.items()):
+            print(f"    {stage:7s} {kind:10s} {n:5d} {sims:7d} {wall:7.1f} s")
+        jac = sum(v[2] for k, v in table.items() if k[1] == "Jacobian")
+        evals = sum(v[2] for k, v in table.items() if k[1] == "evaluation")
+        print(
+            f"  Jacobians {jac:.1f} s, evaluations {evals:.1f} s, the rest (this process: "
+            f"steps, SVDs, checks, pool starts) {total - jac - evals:.1f} s; the fit without "
+            f"its Jacobians {total - jac:.1f} s"
+        )
+
+
+def _timed_fit(
+    runs, cfg, holdout, t_serial: float, workers: int, batches: bool = False
+) -> tuple[float, float]:
     """One ``fit_campaign`` (after ``fit.hold_direct`` and ``fit.stall_hold_bound``, as
     eer fit applies them) timed and printed; returns (wall time [s], CPU per simulation
     [s], the process and its workers)."""
@@ -81,7 +151,9 @@ def _timed_fit(runs, cfg, holdout, t_serial: float, workers: int) -> tuple[float
     own0, kids0 = _cpu()
     t0 = time.perf_counter()
     cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
-    result = fit_campaign(runs, cfg, holdout=holdout)
+    log = _BatchLog() if batches else contextlib.nullcontext()
+    with log:
+        result = fit_campaign(runs, cfg, holdout=holdout)
     total = time.perf_counter() - t0
     own1, kids1 = _cpu()
     cpu = (own1 - own0) + (kids1 - kids0)
@@ -111,6 +183,8 @@ def _timed_fit(runs, cfg, holdout, t_serial: float, workers: int) -> tuple[float
         f"  per simulation: {(kids1 - kids0) / n_sim * 1e3:.1f} ms of the workers' CPU; "
         f"this process {own1 - own0:.1f} s CPU (docs/model.md, \"The knotted boundary\")"
     )
+    if batches:
+        log.report(tm)
     return total, cpu / n_sim
 
 
@@ -126,6 +200,11 @@ def main(argv=None) -> int:
         default=1,
         help="fit this many times: the configured multi-start seed, then 1, 2, ...; prints "
         "the median (one fit's time moves by a factor 1.4 with the seed; docs/model.md)",
+    )
+    ap.add_argument(
+        "--batches",
+        action="store_true",
+        help="print the fit's simulation batches by stage: Jacobians and evaluations",
     )
     args = ap.parse_args(argv)
 
@@ -176,7 +255,7 @@ def main(argv=None) -> int:
             print(f"seed {seed}:")
         over = {"workers": args.workers, "multistart": {"seed": seed}}
         rows.append(_timed_fit(runs, load_fit_config(config, over), holdout, t_serial,
-                               args.workers))
+                               args.workers, args.batches))
     if len(rows) > 1:
         times = [r[0] for r in rows]
         per = [r[1] for r in rows]
