@@ -96,14 +96,14 @@ class _BatchLog:
         from pipeline.calibrate.evaluators import local
 
         self._cls, self._orig = local.Evaluator, local.Evaluator.simulate
-        orig, rows, log = self._orig, self.rows, self
 
         def simulate(ev, vectors, runs=None):
             vectors = list(vectors)
-            n_runs = len(ev.items) if runs is None else len(list(runs))
+            runs = None if runs is None else list(runs)  # counted, then simulated
+            n_runs = len(ev.items) if runs is None else len(runs)
             t = time.perf_counter()
-            out = orig(ev, vectors, runs)
-            rows.append((t - log.t0, len(vectors), n_runs, time.perf_counter() - t))
+            out = self._orig(ev, vectors, runs)
+            self.rows.append((t - self.t0, len(vectors), n_runs, time.perf_counter() - t))
             return out
 
         self._cls.simulate = simulate
