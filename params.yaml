@@ -5,7 +5,7 @@
 # eer fit: joint calibration of the rig parameters on the campaign (docs/calibration.md)
 # The project's fit leaves the force channel (fit.signals.force: weight 0) and the piston
 # mass m_p (not in free: held at 0) out, unlike the packaged defaults: with them the 27-run fit's held-out replay p_a was
-# 2.5 % against the 1.5 % target (session 5, docs/calibration.md); the friction map and
+# 2.5 % against the 1.5 % target (2026-12-18, docs/calibration.md); the friction map and
 # the force checks are still written from the data.
 fit:
   start_set: yu2021-table1

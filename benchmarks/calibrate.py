@@ -1,4 +1,4 @@
-"""Speed of the joint calibration on the sample campaign (issue 5 target: < 3 min on 2 cores).
+"""Speed of the joint calibration on the sample campaign (the calibration's target: < 3 min on 2 cores).
 
 Prints, in one process:
 

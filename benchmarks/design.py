@@ -19,7 +19,7 @@ process time; the design's parent plus worker processes, from ``getrusage``), wh
 ratio does not depend on what else runs, and the wall time the design would take on
 ``--workers`` free cores (CPU time / workers).
 
-Target (issue 15): the default design in at most 2 min on 2 cores. ``--out``
+Target: the default design in at most 2 min on 2 cores. ``--out``
 keeps the design's files (default: a temporary folder).
 """
 

@@ -1,7 +1,7 @@
 """Bit-level fingerprint of the pipeline's outputs at a fixed parameter set.
 
 A refactoring that does not change the physics must leave these numbers identical to
-the bit on the same machine (issue 17). Run it before and after and compare:
+the bit on the same machine. Run it before and after and compare:
 
 * the chi-square of all 36 sample-campaign runs at the committed parameter set
   ``tests/data/sample_fit.json``, with the fit configuration of ``params.yaml``

@@ -1,6 +1,6 @@
 """The same optimum on any machine: the default fit, perturbed, against its own intervals.
 
-The full-campaign version of ``tests/test_calibrate_robustness.py`` (issue 13). Runs the
+The full-campaign version of ``tests/test_calibrate_robustness.py``. Runs the
 default ``eer fit`` configuration on the sample campaign (default holdout) twice in one
 process:
 

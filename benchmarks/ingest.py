@@ -6,7 +6,7 @@ same process, of the straightforward reader (``mcap``'s
 assembly onto the time base), the ratio (target >= 3x), and the peak memory
 of reading the longest run against the size of its decoded table (target < 20x).
 
-TDMS through a bench profile (issue 16): the 36 runs converted into TDMS files
+TDMS through a bench profile: the 36 runs converted into TDMS files
 as an NI logger writes them (sensor voltages, 16-bit quantisation;
 ``tests/bench_logs.py``), read with ``pipeline.read_run(..., profile=...)`` and,
 in the same process, with a naive reader (npTDMS, then one Python conversion

@@ -1,4 +1,4 @@
-"""A rig whose true parameters are known, fitted as a new user would (issue 13).
+"""A rig whose true parameters are known, fitted as a new user would.
 
 The full-campaign version of ``tests/test_calibrate_structural.py``. A campaign of the
 sample campaign's 36 operating points (their settings, geometry and load) is made by a

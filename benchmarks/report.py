@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-#: Targets of issue 18.
+#: Targets of the interactive report (2026-12-25).
 MAX_HTML_BYTES = 15e6
 MAX_OPEN_S = 5.0
 

@@ -15,7 +15,7 @@ Prints, in one process:
 3. the cost of the JIT compile: a fresh process with an empty numba cache
    against a second process that loads the cache (the ``eer simulate`` path).
 
-Targets (issue 14, was 50x in issue 4): ratio >= 800, error < 0.01 mm and < 0.05 kPa.
+Targets (was 50x until 2026-12-14): ratio >= 800, error < 0.01 mm and < 0.05 kPa.
 The step counts (accepted / rejected / right-hand sides / implicit steps / Jacobians)
 are printed too.
 """
@@ -34,7 +34,7 @@ import numpy as np
 from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
 from pipeline.model.baseline import simulate_solve_ivp
 
-#: ratio of the solve_ivp baseline to the compiled REPLAY that issue 14 asks for
+#: ratio of the solve_ivp baseline to the compiled REPLAY that the kernel's target asks for
 TARGET_RATIO = 800.0
 RTOL = 1e-6
 ATOL = 1e-6

@@ -1,6 +1,6 @@
 """The floating-point environment: one arithmetic path on every x86-64 machine.
 
-The default fit stops in a flat valley of its cost (issue 13, docs/calibration.md), so
+The default fit stops in a flat valley of its cost (docs/calibration.md), so
 where it ends depends on the last bits of its arithmetic. Three libraries choose their
 arithmetic by the CPU they find. Each was measured on one machine (an AVX-512 AMD
 EPYC), by switching its choice with its own environment variable:

@@ -16,7 +16,7 @@ RAW = ROOT / "raw_data"
 REFERENCE_RUN = RAW / "ps6_pb1.0_vt4.mcap"
 #: The committed parameter set of the model tests: a fit of the sample campaign.
 SAMPLE_FIT = ROOT / "tests" / "data" / "sample_fit.json"
-#: Accuracy targets of the kernel against a rtol 1e-10 reference (issue 14): pressure
+#: Accuracy targets of the kernel against a rtol 1e-10 reference: pressure
 #: [kPa] and piston position [mm].
 P_KPA = 0.05
 X_MM = 0.01

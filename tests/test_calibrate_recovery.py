@@ -1,5 +1,5 @@
 """Parameter recovery: runs simulated from a known parameter set with the bench's sensor
-noise are fitted back (issue 5), end to end through ``fit_campaign`` and params.json.
+noise are fitted back, end to end through ``fit_campaign`` and params.json.
 
 Set-up: the valve schedules of three real runs of the sample campaign (first two
 cycles each), a known "truth" set, seeded Gaussian noise with the standard deviations
@@ -111,7 +111,7 @@ def test_identifiable_parameters_come_back_within_their_errors(recovered):
     # no column is zero (a free parameter the model ignored, or a step lost in round-off,
     # would give one). Whether a column is "noisy" is not asserted: at the multi-start
     # winner on the two screen runs A_bo's column differs by more than check_tol (0.2)
-    # between the steps h and 4h (issue 17), while A_bo itself is recovered above.
+    # between the steps h and 4h (2026-12-24), while A_bo itself is recovered above.
     jc = result.jacobian_check
     assert set(jc["rel_diff"]) == set(FREE)
     assert all(np.isfinite(v) for v in jc["rel_diff"].values())

@@ -1,4 +1,4 @@
-"""Recovery against a truth the fitted model does not know (issue 13, no "inverse crime").
+"""Recovery against a truth the fitted model does not know (no "inverse crime").
 
 The synthetic campaign comes from a generator that is structurally different from the
 model the fit uses:

@@ -1,4 +1,4 @@
-"""Exit statuses and error lines of every ``eer`` command (issue 17).
+"""Exit statuses and error lines of every ``eer`` command.
 
 * A value out of its valid range, or two values that contradict each other, is a usage
   error: one line ``eer COMMAND: ...`` on stderr naming the value (and the valid range),

@@ -1,5 +1,5 @@
 """The same inputs give the same bytes in two separate processes whose hash seed, time
-zone and locale differ (issue 17).
+zone and locale differ.
 
 A cheap deterministic chain, ``eer ingest`` of two runs (an MCAP file and a CSV export
 with its JSON sidecar), ``eer energy`` (its tables; the figures would cost 20 s) and a

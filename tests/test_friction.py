@@ -52,7 +52,7 @@ M_P_RANGE = (0.5, 3.0)
 #: The map on a simulated run against the model's own friction law [N]: the added
 #: noise (force 0.4 N, pressures 300 Pa ~ 1 N per sample) over >= 20 samples per bin
 #: and the smoothing of a curve of slope ~30 N s/m give errors of ~0.3 N; 1 N keeps a
-#: margin and is 15-25 times below the friction bias issue 13 is about.
+#: margin and is 15-25 times below the friction bias the trust checks are about.
 SIM_MAP_TOL = 1.0
 
 

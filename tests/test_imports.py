@@ -1,4 +1,4 @@
-"""The package's import graph has no circles (issue 17), and its layers point one way.
+"""The package's import graph has no circles, and its layers point one way.
 
 The graph is read from the source with ``ast`` (every ``import`` statement, at module
 level or inside a function, since a lazy import is a dependency too). An edge
@@ -113,7 +113,7 @@ LAYERS = {
     4: ("design", "report"),
     5: ("workflow", "cli", "__main__"),
 }
-#: pairs of the same or a lower layer that must still not meet (issue 17): the report
+#: pairs of the same or a lower layer that must still not meet: the report
 #: draws stored outputs only; validation and design need no calibration code
 FORBIDDEN = {
     "report": ("model", "calibrate", "validate"),

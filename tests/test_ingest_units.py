@@ -19,7 +19,7 @@ offset, ~1e5 Pa) fails by many orders of magnitude. The ANR density is checked a
 rel 1e-9: ISO 8778's value is given to four digits and used as exact.
 
 The ANR density test fails while ``pipeline.constants`` computes the dry-air
-p/(R T) = 1.1885 kg/m^3 instead of ISO 8778's 1.185 kg/m^3 (issue 17).
+p/(R T) = 1.1885 kg/m^3 instead of ISO 8778's 1.185 kg/m^3.
 """
 
 from __future__ import annotations

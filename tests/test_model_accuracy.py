@@ -6,7 +6,7 @@ campaign) replays four real runs (their logged valve events and supply pressure,
 the factorial (5 bar / 0.5 bar / 2 L and 7 bar / 1.5 bar / 5 L), the reference run in
 its middle, and ps7_pb0.5_vt4, the run of the campaign the model replays worst (p_a).
 
-Bounds: the NRMSE measured with this code (eer-pipeline at issue 17, MEASURED below,
+Bounds: the NRMSE measured with this code (eer-pipeline of 2026-12-24, MEASURED below,
 the same numbers ``benchmarks/fingerprint.py``'s metrics.csv holds) times 1.5, rounded
 up to 2 significant digits. The margin lets solver tolerances, a better fit or
 another machine's floating point move the numbers; a model, unit or alignment bug
@@ -28,7 +28,7 @@ RAW = ROOT / "raw_data"
 PARAMS = ROOT / "tests" / "data" / "sample_fit.json"
 SIGNALS = ("x", "p_a", "p_b", "p_t")
 MARGIN = 1.5
-#: replay NRMSE [-] measured at issue 17 (x, p_a, p_b, p_t)
+#: replay NRMSE [-] measured on 2026-12-24 (x, p_a, p_b, p_t)
 MEASURED = {
     "ps5_pb0.5_vt2": (0.006141, 0.017250, 0.004690, 0.003658),
     "ps6_pb1.0_vt4": (0.003388, 0.010011, 0.003722, 0.003154),

@@ -84,7 +84,7 @@ def test_the_kernel_follows_the_knotted_line_with_steps_spanning_ticks(replays):
 def test_the_knotted_replay_is_the_measured_one_within_the_noise(replays):
     """Dropping the sensor noise of the boundary moves the simulated signals by its own
     response only: 0.1 kPa RMS in the chambers (sensor accuracy 10 kPa), 8 um in x
-    (session 18, at the fitted values)."""
+    (2026-12-25, at the fitted values)."""
     (_, a), (_, b) = replays[1], replays[10]
     d = b.signals[:, :5] - a.signals[:, :5]
     rms = np.sqrt(np.mean(d**2, axis=0))

@@ -8,7 +8,7 @@ path (``m_sa``, ``m_ae``, ``m_sb``, ``m_bo``, ``m_eo``, ``m_main``, ``m_u``, wit
     m(end) - m(start) = (integral of the inflows) - (integral of the outflows).
 
 The tolerance is 1e-9 relative to the node's scale: its initial mass plus the mass
-that went in and out over the run (issue 14). The bookkeeping is exact (every path's
+that went in and out over the run. The bookkeeping is exact (every path's
 flow is integrated once and booked on both of its nodes; the settled exhaust line of
 PREDICT books the gas its pressure step removes); what is left is the
 solver's error, since m = p V / (R T) is not an integrated state and a step's error

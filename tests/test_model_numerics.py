@@ -6,7 +6,7 @@ Tolerances:
   (physics.JUNCTION_RTOL); the flows here are recomputed independently with
   ``path_flow`` from the pressure it returned, so they agree to that plus the
   round-off of two nozzle formulas (1e-15), far inside 1e-9 of the flow.
-- X_MM 0.01 mm and P_KPA 0.05 kPa (conftest): the accuracy targets of issue 4/14 for the
+- X_MM 0.01 mm and P_KPA 0.05 kPa (conftest): the kernel's accuracy targets for the
   default tolerances against a reference at rtol = atol = 1e-10.
 """
 

@@ -199,7 +199,7 @@ def test_compiled_functions_share_one_cache_folder_keyed_on_all_model_sources():
 
 
 def test_iso6358_reference_state_is_the_anr_of_constants():
-    # one definition (issue 17): ISO 8778's standard reference atmosphere, 1.185 kg/m^3
+    # one definition: ISO 8778's standard reference atmosphere, 1.185 kg/m^3
     # at 100 kPa, 20 deg C, 65 % RH, which ISO 6358-1 uses as rho_0
     from pipeline import constants
     from pipeline.model import params, physics

@@ -143,7 +143,7 @@ def test_settling_saves_steps_and_changes_no_signal_beyond_the_solver_tolerance(
     diff = np.max(np.abs(on.signals - off.signals), axis=0)
     # measured at rtol 1e-6 over four operating points, at worst: Dormand-Prince 5(4)
     # 4.3 Pa, 4e-8 m, 0.011 N; Bogacki-Shampine 3(2) 18.2 Pa, 3.9e-7 m, 0.053 N. Bounds:
-    # the accuracy targets of issue 14 (0.05 kPa, 0.01 mm; test_model_numerics), and
+    # the kernel's accuracy targets (0.05 kPa, 0.01 mm; test_model_numerics), and
     # 1/10 of the force sensor's 1.5 N accuracy
     for s in ("p_a", "p_b", "p_t", "p_s"):
         assert diff[names.index(s)] < 50.0, s
@@ -189,7 +189,7 @@ def test_replay_settles_the_line_at_loose_tolerances_only(reference_run, fitted,
     names = list(sim.signal_names)
     diff = np.max(np.abs(on.signals - off.signals), axis=0)
     # measured at six runs of the campaign: within 15.0 Pa and 2.3e-8 m, with 11-18 %
-    # fewer right-hand sides; bounds as in the PREDICT test above (issue 14's targets)
+    # fewer right-hand sides; bounds as in the PREDICT test above (the kernel's targets)
     for s in ("p_a", "p_b", "p_t"):
         assert diff[names.index(s)] < 50.0, s
     assert diff[names.index("x")] < 1e-5

@@ -9,7 +9,7 @@ and on the measured run ps6_pb1.0_vt4.
 
 Tolerances:
 
-- 0.05 kPa and 0.01 mm: the accuracy targets of issue 14 (``test_model_numerics``);
+- 0.05 kPa and 0.01 mm: the kernel's accuracy targets (``test_model_numerics``);
 - the valve commands: the controller acts on sensor readings that differ by less
   than 0.05 kPa and 0.01 mm, so a threshold crossing may move by one tick, no more;
 - at least 10 % fewer right-hand sides: measured 22 % on this run (134 917 against

@@ -1,4 +1,4 @@
-"""One definition of each shared fact (issue 17): the report needs no model or calibration
+"""One definition of each shared fact: the report needs no model or calibration
 code, the neutral modules import none, and params.json is read into one typed record."""
 
 from __future__ import annotations

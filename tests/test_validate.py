@@ -9,7 +9,7 @@ Tolerances:
 * ALIGN_TOL = 1e-9: cycle-aligned NRMSE of an exactly shifted copy (interpolation at
   shifted sample times is exact up to float rounding of t).
 * the pointwise NRMSE of p_a under a 20 ms shift must exceed 5 %: chamber pressures jump
-  by ~6 bar within ~20 ms at every switch (issue 5), measured range ~6 bar.
+  by ~6 bar within ~20 ms at every switch, measured range ~6 bar.
 """
 
 from __future__ import annotations

@@ -253,7 +253,7 @@ def minimize(
     its optimum with a fresh forward-difference Jacobian, as long as that lowers the cost
     by more than ``ftol``: with Broyden updates (``fd.refresh_every`` > 1) a poor
     Jacobian can shrink the trust region until ``xtol`` stops it far from the optimum
-    (issue 13: a 36-run fit stopped so after 27 of 40 evaluations, at 9.6 times the
+    (2026-12-24: a 36-run fit stopped so after 27 of 40 evaluations, at 9.6 times the
     cost of the fit from another start). ``out.restarts`` lists the restarts'
     ``{"nfev", "cost_before", "cost_after"}``; ``out.nfev`` counts every evaluation.
     """

@@ -25,7 +25,7 @@ import pandas as pd
 from pipeline.design.campaign import FACTORS, SETTINGS, Campaign
 from pipeline.errors import ParameterError
 
-#: fewest points of the default design (issue 15)
+#: fewest points of the default design
 MIN_POINTS = 100
 #: most points of a grid; a larger space is searched (``--search nsga2``)
 MAX_GRID_POINTS = 20_000

@@ -23,7 +23,7 @@ from pipeline.schema import RUN_FAILED, RUN_OK
 
 #: A folder's own bench profile (read when no --profile is given).
 FOLDER_PROFILE = "bench.yaml"
-#: Columns of runs.csv (issue 2), then the ones we add.
+#: Columns of runs.csv (the first contract), then the ones we add.
 RUNS_COLUMNS = (
     "run_id",
     "source",

@@ -803,7 +803,7 @@ def run_kernel(
     # PREDICT at every tolerance; REPLAY only at loose tolerances (rtol >= 1e-6, with the
     # Rosenbrock-W steps at rest): REPLAY at the fit's and validate's rtol 1e-7 (and the
     # synthetic campaigns of the recovery tests) stays bit-identical to the kernel before,
-    # since a change far below the noise moves the fit's optimum (issue 13; docs/model.md)
+    # since a change far below the noise moves the fit's optimum (docs/model.md)
     settle = settle_line and (mode == 0 or implicit_at_rest)
     ytick = np.empty(N_STATE)
     ftick = np.empty(N_STATE)

@@ -113,7 +113,7 @@ def build_context(
         "validation": sec.validation_section(inputs, op),
         "runs": runs,
         "methods": sec.methods_section(docs, Path(out_dir) if out_dir else None),
-        "design": sec.design_section(design_dir),  # eer design hook (issue 15)
+        "design": sec.design_section(design_dir),  # eer design hook
     }
 
 

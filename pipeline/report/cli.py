@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDR",
         help="Dask scheduler for the per-run sections (default $EER_SCHEDULER; none: local)",
     )
-    # eer design hook (issue 15): a section when DIR holds a design
+    # eer design hook: a section when DIR holds a design
     parser.add_argument(
         "--design",
         default=str(DEFAULT.design),

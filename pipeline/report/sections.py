@@ -718,7 +718,7 @@ def _relpath(path: Path, start: Path) -> str:
     return os.path.relpath(path.resolve(), start.resolve())
 
 
-# --- eer design hook (issue 15): the content comes from pipeline.design.report_section ---
+# --- eer design hook: the content comes from pipeline.design.report_section ---
 def design_section(design_dir) -> dict | None:
     """The design section (figure, recommendation, Pareto-front table), or None."""
     from pipeline.design.report_section import design_section as content

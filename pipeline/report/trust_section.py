@@ -1,4 +1,4 @@
-"""The report's section "How far these parameters can be trusted" (issue 13).
+"""The report's section "How far these parameters can be trusted".
 
 Reads only what ``eer fit`` stored: the per-parameter ``ci95``, ``ci_method``,
 ``identified`` and ``reason`` and the ``fit.trust`` record of params.json, its

@@ -12,7 +12,7 @@ from pipeline.errors import EERError
 from pipeline.schema import RUN_FAILED, RUN_OK
 from pipeline.validate.metrics import run_metrics
 
-#: metrics.csv columns, in this order (frozen contract, issue 5); extra columns follow
+#: metrics.csv columns, in this order (frozen contract); extra columns follow
 COLUMNS = (
     "run_id",
     "mode",

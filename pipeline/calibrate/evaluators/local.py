@@ -34,7 +34,7 @@ class EvaluatorPool:
     its own simulators in the workers. The workers read their state from one file
     that the pool writes when it starts and removes when it closes: the start of a
     2-worker pool for the 36 runs took 2.2-2.8 s so, against 3.4-4.7 s with the state
-    in each worker's start message (session 17).
+    in each worker's start message (2026-12-25).
 
     Parameters
     ----------
@@ -80,7 +80,7 @@ class EvaluatorPool:
             announce_compile()  # the workers' first simulation may compile the kernel
             # the workers' state goes through a file, written once: in the start message
             # of each worker it was written while that worker imported the package, one
-            # worker after the other (2.6 s each for the fit's runs, session 16)
+            # worker after the other (2.6 s each for the fit's runs, 2026-12-24)
             self._payload = tempfile.mkdtemp(prefix="eer-pool-")
             path = os.path.join(self._payload, "state.pickle")
             with open(path, "wb") as fh:
