@@ -1,7 +1,7 @@
 """The named parameter sets as data files (pipeline/model/sets/), and their reader.
 
 The expected numbers are typed in from Yu et al. 2021, Table 1
-(/work/shared/paper, "Basic parameters of the EER system"), not taken from the
+(https://doi.org/10.3390/su13041645, "Basic parameters of the EER system"), not taken from the
 code: R 287 J/(kg K), kappa 1.4, h_a 30, h_b 20, h_t 20 W/(m^2 K), F_s 110 N,
 F_c 80 N, beta 10 N/(m/s), mu 5, A_e 0.0001 m^2 (one effective area for every
 port, the paper's assumption 2).

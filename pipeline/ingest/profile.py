@@ -1,6 +1,6 @@
 """Bench profiles: how another bench's log (TDMS, LVM, CSV) maps onto the run table.
 
-A profile is a small YAML file (``../shared/bench-profile.md``, docs/ingest.md):
+A profile is a small YAML file (docs/bench-profile.md, docs/ingest.md):
 which channel feeds which signal, in which unit, gauge or absolute, with an
 optional linear voltage scaling, where the time comes from and the run
 metadata. It is validated strictly with a pydantic schema: an unknown key,
@@ -220,7 +220,7 @@ class CsvOptions(_Strict):
 
 
 class Profile(_Strict):
-    """A bench profile (``../shared/bench-profile.md``). See :func:`load_profile`."""
+    """A bench profile (docs/bench-profile.md). See :func:`load_profile`."""
 
     name: str = Field(min_length=1)
     format: Literal["tdms", "lvm", "csv"] | None = None

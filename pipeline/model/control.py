@@ -12,7 +12,7 @@ from pipeline.model.layout import K_NAMES
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Thresholds of the bench controller (sample-campaign/README.md) [SI].
+    """Thresholds of the bench controller (raw_data/README.md) [SI].
 
     Attributes
     ----------

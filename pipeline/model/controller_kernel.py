@@ -80,7 +80,7 @@ def _end_wait_over(waited, p_drive, setting, K):
 def controller_step(
     k, t, t_prev, x, pa_g, pb_g, ps_g, pt_g, cs, x_hist, cmd, K, setting, p_crit, recovery, n_cycles
 ):
-    """One 1 kHz tick of the bench controller (sample-campaign/README.md).
+    """One 1 kHz tick of the bench controller (raw_data/README.md).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-# Parameter set yu2021-table1: Yu et al. 2021 (Sustainability 13, 5815), Table 1,
+# Parameter set yu2021-table1: Yu et al. 2021 (Sustainability 13(4), 1645), Table 1,
 # plus documented engineering defaults for everything Table 1 does not give (each
 # provenance says which). All values SI; min/max are the inclusive bounds a fit may
 # use; vary marks rig properties sensible to fit (the calibration default).
