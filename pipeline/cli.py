@@ -151,7 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"eer {args.command}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except EERError as exc:
-        print(f"eer {args.command}: {_one_line(exc)}", file=sys.stderr)
+        # an error listing several defects (a bench profile's) keeps one line each
+        for line in getattr(exc, "lines", None) or [exc]:
+            print(f"eer {args.command}: {_one_line(line)}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"eer {args.command}: interrupted", file=sys.stderr)

@@ -223,7 +223,8 @@ def test_truncated_tdms_salvaged(tmp_path, run, good_doc):
 
 
 def test_voltage_outside_the_span_is_flagged_out_of_range(tmp_path, run, good_doc):
-    """p_a at 5.3 V (7.5 % of the 4 V span above 5 V) for 50 samples: flagged, still ingested."""
+    """p_a at 5.3 V (7.5 % of the 4 V span above 5 V) for 50 samples: out of range; p_b at
+    5.06 V (within 2 %) for 10: at the end of its span; both with their share of 12077."""
     data = run.data.copy()
     data.loc[1000:1049, "p_a"] = run.meta.ambient_pressure_pa + 10.75e5  # 5.3 V
     data.loc[2000:2009, "p_b"] = run.meta.ambient_pressure_pa + 10.15e5  # 5.06 V: within 2 %
@@ -231,7 +232,12 @@ def test_voltage_outside_the_span_is_flagged_out_of_range(tmp_path, run, good_do
     got = read_run(f, profile=load_profile(write_profile(tmp_path / "b.yaml", good_doc)))
     flags = [w for w in got.warnings if "out of range" in w]
     assert len(flags) == 1 and flags[0].startswith("p_a: sensor voltage out of range")
-    assert "for 50 sample(s), first at 1.000 s" in flags[0]
+    assert "for 50 sample(s) (0.41 %), first at 1.000 s" in flags[0]
+    ends = [w for w in got.warnings if "at the end of its span" in w]
+    assert ends == [
+        "p_b: sensor voltage at the end of its span (5 V, 10 bar) "
+        "for 10 sample(s) (0.083 %), first at 2.000 s"
+    ]
 
 
 def test_without_a_profile_a_tdms_log_asks_for_one(tmp_path, run):
@@ -288,7 +294,7 @@ def test_bad_text_logs_in_a_batch_of_two_folders(tmp_path, run, capsys):
     text = good_csv.read_bytes().decode("cp1252").splitlines()
     bad_number = csv_dir / "ps5_pb1.0_vt4.csv"
     row = text[812].split(";")
-    row[1] = "1.234,5"  # a thousands separator: refused, never read as 1234.5 or 1.234
+    row[1] = "12.34,5"  # no thousands separator (that is 1.234,5): refused
     bad_number.write_bytes("\n".join([*text[:812], ";".join(row), *text[813:]]).encode("cp1252"))
     backwards = csv_dir / "ps7_pb1.0_vt4.csv"
     backwards.write_bytes(
@@ -317,7 +323,7 @@ def test_bad_text_logs_in_a_batch_of_two_folders(tmp_path, run, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
     expected = {
-        bad_number: ["row 813, column 'Druck Kammer A [V]': '1.234,5' is not a number"],
+        bad_number: ["row 813, column 'Druck Kammer A [V]': '12.34,5' is not a number"],
         backwards: ["time channel 'Zeit [s]': times go backwards at sample 500"],
         lacking: ["maps x to channel 'Weg [V]', which the file lacks"],
         not_lvm: ["not an LVM file"],

@@ -29,6 +29,9 @@ class LogChannel:
         (TDMS ``wf_start_offset``/``wf_increment``, LVM ``X0``/``Delta_X``).
     start : str or None
         Absolute start time (ISO 8601) when the file gives one.
+    bad : (int, str) or None
+        A text log's first cell that is not a number: its line (1-based) and
+        text; the channel is then refused if a profile maps it.
     """
 
     name: str
@@ -37,6 +40,7 @@ class LogChannel:
     t0: float | None = None
     dt: float | None = None
     start: str | None = None
+    bad: tuple[int, str] | None = None
 
     def __len__(self) -> int:
         return len(self.data)
@@ -60,8 +64,10 @@ class LogFile:
     truncation : str or None
         Why the file ends early (a crashed logger), None for a complete file.
     warnings : list of str
-    dialect : dict of str to str
-        CSV only: the ``delimiter``, ``decimal`` and ``encoding`` it was read with.
+    dialect : dict
+        CSV only: the ``delimiter``, ``decimal``, ``encoding`` and ``skip_rows`` it
+        was read with, ``detected`` (the encoding was found, not given) and
+        ``units`` (a units row under the header).
     """
 
     path: str
@@ -71,4 +77,4 @@ class LogFile:
     start: str | None = None
     truncation: str | None = None
     warnings: list[str] = field(default_factory=list)
-    dialect: dict[str, str] = field(default_factory=dict)
+    dialect: dict = field(default_factory=dict)

@@ -57,6 +57,37 @@ UNITS = {
     "flow": tuple(units.FLOW_UNITS) + tuple(MASS_FLOW_UNITS),
     "valve": (),
 }
+#: Units of what a pneumatic bench's signals are not, by kind (for ``unit_kind``).
+OTHER_UNITS = {
+    "volt": ("V", "mV", "Volt", "Volts"),
+    "current": ("A", "mA"),
+    "temperature": ("°C", "degC", "deg C", "C", "K", "°F", "degF", "℃"),
+    "speed": ("rpm", "1/min", "U/min", "min-1", "r/min", "rad/s"),
+    "frequency": ("Hz", "kHz"),
+    "time": ("s", "ms"),
+    "ratio": ("%",),
+}
+
+
+def unit_kind(unit: str | None) -> str | None:
+    """What a unit measures (``pressure``, ``length``, ``force``, ``flow``, ``volt``,
+    ``temperature``, ``speed``, ...), case-insensitively; None when unknown."""
+    u = (unit or "").strip().lower()
+    for kind, table in (*UNITS.items(), *OTHER_UNITS.items()):
+        if u and u in {k.lower() for k in table}:
+            return kind
+    return None
+
+
+def unit_named(kind: str, unit: str | None) -> str | None:
+    """The profile's spelling of ``unit`` for a signal of ``kind`` (``l/min`` ->
+    ``l/min``, ``KPA`` -> ``kPa``), None when it is not a unit of that kind."""
+    u = (unit or "").strip()
+    if u in UNITS[kind]:
+        return u
+    return next((k for k in UNITS[kind] if k.lower() == u.lower()), None)
+
+
 #: Log formats a profile reads, with the file endings of each.
 FORMATS = {"tdms": (".tdms",), "lvm": (".lvm",), "csv": (".csv", ".txt")}
 #: Default valve threshold (a channel value above it = energised) [channel unit].
@@ -69,7 +100,26 @@ META_KEYS = tuple(k for k in RUN_KEYS if k != "run_id") + tuple(RIG_DEFAULTS)
 
 
 class ProfileError(InputError):
-    """The profile breaks the schema; the message names the file, the key and the fix."""
+    """The profile breaks the schema: one line ``PROFILE: defect`` per defect.
+
+    Attributes
+    ----------
+    defects : list of str
+        Each defect, naming the key and the nearest valid name.
+    """
+
+    def __init__(self, path, defects):
+        self.defects = [defects] if isinstance(defects, str) else list(defects)
+        super().__init__(path, "; ".join(self.defects))
+        self.args = ("\n".join(self.lines),)
+
+    @property
+    def lines(self) -> list[str]:
+        """``PROFILE: defect``, one per defect."""
+        return [f"{self.path}: {d}" for d in self.defects]
+
+    def __str__(self) -> str:
+        return self.args[0]
 
 
 def nearest(name: str, valid) -> str:
@@ -96,14 +146,18 @@ class Signal(_Strict):
     channel : str
         The log's channel (TDMS channel, LVM or CSV column name).
     unit : str, optional
-        Unit of the signal's value (after the voltage scaling); required for
-        sensors, not used for valves.
+        Unit of the signal's value (after the voltage scaling). For a sensor
+        without ``volts``, when left out, the unit the file states for the
+        channel (TDMS ``unit_string``, LVM ``Y_Unit_Label``, a CSV header's
+        ``[unit]`` or units row). Not used for valves.
     reference : str, optional
         ``gauge`` or ``absolute`` for pressures, ``ANR`` for volume flows.
     volts : (float, float), optional
         Sensor output span [V]; with ``range`` the channel holds a voltage.
     range : (float, float), optional
-        Signal values at ``volts[0]`` and ``volts[1]`` [``unit``].
+        Signal values at ``volts[0]`` and ``volts[1]`` [``unit``]; without
+        ``volts``, the sensor's measuring range [``unit``]. A channel at the
+        top of it is flagged in ``warnings``.
     threshold : float, optional
         Valves: the channel value above which the valve is energised (default 0.5).
     """
@@ -114,14 +168,6 @@ class Signal(_Strict):
     volts: tuple[float, float] | None = None
     range: tuple[float, float] | None = None
     threshold: float | None = None
-
-    @model_validator(mode="after")
-    def _scaling(self):
-        if (self.volts is None) != (self.range is None):
-            raise ValueError("'volts' and 'range' go together (the sensor's linear scaling)")
-        if self.volts is not None and self.volts[0] == self.volts[1]:
-            raise ValueError(f"volts {list(self.volts)} is an empty span")
-        return self
 
 
 class Signals(_Strict):
@@ -139,49 +185,30 @@ class Signals(_Strict):
     val2: Signal
     val3: Signal
 
-    @model_validator(mode="after")
-    def _units(self):
-        owner: dict[str, str] = {}
-        for name in SIGNALS:
-            sig = getattr(self, name)
-            if sig is None:
-                continue
-            _check_signal(name, sig)
-            if sig.channel in owner:
-                raise ValueError(
-                    f"signals.{name}.channel: {sig.channel!r} is already mapped to "
-                    f"{owner[sig.channel]}"
-                )
-            owner[sig.channel] = name
-        return self
 
-
-def _check_signal(name: str, sig: Signal) -> None:
-    kind = KIND[name]
-    where = f"signals.{name}"
-    if kind == "valve":
-        for key in ("unit", "reference", "volts", "range"):
-            if getattr(sig, key) is not None:
-                raise ValueError(f"{where}.{key}: a valve takes only 'channel' and 'threshold'")
-        return
-    if sig.threshold is not None:
-        raise ValueError(f"{where}.threshold: only valves (val1, val2, val3) take a threshold")
-    if sig.unit is None:
-        raise ValueError(f"{where}.unit is missing (one of {', '.join(UNITS[kind])})")
-    if sig.unit not in UNITS[kind]:
-        raise ValueError(f"{where}.unit: " + str(_unknown(f"{kind} unit", sig.unit, UNITS[kind])))
+def references(kind: str, unit: str | None) -> tuple[str, ...]:
+    """The references a signal of ``kind`` in ``unit`` takes (``()``: none)."""
     if kind == "pressure":
-        refs = units.PRESSURE_REFERENCES
-    elif kind == "flow" and sig.unit not in MASS_FLOW_UNITS:
-        refs = units.FLOW_REFERENCES
-    else:
-        refs = ()
-    if refs and sig.reference is None:
-        raise ValueError(f"{where}.reference is missing ({' or '.join(refs)})")
-    if sig.reference is not None and sig.reference not in refs:
+        return units.PRESSURE_REFERENCES
+    if kind == "flow" and unit not in MASS_FLOW_UNITS:
+        return units.FLOW_REFERENCES
+    return ()
+
+
+def unit_defects(where: str, kind: str, unit: str | None, reference) -> list[str]:
+    """What is wrong with a sensor's ``unit`` and ``reference`` (``[]``: nothing)."""
+    if unit is None:
+        return []
+    if unit not in UNITS[kind]:
+        return [f"{where}.unit: " + str(_unknown(f"{kind} unit", unit, UNITS[kind]))]
+    refs = references(kind, unit)
+    if refs and reference is None:
+        return [f"{where}.reference is missing ({' or '.join(refs)})"]
+    if reference is not None and reference not in refs:
         if not refs:
-            raise ValueError(f"{where}.reference: a {kind} in {sig.unit} takes no reference")
-        raise ValueError(f"{where}.reference: " + str(_unknown("reference", sig.reference, refs)))
+            return [f"{where}.reference: a {kind} in {unit} takes no reference"]
+        return [f"{where}.reference: " + str(_unknown("reference", reference, refs))]
+    return []
 
 
 class Time(_Strict):
@@ -204,13 +231,31 @@ class Time(_Strict):
         return self
 
 
+#: Names a delimiter may be given by (``--delimiter tab``, ``delimiter: "\\t"``).
+DELIMITER_NAMES = {"\\t": "\t", "tab": "\t", "semicolon": ";", "comma": ",", "space": " "}
+
+
+def delimiter_named(text: str) -> str:
+    """The delimiter character of ``text``: itself, or the one its name stands for."""
+    return DELIMITER_NAMES.get(text.lower() if len(text) > 1 else text, text)
+
+
 class CsvOptions(_Strict):
-    """How a CSV log is written: delimiter, decimal mark, encoding, preamble lines."""
+    """How a CSV log is written: delimiter, decimal mark, encoding, preamble lines.
+
+    ``encoding`` None: detected (UTF-8, else the code page charset-normalizer
+    finds, Windows-1252 on a tie); ``skip_rows``: the lines before the header.
+    """
 
     delimiter: str = Field(default=",", min_length=1, max_length=1)
     decimal: Literal[".", ","] = "."
-    encoding: str = "utf-8-sig"
+    encoding: str | None = None
     skip_rows: int = Field(default=0, ge=0)
+
+    @field_validator("delimiter", mode="before")
+    @classmethod
+    def _named(cls, value):
+        return delimiter_named(value) if isinstance(value, str) else value
 
     @model_validator(mode="after")
     def _distinct(self):
@@ -233,22 +278,14 @@ class Profile(_Strict):
     #: The file it was read from (set by :func:`load_profile`).
     path: str = ""
 
-    @field_validator("meta")
-    @classmethod
-    def _meta_keys(cls, meta):
-        for key in meta:
-            if key == "run_id":
-                raise ValueError("meta.run_id: the run id is the file's stem, not a profile key")
-            if key not in META_KEYS:
-                raise ValueError(f"meta.{key}: " + str(_unknown("metadata key", key, META_KEYS)))
-        return meta
+    @model_validator(mode="after")
+    def _consistent(self):
+        from pipeline.ingest.profile_check import defects
 
-    @field_validator("run_id_pattern")
-    @classmethod
-    def _pattern(cls, pattern):
-        if pattern is not None:
-            compile_pattern(pattern)
-        return pattern
+        found = defects(self.model_dump(exclude={"path"}))
+        if found:
+            raise ValueError("\n".join(found))
+        return self
 
     def mapped(self) -> dict[str, Signal]:
         """Signal name to its :class:`Signal`, for the signals the profile maps."""
@@ -312,49 +349,6 @@ def compile_pattern(pattern: str) -> re.Pattern:
     return re.compile(regex)
 
 
-def _message(error: dict, model) -> str:
-    """One readable line for a pydantic error, with the nearest valid name."""
-    loc = [str(p) for p in error["loc"]]
-    where = ".".join(loc) or "profile"
-    kind = error["type"]
-    if kind == "extra_forbidden":
-        parent = _model_at(model, loc[:-1])
-        valid = list(parent.model_fields) if parent else []
-        valid = [v for v in valid if v != "path"]
-        what = "signal" if loc[:-1] == ["signals"] else "key"
-        return (
-            f"{where}: unknown {what} {loc[-1]!r}{nearest(loc[-1], valid)}; "
-            f"valid: {', '.join(valid)}"
-        )
-    if kind == "literal_error":
-        expected = re.findall(r"'([^']*)'", error.get("ctx", {}).get("expected", ""))
-        return (
-            f"{where}: {error['input']!r} is not one of {', '.join(expected)}"
-            f"{nearest(error['input'], expected)}"
-        )
-    if kind == "missing":
-        return f"{where} is missing"
-    msg = error["msg"].removeprefix("Value error, ")
-    if kind == "value_error" and msg.startswith(("signals.", "meta.", "run_id_pattern")):
-        return msg
-    return f"{where}: {msg}"
-
-
-def _model_at(model, loc: list[str]):
-    for part in loc:
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        ann = field.annotation
-        args = getattr(ann, "__args__", ())
-        model = next(
-            (a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)), None
-        )
-        if model is None:
-            return None
-    return model
-
-
 def load_profile(path: str | Path) -> Profile:
     """Read and validate a bench profile.
 
@@ -398,10 +392,18 @@ def load_profile(path: str | Path) -> Profile:
             k: v.isoformat() if isinstance(v, (datetime.date, datetime.datetime)) else v
             for k, v in doc["meta"].items()
         }
+    from pipeline.ingest.profile_check import defects, schema_messages
+
+    found = defects(doc)
     try:
-        return Profile.model_validate({**doc, "path": str(path)})
+        prof = Profile.model_validate({**doc, "path": str(path)})
     except ValidationError as exc:
-        raise ProfileError(path, _message(exc.errors()[0], Profile)) from None
+        # the whole-profile check (loc ()) repeats ``found``
+        errors = [e for e in exc.errors() if e["loc"]]
+        found = schema_messages(errors, Profile, found) + found
+    if found:
+        raise ProfileError(path, found)
+    return prof
 
 
 # --- conversion of channel values to the run table's SI columns ----------------------
@@ -440,9 +442,66 @@ def linear(sig: Signal, p_amb: float) -> tuple[float, float]:
     return a * s, b * s + off
 
 
-def volts_outside(sig: Signal, values: np.ndarray) -> np.ndarray:
-    """Samples whose voltage is beyond the sensor's span by more than 2 % of it."""
-    v0, v1 = sorted(sig.volts)
-    tol = VOLTS_TOLERANCE * (v1 - v0)
+#: A reading within this fraction of the span from its top is at the end of the range.
+TOP_FRACTION = 0.005
+
+
+def _share(mask: np.ndarray, t: np.ndarray) -> str:
+    i = int(np.flatnonzero(mask)[0])
+    k = int(mask.sum())
+    return f"for {k} sample(s) ({100.0 * k / len(mask):.2g} %), first at {t[i] - t[0]:.3f} s"
+
+
+def span_flags(name: str, sig: Signal, unit: str, values: np.ndarray, t: np.ndarray) -> list[str]:
+    """Flags of a channel at the top of its profile span or beyond it.
+
+    With ``volts`` the channel's voltage is compared with the sensor's span,
+    without it the value with ``range`` [``unit``]. Beyond either end by more
+    than :data:`VOLTS_TOLERANCE` of the span is ``out of range``; within
+    :data:`TOP_FRACTION` of the end that maps to the top of ``range`` (or past
+    it, up to the tolerance) is ``at the end of its span`` (a clipped sensor).
+
+    Parameters
+    ----------
+    name : str
+        The signal (``p_a`` ...).
+    sig : Signal
+    unit : str
+        The signal's unit (of ``range``).
+    values : ndarray
+        The channel's readings [V with ``volts``, else ``unit``].
+    t : ndarray
+        Their times [s].
+
+    Returns
+    -------
+    list of str
+        ``warnings`` lines naming the signal, the count and share of samples.
+    """
+    if sig.range is None:
+        return []
+    lo, hi = sig.range
+    ends = sig.volts if sig.volts is not None else sig.range
+    top = ends[1] if hi >= lo else ends[0]
+    bottom = ends[0] if hi >= lo else ends[1]
+    what = "voltage " if sig.volts is not None else ""
+    u = "V" if sig.volts is not None else unit
+    width = abs(ends[1] - ends[0])
+    sign = 1.0 if top > bottom else -1.0
     with np.errstate(invalid="ignore"):
-        return (values < v0 - tol) | (values > v1 + tol)
+        beyond = sign * (values - top) > VOLTS_TOLERANCE * width
+        below = sign * (bottom - values) > VOLTS_TOLERANCE * width
+        at_top = (sign * (values - top) >= -TOP_FRACTION * width) & ~beyond
+    flags = []
+    if at_top.any():
+        flags.append(
+            f"{name}: sensor {what}at the end of its span ({top:g} {u}, "
+            f"{max(lo, hi):g} {unit}) {_share(at_top, t)}"
+        )
+    out = beyond | below
+    if out.any():
+        flags.append(
+            f"{name}: sensor {what}out of range (outside {ends[0]:g} to {ends[1]:g} {u} by "
+            f"more than {VOLTS_TOLERANCE:.0%} of the span) {_share(out, t)}"
+        )
+    return flags

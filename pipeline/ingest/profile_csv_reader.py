@@ -2,10 +2,12 @@
 
 Unlike the bench's own export (``csv_reader``), the columns are whatever the
 lab's logger wrote (``Zeit [s];Druck Kammer A [bar];...``); the profile's
-``csv:`` section says how the file is written and its ``signals:`` which
-column feeds which signal, in which unit. An empty field is a dropped sample
-(kept as NaN, reported as a gap); text that is not a number is an error
-naming the row and the column.
+``csv:`` section says how the file is written (what it leaves out is found:
+:mod:`pipeline.ingest.csv_text`) and its ``signals:`` which column feeds which
+signal. Every column is read: numbers, ISO 8601 times, or text (a comment
+column). An empty field is a dropped sample (NaN, reported as a gap); a cell
+that is not a number is kept as the channel's ``bad`` cell, and refused by row
+and column only if a profile maps that column.
 """
 
 from __future__ import annotations
@@ -17,9 +19,12 @@ import numpy as np
 import pandas as pd
 
 from pipeline.errors import InputError
+from pipeline.ingest import csv_text
 from pipeline.ingest.log_file import LogChannel, LogFile
 
 _UNIT = re.compile(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$|\s/\s*(\S+)\s*$")
+#: How a message names each CSV option: the profile's keys (``eer ingest``).
+PROFILE_KEYS = {k: f"csv.{k}" for k in ("encoding", "delimiter", "decimal", "skip_rows")}
 
 
 def header_unit(name: str) -> str:
@@ -28,56 +33,75 @@ def header_unit(name: str) -> str:
     return (m.group(1) or m.group(2)) if m else ""
 
 
+def _unbracket(unit: str) -> str:
+    return unit[1:-1].strip() if unit[:1] in "[(" and unit[-1:] in "])" else unit
+
+
 def read_profile_csv(
     path: str | Path,
-    delimiter: str = ",",
-    decimal: str = ".",
-    encoding: str = "utf-8-sig",
-    skip_rows: int = 0,
+    delimiter: str | None = ",",
+    decimal: str | None = ".",
+    encoding: str | None = None,
+    skip_rows: int | None = 0,
+    hints: dict[str, str] | None = None,
 ) -> LogFile:
     """Read a CSV log into one group of channels (named ``''``), one per column.
 
     Parameters
     ----------
     path : str or Path
-    delimiter, decimal : str
-        Field delimiter and decimal mark (``;`` and ``,`` in a German locale).
-    encoding : str
-        Text encoding (default UTF-8 with or without a byte-order mark).
-    skip_rows : int
-        Lines before the header row.
+    delimiter, decimal : str or None
+        Field delimiter and decimal mark (``;`` and ``,`` in a German locale);
+        None: found from the text.
+    encoding : str or None
+        Text encoding; None: detected (:func:`csv_text.decode`).
+    skip_rows : int or None
+        Lines before the header row; None: found. A units row under the
+        header is skipped either way, its cells the channels' units.
+    hints : dict, optional
+        How messages name the options (default the profile's ``csv.`` keys;
+        ``eer profile`` gives its flags).
 
     Returns
     -------
     LogFile
+        ``dialect`` says how the file was read (``encoding``, ``detected``, ...).
 
     Raises
     ------
     InputError
-        Empty or unreadable file, duplicate columns, a field that is not a number.
+        Empty or unreadable file, duplicate columns, a single column.
     """
     path = Path(path)
+    hints = hints or PROFILE_KEYS
     try:
-        if path.stat().st_size == 0:
-            raise InputError(path, "empty file (0 bytes)")
+        raw = path.read_bytes()
     except OSError as exc:
         raise InputError(path, f"cannot be read ({exc.strerror})") from None
+    if not raw:
+        raise InputError(path, "empty file (0 bytes)")
     try:
-        frame = pd.read_csv(
-            path,
-            sep=delimiter,
-            dtype=str,
-            keep_default_na=False,
-            encoding=encoding,
-            skiprows=skip_rows,
-            skipinitialspace=True,
-        )
+        text = csv_text.decode(raw, encoding)
     except UnicodeDecodeError as exc:
         raise InputError(
-            path, f"not {encoding} text ({exc.reason} at byte {exc.start}); set csv.encoding"
+            path,
+            f"not {encoding} text ({exc.reason} at byte {exc.start}); give the encoding "
+            f"with {hints['encoding']} (e.g. cp1252), or leave it out to have it detected",
         ) from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, LookupError) as exc:
-        raise InputError(path, f"not a readable CSV ({str(exc).splitlines()[0]})") from None
+    except LookupError:
+        raise InputError(
+            path, f"unknown text encoding {encoding!r} ({hints['encoding']}; e.g. utf-8, cp1252)"
+        ) from None
+    layout = csv_text.find_layout(text.text, delimiter, decimal, skip_rows)
+    try:
+        frame, units, first = csv_text.read_cells(text.text, layout)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(
+            path,
+            f"not a readable CSV with delimiter {layout.delimiter!r} after {layout.header} "
+            f"preamble line(s) ({str(exc).splitlines()[0]}); check {hints['delimiter']} "
+            f"and {hints['skip_rows']}",
+        ) from None
     names = [str(c).strip() for c in frame.columns]
     # pandas renames a repeated column "p" to "p.1"
     dup = sorted({n.rsplit(".", 1)[0] for n in names if re.fullmatch(r".+\.\d+", n)} & set(names))
@@ -85,29 +109,40 @@ def read_profile_csv(
         raise InputError(path, f"column name(s) {', '.join(map(repr, dup))} appear twice")
     if len(names) < 2:
         raise InputError(
-            path, f"one column only: is the delimiter {delimiter!r} right? (set csv.delimiter)"
+            path,
+            f"one column only: is the delimiter {layout.delimiter!r} right? "
+            f"(give it with {hints['delimiter']}; a preamble is skipped with {hints['skip_rows']})",
         )
     group: dict[str, LogChannel] = {}
-    for raw_name, name in zip(frame.columns, names, strict=True):
-        values = _numbers(path, frame[raw_name], name, decimal, skip_rows)
-        group[name] = LogChannel(name, values, unit=header_unit(name))
-    dialect = {"delimiter": delimiter, "decimal": decimal, "encoding": encoding}
-    return LogFile(path=str(path), format="csv", groups={"": group}, dialect=dialect)
+    for raw_name, name, unit in zip(frame.columns, names, units, strict=True):
+        group[name] = _column(frame[raw_name], name, unit, layout.decimal, first)
+    dialect = {
+        "delimiter": layout.delimiter,
+        "decimal": layout.decimal,
+        "encoding": text.encoding,
+        "detected": text.detected,
+        "skip_rows": layout.header,
+        "units": layout.units,
+    }
+    notes = []
+    if text.detected and text.encoding != "utf-8":
+        notes.append(f"read as {text.encoding} text (detected; {hints['encoding']} fixes it)")
+    return LogFile(
+        path=str(path), format="csv", groups={"": group}, dialect=dialect, warnings=notes
+    )
 
 
-def _numbers(path: Path, column: pd.Series, name: str, decimal: str, skip_rows: int) -> np.ndarray:
-    text = column.str.strip()
-    if decimal == ",":
-        # "1,5" -> "1.5"; a point is then no number ("1.234,5" and "0.5" are refused,
-        # never read as thousands separators)
-        text = text.where(~text.str.contains(".", regex=False), "\0").str.replace(",", ".")
-    values = pd.to_numeric(text.where(text != ""), errors="coerce")
-    bad = values.isna() & (text != "") & (text.str.lower() != "nan")
-    if bad.any():
-        i = int(np.flatnonzero(bad.to_numpy())[0])
-        raise InputError(
-            path,
-            f"row {i + 2 + skip_rows}, column {name!r}: {column.iloc[i]!r} is not a number"
-            + (" (is csv.decimal right?)" if decimal == "." and "," in column.iloc[i] else ""),
-        )
-    return values.to_numpy(dtype=float)
+def _column(cells: pd.Series, name: str, unit: str, decimal: str, first: int) -> LogChannel:
+    """A column as numbers, as ISO times, or as text with its first non-number."""
+    unit = header_unit(name) or _unbracket(unit)
+    values, bad = csv_text.numbers(cells, decimal)
+    if not bad.any():
+        return LogChannel(name, values, unit=unit)
+    stamps = csv_text.times(cells)
+    if stamps is not None:
+        return LogChannel(name, stamps, unit=unit)
+    i = int(np.flatnonzero(bad)[0])
+    first_bad = (first + i, str(cells.iloc[i]))
+    if np.isnan(values).all():  # no number at all: a text column
+        return LogChannel(name, cells.to_numpy(dtype=object), unit=unit, bad=first_bad)
+    return LogChannel(name, values, unit=unit, bad=first_bad)

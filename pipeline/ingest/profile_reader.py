@@ -40,7 +40,9 @@ def read_log(path: str | Path, profile: pf.Profile) -> LogFile:
     from pipeline.ingest.profile_csv_reader import read_profile_csv
 
     o = profile.csv
-    return read_profile_csv(path, o.delimiter, o.decimal, o.encoding, o.skip_rows)
+    hints = {k: f"csv.{k} in {_where(profile)}" for k in ("encoding", "delimiter", "decimal")}
+    hints["skip_rows"] = f"csv.skip_rows in {_where(profile)}"
+    return read_profile_csv(path, o.delimiter, o.decimal, o.encoding, o.skip_rows, hints)
 
 
 def _where(profile: pf.Profile) -> str:
@@ -77,6 +79,11 @@ def _channel(path, group: dict[str, LogChannel], name: str, what: str, profile) 
             f"{pf.nearest(name, group)}",
         )
     ch = group[name]
+    if ch.bad is not None:
+        row, text = ch.bad
+        wrong_mark = profile.csv.decimal == "." and "," in text
+        comma = f" (is csv.decimal in {_where(profile)} right?)" if wrong_mark else ""
+        raise InputError(path, f"row {row}, column {name!r}: {text!r} is not a number{comma}")
     if ch.data.dtype == object:
         raise InputError(path, f"channel {name!r} ({what}) holds text, not numbers")
     return ch
@@ -239,16 +246,9 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
         if pf.KIND[s] == "valve":
             values[s] = raw
             continue
-        if sig.volts is not None:
-            out = pf.volts_outside(sig, raw)
-            if out.any():
-                i = int(np.flatnonzero(out)[0])
-                warnings.append(
-                    f"{s}: sensor voltage out of range (outside {sig.volts[0]:g} to "
-                    f"{sig.volts[1]:g} V by more than {pf.VOLTS_TOLERANCE:.0%} of the span) "
-                    f"for {int(out.sum())} sample(s), first at {t[i] - t[0]:.3f} s"
-                )
-        scale, offset = pf.linear(sig, meta.ambient_pressure_pa)
+        unit = signal_unit(path, s, sig, used[s], profile, warnings)
+        warnings.extend(pf.span_flags(s, sig, unit, raw, t))
+        scale, offset = pf.linear(sig.model_copy(update={"unit": unit}), meta.ambient_pressure_pa)
         values[s] = raw * scale + offset
     states = np.column_stack([_valve(path, values.pop(v), mapped[v], used[v].name) for v in VALVES])
     t, values, states = to_clock(t, values, states)
@@ -263,11 +263,63 @@ def read_profiled(path: str | Path, profile: pf.Profile, salvage: bool = False) 
             warnings.append(f"{s} is not mapped by {_where(profile)}; its column is NaN")
     change = np.concatenate(([True], (np.diff(states, axis=0) != 0).any(axis=1)))
     try:
-        out = assemble(meta, t_ns, channels, (t_ns[change], states[change]), str(path), warnings)
+        out = assemble(
+            meta,
+            t_ns,
+            channels,
+            (t_ns[change], states[change]),
+            str(path),
+            warnings,
+            bench_sensors=False,
+        )
     except AssemblyError as exc:
         raise InputError(path, str(exc)) from None
     out.profile = profile.name
     return out
+
+
+def signal_unit(path, name: str, sig: pf.Signal, ch: LogChannel, profile, warnings) -> str:
+    """The unit a sensor's channel is read in: the profile's, else the file's.
+
+    Where both give one and they disagree (another unit, or a voltage where the
+    profile has no ``volts``), the profile's wins and ``warnings`` says so.
+
+    Raises
+    ------
+    InputError
+        Neither gives a unit of the signal's kind, or the file's lacks a reference.
+    """
+    kind = pf.KIND[name]
+    stated = (ch.unit or "").strip()
+    where = _where(profile)
+    if sig.unit is None:
+        unit = pf.unit_named(kind, stated)
+        if unit is None:
+            said = f"gives it in {stated!r}" if stated else "states no unit"
+            raise InputError(
+                path,
+                f"{where} gives signals.{name} no unit and the file {said} for channel "
+                f"{ch.name!r}; set signals.{name}.unit ({', '.join(pf.UNITS[kind])})",
+            )
+        bad = pf.unit_defects(f"signals.{name}", kind, unit, sig.reference)
+        if bad:
+            raise InputError(path, f"{where}: {bad[0]} (channel {ch.name!r} is in {unit})")
+        return unit
+    stated_kind = pf.unit_kind(stated)
+    if stated_kind is None:
+        return sig.unit
+    if sig.volts is not None:
+        if stated_kind != "volt":
+            warnings.append(
+                f"{name}: the file gives channel {ch.name!r} in {stated}, {where} scales it "
+                f"as a voltage (volts: {list(sig.volts)}); the profile's is used"
+            )
+    elif stated.lower() != sig.unit.lower():
+        warnings.append(
+            f"{name}: the file gives channel {ch.name!r} in {stated}, {where} in {sig.unit}; "
+            "the profile's is used"
+        )
+    return sig.unit
 
 
 def to_clock(

@@ -124,6 +124,7 @@ def assemble(
     valves: tuple[np.ndarray, np.ndarray],
     source: str,
     warnings: list[str] | None = None,
+    bench_sensors: bool = True,
 ) -> Run:
     """Put decoded channels on the pressure clock and return the run.
 
@@ -142,6 +143,10 @@ def assemble(
     source : str
     warnings : list of str, optional
         Notes gathered by the reader.
+    bench_sensors : bool
+        The log is the bench's own: its pressures and force are checked against
+        the bench's sensor ranges (:func:`range_flags`). A log read through a
+        bench profile is checked against the profile's spans by its reader.
 
     Returns
     -------
@@ -208,15 +213,17 @@ def assemble(
     for k, col in enumerate(VALVES):
         table[col] = vs[pos, k].astype(bool)
     data = pd.DataFrame(table, columns=list(COLUMNS))
-    warnings.extend(range_flags(data, meta))
+    warnings.extend(range_flags(data, meta, bench_sensors))
     return Run(data=data, meta=meta, source=source, gaps=gaps, warnings=warnings)
 
 
-def range_flags(data: pd.DataFrame, meta: RunMeta) -> list[str]:
+def range_flags(data: pd.DataFrame, meta: RunMeta, bench_sensors: bool = True) -> list[str]:
     """Flag sensors at (or beyond) the end of their measuring range.
 
-    Pressures are compared as gauge readings with the sensor's 0 to 1 MPa
-    range; the displacement with 0 to the stroke; the force with ±3000 N.
+    The displacement is compared with 0 to the stroke; with ``bench_sensors``
+    (the bench's own log) the pressures, as gauge readings, with the bench's
+    0 to 1 MPa sensors and the force with its ±3000 N (another bench's sensors
+    are checked against its profile: ``profile.span_flags``).
     """
     flags = []
     t = data["t"].to_numpy()
@@ -229,7 +236,7 @@ def range_flags(data: pd.DataFrame, meta: RunMeta) -> list[str]:
             )
 
     fs = sensors.PRESSURE.high
-    for col in sensors.PRESSURE_COLUMNS:
+    for col in sensors.PRESSURE_COLUMNS if bench_sensors else ():
         gauge = data[col].to_numpy() - meta.ambient_pressure_pa
         flag(
             col,
@@ -240,10 +247,11 @@ def range_flags(data: pd.DataFrame, meta: RunMeta) -> list[str]:
     x = data["x"].to_numpy()
     stroke = meta.stroke_m
     flag("x", (x < -1e-3) | (x > stroke + 1e-3), "outside the stroke (beyond 1 mm)")
-    force = np.abs(data["force"].to_numpy())
-    flag(
-        "force",
-        force >= SATURATION_FRACTION * sensors.FORCE.high,
-        f"at the end of its range (>= {SATURATION_FRACTION * sensors.FORCE.high:.0f} N)",
-    )
+    if bench_sensors:
+        force = np.abs(data["force"].to_numpy())
+        flag(
+            "force",
+            force >= SATURATION_FRACTION * sensors.FORCE.high,
+            f"at the end of its range (>= {SATURATION_FRACTION * sensors.FORCE.high:.0f} N)",
+        )
     return flags
