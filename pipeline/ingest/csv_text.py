@@ -69,8 +69,9 @@ def _detect(raw: bytes) -> str:
     if not results:
         return DEFAULT_CODE_PAGE
     least = min(r.chaos for r in results)
-    plausible = [r.encoding for r in results if r.chaos <= least]
-    return DEFAULT_CODE_PAGE if DEFAULT_CODE_PAGE in plausible else plausible[0]
+    plausible = [r for r in results if r.chaos <= least]
+    alike = {e for r in plausible for e in (r.encoding, *r.could_be_from_charset)}
+    return DEFAULT_CODE_PAGE if DEFAULT_CODE_PAGE in alike else plausible[0].encoding
 
 
 def decode(raw: bytes, encoding: str | None = None) -> Decoded:

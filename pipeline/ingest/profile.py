@@ -494,10 +494,8 @@ def span_flags(name: str, sig: Signal, unit: str, values: np.ndarray, t: np.ndar
         at_top = (sign * (values - top) >= -TOP_FRACTION * width) & ~beyond
     flags = []
     if at_top.any():
-        flags.append(
-            f"{name}: sensor {what}at the end of its span ({top:g} {u}, "
-            f"{max(lo, hi):g} {unit}) {_share(at_top, t)}"
-        )
+        end = f"span ({top:g} V, {max(lo, hi):g} {unit})" if what else f"range ({top:g} {unit})"
+        flags.append(f"{name}: sensor {what}at the end of its {end} {_share(at_top, t)}")
     out = beyond | below
     if out.any():
         flags.append(

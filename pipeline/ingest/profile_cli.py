@@ -95,11 +95,13 @@ def run(args) -> int:
         state = "valid; fill in meta: before ingesting"
     except EERError as exc:
         lines = getattr(exc, "defects", None) or [str(exc)]
-        state = f"not yet valid, {len(lines)} defect(s):" if len(lines) > 1 else "not yet valid:"
+        state = f"not yet valid, {len(lines)} defect(s) to fix:"
     if not args.quiet:
         if len(lines) == 1:
-            state += f" {lines[0]}"
-        print(f"eer profile: wrote {out} ({state})", file=sys.stderr)
-        for line in lines[1:] if len(lines) == 1 else lines:
+            state = f"(not yet valid: {lines[0]})"
+        elif not lines:
+            state = f"({state})"
+        print(f"eer profile: wrote {out} {state}", file=sys.stderr)
+        for line in lines if len(lines) > 1 else ():
             print(f"eer profile: {out}: {line}", file=sys.stderr)
     return 0

@@ -37,6 +37,12 @@ def _unbracket(unit: str) -> str:
     return unit[1:-1].strip() if unit[:1] in "[(" and unit[-1:] in "])" else unit
 
 
+def _pandas_reason(exc: Exception) -> str:
+    """pandas's reason, without its tokenizer's prefix (``Expected 3 fields in line 3, saw 14``)."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return re.sub(r"^Error tokenizing data\. C error: ", "", text)
+
+
 def read_profile_csv(
     path: str | Path,
     delimiter: str | None = ",",
@@ -99,7 +105,7 @@ def read_profile_csv(
         raise InputError(
             path,
             f"not a readable CSV with delimiter {layout.delimiter!r} after {layout.header} "
-            f"preamble line(s) ({str(exc).splitlines()[0]}); check {hints['delimiter']} "
+            f"preamble line(s) ({_pandas_reason(exc)}); check {hints['delimiter']} "
             f"and {hints['skip_rows']}",
         ) from None
     names = [str(c).strip() for c in frame.columns]

@@ -349,7 +349,10 @@ def skeleton(log: LogFile, name: str | None = None) -> str:
             line, more = _sensor_line(s, cname, ch)
             checks += more
         if s not in REQUIRED_SIGNALS and sc < 0.8:
-            out.append("  # " + line.strip() + "   (optional; no likely channel)")
+            why = "; ".join(c for c in checks if c != "weak match")
+            out.append(
+                f"  # {line.strip()}   (optional; no likely channel{': ' + why if why else ''})"
+            )
             continue
         out.append(line + (f"  # CHECK: {'; '.join(checks)}" if checks else ""))
     given = set(log.properties) if log.format == "tdms" else set()
