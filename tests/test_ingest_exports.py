@@ -299,3 +299,28 @@ def test_hints_name_the_command_s_own_flags(tmp_path, run, capsys):
     assert "--delimiter" in err and "--skip-rows" in err and "csv." not in err
     assert main(["profile", str(f), "--out", out, "--skip-rows", "-1"]) == 2
     assert "--skip-rows -1: must be 0 or more" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "text, layout, columns, units",
+    [
+        # an Excel preamble padded with delimiters to the table's width, a units row
+        (
+            "Protokoll;;\nDatum;03.11.2020;\nVersuch;12;\nZeit;p_a;x\ns;bar;mm\n0,0;1,5;2\n0,1;1,6;2\n",
+            (";", ",", 3, True),
+            ["Zeit", "p_a", "x"],
+            ["s", "bar", "mm"],
+        ),
+        # a trailing delimiter on the data lines only
+        ("a;b;c\n1,5;2;3;\n1,6;2;3;\n", (";", ",", 0, False), ["a", "b", "c"], ["", "", ""]),
+        ("t,p\n[s],[bar]\n0,1\n1,2\n", (",", ".", 0, True), ["t", "p"], ["[s]", "[bar]"]),
+        ("t\tp\n0\t1,5\n1\t1,5\n", ("\t", ",", 0, False), ["t", "p"], ["", ""]),
+        # a quoted delimiter in a comment; short names are no units row
+        ('t;pa;c\n0;1,5;"a;b"\n1;1,5;\n', (";", ",", 0, False), ["t", "pa", "c"], ["", "", ""]),
+    ],
+)
+def test_layout_is_found(text, layout, columns, units):
+    found = csv_text.find_layout(text)
+    assert (found.delimiter, found.decimal, found.header, found.units) == layout
+    frame, got_units, _ = csv_text.read_cells(text, found)
+    assert list(frame.columns) == columns and got_units == units and len(frame) == 2

@@ -104,7 +104,8 @@ def test_semantic_and_schema_defects_together(tmp_path, doc):
     "edit, line",
     [
         ({"signals": "PT1"}, "signals: expected a mapping of signal: {channel: ...}, not the text"),
-        ({"signals": None}, "signals: expected a mapping of signal: {channel: ...}, not nothing"),
+        ({"signals": None}, "signals.p_a is missing (a required signal)"),
+        ({"signals": []}, "signals: expected a mapping of signal: {channel: ...}, not a list of 0"),
         (
             {"time": [1000]},
             "time: expected one of {waveform: true}, {channel: NAME}, {rate_hz: RATE}",

@@ -20,6 +20,7 @@ import codecs
 import csv
 import io
 import re
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,6 +163,8 @@ def _header_in(rows: list[list[str]], start: int) -> tuple[int, bool]:
     first_data = len(rows)  # the first row from which every row holds a number
     while first_data > start and _data_like(rows[first_data - 1]):
         first_data -= 1
+    if first_data == start and start > 0 and len(rows[start - 1]) >= 2:
+        return start - 1, False  # data lines with one field more (a trailing delimiter)
     header = max(start, first_data - 1)
     units = header > start and is_units_row(rows[header])
     if units:
@@ -227,15 +230,18 @@ def read_cells(text: str, layout: Layout) -> tuple[pd.DataFrame, list[str], int]
     pandas.errors.ParserError, pandas.errors.EmptyDataError
     """
     skip = layout.header
-    frame = pd.read_csv(
-        io.StringIO(text),
-        sep=layout.delimiter,
-        dtype=str,
-        keep_default_na=False,
-        skiprows=skip,
-        skipinitialspace=layout.delimiter != "\t",
-        engine="c",
-    )
+    with warnings.catch_warnings():  # a trailing delimiter's empty field is dropped
+        warnings.simplefilter("ignore", pd.errors.ParserWarning)
+        frame = pd.read_csv(
+            io.StringIO(text),
+            sep=layout.delimiter,
+            dtype=str,
+            keep_default_na=False,
+            skiprows=skip,
+            skipinitialspace=layout.delimiter != "\t",
+            index_col=False,  # a trailing delimiter on the data lines is no index column
+            engine="c",
+        )
     units = [""] * len(frame.columns)
     first = skip + 2
     if layout.units and len(frame):

@@ -387,6 +387,8 @@ def load_profile(path: str | Path) -> Profile:
     for key in ("meta", "csv"):  # a section with every line commented out
         if key in doc and doc[key] is None:
             del doc[key]
+    if "signals" in doc and doc["signals"] is None:  # each missing signal is named
+        doc["signals"] = {}
     if isinstance(doc.get("meta"), dict):  # YAML reads an unquoted date as a datetime
         doc["meta"] = {
             k: v.isoformat() if isinstance(v, (datetime.date, datetime.datetime)) else v
