@@ -132,7 +132,7 @@ def is_number(cell: str) -> bool:
 
 
 def _unit_like(cell: str) -> bool:
-    from pipeline.ingest.profile import OTHER_UNITS, UNITS
+    from pipeline.ingest.profile_terms import OTHER_UNITS, UNITS
 
     known = {u for table in (*UNITS.values(), *OTHER_UNITS.values()) for u in table}
     return bool(_BRACKETED.fullmatch(cell)) or cell in known or cell in ("-", "1")

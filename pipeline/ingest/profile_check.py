@@ -17,7 +17,7 @@ import re
 
 from pydantic import BaseModel
 
-from pipeline.ingest import profile as pf
+from pipeline.ingest import profile_terms as pf
 
 
 def _signal_defects(name: str, sig: dict) -> list[str]:
@@ -85,7 +85,9 @@ def defects(doc: dict) -> list[str]:
             if key == "run_id":
                 out.append("meta.run_id: the run id is the file's stem, not a profile key")
             elif key not in pf.META_KEYS:
-                out.append(f"meta.{key}: " + str(pf._unknown("metadata key", key, pf.META_KEYS)))
+                out.append(
+                    f"meta.{key}: " + str(pf.unknown_name("metadata key", key, pf.META_KEYS))
+                )
     pattern = doc.get("run_id_pattern")
     if isinstance(pattern, str):
         try:
