@@ -191,7 +191,7 @@ def find_layout(
         lines = lines[:-1] or lines  # the last line may be cut
     full = [i for i, line in enumerate(lines) if line.strip()]
     best = None
-    for d in (delimiter,) if delimiter else DELIMITERS:
+    for d in (delimiter,) if delimiter else [d for d in DELIMITERS if d != decimal]:
         rows = [_fields(lines[i], d) for i in full]
         if not rows:
             break

@@ -40,8 +40,8 @@ def read_log(path: str | Path, profile: pf.Profile) -> LogFile:
     from pipeline.ingest.profile_csv_reader import read_profile_csv
 
     o = profile.csv
-    hints = {k: f"csv.{k} in {_where(profile)}" for k in ("encoding", "delimiter", "decimal")}
-    hints["skip_rows"] = f"csv.skip_rows in {_where(profile)}"
+    keys = ("encoding", "delimiter", "decimal", "skip_rows")
+    hints = {k: f"csv.{k} in {_where(profile)}" for k in keys}
     return read_profile_csv(path, o.delimiter, o.decimal, o.encoding, o.skip_rows, hints)
 
 
