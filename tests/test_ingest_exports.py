@@ -324,3 +324,11 @@ def test_layout_is_found(text, layout, columns, units):
     assert (found.delimiter, found.decimal, found.header, found.units) == layout
     frame, got_units, _ = csv_text.read_cells(text, found)
     assert list(frame.columns) == columns and got_units == units and len(frame) == 2
+
+
+def test_a_first_data_row_of_ones_is_no_units_row():
+    text = "a;b;c\n1;1;1\n0;1;2\n"
+    for header in (None, 0):
+        found = csv_text.find_layout(text, header=header)
+        assert (found.header, found.units) == (0, False)
+        assert len(csv_text.read_cells(text, found)[0]) == 2

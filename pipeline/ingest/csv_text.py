@@ -9,7 +9,7 @@ A lab's CSV export is rarely just a header and numbers. This module finds
 - its **layout** (:func:`find_layout`): the delimiter, the header row after
   any preamble (the first row of the trailing block of rows with the same
   number of fields, before the first row holding a number), a units row under
-  the header (``[bar];V;°C``: no numbers, only unit-like cells), the decimal mark;
+  the header (``[bar];V;°C``: no numbers, only units), the decimal mark;
 - its **cells** as numbers (:func:`numbers`, with a decimal comma a thousands
   separator where it is unambiguous, ``1.013,2``) or ISO 8601 times (:func:`times`).
 """
@@ -135,14 +135,14 @@ def _unit_like(cell: str) -> bool:
     from pipeline.ingest.profile_terms import OTHER_UNITS, UNITS
 
     known = {u for table in (*UNITS.values(), *OTHER_UNITS.values()) for u in table}
-    return bool(_BRACKETED.fullmatch(cell)) or cell in known or cell in ("-", "1")
+    return bool(_BRACKETED.fullmatch(cell)) or cell in known or cell == "-"
 
 
 def is_units_row(cells: list[str]) -> bool:
-    """A row of units under a header: some non-empty cells, each a known unit or in
-    brackets (``[bar]``, ``(V)``), ``-`` or ``1``."""
+    """A row of units under a header: some non-empty cells, none a number, each a
+    known unit, in brackets (``[bar]``, ``(V)``) or ``-``."""
     full = [c.strip() for c in cells if c.strip()]
-    return bool(full) and all(map(_unit_like, full))
+    return bool(full) and not any(map(is_number, full)) and all(map(_unit_like, full))
 
 
 def _block_start(counts: list[int]) -> tuple[int, int]:

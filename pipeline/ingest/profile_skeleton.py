@@ -301,7 +301,7 @@ def _time_line(log: LogFile, chans: dict[str, LogChannel]) -> str:
     if waveform:
         return "time: {waveform: true}      # wf_increment / Delta_X of the channels"
     if time_ch:
-        what = "ISO times" if time_ch in stamps else "seconds from the start of the run"
+        what = "timestamps, taken from the first" if time_ch in stamps else "seconds from the start"
         return f"time: {{channel: {_q(time_ch)}}}   # {what}"
     return "time: {rate_hz: 1000}       # CHECK: no time channel or waveform timing found"
 
