@@ -4,8 +4,9 @@ Open (``tdms_reader``, ``lvm_reader``, ``profile_csv_reader``), map (the
 profile's group, channels, time base and metadata), convert (voltage scaling
 and units to SI, gauge to absolute), then validate and assemble exactly as the
 MCAP reader does (:func:`pipeline.ingest.run.assemble`): same run table, same
-gaps, same end-of-range flags, plus ``out of range`` for a sensor voltage
-beyond its span.
+gaps. A sensor's end of range is its profile span (:func:`profile.span_flags`),
+not the bench's sensors'; its unit is the profile's, else the file's
+(:func:`signal_unit`).
 """
 
 from __future__ import annotations
