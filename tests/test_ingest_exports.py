@@ -332,3 +332,17 @@ def test_a_first_data_row_of_ones_is_no_units_row():
         found = csv_text.find_layout(text, header=header)
         assert (found.header, found.units) == (0, False)
         assert len(csv_text.read_cells(text, found)[0]) == 2
+
+
+def test_a_time_off_by_orders_of_magnitude_is_refused(tmp_path):
+    """``0.2e9`` for ``0.2`` s in the bench's own export: refused by name, not a 1.5 TB clock."""
+    src = RAW / "csv" / "ps6_pb1.0_vt4.csv"
+    lines = src.read_text().splitlines()[:301]
+    cells = lines[300].split(",")  # the last sample
+    cells[0] = "0.2e9"
+    lines[300] = ",".join(cells)
+    f = tmp_path / src.name
+    f.write_text("\n".join(lines) + "\n")
+    (tmp_path / "ps6_pb1.0_vt4.json").write_text((RAW / "csv" / "ps6_pb1.0_vt4.json").read_text())
+    with pytest.raises(InputError, match=r"times jump by 2e\+08 s after sample 298"):
+        read_run(f)

@@ -274,7 +274,9 @@ def times(text: pd.Series) -> np.ndarray | None:
     or None when any non-empty cell is not one."""
     text = text.str.strip()
     full = text[text != ""]
-    if not len(full) or not full.map(lambda c: bool(_ISO.fullmatch(c))).all():
+    if not len(full) or not _ISO.fullmatch(full.iloc[0]):
+        return None
+    if not full.str.fullmatch(_ISO.pattern).all():
         return None
     text = text.str.replace(r"(:\d{2}),(\d)", r"\1.\2", regex=True)
     try:

@@ -26,6 +26,10 @@ CHANNEL_COLUMNS = {
 }
 #: Fraction of the full scale above which a reading counts as the end of the range.
 SATURATION_FRACTION = 0.995
+#: A run's clock may hold this many ticks per sample plus MAX_GAP_TICKS (gaps); more
+#: means a time off by orders of magnitude (``0.2e9`` for ``0.2``), refused.
+MAX_TICKS_PER_SAMPLE = 100
+MAX_GAP_TICKS = 10**6
 #: A sample more than this fraction of a period off the clock is reported as jitter.
 JITTER_FRACTION = 0.25
 
@@ -162,6 +166,12 @@ def assemble(
     period = float(np.median(positive))
     t0 = int(clock_ns[0])
     n = int(_grid_index(clock_ns[-1:], t0, period)[0]) + 1
+    if n > MAX_TICKS_PER_SAMPLE * len(clock_ns) + MAX_GAP_TICKS:
+        i = int(np.argmax(steps))
+        raise AssemblyError(
+            f"pressure channel times jump by {steps[i] * 1e-9:.6g} s after sample {i} "
+            f"({len(clock_ns)} samples would span {n} ticks of {period * 1e-6:g} ms)"
+        )
     t = np.arange(n) * (period * 1e-9)
     table: dict[str, np.ndarray] = {"t": t}
     gaps: list[Gap] = []
