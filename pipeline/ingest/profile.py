@@ -3,9 +3,10 @@
 A profile is a small YAML file (docs/bench-profile.md, docs/ingest.md):
 which channel feeds which signal, in which unit, gauge or absolute, with an
 optional linear voltage scaling, where the time comes from and the run
-metadata. It is validated strictly with a pydantic schema: an unknown key,
-signal, unit or reference is an error naming the profile file, the key and
-the nearest valid name (``signals.forse: unknown signal 'forse' (did you mean
+metadata. It is validated strictly (its types with a pydantic schema, the rest
+in :mod:`pipeline.ingest.profile_check`): every unknown key, signal, unit or
+reference is a line of one error naming the profile file, the key and the
+nearest valid name (``signals.forse: unknown signal 'forse' (did you mean
 'force'?)``).
 
 >>> prof = load_profile("bench.yaml")            # doctest: +SKIP
@@ -16,8 +17,6 @@ the nearest valid name (``signals.forse: unknown signal 'forse' (did you mean
 from __future__ import annotations
 
 import datetime
-import difflib
-import re
 from pathlib import Path
 from typing import Literal
 
@@ -27,61 +26,51 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from pipeline.errors import InputError
 from pipeline.ingest import units
-from pipeline.ingest.meta import RIG_DEFAULTS, RUN_KEYS
-from pipeline.schema import OUTPUT_SIGNALS
-
-#: Signals a profile maps: the run table's columns after ``t``, in its order
-#: (``pipeline.schema``); the force and the two flow meters are optional.
-SIGNALS = OUTPUT_SIGNALS
-OPTIONAL_SIGNALS = ("force", "q_supply", "q_tank")
-REQUIRED_SIGNALS = tuple(s for s in SIGNALS if s not in OPTIONAL_SIGNALS)
-#: What each signal measures (decides its units and references).
-KIND = {
-    **dict.fromkeys(("p_a", "p_b", "p_t", "p_s"), "pressure"),
-    "x": "length",
-    "force": "force",
-    "q_supply": "flow",
-    "q_tank": "flow",
-    **dict.fromkeys(("val1", "val2", "val3"), "valve"),
-}
-#: Mass-flow units [kg/s] (need no reference state).
-MASS_FLOW_UNITS = {"kg/s": 1.0, "g/s": 1.0e-3}
-#: Pressure units of a profile [Pa]: the bench's, and psi (lbf/in^2, NIST SP 811),
-#: which bench profiles allow and the bench's own MCAP contract does not.
-PRESSURE_UNITS = {**units.PRESSURE_UNITS, "psi": 6894.757293168361}
-#: Units a signal of each kind accepts.
-UNITS = {
-    "pressure": tuple(PRESSURE_UNITS),
-    "length": tuple(units.LENGTH_UNITS),
-    "force": tuple(units.FORCE_UNITS),
-    "flow": tuple(units.FLOW_UNITS) + tuple(MASS_FLOW_UNITS),
-    "valve": (),
-}
-#: Log formats a profile reads, with the file endings of each.
-FORMATS = {"tdms": (".tdms",), "lvm": (".lvm",), "csv": (".csv", ".txt")}
-#: Default valve threshold (a channel value above it = energised) [channel unit].
-VALVE_THRESHOLD = 0.5
-#: A voltage beyond the sensor's span by more than this fraction of it is flagged.
-VOLTS_TOLERANCE = 0.02
-#: Metadata keys a profile's ``meta:`` may set: the ``eer.run`` keys (run_id is the
-#: file's stem) and the cylinder geometry of ``eer.rig``.
-META_KEYS = tuple(k for k in RUN_KEYS if k != "run_id") + tuple(RIG_DEFAULTS)
+from pipeline.ingest.profile_terms import (  # noqa: F401  (the profile's words, re-exported)
+    FORMATS,
+    KIND,
+    MASS_FLOW_UNITS,
+    META_KEYS,
+    OPTIONAL_SIGNALS,
+    OTHER_UNITS,
+    PRESSURE_UNITS,
+    REQUIRED_SIGNALS,
+    SIGNALS,
+    UNITS,
+    VALVE_THRESHOLD,
+    VOLTS_TOLERANCE,
+    compile_pattern,
+    delimiter_named,
+    nearest,
+    references,
+    unit_defects,
+    unit_kind,
+    unit_named,
+    unknown_name,
+)
 
 
 class ProfileError(InputError):
-    """The profile breaks the schema; the message names the file, the key and the fix."""
+    """The profile breaks the schema: one line ``PROFILE: defect`` per defect.
 
+    Attributes
+    ----------
+    defects : list of str
+        Each defect, naming the key and the nearest valid name.
+    """
 
-def nearest(name: str, valid) -> str:
-    """`` (did you mean 'x'?)`` for the closest of ``valid``, or ``''``."""
-    match = difflib.get_close_matches(str(name), list(valid), n=1, cutoff=0.6)
-    return f" (did you mean {match[0]!r}?)" if match else ""
+    def __init__(self, path, defects):
+        self.defects = [defects] if isinstance(defects, str) else list(defects)
+        super().__init__(path, "; ".join(self.defects))
+        self.args = ("\n".join(self.lines),)
 
+    @property
+    def lines(self) -> list[str]:
+        """``PROFILE: defect``, one per defect."""
+        return [f"{self.path}: {d}" for d in self.defects]
 
-def _unknown(what: str, value, valid) -> ValueError:
-    return ValueError(
-        f"unknown {what} {value!r}{nearest(value, valid)}; valid: {', '.join(map(str, valid))}"
-    )
+    def __str__(self) -> str:
+        return self.args[0]
 
 
 class _Strict(BaseModel):
@@ -96,14 +85,18 @@ class Signal(_Strict):
     channel : str
         The log's channel (TDMS channel, LVM or CSV column name).
     unit : str, optional
-        Unit of the signal's value (after the voltage scaling); required for
-        sensors, not used for valves.
+        Unit of the signal's value (after the voltage scaling). For a sensor
+        without ``volts``, when left out, the unit the file states for the
+        channel (TDMS ``unit_string``, LVM ``Y_Unit_Label``, a CSV header's
+        ``[unit]`` or units row). Not used for valves.
     reference : str, optional
         ``gauge`` or ``absolute`` for pressures, ``ANR`` for volume flows.
     volts : (float, float), optional
         Sensor output span [V]; with ``range`` the channel holds a voltage.
     range : (float, float), optional
-        Signal values at ``volts[0]`` and ``volts[1]`` [``unit``].
+        Signal values at ``volts[0]`` and ``volts[1]`` [``unit``]; without
+        ``volts``, the sensor's measuring range [``unit``]. A channel at the
+        top of it is flagged in ``warnings``.
     threshold : float, optional
         Valves: the channel value above which the valve is energised (default 0.5).
     """
@@ -114,14 +107,6 @@ class Signal(_Strict):
     volts: tuple[float, float] | None = None
     range: tuple[float, float] | None = None
     threshold: float | None = None
-
-    @model_validator(mode="after")
-    def _scaling(self):
-        if (self.volts is None) != (self.range is None):
-            raise ValueError("'volts' and 'range' go together (the sensor's linear scaling)")
-        if self.volts is not None and self.volts[0] == self.volts[1]:
-            raise ValueError(f"volts {list(self.volts)} is an empty span")
-        return self
 
 
 class Signals(_Strict):
@@ -138,50 +123,6 @@ class Signals(_Strict):
     val1: Signal
     val2: Signal
     val3: Signal
-
-    @model_validator(mode="after")
-    def _units(self):
-        owner: dict[str, str] = {}
-        for name in SIGNALS:
-            sig = getattr(self, name)
-            if sig is None:
-                continue
-            _check_signal(name, sig)
-            if sig.channel in owner:
-                raise ValueError(
-                    f"signals.{name}.channel: {sig.channel!r} is already mapped to "
-                    f"{owner[sig.channel]}"
-                )
-            owner[sig.channel] = name
-        return self
-
-
-def _check_signal(name: str, sig: Signal) -> None:
-    kind = KIND[name]
-    where = f"signals.{name}"
-    if kind == "valve":
-        for key in ("unit", "reference", "volts", "range"):
-            if getattr(sig, key) is not None:
-                raise ValueError(f"{where}.{key}: a valve takes only 'channel' and 'threshold'")
-        return
-    if sig.threshold is not None:
-        raise ValueError(f"{where}.threshold: only valves (val1, val2, val3) take a threshold")
-    if sig.unit is None:
-        raise ValueError(f"{where}.unit is missing (one of {', '.join(UNITS[kind])})")
-    if sig.unit not in UNITS[kind]:
-        raise ValueError(f"{where}.unit: " + str(_unknown(f"{kind} unit", sig.unit, UNITS[kind])))
-    if kind == "pressure":
-        refs = units.PRESSURE_REFERENCES
-    elif kind == "flow" and sig.unit not in MASS_FLOW_UNITS:
-        refs = units.FLOW_REFERENCES
-    else:
-        refs = ()
-    if refs and sig.reference is None:
-        raise ValueError(f"{where}.reference is missing ({' or '.join(refs)})")
-    if sig.reference is not None and sig.reference not in refs:
-        if not refs:
-            raise ValueError(f"{where}.reference: a {kind} in {sig.unit} takes no reference")
-        raise ValueError(f"{where}.reference: " + str(_unknown("reference", sig.reference, refs)))
 
 
 class Time(_Strict):
@@ -205,12 +146,21 @@ class Time(_Strict):
 
 
 class CsvOptions(_Strict):
-    """How a CSV log is written: delimiter, decimal mark, encoding, preamble lines."""
+    """How a CSV log is written: delimiter, decimal mark, encoding, preamble lines.
+
+    ``encoding`` None: detected (UTF-8, else the code page charset-normalizer
+    finds, Windows-1252 on a tie); ``skip_rows``: the lines before the header.
+    """
 
     delimiter: str = Field(default=",", min_length=1, max_length=1)
     decimal: Literal[".", ","] = "."
-    encoding: str = "utf-8-sig"
+    encoding: str | None = None
     skip_rows: int = Field(default=0, ge=0)
+
+    @field_validator("delimiter", mode="before")
+    @classmethod
+    def _named(cls, value):
+        return delimiter_named(value) if isinstance(value, str) else value
 
     @model_validator(mode="after")
     def _distinct(self):
@@ -233,22 +183,14 @@ class Profile(_Strict):
     #: The file it was read from (set by :func:`load_profile`).
     path: str = ""
 
-    @field_validator("meta")
-    @classmethod
-    def _meta_keys(cls, meta):
-        for key in meta:
-            if key == "run_id":
-                raise ValueError("meta.run_id: the run id is the file's stem, not a profile key")
-            if key not in META_KEYS:
-                raise ValueError(f"meta.{key}: " + str(_unknown("metadata key", key, META_KEYS)))
-        return meta
+    @model_validator(mode="after")
+    def _consistent(self):
+        from pipeline.ingest.profile_check import defects
 
-    @field_validator("run_id_pattern")
-    @classmethod
-    def _pattern(cls, pattern):
-        if pattern is not None:
-            compile_pattern(pattern)
-        return pattern
+        found = defects(self.model_dump(exclude={"path"}))
+        if found:
+            raise ValueError("\n".join(found))
+        return self
 
     def mapped(self) -> dict[str, Signal]:
         """Signal name to its :class:`Signal`, for the signals the profile maps."""
@@ -279,80 +221,6 @@ class Profile(_Strict):
         return (
             FORMATS[self.format] if self.format else tuple(e for v in FORMATS.values() for e in v)
         )
-
-
-def compile_pattern(pattern: str) -> re.Pattern:
-    """Regular expression of ``run_id_pattern`` (``{key}`` fields are ``eer.run`` keys).
-
-    Raises
-    ------
-    ValueError
-        A field that is not an ``eer.run`` key (with the nearest one), or a bad brace.
-    """
-    parts = re.split(r"(\{[^{}]*\})", pattern)
-    regex, seen = "", set()
-    for part in parts:
-        if part.startswith("{") and part.endswith("}"):
-            key = part[1:-1]
-            if key not in META_KEYS:
-                raise ValueError(
-                    f"run_id_pattern field {{{key}}}: "
-                    + str(_unknown("metadata key", key, META_KEYS))
-                )
-            if key in seen:
-                raise ValueError(f"run_id_pattern names {{{key}}} twice")
-            seen.add(key)
-            regex += f"(?P<{key}>.+?)"
-        elif "{" in part or "}" in part:
-            raise ValueError(f"run_id_pattern {pattern!r} has an unmatched brace")
-        else:
-            regex += re.escape(part)
-    if not seen:
-        raise ValueError(f"run_id_pattern {pattern!r} has no {{key}} field")
-    return re.compile(regex)
-
-
-def _message(error: dict, model) -> str:
-    """One readable line for a pydantic error, with the nearest valid name."""
-    loc = [str(p) for p in error["loc"]]
-    where = ".".join(loc) or "profile"
-    kind = error["type"]
-    if kind == "extra_forbidden":
-        parent = _model_at(model, loc[:-1])
-        valid = list(parent.model_fields) if parent else []
-        valid = [v for v in valid if v != "path"]
-        what = "signal" if loc[:-1] == ["signals"] else "key"
-        return (
-            f"{where}: unknown {what} {loc[-1]!r}{nearest(loc[-1], valid)}; "
-            f"valid: {', '.join(valid)}"
-        )
-    if kind == "literal_error":
-        expected = re.findall(r"'([^']*)'", error.get("ctx", {}).get("expected", ""))
-        return (
-            f"{where}: {error['input']!r} is not one of {', '.join(expected)}"
-            f"{nearest(error['input'], expected)}"
-        )
-    if kind == "missing":
-        return f"{where} is missing"
-    msg = error["msg"].removeprefix("Value error, ")
-    if kind == "value_error" and msg.startswith(("signals.", "meta.", "run_id_pattern")):
-        return msg
-    return f"{where}: {msg}"
-
-
-def _model_at(model, loc: list[str]):
-    for part in loc:
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        ann = field.annotation
-        args = getattr(ann, "__args__", ())
-        model = next(
-            (a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)), None
-        )
-        if model is None:
-            return None
-    return model
 
 
 def load_profile(path: str | Path) -> Profile:
@@ -393,15 +261,25 @@ def load_profile(path: str | Path) -> Profile:
     for key in ("meta", "csv"):  # a section with every line commented out
         if key in doc and doc[key] is None:
             del doc[key]
+    if "signals" in doc and doc["signals"] is None:  # each missing signal is named
+        doc["signals"] = {}
     if isinstance(doc.get("meta"), dict):  # YAML reads an unquoted date as a datetime
         doc["meta"] = {
             k: v.isoformat() if isinstance(v, (datetime.date, datetime.datetime)) else v
             for k, v in doc["meta"].items()
         }
+    from pipeline.ingest.profile_check import defects, schema_messages
+
+    found = defects(doc)
     try:
-        return Profile.model_validate({**doc, "path": str(path)})
+        prof = Profile.model_validate({**doc, "path": str(path)})
     except ValidationError as exc:
-        raise ProfileError(path, _message(exc.errors()[0], Profile)) from None
+        # the whole-profile check (loc ()) repeats ``found``
+        errors = [e for e in exc.errors() if e["loc"]]
+        found = schema_messages(errors, Profile, found) + found
+    if found:
+        raise ProfileError(path, found)
+    return prof
 
 
 # --- conversion of channel values to the run table's SI columns ----------------------
@@ -440,9 +318,64 @@ def linear(sig: Signal, p_amb: float) -> tuple[float, float]:
     return a * s, b * s + off
 
 
-def volts_outside(sig: Signal, values: np.ndarray) -> np.ndarray:
-    """Samples whose voltage is beyond the sensor's span by more than 2 % of it."""
-    v0, v1 = sorted(sig.volts)
-    tol = VOLTS_TOLERANCE * (v1 - v0)
+#: A reading within this fraction of the span from its top is at the end of the range.
+TOP_FRACTION = 0.005
+
+
+def _share(mask: np.ndarray, t: np.ndarray) -> str:
+    i = int(np.flatnonzero(mask)[0])
+    k = int(mask.sum())
+    return f"for {k} sample(s) ({100.0 * k / len(mask):.2g} %), first at {t[i] - t[0]:.3f} s"
+
+
+def span_flags(name: str, sig: Signal, unit: str, values: np.ndarray, t: np.ndarray) -> list[str]:
+    """Flags of a channel at the top of its profile span or beyond it.
+
+    With ``volts`` the channel's voltage is compared with the sensor's span,
+    without it the value with ``range`` [``unit``]. Beyond either end by more
+    than :data:`VOLTS_TOLERANCE` of the span is ``out of range``; within
+    :data:`TOP_FRACTION` of the end that maps to the top of ``range`` (or past
+    it, up to the tolerance) is ``at the end of its span`` (a clipped sensor).
+
+    Parameters
+    ----------
+    name : str
+        The signal (``p_a`` ...).
+    sig : Signal
+    unit : str
+        The signal's unit (of ``range``).
+    values : ndarray
+        The channel's readings [V with ``volts``, else ``unit``].
+    t : ndarray
+        Their times [s].
+
+    Returns
+    -------
+    list of str
+        ``warnings`` lines naming the signal, the count and share of samples.
+    """
+    if sig.range is None:
+        return []
+    lo, hi = sig.range
+    ends = sig.volts if sig.volts is not None else sig.range
+    top = ends[1] if hi >= lo else ends[0]
+    bottom = ends[0] if hi >= lo else ends[1]
+    what = "voltage " if sig.volts is not None else ""
+    u = "V" if sig.volts is not None else unit
+    width = abs(ends[1] - ends[0])
+    sign = 1.0 if top > bottom else -1.0
     with np.errstate(invalid="ignore"):
-        return (values < v0 - tol) | (values > v1 + tol)
+        beyond = sign * (values - top) > VOLTS_TOLERANCE * width
+        below = sign * (bottom - values) > VOLTS_TOLERANCE * width
+        at_top = (sign * (values - top) >= -TOP_FRACTION * width) & ~beyond
+    flags = []
+    if at_top.any():
+        end = f"span ({top:g} V, {max(lo, hi):g} {unit})" if what else f"range ({top:g} {unit})"
+        flags.append(f"{name}: sensor {what}at the end of its {end} {_share(at_top, t)}")
+    out = beyond | below
+    if out.any():
+        flags.append(
+            f"{name}: sensor {what}out of range (outside {ends[0]:g} to {ends[1]:g} {u} by "
+            f"more than {VOLTS_TOLERANCE:.0%} of the span) {_share(out, t)}"
+        )
+    return flags
