@@ -36,11 +36,14 @@ import tempfile
 import time
 from pathlib import Path
 
-# first: pipeline pins numpy's and OpenBLAS's floating-point paths (pipeline.fp_env)
-import pipeline  # noqa: F401
+# first, before numpy loads: pin numpy's and OpenBLAS's floating-point paths, as the
+# eer command does (pipeline.fp_env)
+from pipeline import fp_env
+
+fp_env.pin()
 
 # isort: split
-import numpy as np
+import numpy as np  # noqa: E402 (after the pin)
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 180.0

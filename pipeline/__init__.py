@@ -1,23 +1,16 @@
 """eer-pipeline: bench logs of the exhaust-energy-recovery cylinder to calibrated models and reports.
 
 SI units inside (Pa absolute, m, kg/s, s, K); conversions happen once, in the readers.
+
+Importing the package changes nothing in the host process. The ``eer`` command and its
+worker processes pin the floating-point paths of numpy and OpenBLAS before numpy loads
+(:mod:`pipeline.fp_env`); a library user who wants the same arithmetic calls
+``pipeline.fp_env.pin()`` before importing numpy.
 """
 
 from __future__ import annotations
 
-# first of all: pin numpy's and OpenBLAS's CPU-dependent arithmetic before numpy loads
-# (pipeline.fp_env: the same optimum on every x86-64 machine; EER_NATIVE_FP=1 opts out)
-from pipeline import fp_env as _fp_env
-
-_fp_env.pin_once()
-
-from importlib import import_module  # noqa: E402
-from importlib.metadata import PackageNotFoundError, version  # noqa: E402
-
-try:
-    __version__ = version("eer-pipeline")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+from pipeline.lazy import exports
 
 # Public API, imported lazily so `import pipeline` stays cheap (numba, matplotlib load on use).
 _LAZY = {
@@ -30,8 +23,22 @@ _LAZY = {
 
 __all__ = ["__version__", *_LAZY]
 
+_api_getattr, __dir__ = exports(__name__, _LAZY)
+
+
+def _version() -> str:
+    """The installed distribution's version (importlib.metadata loads only when asked)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("eer-pipeline")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "0.0.0+unknown"
+
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'pipeline' has no attribute {name!r}")
+    if name == "__version__":
+        global __version__
+        __version__ = _version()
+        return __version__
+    return _api_getattr(name)

@@ -1,8 +1,14 @@
 """The ``eer`` command line: one sub-command per pipeline step.
 
 Each step lives in its own module with two functions, ``add_arguments(parser)``
-and ``run(args) -> int`` (the exit status), so steps are added without touching
-the others.
+and ``run(args) -> int`` (the exit status), and a table ``PATHS`` of its path options'
+kinds (``pipeline.options``), so steps are added without touching the others. Only
+the module of the command that runs is imported, and its top level is light (numpy,
+pandas, numba load inside ``run``): ``eer --help`` and ``eer COMMAND --help`` start in
+a fraction of a second (``benchmarks/startup.py``).
+
+The ``eer`` script (:func:`entry`, also ``python -m pipeline``) pins the floating-point
+paths (:func:`pipeline.fp_env.pin`) before anything loads numpy.
 
 Library messages go through ``logging`` (loggers under ``pipeline``); :func:`main`
 installs the one handler that shows them on stderr, as plain lines, INFO and up
@@ -17,8 +23,8 @@ import logging
 import sys
 from importlib import import_module
 
-from pipeline import __version__
 from pipeline.errors import EERError, ParameterError
+from pipeline.options import check_paths
 from pipeline.workflow.steps import by_name
 
 
@@ -75,24 +81,67 @@ def setup_logging(quiet: bool = False) -> logging.Logger:
     return logger
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the ``eer`` argument parser with every available sub-command."""
+class _Version(argparse.Action):
+    """``--version``: the package's version, read from its metadata only when asked."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs):
+        kwargs.setdefault("help", "show the version and exit")
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from pipeline import __version__
+
+        print(f"eer-pipeline {__version__}")
+        parser.exit()
+
+
+def command_of(argv: list[str]) -> str | None:
+    """The sub-command an ``eer`` command line names (its first word that is not an
+    option; ``eer`` has no option that takes a value), or None."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def _add_command(sub, name: str) -> None:
+    """Add sub-command ``name`` with its options (importing its module)."""
+    module_name, help_text = COMMANDS[name]
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    try:
+        module = import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            return  # step not installed in this build
+        raise
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    module.add_arguments(p)
+    kinds = dict(getattr(module, "PATHS", {}))
+    names = {}
+    for action in p._actions:
+        if action.dest in kinds:
+            flags = [f for f in action.option_strings if f.startswith("--")]
+            names[action.dest] = (flags or action.option_strings or [action.metavar or action.dest])[0]
+    p.set_defaults(_module=module, _paths=kinds, _path_names=names)
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """Return the ``eer`` argument parser.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The command line to parse: only the sub-command it names gets its options (only
+        that module is imported); None: every sub-command gets them.
+    """
     parser = argparse.ArgumentParser(
         prog="eer", description="Exhaust-energy-recovery bench data pipeline."
     )
-    parser.add_argument("--version", action="version", version=f"eer-pipeline {__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, (module_name, help_text) in COMMANDS.items():
-        try:
-            module = import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name and module_name.startswith(exc.name):
-                continue  # step not installed in this build
-            raise
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
-        module.add_arguments(p)
-        p.set_defaults(_module=module)
+    chosen = None if argv is None else command_of(argv)
+    for name, (_module, help_text) in COMMANDS.items():
+        if argv is None or name == chosen:
+            _add_command(sub, name)
+        else:  # listed in `eer --help`; its options are added only when it runs
+            sub.add_parser(name, help=help_text, description=help_text)
     return parser
 
 
@@ -130,6 +179,14 @@ def check_common_options(args: argparse.Namespace) -> None:
         raise ParameterError(f"--out {out}: is the --runs input folder; write elsewhere")
 
 
+def prepare(args: argparse.Namespace) -> None:
+    """Check a parsed command line before its command does any work: the shared
+    options (:func:`check_common_options`) and every declared path option
+    (``PATHS``, :func:`pipeline.options.check_paths`)."""
+    check_common_options(args)
+    check_paths(args, getattr(args, "_paths", {}), getattr(args, "_path_names", {}))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``eer`` console script; returns the exit status.
 
@@ -138,20 +195,26 @@ def main(argv: list[str] | None = None) -> int:
     after Ctrl-C. Errors are one line on stderr, ``eer COMMAND: message``, with no
     traceback.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_USAGE
     setup_logging(bool(getattr(args, "quiet", False)))
     try:
-        check_common_options(args)
+        prepare(args)
         return int(args._module.run(args) or 0)
     except _usage_errors() as exc:
         print(f"eer {args.command}: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except EERError as exc:
         print(f"eer {args.command}: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+    except OSError as exc:  # a file that could not be read or written, found late
+        if exc.filename is None:
+            raise
+        print(f"eer {args.command}: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"eer {args.command}: interrupted", file=sys.stderr)
@@ -172,6 +235,9 @@ def entry() -> None:
     stopped in the middle of forking a worker could hold it there for ever (seen once
     under load in tests/test_pipeline.py).
     """
+    from pipeline import fp_env
+
+    fp_env.pin()  # before any command loads numpy (pipeline.fp_env)
     status = main()
     if status in INTERRUPTED:
         import logging

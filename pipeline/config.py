@@ -301,13 +301,3 @@ def cli_config_and_overrides(args, default_config: str = "params.yaml") -> tuple
     if getattr(args, "workers", None) is not None:
         overrides["workers"] = args.workers
     return config, overrides
-
-
-def add_print_config_argument(parser, section: str) -> None:
-    """The ``--print-config`` option of a stage reading ``section`` of params.yaml."""
-    parser.add_argument(
-        "--print-config",
-        action="store_true",
-        help=f"print the effective {section}: configuration (packaged defaults, "
-        "params.yaml, command-line options; YAML) and exit without running",
-    )

@@ -21,13 +21,22 @@ whole pinned fit the same bits with its kernel compiled for Haswell and for Inte
 AVX-512. glibc's libm selects the same FMA variants of ``pow``, ``exp`` and ``log`` on
 every CPU with AVX2 and FMA (with FMA masked off, ``GLIBC_TUNABLES``, its bits differ).
 
-:func:`pin` sets, before numpy is loaded (``import pipeline`` calls it first):
+:func:`pin` sets, before numpy is loaded:
 
 * ``NPY_DISABLE_CPU_FEATURES``: numpy's dispatched targets above its x86-64-v2 baseline,
   which every x86-64 CPU of the last 15 years has;
 * ``OPENBLAS_CORETYPE=Haswell``, where the CPU has AVX2 and FMA (every x86 server CPU
   since 2013 to 2015); without them OpenBLAS keeps its own choice, and the record says so;
 * ``OPENBLAS_NUM_THREADS=1``.
+
+Who pins: ``import pipeline`` changes nothing in the host process. The ``eer`` command
+(``pipeline.cli:entry``, also ``python -m pipeline``) calls :func:`pin` first, before
+any command loads numpy; the worker processes of its pools start with
+:func:`worker_initializer`, which pins them as their parent was pinned before the
+worker imports anything numerical. A library user who wants the same arithmetic calls
+``pipeline.fp_env.pin()`` before the first ``import numpy`` (scipy, pandas, ...) of the
+process; called later it still sets the environment of the process's children, and its
+record says that this process keeps its machine's paths.
 
 The worker processes are started from this environment and inherit it. Together with
 the exact versions of the numerical packages (``pyproject.toml``'s ``numerics`` extra,
@@ -46,6 +55,7 @@ import os
 import platform
 import re
 import sys
+from importlib import import_module
 
 #: set to 1 to keep each machine's own (fastest) floating-point paths
 NATIVE_ENV = "EER_NATIVE_FP"
@@ -110,7 +120,8 @@ def pin(environ=None, loaded=None) -> dict:
     Parameters
     ----------
     environ : mutable mapping or None
-        The environment to set (None: ``os.environ``, which child processes inherit).
+        The environment to set (None: ``os.environ``, which child processes inherit;
+        the result is then this process's record, :func:`record`).
     loaded : iterable of str or None
         Names of the modules already imported (None: ``sys.modules``).
 
@@ -120,7 +131,10 @@ def pin(environ=None, loaded=None) -> dict:
         The record of :func:`record`: ``pinned`` (bool), ``env`` (the variables set),
         ``reason`` (why not, or what is left to the machine).
     """
-    environ = os.environ if environ is None else environ
+    global _RECORD
+    if environ is None:  # this process: what record() reports
+        _RECORD = pin(os.environ, loaded)
+        return _RECORD
     loaded = set(sys.modules if loaded is None else loaded)
     if environ.get(NATIVE_ENV, "").strip() not in ("", "0"):
         return _unpinned(f"{NATIVE_ENV} is set: each machine's own floating-point paths")
@@ -132,7 +146,7 @@ def pin(environ=None, loaded=None) -> dict:
     notes = []
     if late:
         notes.append(
-            f"{', '.join(late)} was imported before pipeline: this process keeps its "
+            f"{', '.join(late)} was imported before the pin: this process keeps its "
             "machine's paths (its worker processes are pinned)"
         )
     if "OPENBLAS_CORETYPE" not in values:
@@ -228,7 +242,35 @@ def record() -> dict:
 
 def pin_once() -> dict:
     """:func:`pin` on the first call of the process; later calls return its record."""
-    global _RECORD
-    if _RECORD is None:
-        _RECORD = pin()
-    return _RECORD
+    return _RECORD if _RECORD is not None else pin()
+
+
+def worker_initializer(target: str, *args) -> tuple:
+    """``(initializer, initargs)`` of a process pool whose workers pin their floating-point
+    paths as this process did (:func:`pin`), then call ``target(*args)``.
+
+    The initializer is :func:`init_worker`, in this light module: a worker started
+    afresh (``spawn``, ``forkserver``) imports only ``pipeline.fp_env`` to run it, so the
+    pin comes before the worker's first ``import numpy``; ``target``'s module is
+    imported after it. A forked worker has its parent's numpy already, and its record.
+
+    Parameters
+    ----------
+    target : str or None
+        ``"module:function"``, the pool's own initializer (None: none).
+    *args
+        Its arguments (picklable).
+    """
+    env = dict(_RECORD["env"]) if _RECORD is not None else {}
+    return init_worker, (env, target, args)
+
+
+def init_worker(env: dict, target: str | None, args: tuple) -> None:
+    """A pool worker's initializer (:func:`worker_initializer`): pin when the parent
+    pinned (``env``, the variables it set; empty: the parent left its paths alone),
+    then run ``target(*args)``."""
+    if env and _RECORD is None:
+        pin()
+    if target:
+        module, name = target.split(":")
+        getattr(import_module(module), name)(*args)

@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+from pipeline import fp_env
 from pipeline.progress import progress_bar
 
 #: prctl(2) option: the signal a process gets when its parent exits (Linux)
@@ -118,9 +119,10 @@ def map_runs(
                 advance()
             return results
         before = set(multiprocessing.active_children())
+        # the workers pin their floating-point paths as this process did, then die with it
+        init, initargs = fp_env.worker_initializer("pipeline.parallel:die_with_parent", os.getpid())
         pool = ProcessPoolExecutor(
-            max_workers=min(workers, len(items)), initializer=die_with_parent,
-            initargs=(os.getpid(),),
+            max_workers=min(workers, len(items)), initializer=init, initargs=initargs
         )
         try:
             futures = {pool.submit(fn, item): i for i, item in enumerate(items)}

@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 
-# before numpy: pipeline pins the floating-point paths of numpy and OpenBLAS
-# (pipeline.fp_env), so that the suite runs on the paths of every other machine
-import pipeline  # noqa: F401
+# before numpy: pin the floating-point paths of numpy and OpenBLAS (pipeline.fp_env),
+# as the eer command does, so that the suite runs on the paths of every other machine
+from pipeline import fp_env
+
+fp_env.pin()
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "raw_data"

@@ -1,5 +1,7 @@
 """The floating-point pin (pipeline.fp_env): which variables it sets, when it cannot,
-and that numpy and OpenBLAS of a process that imports pipeline first follow them."""
+who calls it (the eer entry point, the pools' worker initialisers, a library user by
+hand; never ``import pipeline``), and that numpy and OpenBLAS follow it when it comes
+before numpy loads."""
 
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ def test_pin_sets_the_environment_and_says_when_it_is_late():
     assert rec["pinned"] is bool(env)
     late = fp_env.pin({}, loaded=["numpy"])
     assert late["pinned"] is False
-    assert ("numpy was imported before pipeline" in late["reason"]) is bool(env)
+    assert ("numpy was imported before the pin" in late["reason"]) is bool(env)
 
 
 def test_opt_out_leaves_the_environment_alone():
@@ -43,28 +45,33 @@ def test_opt_out_leaves_the_environment_alone():
     assert rec["pinned"] is False and fp_env.NATIVE_ENV in rec["reason"]
 
 
-def _child(code: str, **extra) -> dict:
+def _child(code: str, extra_path=None, **extra) -> dict:
     env = {k: v for k, v in os.environ.items() if k != fp_env.NATIVE_ENV}
+    for k in fp_env.pinned_values():  # a clean host: nothing pinned by this test process
+        env.pop(k, None)
     env.update(extra)
+    if extra_path is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(extra_path), env.get("PYTHONPATH", "")])
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-CHILD = (
-    "import json, os, pipeline, numpy\n"
+#: what a process's numpy and OpenBLAS run on, as JSON (numpy imported here)
+PROBE = (
+    "import json, os, numpy\n"
     "from numpy._core._multiarray_umath import __cpu_features__ as f, __cpu_dispatch__ as d\n"
     "from pipeline import fp_env\n"
-    "print(json.dumps({'dispatched_on': [n for n in d if f.get(n)],\n"
-    "  'threads': os.environ.get('OPENBLAS_NUM_THREADS'), 'record': fp_env.record()}))"
+    "def probe(*_):\n"
+    "    return {'dispatched_on': [n for n in d if f.get(n)],\n"
+    "            'threads': os.environ.get('OPENBLAS_NUM_THREADS'), 'record': fp_env.record()}\n"
 )
+#: the library user's explicit call, before numpy loads
+CHILD = "from pipeline import fp_env\nfp_env.pin()\n" + PROBE + "print(json.dumps(probe()))"
 
 
-def test_a_process_that_imports_pipeline_first_runs_numpy_on_its_baseline():
-    # the user's own OPENBLAS_NUM_THREADS is overridden: the pin decides
-    got = _child(CHILD, OPENBLAS_NUM_THREADS="4")
-    assert set(got["record"]["versions"]) >= {"numpy", "scipy", "numba", "lmfit"}
+def _assert_pinned(got: dict) -> None:
     if not fp_env.pinned_values():  # not x86-64: nothing pinned, and the record says why
         assert got["record"]["pinned"] is False and got["record"]["reason"]
         return
@@ -74,13 +81,89 @@ def test_a_process_that_imports_pipeline_first_runs_numpy_on_its_baseline():
     assert got["record"]["env"] == fp_env.pinned_values()
 
 
+def test_a_library_user_who_pins_first_runs_numpy_on_its_baseline():
+    # the user's own OPENBLAS_NUM_THREADS is overridden: the pin decides
+    got = _child(CHILD, OPENBLAS_NUM_THREADS="4")
+    assert set(got["record"]["versions"]) >= {"numpy", "scipy", "numba", "lmfit"}
+    _assert_pinned(got)
+
+
+def test_importing_pipeline_changes_nothing_in_the_host_process():
+    code = (
+        "import json, os, sys, pipeline, pipeline.cli, pipeline.ingest, pipeline.model\n"
+        "from pipeline import fp_env\n"
+        "print(json.dumps({'env': {k: os.environ.get(k) for k in fp_env.pinned_values()},\n"
+        "  'numpy': 'numpy' in sys.modules, 'record': fp_env.record()}))"
+    )
+    got = _child(code)
+    assert got["env"] == dict.fromkeys(fp_env.pinned_values())
+    assert got["numpy"] is False  # the CLI's module and the packages load no numpy
+    assert got["record"]["pinned"] is False and "pin() not run" in got["record"]["reason"]
+
+
+def test_the_eer_entry_point_pins_before_its_command_loads_numpy():
+    """``pipeline.cli:entry`` (the ``eer`` script, ``python -m pipeline``) pins first:
+    a command that imports numpy (here a probe in place of :func:`pipeline.cli.main`)
+    runs on the pinned paths."""
+    code = (
+        "import json, sys\n"
+        "from pipeline import cli\n"
+        "assert 'numpy' not in sys.modules\n"
+        "def main():\n"
+        "    exec(PROBE, globals())\n"
+        "    print(json.dumps(probe()))\n"
+        "    return 0\n"
+        "cli.main = main\n"
+        "sys.argv = ['eer', '--version']\n"
+        "cli.entry()\n"
+    )
+    got = _child(f"PROBE = {PROBE!r}\n" + code, OPENBLAS_NUM_THREADS="4")
+    _assert_pinned(got)
+
+
+def _pool_child(pin_workers: bool) -> str:
+    """A parent that pins itself, then hides the pin from its children's environment
+    (so only the initializer can pin them), and runs the probe in a spawned worker."""
+    init = (
+        "init, initargs = fp_env.worker_initializer(None)"
+        if pin_workers
+        else "init, initargs = None, ()"
+    )
+    return (
+        "import json, os\n"
+        "from pipeline import fp_env\n"
+        "fp_env.pin()\n"
+        "for k in fp_env.pinned_values(): os.environ.pop(k, None)\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from multiprocessing import get_context\n"
+        "import fp_probe\n"
+        f"{init}\n"
+        "with ProcessPoolExecutor(1, mp_context=get_context('spawn'), initializer=init,\n"
+        "                         initargs=initargs) as pool:\n"
+        "    print(json.dumps(pool.submit(fp_probe.probe).result()))\n"
+    )
+
+
+def test_a_spawned_worker_pins_in_its_initializer_before_numpy_loads(tmp_path):
+    """The pools' initializer (``fp_env.worker_initializer``: the fit's spawned
+    evaluators, ``pipeline.parallel``'s pool) pins the worker as its parent was pinned,
+    even where the worker does not inherit the parent's environment."""
+    (tmp_path / "fp_probe.py").write_text(PROBE)
+    got = _child(_pool_child(True), extra_path=tmp_path)
+    _assert_pinned(got)
+    unpinned = _child(_pool_child(False), extra_path=tmp_path)
+    assert unpinned["record"]["pinned"] is False  # without it the worker is not pinned
+    if fp_env.pinned_values():
+        assert unpinned["threads"] is None
+
+
 def test_the_opt_out_keeps_numpy_on_the_machines_own_paths():
     got = _child(CHILD, **{fp_env.NATIVE_ENV: "1", "OPENBLAS_NUM_THREADS": "4"})
     assert got["threads"] == "4" and got["record"]["pinned"] is False
 
 
 def test_this_test_process_is_pinned():
-    """conftest imports pipeline before numpy: the suite runs on the pinned paths."""
+    """conftest pins before numpy loads: the suite runs on the pinned paths."""
     rec = fp_env.record()
     assert rec["pinned"] is bool(fp_env.pinned_values()), rec
 
@@ -121,7 +204,7 @@ def test_a_numpy_that_still_dispatches_is_not_called_pinned():
     """With the opt-out numpy dispatches to the CPU's targets; had the pin's names not
     matched them, the record must say so instead of claiming the pin."""
     code = (
-        "import json, pipeline, numpy\n"
+        "import json, numpy\n"
         "from pipeline import fp_env\n"
         "fp_env._RECORD = {'pinned': True, 'env': {}, 'reason': ''}  # as if pin() had run\n"
         "print(json.dumps({'active': fp_env.numpy_dispatched(), 'record': fp_env.record()}))"

@@ -83,8 +83,8 @@ def test_bogacki_shampine_needs_fewer_right_hand_sides(reference_run, fitted):
 
 
 def test_design_draws_at_their_tolerances_match_validates(reference_run, fitted):
-    from pipeline.design.draws import DRAW_SOLVER
     from pipeline.design.evaluate import predict
+    from pipeline.design.settings import DRAW_SOLVER
 
     loose = predict(reference_run.meta, fitted, DRAW_SOLVER)
     tight = predict(reference_run.meta, fitted, {"rtol": 1e-7, "atol": 1e-9})

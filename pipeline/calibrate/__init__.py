@@ -14,17 +14,20 @@ params.json writer), ``runs_io`` (re-exports
 ``pipeline.ingest.reader.load_runs``), ``cli``.
 """
 
-from pipeline.calibrate.config import FitConfig, load_fit_config
-from pipeline.calibrate.fitting import FitResult, fit_campaign
-from pipeline.calibrate.params_file import write_params
-from pipeline.campaign import default_holdout_points, select_holdout
+from pipeline.lazy import exports
 
-__all__ = [
-    "FitConfig",
-    "FitResult",
-    "default_holdout_points",
-    "fit_campaign",
-    "load_fit_config",
-    "select_holdout",
-    "write_params",
-]
+#: public names -> their modules, imported on first use (pipeline.lazy): the light
+#: modules of this package (an eer command's options) load without numpy
+_LAZY = {
+    "FitConfig": "pipeline.calibrate.config",
+    "load_fit_config": "pipeline.calibrate.config",
+    "FitResult": "pipeline.calibrate.fitting",
+    "fit_campaign": "pipeline.calibrate.fitting",
+    "write_params": "pipeline.calibrate.params_file",
+    "default_holdout_points": "pipeline.campaign",
+    "select_holdout": "pipeline.campaign",
+}
+
+__all__ = sorted(_LAZY)
+
+__getattr__, __dir__ = exports(__name__, _LAZY)

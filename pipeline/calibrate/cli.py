@@ -8,11 +8,16 @@ import sys
 import time
 from contextlib import contextmanager
 
+from pipeline.options import DIR, OUT_FILE, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
 DEFAULT_OUT = str(DEFAULT.params)
 DEFAULT_RUNS = str(DEFAULT.runs)
 DEFAULT_CONFIG = str(DEFAULT.config)
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"runs": DIR, "config": TEXT, "out": OUT_FILE}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,8 +49,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="runs the profile likelihoods use (fit.profile.runs, default 4; 0 = every fit "
         "run, the deeper and slower analysis, docs/calibration.md)",
     )
-    from pipeline.config import add_print_config_argument
-
     add_print_config_argument(parser, "fit")
 
 

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from pipeline.options import DIR, OUT_DIR, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
 DEFAULT_RUNS = str(DEFAULT.runs)
@@ -32,9 +33,13 @@ OUTPUTS = (
 )
 
 
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"params": TEXT, "out": OUT_DIR, "reuse": DIR, "runs": DIR, "config": TEXT}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``eer design``."""
-    from pipeline.design.draws import DRAW_SOLVER
+    from pipeline.design.settings import DRAW_SOLVER
 
     parser.add_argument("--params", default=None, help="params.json of `eer fit` (or a set)")
     parser.add_argument(
@@ -114,8 +119,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"params.yaml whose validate: section gives solver and controller "
         f"(default: ./{DEFAULT_CONFIG} if present)",
     )
-    from pipeline.config import add_print_config_argument
-
     add_print_config_argument(parser, "validate")
 
 
@@ -212,7 +215,7 @@ def draw_solver(args) -> dict:
     """The draws' solver tolerances: ``--draw-rtol``/``--draw-atol`` over :data:`DRAW_SOLVER`."""
     import math
 
-    from pipeline.design.draws import DRAW_SOLVER
+    from pipeline.design.settings import DRAW_SOLVER
     from pipeline.errors import ParameterError
 
     out = dict(DRAW_SOLVER)

@@ -8,7 +8,15 @@
 - :mod:`pipeline.energy.figures`: Fig. 11 and Figs. 6/7 style figures.
 """
 
-from pipeline.energy.campaign import campaign_energy
-from pipeline.energy.run_tables import energy_of_run
+from pipeline.lazy import exports
 
-__all__ = ["campaign_energy", "energy_of_run"]
+#: public names -> their modules, imported on first use (pipeline.lazy): the light
+#: modules of this package (an eer command's options) load without numpy
+_LAZY = {
+    "campaign_energy": "pipeline.energy.campaign",
+    "energy_of_run": "pipeline.energy.run_tables",
+}
+
+__all__ = sorted(_LAZY)
+
+__getattr__, __dir__ = exports(__name__, _LAZY)

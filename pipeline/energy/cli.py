@@ -16,10 +16,15 @@ import sys
 from pathlib import Path
 
 from pipeline.atomic import write_csv, write_text
+from pipeline.options import DIR, OUT_DIR
 from pipeline.paths import DEFAULT
 
 #: CSV numbers: 10 significant digits (far below every uncertainty, no binary noise)
 FLOAT_FORMAT = "%.10g"
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"runs": DIR, "out": OUT_DIR}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

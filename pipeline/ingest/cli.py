@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from pipeline.ingest.batch import ingest
+from pipeline.options import FILE_OR_DIR, OUT_DIR, TEXT
 from pipeline.paths import DEFAULT
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"paths": FILE_OR_DIR, "profile": TEXT, "out": OUT_DIR}
 
 
 def add_arguments(parser) -> None:
@@ -41,6 +44,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from pipeline.ingest.batch import ingest
     from pipeline.parallel import scheduler_address
 
     _runs, results = ingest(

@@ -14,6 +14,10 @@ from pathlib import Path
 
 from pipeline.atomic import write_text
 from pipeline.errors import EERError
+from pipeline.options import FILE, OUT_FILE
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"log": FILE, "out": OUT_FILE}
 
 
 def add_arguments(parser) -> None:

@@ -36,24 +36,26 @@ Equations, units and deviations from the paper: ``docs/model.md``.
 
 from __future__ import annotations
 
-from pipeline.model.control import ControllerSettings, ValveSchedule, controller_commands
-from pipeline.model.layout import PARAM_NAMES, SIGNAL_NAMES, STATE_NAMES
-from pipeline.model.operating import OperatingPoint
-from pipeline.model.params import NAMED_SETS, Parameter, ParameterSet
-from pipeline.model.simulator import Result, Simulator, simulate
+from pipeline.lazy import exports
 
-__all__ = [
-    "NAMED_SETS",
-    "PARAM_NAMES",
-    "SIGNAL_NAMES",
-    "STATE_NAMES",
-    "ControllerSettings",
-    "OperatingPoint",
-    "Parameter",
-    "ParameterSet",
-    "Result",
-    "Simulator",
-    "ValveSchedule",
-    "controller_commands",
-    "simulate",
-]
+#: public names -> their modules, imported on first use (pipeline.lazy): the light
+#: modules of this package (an eer command's options) load without numpy
+_LAZY = {
+    "ControllerSettings": "pipeline.model.control",
+    "ValveSchedule": "pipeline.model.control",
+    "controller_commands": "pipeline.model.control",
+    "PARAM_NAMES": "pipeline.model.layout",
+    "SIGNAL_NAMES": "pipeline.model.layout",
+    "STATE_NAMES": "pipeline.model.layout",
+    "OperatingPoint": "pipeline.model.operating",
+    "NAMED_SETS": "pipeline.model.params",
+    "Parameter": "pipeline.model.params",
+    "ParameterSet": "pipeline.model.params",
+    "Result": "pipeline.model.simulator",
+    "Simulator": "pipeline.model.simulator",
+    "simulate": "pipeline.model.simulator",
+}
+
+__all__ = sorted(_LAZY)
+
+__getattr__, __dir__ = exports(__name__, _LAZY)

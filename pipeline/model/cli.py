@@ -15,9 +15,14 @@ import argparse
 from pathlib import Path
 
 from pipeline.errors import InputError, ParameterError
+from pipeline.options import FILE, OUT_FILE, TEXT
 
 #: date written into simulated runs without --like (results stay deterministic)
 SIM_DATE = "2000-01-01T00:00:00+00:00"
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"params": TEXT, "like": FILE, "out": OUT_FILE}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

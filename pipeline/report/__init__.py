@@ -12,10 +12,20 @@ function per section; :mod:`pipeline.report.run_page` per run), each figure stat
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pipeline.report.inputs import ReportInputs, load_inputs
+from pipeline.lazy import exports
+
+if TYPE_CHECKING:
+    from pipeline.report.inputs import ReportInputs
+
+#: the stored results' reader, imported on first use (pipeline.lazy): ``eer report
+#: --help`` loads no pandas
+_LAZY = {"ReportInputs": "pipeline.report.inputs", "load_inputs": "pipeline.report.inputs"}
 
 __all__ = ["ReportInputs", "build_context", "build_report", "load_inputs"]
+
+__getattr__, __dir__ = exports(__name__, _LAZY)
 
 
 def _w3c_date(date: str) -> str | None:
@@ -145,6 +155,7 @@ def build_report(
     (Path, Path)
         The HTML and PDF files written.
     """
+    from pipeline.report.inputs import load_inputs
     from pipeline.report.render import write_report
 
     if inputs is None:

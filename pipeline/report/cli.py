@@ -6,7 +6,19 @@ import argparse
 import sys
 import time
 
+from pipeline.options import DIR, FILE, OUT_DIR, TEXT
 from pipeline.paths import DEFAULT
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {
+    "runs": DIR,
+    "energy": DIR,
+    "params": TEXT,
+    "metrics": FILE,
+    "sim": DIR,
+    "design": DIR,
+    "out": OUT_DIR,
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

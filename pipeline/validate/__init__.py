@@ -1,6 +1,18 @@
 """Validation of a parameter set on a campaign (``eer validate``): metrics per run and mode."""
 
-from pipeline.validate.core import COLUMNS, metrics_frame, summary, validate_run
-from pipeline.validate.metrics import nrmse, run_metrics
+from pipeline.lazy import exports
 
-__all__ = ["COLUMNS", "metrics_frame", "nrmse", "run_metrics", "summary", "validate_run"]
+#: public names -> their modules, imported on first use (pipeline.lazy): the light
+#: modules of this package (an eer command's options) load without numpy
+_LAZY = {
+    "COLUMNS": "pipeline.validate.core",
+    "metrics_frame": "pipeline.validate.core",
+    "summary": "pipeline.validate.core",
+    "validate_run": "pipeline.validate.core",
+    "nrmse": "pipeline.validate.metrics",
+    "run_metrics": "pipeline.validate.metrics",
+}
+
+__all__ = sorted(_LAZY)
+
+__getattr__, __dir__ = exports(__name__, _LAZY)

@@ -7,12 +7,24 @@ import json
 import sys
 from pathlib import Path
 
+from pipeline.options import DIR, OUT_DIR, OUT_FILE, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
 DEFAULT_OUT = str(DEFAULT.metrics_csv)
 DEFAULT_RUNS = str(DEFAULT.runs)
 DEFAULT_PARAMS = str(DEFAULT.params)
 DEFAULT_CONFIG = str(DEFAULT.config)
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {
+    "runs": DIR,
+    "params": TEXT,
+    "out": OUT_FILE,
+    "config": TEXT,
+    "plots": OUT_DIR,
+    "traces": OUT_DIR,
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,8 +63,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder for the simulated run tables, <run_id>.<mode>.parquet "
         "(default: sim/ beside --out; 'none' to store none)",
     )
-    from pipeline.config import add_print_config_argument
-
     add_print_config_argument(parser, "validate")
 
 

@@ -33,11 +33,15 @@ import time
 from pathlib import Path
 
 from pipeline.errors import EERError
+from pipeline.options import FILE_OR_DIR, OUT_DIR, TEXT
 from pipeline.paths import DEFAULT
 from pipeline.workflow import steps as rs
-from pipeline.workflow.summary import closing_summary, collect, write_outputs
 
 log = logging.getLogger(__name__)
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"raw": FILE_OR_DIR, "out": OUT_DIR, "config": TEXT, "profile": TEXT}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -134,11 +138,12 @@ def _call_step(argv: list[str]) -> int:
     A step given no ``--scheduler`` works locally: the environment was read once, by
     ``eer run`` itself, and its answer is already in ``argv``.
     """
-    from pipeline.cli import build_parser
+    from pipeline.cli import build_parser, prepare
 
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     if getattr(args, "scheduler", "") is None:
         args.scheduler = ""  # "" = no scheduler (pipeline.parallel.scheduler_address)
+    prepare(args)  # the step's options and paths, checked as `eer STEP` checks them
     return int(args._module.run(args) or 0)
 
 
@@ -273,6 +278,8 @@ def run_pipeline(
             if not quiet:
                 log.info("eer run: %s %s in %.1f s", step, done[step], time.perf_counter() - t0)
         if "summary" in steps:
+            from pipeline.workflow.summary import collect, write_outputs
+
             outcome = collect(lay, errors)
             write_outputs(lay, outcome)
             done["summary"] = "ran"
@@ -314,5 +321,7 @@ def run(args: argparse.Namespace) -> int:
             for f in outcome.failures:
                 print(f"eer run: {f.source or f.run_id} ({f.step}): {f.reason}", file=sys.stderr)
         else:
+            from pipeline.workflow.summary import closing_summary
+
             print(closing_summary(lay, outcome, done))
     return status

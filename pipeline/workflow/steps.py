@@ -23,8 +23,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from pipeline.atomic import write_text
 from pipeline.paths import Layout
 
@@ -95,7 +93,7 @@ TABLE: tuple[Step, ...] = (
     Step(
         "ingest",
         "pipeline.ingest.cli",
-        "read bench logs (MCAP, CSV) into run tables and runs.csv",
+        "read bench logs (MCAP, CSV, TDMS, LVM) into run tables and runs.csv",
         argv=lambda lay: [
             "ingest",
             str(lay.raw),
@@ -264,6 +262,8 @@ def params_section(config: Path | None, section: str | None) -> object:
     """The ``section`` of ``config`` (None when absent or not asked for)."""
     if section is None or config is None or not Path(config).exists():
         return None
+    import yaml  # here: the step table is read by every `eer --help`
+
     data = yaml.safe_load(Path(config).read_text("utf-8")) or {}
     return data.get(section) if isinstance(data, dict) else None
 

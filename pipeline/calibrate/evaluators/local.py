@@ -18,12 +18,8 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from pipeline.calibrate.evaluators.worker import (
-    RUNS,
-    WorkerState,
-    init_process_from_file,
-    process_task,
-)
+from pipeline import fp_env
+from pipeline.calibrate.evaluators.worker import RUNS, WorkerState, process_task
 
 
 class EvaluatorPool:
@@ -85,11 +81,13 @@ class EvaluatorPool:
             path = os.path.join(self._payload, "state.pickle")
             with open(path, "wb") as fh:
                 pickle.dump(self._args, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            # a spawned worker pins its floating-point paths as this process did before
+            # it imports numpy (pipeline.fp_env), then reads its state
+            init, initargs = fp_env.worker_initializer(
+                "pipeline.calibrate.evaluators.worker:init_process_from_file", path, os.getpid()
+            )
             self._pool = ProcessPoolExecutor(
-                self.workers,
-                mp_context=get_context("spawn"),
-                initializer=init_process_from_file,
-                initargs=(path, os.getpid()),
+                self.workers, mp_context=get_context("spawn"), initializer=init, initargs=initargs
             )
         return self._pool.map(process_task, tasks, chunksize=1)
 
