@@ -45,6 +45,11 @@ VALVES = ("val1", "val2", "val3")
 PRESSURE_COLUMNS = ("p_a", "p_b", "p_t", "p_s")
 #: The simulator's output row: the run-table columns after ``t``.
 OUTPUT_SIGNALS = RUN_COLUMNS[1:]
+#: Signals a run may lack (the bench contract's force and flow meters; NaN when absent).
+OPTIONAL_SIGNALS = ("force", "q_supply", "q_tank")
+#: Sensor columns every run needs at least one valid sample of (the valves are required
+#: too); a run whose required channel is empty or all NaN is refused
+REQUIRED_SENSORS = tuple(s for s in OUTPUT_SIGNALS if s not in (*OPTIONAL_SIGNALS, *VALVES))
 
 # ---- signals compared between experiment and simulation ---------------------------------
 

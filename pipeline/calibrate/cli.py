@@ -8,6 +8,7 @@ import sys
 import time
 from contextlib import contextmanager
 
+from pipeline.errors import ParameterError
 from pipeline.options import DIR, OUT_FILE, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
@@ -104,6 +105,10 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
+    if all(r.meta.run_id in set(holdout) for r in runs):
+        raise ParameterError(
+            f"holdout {spec!r} holds out every run of {args.runs} ({len(runs)}): no run to fit"
+        )
     from pipeline.calibrate.force_outputs import direct_measurements
 
     cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)

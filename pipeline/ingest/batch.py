@@ -134,10 +134,36 @@ def profiled_files(paths, profile=None) -> dict[Path, Profile | None]:
         prof = profile
         if prof is None and p.is_dir() and (p / FOLDER_PROFILE).is_file():
             prof = load_profile(p / FOLDER_PROFILE)
-        suffixes = (".mcap", *prof.suffixes()) if prof else (".mcap", ".csv")
-        for f in run_files([p], suffixes):
+        for f in run_files([p], _log_suffixes(prof)):
             out.setdefault(f, prof)
     return out
+
+
+def _log_suffixes(profile: Profile | None) -> tuple[str, ...]:
+    """The endings of the logs a folder is searched for (with a profile: its formats')."""
+    return (".mcap", *profile.suffixes()) if profile else (".mcap", ".csv")
+
+
+def find_logs(paths, profile=None) -> dict[Path, Profile | None]:
+    """:func:`profiled_files`, refusing a batch in which no bench log was found.
+
+    Raises
+    ------
+    InputError
+        No file given and no log in the folders given (naming the endings looked for).
+    ProfileError
+        A profile that breaks the schema.
+    """
+    if profile is not None and not isinstance(profile, Profile):
+        profile = load_profile(profile)
+    paths = [Path(p) for p in paths]
+    found = profiled_files(paths, profile)
+    if not found:
+        looked = "/".join(s.lstrip(".") for s in _log_suffixes(profile))
+        hint = "" if profile else "; TDMS and LVM logs are read through a bench profile (--profile)"
+        where = ", ".join(map(str, paths)) or "(no path)"
+        raise InputError(where, f"no bench log found (no {looked} file){hint}")
+    return found
 
 
 def _failed_row(res: IngestResult) -> dict:
@@ -165,7 +191,8 @@ def ingest(
     its file) the folders' TDMS, LVM and CSV logs are read through it; without
     one, a folder's own ``bench.yaml`` is its profile (:func:`profiled_files`).
     MCAP files are read as always. An invalid profile raises ProfileError
-    before any file is read.
+    before any file is read; no log at all (an empty folder) raises InputError
+    before anything is written (:func:`find_logs`).
 
     Returns
     -------
@@ -175,9 +202,9 @@ def ingest(
     results : list of IngestResult
         One per input file, in input order.
     """
+    inputs = find_logs(paths, profile)  # nothing found: an error before anything is written
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    inputs = profiled_files(paths, profile)
     files = list(inputs)
     # One input per run id: an MCAP and its CSV export share the stem; MCAP wins.
     by_stem: dict[str, Path] = {}

@@ -141,8 +141,7 @@ def read_csv(path: str | Path) -> Run:
         raise InputError(path, "fewer than 2 rows with all sensor values")
     change = np.concatenate(([True], (np.diff(valves, axis=0) != 0).any(axis=1)))
     try:
-        return assemble(
-            meta, clock, channels, (t_ns[change], valves[change].astype(bool)), str(path), warnings
-        )
+        # the states as numbers: a valve column without one value stays NaN and is refused
+        return assemble(meta, clock, channels, (t_ns[change], valves[change]), str(path), warnings)
     except AssemblyError as exc:
         raise InputError(path, str(exc)) from None

@@ -28,12 +28,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pipeline.errors import InputError
 from pipeline.ingest import units
 from pipeline.ingest.meta import RIG_DEFAULTS, RUN_KEYS
-from pipeline.schema import OUTPUT_SIGNALS
+from pipeline.schema import OPTIONAL_SIGNALS, OUTPUT_SIGNALS
 
 #: Signals a profile maps: the run table's columns after ``t``, in its order
 #: (``pipeline.schema``); the force and the two flow meters are optional.
 SIGNALS = OUTPUT_SIGNALS
-OPTIONAL_SIGNALS = ("force", "q_supply", "q_tank")
 REQUIRED_SIGNALS = tuple(s for s in SIGNALS if s not in OPTIONAL_SIGNALS)
 #: What each signal measures (decides its units and references).
 KIND = {

@@ -120,6 +120,11 @@ def load_runs(folder: str | Path, quiet: bool = True) -> list[Run]:
     files = sorted(folder.glob("*.parquet"))
     if files:
         runs = [load_table(f) for f in track(files, "loading runs", quiet=quiet)]
+    elif (folder / "runs.csv").is_file() and not (folder / "runs.json").is_file():
+        # an ingest output whose every run failed: runs.csv is its table, not a CSV log
+        raise InputError(
+            folder, "no usable run: eer ingest read none (see the error column of runs.csv)"
+        )
     else:
         runs = list(read_campaign(folder))
     if not runs:

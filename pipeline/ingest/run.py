@@ -1,8 +1,10 @@
 """The run object and the assembly of channels onto one time base.
 
-Both readers (MCAP, CSV) hand their decoded channels to :func:`assemble`,
-which puts every channel on the 1 kHz pressure clock, keeps dropped samples
-as NaN, reports them as gaps and flags sensors at the end of their range.
+Every reader (MCAP, the CSV export, and the profile readers of TDMS, LVM and other
+CSV logs) hands its decoded channels to :func:`assemble`, which refuses a run whose
+required signal has no valid sample, puts every channel on the 1 kHz pressure clock,
+keeps dropped samples as NaN, reports them as gaps and flags sensors at the end of
+their range.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import pandas as pd
 
 from pipeline import sensors
 from pipeline.ingest.meta import RunMeta
-from pipeline.schema import PRESSURE_COLUMNS, VALVES
+from pipeline.schema import PRESSURE_COLUMNS, REQUIRED_SENSORS, VALVES
 from pipeline.schema import RUN_COLUMNS as COLUMNS  # the run table (docs/contracts.md)
 
 #: Sensor columns grouped by the channel that carries them.
@@ -198,6 +200,7 @@ def assemble(
     vt, vs = valves
     if len(vt) == 0:
         raise AssemblyError("valves channel has no events")
+    _check_required(table, np.asarray(vs))
     pos = np.searchsorted(vt, t0 + np.arange(n) * period + 0.5 * period, side="right") - 1
     if pos[0] < 0:
         warnings.append(
@@ -210,6 +213,20 @@ def assemble(
     data = pd.DataFrame(table, columns=list(COLUMNS))
     warnings.extend(range_flags(data, meta))
     return Run(data=data, meta=meta, source=source, gaps=gaps, warnings=warnings)
+
+
+def _check_required(table: dict[str, np.ndarray], states: np.ndarray) -> None:
+    """``AssemblyError`` naming every required signal (:data:`pipeline.schema.
+    REQUIRED_SENSORS`, the valves) without one valid sample: a channel that is absent,
+    empty or all NaN (valve states given as numbers may hold NaN where none was logged)."""
+    dead = [c for c in REQUIRED_SENSORS if not np.isfinite(table[c]).any()]
+    if states.dtype.kind == "f":
+        dead += [v for k, v in enumerate(VALVES) if np.isnan(states[:, k]).all()]
+    if dead:
+        raise AssemblyError(
+            f"required signal(s) {', '.join(dead)} have no valid sample (empty or all NaN); "
+            f"a run needs {', '.join(REQUIRED_SENSORS)} and the valves"
+        )
 
 
 def range_flags(data: pd.DataFrame, meta: RunMeta) -> list[str]:

@@ -115,6 +115,7 @@ def build_context(
         "version": __version__,
         "report_date_w3c": _w3c_date(summary["report_date"]),
         "summary": summary,
+        "has_runs": inputs.runs is not None,
         "has_params": inputs.params is not None,
         "has_metrics": inputs.metrics is not None,
         "parameters": sec.parameters_section(inputs),

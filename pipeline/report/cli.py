@@ -91,13 +91,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write the report; return 1 when it lists a failed run (a run that failed to
     read, in the energy step, to fit or to validate), else 0. Missing inputs are notes
-    in the report, not errors."""
+    in the report and lines on stderr, not errors; when none of them exists the report
+    is not written (``InputError``, exit status 1)."""
+    from pipeline.errors import InputError
     from pipeline.parallel import scheduler_address
-    from pipeline.report import build_report, load_inputs
+    from pipeline.report import build_report
+    from pipeline.report.inputs import load_inputs, missing_notes, nothing_to_report
     from pipeline.report.sections import failed_runs
 
     start = time.perf_counter()
     inputs = load_inputs(args.runs, args.energy, args.params, args.metrics)
+    if nothing_to_report(inputs):
+        raise InputError(
+            args.runs,
+            f"nothing to report: no runs.csv here, and no output of eer energy "
+            f"({args.energy}), eer fit ({args.params}) or eer validate ({args.metrics}); "
+            "run eer ingest first",
+        )
+    for note in missing_notes(inputs):  # the report says so too, in its sections
+        print(f"eer report: missing: {note}", file=sys.stderr)
     html, pdf = build_report(
         args.out,
         inputs=inputs,

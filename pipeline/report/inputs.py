@@ -103,6 +103,18 @@ class ReportInputs:
         return (1, 0.0, 0.0, 0.0, run_id)
 
 
+def missing_notes(inputs: ReportInputs) -> list[str]:
+    """Every note on an input that is missing or could not be read, in section order."""
+    return [text for notes in inputs.notes.values() for text in notes]
+
+
+def nothing_to_report(inputs: ReportInputs) -> bool:
+    """True when none of the report's inputs could be read (no runs.csv, no energy
+    table, no params.json, no metrics.csv): there is nothing to report."""
+    tables = (inputs.runs, inputs.energy_runs, inputs.energy_cycles, inputs.paper_tables)
+    return all(t is None for t in tables) and inputs.params is None and inputs.metrics is None
+
+
 def _read_table(inputs: ReportInputs, path: Path, section: str, what: str) -> pd.DataFrame | None:
     """Read a CSV result or record why it is not there."""
     name = path.name

@@ -301,6 +301,10 @@ def run(args: argparse.Namespace) -> int:
     steps = _steps(args.steps)
     if "ingest" in steps and not lay.raw.exists():
         raise EERError(f"{lay.raw}: raw data folder not found")
+    if "ingest" in steps:
+        from pipeline.ingest.batch import find_logs
+
+        find_logs([lay.raw], lay.profile)  # no bench log: say so now, not at the fit
     try:
         status, done, outcome = run_pipeline(
             lay,
