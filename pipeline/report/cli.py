@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     if nothing_to_report(inputs):
         raise InputError(
             args.runs,
-            f"nothing to report: no runs.csv here, and no output of eer energy "
+            f"nothing to report: no runs.csv or run table here, and no output of eer energy "
             f"({args.energy}), eer fit ({args.params}) or eer validate ({args.metrics}); "
             "run eer ingest first",
         )

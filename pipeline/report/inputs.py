@@ -109,10 +109,11 @@ def missing_notes(inputs: ReportInputs) -> list[str]:
 
 
 def nothing_to_report(inputs: ReportInputs) -> bool:
-    """True when none of the report's inputs could be read (no runs.csv, no energy
-    table, no params.json, no metrics.csv): there is nothing to report."""
+    """True when none of the report's inputs could be read (no runs.csv and no run
+    table, no energy table, no params.json, no metrics.csv): nothing to report."""
     tables = (inputs.runs, inputs.energy_runs, inputs.energy_cycles, inputs.paper_tables)
-    return all(t is None for t in tables) and inputs.params is None and inputs.metrics is None
+    read = any(t is not None for t in tables) or inputs.params is not None
+    return not (read or inputs.metrics is not None or inputs.run_ids())
 
 
 def _read_table(inputs: ReportInputs, path: Path, section: str, what: str) -> pd.DataFrame | None:
