@@ -255,3 +255,33 @@ def test_a_name_where_a_file_may_be_given_is_left_to_the_command(places, capsys)
     assert main([*argv, "--out", f"{places['t']}/x.parquet"]) == 2
     line = _one_line(capsys)
     assert line.startswith("eer simulate: ") and "no-such-set" in line, line
+
+
+def test_the_mistakes_are_caught_before_numpy_loads(places):
+    """The checks come before any heavy work: in a fresh process, a command given a path
+    in the wrong place exits without having imported numpy (or pandas, numba)."""
+    import json
+    import subprocess
+    import sys
+
+    first = {}
+    for case, (argv, status, _) in sorted(CASES.items()):
+        first.setdefault(argv[0], ([_fill(a, places) for a in argv], status))
+    code = (
+        "import json, sys\n"
+        "from pipeline.cli import main\n"
+        "out = {}\n"
+        "for argv, status in json.loads(sys.argv[1]):\n"
+        "    out[argv[0]] = main(argv)\n"
+        "heavy = [m for m in ('numpy', 'pandas', 'numba', 'scipy') if m in sys.modules]\n"
+        "print(json.dumps({'status': out, 'heavy': heavy}))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run(
+        [sys.executable, "-c", code, json.dumps(list(first.values()))],
+        capture_output=True, text=True, env=env, check=True,
+    )
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["status"] == {name: status for name, (_, status) in first.items()}
+    assert got["heavy"] == [], got
+    assert "Traceback" not in done.stderr
