@@ -265,7 +265,7 @@ def test_the_mistakes_are_caught_before_numpy_loads(places):
     import sys
 
     first = {}
-    for case, (argv, status, _) in sorted(CASES.items()):
+    for _case, (argv, status, _) in sorted(CASES.items()):
         first.setdefault(argv[0], ([_fill(a, places) for a in argv], status))
     code = (
         "import json, sys\n"
