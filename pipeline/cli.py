@@ -104,13 +104,13 @@ def command_of(argv: list[str]) -> str | None:
 def _add_command(sub, name: str) -> None:
     """Add sub-command ``name`` with its options (importing its module)."""
     module_name, help_text = COMMANDS[name]
-    p = sub.add_parser(name, help=help_text, description=help_text)
     try:
         module = import_module(module_name)
     except ModuleNotFoundError as exc:
         if exc.name and module_name.startswith(exc.name):
-            return  # step not installed in this build
+            return  # step not installed in this build: argparse says "invalid choice"
         raise
+    p = sub.add_parser(name, help=help_text, description=help_text)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     module.add_arguments(p)
     kinds = dict(getattr(module, "PATHS", {}))
@@ -190,10 +190,11 @@ def prepare(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``eer`` console script; returns the exit status.
 
-    0 on success, 1 when a run or input file failed (an ``EERError``), 2 on a usage
-    error (argparse's, or a value out of its valid range: ``ParameterError``), 130
-    after Ctrl-C. Errors are one line on stderr, ``eer COMMAND: message``, with no
-    traceback.
+    0 on success, 1 when a run or input file failed (an ``EERError``, or an
+    ``OSError`` naming a file), 2 on a usage error (argparse's, a value out of its
+    valid range or a path of the wrong kind: ``ParameterError``), 130 after Ctrl-C.
+    Errors are one line on stderr, ``eer COMMAND: message`` (``eer COMMAND: PATH:
+    what is wrong`` for a file), with no traceback.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
