@@ -8,11 +8,17 @@ import sys
 import time
 from contextlib import contextmanager
 
+from pipeline.errors import ParameterError
+from pipeline.options import DIR, OUT_FILE, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
 DEFAULT_OUT = str(DEFAULT.params)
 DEFAULT_RUNS = str(DEFAULT.runs)
 DEFAULT_CONFIG = str(DEFAULT.config)
+
+
+#: the kinds of the path options, checked before the command runs (pipeline.options)
+PATHS = {"runs": DIR, "config": TEXT, "out": OUT_FILE}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,8 +50,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="runs the profile likelihoods use (fit.profile.runs, default 4; 0 = every fit "
         "run, the deeper and slower analysis, docs/calibration.md)",
     )
-    from pipeline.config import add_print_config_argument
-
     add_print_config_argument(parser, "fit")
 
 
@@ -101,6 +105,10 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
+    if all(r.meta.run_id in set(holdout) for r in runs):
+        raise ParameterError(
+            f"holdout {spec!r} holds out every run of {args.runs} ({len(runs)}): no run to fit"
+        )
     from pipeline.calibrate.force_outputs import direct_measurements
 
     cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
