@@ -2,11 +2,9 @@
 # Every stage also has packaged defaults (pipeline/<stage>/defaults.yaml): a key left
 # out here takes its default.
 
-# eer fit: joint calibration of the rig parameters on the campaign (docs/calibration.md)
-# The project's fit leaves the force channel (fit.signals.force: weight 0) and the piston
-# mass m_p (not in free: held at 0) out, unlike the packaged defaults: with them the 27-run fit's held-out replay p_a was
-# 2.5 % against the 1.5 % target (session 5, docs/calibration.md); the friction map and
-# the force checks are still written from the data.
+# eer fit: the dynamic fit of what the data cannot measure directly (docs/calibration.md).
+# The gains, m_p, friction law and h_t are measured by eer identify and held (fit.direct);
+# their entries under `free` are the fallback for a campaign that cannot measure them.
 fit:
   start_set: yu2021-table1
   free:
@@ -17,7 +15,6 @@ fit:
     f_c: {min: 5.0, max: 400.0}
     beta: {min: 0.0, max: 2000.0}
     mu: {min: 0.0, max: 2000.0}
-    u_s: {min: 3.0e-3, max: 0.1, log: true}
     A_sa: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_sb: {min: 2.0e-6, max: 3.0e-4, log: true}
     A_ae: {min: 2.0e-7, max: 1.0e-4, log: true}
@@ -32,6 +29,8 @@ fit:
     g_pa: {min: -0.03, max: 0.03}
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
+    m_p: {min: 0.5, max: 3.0}
+  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu]
   supply: measured
   supply_stage:
     enabled: true
@@ -51,7 +50,7 @@ fit:
     p_a: {sigma: sensor, weight: 1.0}
     p_b: {sigma: sensor, weight: 1.0}
     p_t: {sigma: sensor, weight: 1.0}
-    force: {sigma: sensor, weight: 0.0}  # out of this fit, see above
+    force: {sigma: sensor, weight: 1.0}
   discrepancy: rms
   decimate: 5
   solver: {rtol: 1.0e-7, atol: 1.0e-9}
@@ -60,7 +59,7 @@ fit:
                screen_decimate: 20, screen_cycles: 2, seed: 20210218}
   # accept_nfev_limit: a fit stopped by max_nfev is written, marked
   # status "stopped-at-nfev-limit" and success false (docs/calibration.md)
-  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 40, ftol: 1.0e-6, xtol: 1.0e-6,
           accept_nfev_limit: true}
   uncertainty: {bootstrap: 200, seed: 7}
   flags: {rel_stderr_max: 0.5, corr_max: 0.95}

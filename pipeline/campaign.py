@@ -46,6 +46,19 @@ def _key(meta) -> tuple[float, float, float]:
     )
 
 
+def _at_most_a_third(ids: list[str], n: int) -> list[str]:
+    """``ids`` cut to at most n // 3 runs of an ``n``-run campaign, evenly spread over the
+    sorted ids (a small campaign keeps two thirds of its runs for the fit)."""
+    cap = n // 3
+    if len(ids) <= cap:
+        return ids
+    if cap == 0:
+        return []
+    ids = sorted(ids)
+    step = len(ids) / cap
+    return [ids[int(k * step)] for k in range(cap)]
+
+
 def select_holdout(metas: Sequence, spec: str | Iterable[str] | None) -> list[str]:
     """Return the run ids to hold out.
 
@@ -54,7 +67,8 @@ def select_holdout(metas: Sequence, spec: str | Iterable[str] | None) -> list[st
     metas : sequence of RunMeta
         The campaign's runs.
     spec : str, iterable of str or None
-        ``"default"`` (the split above, by operating point), ``"none"``/None/empty
+        ``"default"`` (the split above, by operating point, at most a third of the
+        runs: :func:`_at_most_a_third`), ``"none"``/None/empty
         (fit on everything), or run ids (a comma-separated string or a list).
 
     Raises
@@ -70,7 +84,7 @@ def select_holdout(metas: Sequence, spec: str | Iterable[str] | None) -> list[st
             return []
         if s.lower() == "default":
             wanted = {tuple(round(v, 3) for v in p) for p in default_holdout_points()}
-            return [m.run_id for m in metas if _key(m) in wanted]
+            return _at_most_a_third([m.run_id for m in metas if _key(m) in wanted], len(metas))
         spec = [part.strip() for part in s.split(",") if part.strip()]
     ids = [str(r) for r in spec]
     known = {m.run_id for m in metas}

@@ -37,6 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "list a TDMS/LVM/CSV log's channels and write a bench profile skeleton",
     ),
     "energy": _step("energy"),
+    "identify": _step("identify"),
     "simulate": ("pipeline.model.cli", "simulate the EER rig for an operating point"),
     "fit": _step("fit"),
     "validate": _step("validate"),

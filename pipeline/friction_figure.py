@@ -27,7 +27,7 @@ def plot_friction_map(
     Parameters
     ----------
     fmap : DataFrame
-        ``friction_map.csv`` (:data:`pipeline.calibrate.friction_map.MAP_COLUMNS`).
+        ``friction_map.csv`` (:data:`pipeline.identify.friction_map.MAP_COLUMNS`).
     curve : list of dict or None
         params.json's ``friction_curve`` rows (``v_m_s``, ``force_n``, ``lo_n``,
         ``hi_n``); None draws the map alone.

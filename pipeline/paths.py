@@ -54,6 +54,15 @@ class Layout:
         return self.data / "energy"
 
     @property
+    def identify(self) -> Path:
+        """Output folder of ``eer identify`` (``identify.json``, ``friction_map.csv``)."""
+        return self.data / "identify"
+
+    @property
+    def identify_json(self) -> Path:
+        return self.identify / "identify.json"
+
+    @property
     def params(self) -> Path:
         """Fitted parameters of ``eer fit``."""
         return self.data / "fit" / "params.json"

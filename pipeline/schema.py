@@ -90,7 +90,9 @@ FIT_STATUS_NFEV = "stopped-at-nfev-limit"
 
 # ---- files eer fit writes beside params.json --------------------------------------------
 
-#: The measured friction map (pipeline.calibrate.friction_map; docs/contracts.md).
+#: The measured friction map (pipeline.identify.friction_map; docs/contracts.md).
 FRICTION_MAP_FILE = "friction_map.csv"
 #: The force sensor's direct identification and the stall holds (docs/contracts.md).
 FORCE_CHECKS_FILE = "force_checks.json"
+#: the direct identification of ``eer identify`` (pipeline/identify)
+IDENTIFY_FILE = "identify.json"

@@ -140,7 +140,7 @@ def test_the_map_corrects_a_pressure_sensor_lag(lagged_runs, lagged_rig):
     where the pressures change fast; the lag measured at the stops
     (force_checks.pressure_lag) corrects it, and the rig's true law passes the check
     with the mean offset of the rig without a lag (< 2 N)."""
-    from pipeline.calibrate.friction_map import friction_map
+    from pipeline.identify.friction_map import friction_map
 
     g = lagged_rig["gains"]
     # the discrete 1 ms lag of 1 kHz samples reads as ~0.6 ms of tau dp/dt (the
@@ -160,7 +160,7 @@ def test_the_sample_campaign_shows_no_pressure_lag():
     """The bench's pressure sensors and force sensor are in step: the measured lag is
     within 0.01 ms of zero (so the map is read as before), with a stated uncertainty."""
     from pipeline import read_run
-    from pipeline.calibrate.force_checks import pooled_end_stop_gains, pressure_lag
+    from pipeline.identify.end_stops import pooled_end_stop_gains, pressure_lag
 
     runs = [read_run(RAW / f"ps{ps}_pb{pb}_vt{vt}.mcap")
             for ps in (5, 7) for pb in ("0.5", "1.5") for vt in (2, 5)]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import RAW
 
-from pipeline.calibrate.force_checks import (
+from pipeline.identify.end_stops import (
     end_stop_gains,
     motion_inertia,
     pooled_end_stop_gains,
@@ -25,7 +25,7 @@ from pipeline.calibrate.friction_curve import (
     friction_gradient,
     friction_magnitude,
 )
-from pipeline.calibrate.friction_map import (
+from pipeline.identify.friction_map import (
     MAP_COLUMNS,
     bin_samples,
     friction_map,
@@ -252,7 +252,7 @@ def test_a_run_without_force_channel(reference_run):
     # keeps its other residuals, gives no force check and no map samples
     from dataclasses import replace
 
-    from pipeline.calibrate.force_checks import force_checks
+    from pipeline.identify.end_stops import force_checks
     from pipeline.calibrate.problem import Residuals, prepare_run
 
     data = reference_run.data.copy()
@@ -275,8 +275,8 @@ def test_a_run_without_force_channel(reference_run):
 
 def test_force_residuals_only_where_the_model_represents_the_sensor(reference_run):
     # settled stops and free motion count; impacts and valve-switch transients do not
-    from pipeline.calibrate.force_checks import force_residual_mask
-    from pipeline.calibrate.kinematics import valve_switches
+    from pipeline.identify.end_stops import force_residual_mask
+    from pipeline.identify.kinematics import valve_switches
     from pipeline.calibrate.problem import Residuals, prepare_run
 
     d = reference_run.data

@@ -1,4 +1,4 @@
-"""Stall holds (pipeline.calibrate.stall_holds) and the trust stage's check of f_s against them.
+"""Stall holds (pipeline.identify.stall_holds) and the trust stage's check of f_s against them.
 
 On the sample campaign the recovery strokes of the p_b = 0.5 bar runs stall: the piston
 stands still in mid-stroke for 0.15-0.3 s until the controller lets the exhaust go
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from conftest import RAW, SAMPLE_FIT
 
-from pipeline.calibrate.force_checks import end_stop_gains
-from pipeline.calibrate.stall_holds import HOLD_COLUMNS, bound, campaign_holds, stall_holds
+from pipeline.identify.end_stops import end_stop_gains
+from pipeline.identify.stall_holds import HOLD_COLUMNS, bound, campaign_holds, stall_holds
 from pipeline.calibrate.trust import Trust, stall_hold_check
 
 #: The sliding friction the sample campaign's friction map measures at 0.05 m/s
@@ -140,7 +140,7 @@ def test_the_friction_figure_draws_the_holds_and_f_s_at_rest(runs):
     import matplotlib
 
     matplotlib.use("Agg")
-    from pipeline.calibrate.friction_map import friction_map
+    from pipeline.identify.friction_map import friction_map
     from pipeline.friction_figure import plot_friction_map
 
     run = runs["ps7_pb0.5_vt2"]
@@ -158,7 +158,7 @@ def test_the_friction_figure_draws_the_holds_and_f_s_at_rest(runs):
 
 def test_stall_hold_bound_raises_f_s_min_to_the_benchs_hold(runs):
     from pipeline.calibrate.config import load_fit_config
-    from pipeline.calibrate.force_checks import force_checks
+    from pipeline.identify.end_stops import force_checks
     from pipeline.calibrate.force_outputs import bound_break_away, corrections
 
     cfg = load_fit_config(None, {"stall_hold_bound": True})

@@ -25,6 +25,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default=DEFAULT_OUT, help="parameter file to write")
     parser.add_argument(
+        "--identify",
+        default=str(DEFAULT.identify),
+        help=f"folder of eer identify's identify.json, whose measured parameters the fit "
+        f"holds (default {DEFAULT.identify}; missing: the fit identifies them itself)",
+    )
+    parser.add_argument(
         "--holdout",
         default=None,
         help="runs kept out of the fit: 'default' (fixed split, see docs/calibration.md), "
@@ -101,16 +107,21 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
-    from pipeline.calibrate.force_outputs import direct_measurements
+    from pipeline.calibrate.direct import apply_direct, identification_for_fit
 
-    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
+    fit_ids = [r.meta.run_id for r in runs if r.meta.run_id not in set(holdout)]
+    if cfg.direct:
+        ident = identification_for_fit(args.identify, runs, args.runs, fit_ids, cfg.start_set, log)
+        cfg = apply_direct(cfg, ident, fit_ids, log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 
-    write_force_outputs(runs, doc, args.out, log)
+    if not cfg.direct:  # the map's end-stop rows need the identification all the same
+        ident = identification_for_fit(args.identify, runs, args.runs, fit_ids, cfg.start_set, log)
+    write_force_outputs(runs, doc, args.out, ident, log)
     log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
     if not quiet:
         trust = result.trust

@@ -34,9 +34,9 @@ from pipeline.config import (
 )
 from pipeline.errors import ParameterError
 
-#: parameters ``fit.hold_direct`` can hold at the force sensor's direct identification
-Holdable = Literal["g_pa", "g_pb", "m_p"]
-HOLDABLE: tuple[str, ...] = Holdable.__args__
+#: parameters ``fit.direct`` can take from the direct identification (``eer identify``)
+Direct = Literal["g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c", "beta", "mu", "u_s"]
+DIRECT: tuple[str, ...] = Direct.__args__
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -192,8 +192,7 @@ class FitSection(StrictModel):
     supply: SupplyMode
     supply_stage: SupplyStageSection
     signals: dict[str, SignalEntry]
-    hold_direct: list[Holdable]
-    stall_hold_bound: bool
+    direct: list[Direct]
     discrepancy: Literal["rms", "none"]
     decimate: PositiveInt
     solver: Solver
@@ -207,12 +206,13 @@ class FitSection(StrictModel):
     holdout: str | list[str] | None
     workers: PositiveInt
 
-    @field_validator("hold_direct", mode="before")
+    @field_validator("direct", mode="before")
     @classmethod
-    def _holdable(cls, v):
-        bad = [str(n) for n in v or [] if n not in HOLDABLE] if isinstance(v, list) else []
+    def _direct(cls, v):
+        bad = [str(n) for n in v or [] if n not in DIRECT] if isinstance(v, list) else []
         if bad:
-            raise ValueError(f"{', '.join(bad)} cannot be held (valid: {', '.join(HOLDABLE)})")
+            raise ValueError(f"{', '.join(bad)} cannot be measured directly "
+                             f"(valid: {', '.join(DIRECT)})")
         return v
 
     @field_validator("holdout", mode="before")
@@ -293,10 +293,16 @@ class FitConfig:
     supply_stage: FitConfig | None = None
     #: the merged section as read (written to params.json as ``config``)
     raw: dict[str, Any] = field(default_factory=dict)
-    #: names of HOLDABLE to hold at the direct identification (``fit.hold_direct``)
-    hold_direct: list[str] = field(default_factory=list)
-    #: bound f_s from below by the fit runs' stall holds (``fit.stall_hold_bound``)
-    stall_hold_bound: bool = False
+    #: names of DIRECT held at the direct identification of the fit runs (``fit.direct``)
+    direct: list[str] = field(default_factory=list)
+    #: what ``eer fit`` took from identify.json: name -> the pooled quantity and why
+    #: (``value``, ``stderr``, ``p16``, ``p84``, ``n_runs``, ``unit``), set by
+    #: :func:`pipeline.calibrate.direct.apply_direct`
+    direct_values: dict[str, dict] = field(default_factory=dict)
+    #: direct parameters the data could not measure: name -> reason (fitted instead)
+    direct_missing: dict[str, str] = field(default_factory=dict)
+    #: the friction law fitted to the map (values, covariance; identify.json)
+    direct_law: dict | None = None
     #: values held fixed in the start set, with their provenance (set by eer fit)
     held: dict[str, float] = field(default_factory=dict)
     #: supply stage: parameters set for it (``fit.supply_stage.set``)
@@ -359,8 +365,7 @@ def fit_config(fit: FitSection, raw: dict[str, Any], where: str) -> FitConfig:
         holdout=fit.holdout,
         supply=fit.supply,
         raw=copy.deepcopy(raw),
-        hold_direct=list(fit.hold_direct),
-        stall_hold_bound=bool(fit.stall_hold_bound),
+        direct=list(fit.direct),
     )
     stage = fit.supply_stage
     if cfg.supply == "measured" and stage.enabled and stage.free:

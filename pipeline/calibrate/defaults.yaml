@@ -67,14 +67,12 @@ fit:
     # which ties the pressure gains (and so friction) to an absolute force; compared only
     # settled at a stop and in free motion (force_checks.force_residual_mask; docs/calibration.md)
     force: {sigma: sensor, weight: 1.0}
-  # Hold any of g_pa, g_pb, m_p at the force sensor's direct identification on the fit
-  # runs (end-stop gains, piston mass; docs/calibration.md) instead of fitting them.
-  hold_direct: []
-  # Bound the break-away force f_s from below by the bench's stall holds on the fit runs
-  # (the piston standing still mid-stroke while the pressures push it, read with the
-  # end-stop gains; stall_holds.py, docs/calibration.md): f_s's min becomes the
-  # strongest hold's one-sided lower bound, its start the hold itself. No hold: no change.
-  stall_hold_bound: false
+  # Measured first (eer identify, identify.json pooled over the fit runs): these are held
+  # at their direct measurement and leave `free`; their intervals are the measurement's
+  # (source "direct" in params.json). One the data cannot measure (no force channel,
+  # no settled stops, no closed-tank phase) is fitted instead if `free` lists it, else
+  # held at the start set's value; the fit never fails for it (docs/calibration.md).
+  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu]
   # Model discrepancy: after the global stage each signal's scale becomes
   # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
   # others (the sensor accuracy stays the floor). `none` keeps the sensor accuracy.
@@ -117,7 +115,7 @@ fit:
   # over all fit runs, each with max_nfev evaluations; the lowest at the end on common
   # signal scales is the fit (1: the best only; 2: the basin check, about twice the
   # all-runs phase's time; docs/calibration.md, "The basin check")
-  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 12, ftol: 1.0e-6, xtol: 1.0e-6,
+  local: {subset_runs: 6, subset_max_nfev: 40, max_nfev: 40, ftol: 1.0e-6, xtol: 1.0e-6,
           gtol: 1.0e-8, accept_nfev_limit: true, restart_min_nfev: 4, finish_chains: 1}
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).

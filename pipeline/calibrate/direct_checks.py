@@ -9,7 +9,7 @@ the fit are also measured directly, with no model inside, from the force sensor:
    force sensor reads the pneumatic force itself (:func:`force_checks.pooled_end_stop_gains`,
    with an intercept for the readings' zero offset; its uncertainty the run-to-run
    spread, the force sensor's accuracy and the pooled fit's error:
-   :func:`force_outputs.corrections`). :func:`gain_check` compares
+   :func:`force_outputs.checks_correction`). :func:`gain_check` compares
    each fitted gain with it.
 2. **The friction force against piston speed**: the friction map read with those
    end-stop gains and offset (:mod:`friction_map`). :func:`map_check` compares the fitted
@@ -75,17 +75,17 @@ def end_stop_reference(runs) -> dict | None:
     -------
     dict or None
         ``gains``: ``g_pa``, ``g_pb``, ``se_g_pa``, ``se_g_pb`` [-], ``stop_offset_n``
-        [N], ``m_p``, ``se_m_p`` [kg] (:func:`force_outputs.corrections`); ``map``: the friction map
+        [N], ``m_p``, ``se_m_p`` [kg] (:func:`force_outputs.checks_correction`); ``map``: the friction map
         (:func:`friction_map.friction_map`, ``gains`` = ``end-stop``); ``n_runs``.
     """
-    from pipeline.calibrate.force_checks import force_checks
-    from pipeline.calibrate.force_outputs import corrections
-    from pipeline.calibrate.friction_map import friction_map
+    from pipeline.calibrate.force_outputs import checks_correction
+    from pipeline.identify.end_stops import force_checks
+    from pipeline.identify.friction_map import friction_map
 
     checks = force_checks(runs)
     if not checks["runs"]:
         return None
-    gains = corrections(checks, {})["end-stop"]
+    gains = checks_correction(checks)
     return {
         "gains": gains,
         "map": friction_map(runs, {"end-stop": gains}),

@@ -3,7 +3,7 @@
 :func:`fit_campaign` runs these stages, in this order:
 
 1. start and bounds (``pipeline.calibrate.stage.start_and_bounds``) on the start set,
-   with the values ``fit.hold_direct`` measured held;
+   with the values ``fit.direct`` measured (identify.json) held;
 2. data: every fit run prepared once (residual signals, decimation), plus the
    multi-start's screen runs, the profiles' runs and the perturbed-boundary sets, all
    on one set of workers (``pipeline.calibrate.evaluators``);
@@ -302,7 +302,7 @@ def _fit_campaign(
 
     # 1. start and bounds --------------------------------------------------------------
     base = ParameterSet.from_file_or_name(cfg.start_set)
-    if cfg.held:  # fit.hold_direct: values measured by the force sensor (force_outputs)
+    if cfg.held:  # fit.direct: values measured by eer identify (calibrate.direct)
         base = base.with_values(cfg.held)
     start, lower, upper = start_and_bounds(cfg, base)
 
@@ -344,19 +344,25 @@ def _fit_campaign(
         cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
         upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
     )
-    ref = direct_checks.end_stop_reference(fit_runs)  # the force sensor's measurements
-    held_se = {  # a gain held at the end stops' value (fit.hold_direct) has their error
-        g: ref["gains"][f"se_{g}"] for g in direct_checks.GAINS if ref and g in cfg.held
-    }
-    hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base, held_se)
-    trust.stall_hold_check(trusted, cfg.names, fit.values, hold)
-    if hold is not None:
-        say(
-            f"stall holds: {hold['n_holds']} in the fit runs; the strongest held "
-            f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still ({hold['run_id']}"
-            f" at {hold['x_mm']:.1f} mm)"
-        )
-    _direct_checks(trusted, ref, cfg.names, fit.values, fit.unc, base, say)
+    checked = set(direct_checks.GAINS) | {"f_s", "f_c", "beta", "mu"}
+    if checked <= set(cfg.direct_values):
+        say("direct checks: the gains and the friction law are held at their direct "
+            "measurement (identify.json); nothing fitted to compare")
+    else:
+        ref = direct_checks.end_stop_reference(fit_runs)  # the force sensor's measurements
+        held_se = {  # a gain held at its direct measurement has its error
+            g: cfg.direct_values[g]["stderr"] for g in direct_checks.GAINS
+            if g in cfg.direct_values
+        }
+        hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base, held_se)
+        trust.stall_hold_check(trusted, cfg.names, fit.values, hold)
+        if hold is not None:
+            say(
+                f"stall holds: {hold['n_holds']} in the fit runs; the strongest held "
+                f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still "
+                f"({hold['run_id']} at {hold['x_mm']:.1f} mm)"
+            )
+        _direct_checks(trusted, ref, cfg.names, fit.values, fit.unc, base, say)
     clock.since("trust_s", t)
     fit.flag(cfg)  # trust widened the standard errors
     stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
@@ -562,12 +568,12 @@ def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | N
     the readings' uncertainty to the sensor accuracy (``stall_holds``). None without a
     hold.
     """
-    from pipeline.calibrate.stall_holds import bound, campaign_holds
+    from pipeline.identify.stall_holds import bound, campaign_holds
 
     fitted = dict(zip(names, values, strict=True))
     se = dict(zip(names, stderr, strict=True)) | dict(held_se or {})
     start = dict(base.values())
-    from pipeline.calibrate.force_checks import Geometry, offset_force_n
+    from pipeline.identify.end_stops import Geometry, offset_force_n
 
     value = {g: float(fitted.get(g, start.get(g, 0.0))) for g in ("g_pa", "g_pb", "o_pa", "o_pb")}
     gains = {g: value[g] for g in ("g_pa", "g_pb")}

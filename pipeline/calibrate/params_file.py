@@ -54,12 +54,19 @@ def params_document(result, cfg) -> dict[str, Any]:
     unc = result.unc
     params = doc.setdefault("parameters", {})
     free = {p.name: p for p in cfg.free}
+    direct = getattr(cfg, "direct_values", {}) or {}
+    missing = getattr(cfg, "direct_missing", {}) or {}
     for name, entry in params.items():
+        if name in direct:
+            entry.update(vary=False, **_direct_fields(direct[name]))
+            continue
         if name not in free:
-            entry["vary"] = False
+            entry.update(vary=False, source="held", ci95=[entry["value"], entry["value"]],
+                         identified=False)
             entry.setdefault("stderr", None)
-            if name in getattr(cfg, "held", {}):
-                entry["provenance"] = "eer fit: held at the force sensor's direct identification"
+            entry["reason"] = (f"not measured directly ({missing[name]}); held at the start "
+                               "set's value" if name in missing
+                               else "held at the start set's value (not fitted, not measured)")
             continue
         i = result.names.index(name)
         entry.update(
@@ -75,13 +82,19 @@ def params_document(result, cfg) -> dict[str, Any]:
             stderr_bootstrap=None if unc.stderr_bootstrap is None else unc.stderr_bootstrap[i],
             at_bound=bool(result.at_bound[i]),
             provenance=f"eer fit {__version__} on {len(result.runs_fit)} runs",
+            source="fit",
             **_trust_fields(result, name),
         )
+        if name in missing:
+            entry["reason"] = f"not measured directly ({missing[name]}), fitted; " + str(
+                entry.get("reason", ""))
     sup = getattr(result, "supply", None)
     if sup is not None:
         sfree = {p.name: p for p in cfg.supply_stage.free}
         for name, value in sup.fixed.items():
-            params[name].update(value=float(value), provenance="eer fit: supply_stage.set")
+            params[name].update(value=float(value), provenance="eer fit: supply_stage.set",
+                                source="held", ci95=[float(value), float(value)],
+                                identified=False, reason="set for the supply stage")
         for i, name in enumerate(sup.names):
             params[name].update(
                 value=float(sup.values[i]),
@@ -99,6 +112,7 @@ def params_document(result, cfg) -> dict[str, Any]:
                     [f for f in sup.flags if f.get("parameter") == name],
                 ),
                 provenance=f"eer fit {__version__} supply stage on {len(sup.record['runs'])} runs",
+                source="fit",
             )
     doc["fit"] = {
         **result.stats,
@@ -123,7 +137,12 @@ def params_document(result, cfg) -> dict[str, Any]:
         doc["fit"]["trust"] = trust.record()
         doc["fit"]["trust_summary"] = trust.summary_lines()
     doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
-    doc["friction_curve"] = friction_curve_of_fit(result)
+    law = getattr(cfg, "direct_law", None)
+    if law is not None and {"f_s", "f_c", "beta", "mu"} <= set(direct):
+        doc["friction_curve"] = friction_curve_of_law(law)
+    else:
+        doc["friction_curve"] = friction_curve_of_fit(result)
+    doc["direct"] = {"held": sorted(direct), "not_measured": dict(missing)}
     doc["flags"] = result.flags
     doc["runs"] = {
         "fit": result.runs_fit,
@@ -134,6 +153,34 @@ def params_document(result, cfg) -> dict[str, Any]:
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
     return _clean(doc)
+
+
+def _direct_fields(q: dict) -> dict[str, Any]:
+    """A parameter held at its direct measurement: value, stderr, a normal 95 % interval."""
+    v, se = float(q["value"]), float(q["stderr"])
+    return {
+        "value": v,
+        "stderr": se,
+        "stderr_method": "direct (identify.json)",
+        "ci95": [v - 1.959963984540054 * se, v + 1.959963984540054 * se],
+        "ci_method": "direct measurement, normal",
+        "identified": bool(math.isfinite(se) and se > 0),
+        "source": "direct",
+        "reason": f"measured directly on {q['n_runs']} fit runs (runs 16-84 %: "
+                  f"{q['p16']:.4g} to {q['p84']:.4g} {q['unit']})",
+        "direct": dict(q),
+        "provenance": f"eer identify {__version__}, held by eer fit",
+    }
+
+
+def friction_curve_of_law(law: dict) -> list[dict[str, Any]]:
+    """``friction_curve`` rows of the friction law held at its direct identification:
+    the law and its 95 % band from the map fit's covariance
+    (:func:`pipeline.identify.friction_law.law_band`)."""
+    from pipeline.calibrate.friction_curve import CURVE_SPEEDS
+    from pipeline.identify.friction_law import law_band
+
+    return law_band(CURVE_SPEEDS, law, law["fixed"])
 
 
 def _trust_fields(result, name: str) -> dict[str, Any]:

@@ -81,7 +81,7 @@ def prepare_run(
     if "force" in signals and present[list(signals).index("force")]:
         from types import SimpleNamespace
 
-        from pipeline.calibrate.force_checks import force_residual_mask
+        from pipeline.identify.end_stops import force_residual_mask
 
         try:
             counted = force_residual_mask(SimpleNamespace(data=data, meta=run.meta))

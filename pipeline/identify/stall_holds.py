@@ -40,9 +40,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.calibrate.force_checks import STOP_CLEARANCE, SWITCH_HALF_WIDTH, Geometry
-from pipeline.calibrate.friction_map import friction_balance
-from pipeline.calibrate.kinematics import near_events, sample_period, valve_switches
+from pipeline.identify.end_stops import STOP_CLEARANCE, SWITCH_HALF_WIDTH, Geometry
+from pipeline.identify.friction_map import friction_balance
+from pipeline.identify.kinematics import near_events, sample_period, valve_switches
 
 #: At rest: Savitzky-Golay speed below this [m/s] (8 times its noise of 1.2e-4 m/s at
 #: the bench's displacement noise, kinematics; a creep of 1 mm/s is not a hold).

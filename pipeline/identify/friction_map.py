@@ -5,8 +5,8 @@ Force balance of the piston (the model's Eq. 9, docs/model.md), solved for frict
     F_f = p_a A_a - p_b A_b - p_amb A_r - F_sensor - m_p du/dt
 
 with F_sensor the force sensor (the rod force on the load, which carries the load's
-M du/dt: :mod:`pipeline.calibrate.force_checks`) and m_p the piston and rod mass. Every
-term goes through the same Savitzky-Golay filter (:mod:`pipeline.calibrate.kinematics`:
+M du/dt: :mod:`pipeline.identify.end_stops`) and m_p the piston and rod mass. Every
+term goes through the same Savitzky-Golay filter (:mod:`pipeline.identify.kinematics`:
 31 samples, cubic), which is linear, so the smoothed terms obey the same balance.
 
 Samples used: free motion only (:func:`force_checks.free_motion_mask`): no sample of
@@ -47,8 +47,8 @@ import pandas as pd
 
 from pipeline import sensors
 from pipeline.atomic import write_csv
-from pipeline.calibrate.force_checks import Geometry, corrected_gauge, free_motion_mask
-from pipeline.calibrate.kinematics import rate, smooth, velocity_acceleration
+from pipeline.identify.end_stops import Geometry, corrected_gauge, free_motion_mask
+from pipeline.identify.kinematics import rate, smooth, velocity_acceleration
 
 #: Speed bins [m/s]: 0.05 wide, centred on 0.05, 0.10, ..., 0.50 (so 0.05, 0.1, 0.2
 #: and 0.4 m/s are bin centres), plus 0.02-0.025 at the low end.

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.calibrate.kinematics import (
+from pipeline.identify.kinematics import (
     WINDOW,
     near_events,
     rate,
@@ -401,7 +401,7 @@ def pooled_end_stop_gains(runs) -> dict | None:
 def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: float = 0.0) -> dict:
     """The load's mass and the piston's from the free-motion samples.
 
-    Two least-squares fits on the smoothed signals (:mod:`pipeline.calibrate.kinematics`):
+    Two least-squares fits on the smoothed signals (:mod:`pipeline.identify.kinematics`):
 
     - load: F_sensor = M a + F_0, i.e. the sensor reads the load's inertia; M is
       compared with the metadata's ``load_mass_kg``, F_0 is the sensor's offset;
@@ -421,7 +421,9 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: flo
     -------
     dict
         ``load_mass_kg`` [kg], ``offset_n`` [N], ``rms_load_n`` [N], ``m_p_kg`` [kg],
-        ``rms_piston_n`` [N], ``n`` samples.
+        ``rms_piston_n`` [N], their standard errors ``se_m_p_kg``, ``se_load_mass_kg``
+        [kg] (least squares, the residuals' variance times the filter window), ``n``
+        samples.
     """
     d = run.data
     t = d["t"].to_numpy(dtype=float)
@@ -442,11 +444,19 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: flo
     design_p = np.column_stack([a[m], sgn * ext, sgn * ext * speed, sgn * ret, sgn * ret * speed])
     coef, *_ = np.linalg.lstsq(design_p, (f_p - f_s)[m], rcond=None)
     r_p = (f_p - f_s)[m] - design_p @ coef
+    # least-squares errors, inflated by the filter window: neighbouring smoothed
+    # samples are not independent (WINDOW samples carry about one sample's information)
+    var_p = float(r_p @ r_p) / max(r_p.size - design_p.shape[1], 1) * WINDOW
+    var_l = float(r_load @ r_load) / max(r_load.size - 2, 1) * WINDOW
+    se_m_p = float(np.sqrt(np.linalg.pinv(design_p.T @ design_p)[0, 0] * var_p))
+    se_load = float(np.sqrt(np.linalg.pinv(design.T @ design)[0, 0] * var_l))
     return {
         "load_mass_kg": float(mass),
         "offset_n": float(offset),
         "rms_load_n": float(np.sqrt(np.mean(r_load**2))),
         "m_p_kg": float(coef[0]),
+        "se_m_p_kg": se_m_p,
+        "se_load_mass_kg": se_load,
         "rms_piston_n": float(np.sqrt(np.mean(r_p**2))),
         "n": int(m.sum()),
     }

@@ -1,0 +1,93 @@
+"""The fit rests on the direct identification: measured parameters enter it as measured.
+
+Each parameter of ``fit.direct`` that ``identify.json`` measured (pooled over the fit's
+own runs, :func:`pipeline.identify.identification.pooled`) is held at its measured
+value and leaves the free list; its interval in params.json is the measurement's,
+``value +- 1.96 stderr`` (source ``direct``). One measured outside its ``fit.free``
+bounds is still held at the measurement (the data say so; the bounds are a prior).
+A direct parameter the data could not measure stays free when ``fit.free`` lists it
+(source ``fit``, marked with the reason), else it keeps the start set's value
+(source ``held``). The fit never fails for a measurement missing.
+
+Held, rather than a prior term: the measurements are at least as precise as what the
+dynamic fit could add, so a prior would only add Jacobian columns; and a measured
+parameter freed in the dynamic fit could move to absorb model error, which is what
+the direct measurement is there to prevent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from pipeline.identify.identification import pooled
+
+
+def apply_direct(cfg, doc: dict, fit_ids, log=None):
+    """``cfg`` with the direct parameters held at ``doc``'s values over ``fit_ids``.
+
+    Parameters
+    ----------
+    cfg : FitConfig
+    doc : dict
+        identify.json's document.
+    fit_ids : list of str
+        The fit runs' ids (held-out runs stay out of the pooled values).
+    log : callable or None
+        Takes one line of the fit log.
+
+    Returns
+    -------
+    FitConfig
+        With ``held``, ``direct_values``, ``direct_missing``, ``direct_law`` set and the
+        held names out of ``free``.
+    """
+    pool = pooled(doc, list(fit_ids))
+    quantities = pool["quantities"]
+    held, values, missing = {}, {}, {}
+    for name in cfg.direct:
+        q = quantities.get(name)
+        if q is not None and q["stderr"] is not None and (name != "u_s" or q["stderr"] > 0):
+            held[name] = float(q["value"])
+            values[name] = dict(q)
+        else:
+            reason = pool["not_measured"].get(name) or (
+                "the friction map starts above the Stribeck velocity" if name == "u_s"
+                else "not measured by the data")
+            missing[name] = reason
+    free = [p for p in cfg.free if p.name not in held]
+    if log:
+        if held:
+            log("held at the direct identification (fit runs): " + ", ".join(
+                f"{n} = {v:.5g} +- {values[n]['stderr']:.2g} {values[n]['unit']}"
+                for n, v in held.items()))
+        for n, why in missing.items():
+            fate = "fitted" if n in {p.name for p in free} else "held at the start set's value"
+            log(f"not measured directly, {fate}: {n} ({why})")
+        for run_id, why in pool["excluded_runs"].items():
+            log(f"identification left out {run_id}: {why}")
+    law = (pool.get("friction") or {}).get("law")
+    return replace(
+        cfg, free=free, held={**cfg.held, **held}, direct_values=values,
+        direct_missing=missing,
+        direct_law=None if law is None else {**law, "fixed": doc["model"]["law_fixed"]},
+    )
+
+
+def identification_for_fit(identify_dir, runs, runs_dir, fit_ids, base_set, log=None) -> dict:
+    """identify.json of ``identify_dir``, checked against the fit's runs; where the
+    folder has none, the identification is run here (and written there) and the log
+    says so."""
+    from pipeline.identify.record import check_runs, read_identify
+    from pipeline.schema import IDENTIFY_FILE
+
+    path = Path(identify_dir) / IDENTIFY_FILE
+    if not path.exists():
+        from pipeline.identify.cli import identify_folder
+
+        if log:
+            log(f"{path} not found: running the direct identification now")
+        return identify_folder(runs_dir, identify_dir, base_set, runs=runs, quiet=True)
+    doc = read_identify(identify_dir)
+    check_runs(doc, path, fit_ids, runs_dir)
+    return doc
