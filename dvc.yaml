@@ -24,17 +24,26 @@ stages:
       - data/runs
     outs:
       - data/energy
-  fit:
-    cmd: eer fit --runs data/runs --config params.yaml --out data/fit/params.json
+  identify:
+    cmd: eer identify --runs data/runs --out data/identify
     deps:
       - pipeline
       - data/runs
+    outs:
+      - data/identify
+  fit:
+    cmd: >-
+      eer fit --runs data/runs --identify data/identify --config params.yaml --out
+      data/fit/params.json
+    deps:
+      - pipeline
+      - data/runs
+      - data/identify
     params:
       - fit
     outs:
       - data/fit/params.json
       - data/fit/friction_map.csv
-      - data/fit/force_checks.json
   validate:
     cmd: >-
       eer validate --runs data/runs --params data/fit/params.json --config params.yaml
@@ -50,11 +59,12 @@ stages:
   report:
     cmd: >-
       eer report --runs data/runs --energy data/energy --params data/fit/params.json
-      --metrics data/validate/metrics.csv --out reports
+      --metrics data/validate/metrics.csv --identify data/identify --out reports
     deps:
       - pipeline
       - data/runs
       - data/energy
+      - data/identify
       - data/fit/params.json
       - data/validate
     outs:

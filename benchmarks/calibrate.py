@@ -142,15 +142,15 @@ class _BatchLog:
 def _timed_fit(
     runs, cfg, holdout, t_serial: float, workers: int, batches: bool = False
 ) -> tuple[float, float]:
-    """One ``fit_campaign`` (after ``fit.hold_direct`` and ``fit.stall_hold_bound``, as
+    """One ``fit_campaign`` (after ``fit.direct`` and the cylinder's bounds, as
     eer fit applies them) timed and printed; returns (wall time [s], CPU per simulation
     [s], the process and its workers)."""
+    from pipeline.calibrate.direct import prepare_config
     from pipeline.calibrate.fitting import fit_campaign
-    from pipeline.calibrate.force_outputs import direct_measurements
 
     own0, kids0 = _cpu()
     t0 = time.perf_counter()
-    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
+    cfg, _ = prepare_config(cfg, runs, holdout)
     log = _BatchLog() if batches else contextlib.nullcontext()
     with log:
         result = fit_campaign(runs, cfg, holdout=holdout)

@@ -39,10 +39,10 @@ def _fit(runs, holdout, overrides, config: Path = ROOT / "params.yaml"):
 
     cfg = load_fit_config(config if config.exists() else None, overrides)
     t0 = time.perf_counter()
-    # fit.hold_direct and fit.stall_hold_bound, as eer fit applies them
-    from pipeline.calibrate.force_outputs import direct_measurements
+    # fit.direct and the cylinder's bounds, as eer fit applies them
+    from pipeline.calibrate.direct import prepare_config
 
-    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)])
+    cfg, _ = prepare_config(cfg, runs, holdout)
     result = fit_campaign(runs, cfg, holdout=holdout)
     return params_document(result, cfg), time.perf_counter() - t0
 

@@ -92,7 +92,5 @@ FIT_STATUS_NFEV = "stopped-at-nfev-limit"
 
 #: The measured friction map (pipeline.identify.friction_map; docs/contracts.md).
 FRICTION_MAP_FILE = "friction_map.csv"
-#: The force sensor's direct identification and the stall holds (docs/contracts.md).
-FORCE_CHECKS_FILE = "force_checks.json"
 #: the direct identification of ``eer identify`` (pipeline/identify)
 IDENTIFY_FILE = "identify.json"

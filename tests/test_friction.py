@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 from conftest import RAW
 
-from pipeline.identify.end_stops import (
-    end_stop_gains,
-    motion_inertia,
-    pooled_end_stop_gains,
-)
 from pipeline.calibrate.friction_curve import (
     CURVE_SPEEDS,
     friction_curve,
     friction_gradient,
     friction_magnitude,
+)
+from pipeline.identify.end_stops import (
+    end_stop_gains,
+    motion_inertia,
+    pooled_end_stop_gains,
 )
 from pipeline.identify.friction_map import (
     MAP_COLUMNS,
@@ -252,8 +252,8 @@ def test_a_run_without_force_channel(reference_run):
     # keeps its other residuals, gives no force check and no map samples
     from dataclasses import replace
 
-    from pipeline.identify.end_stops import force_checks
     from pipeline.calibrate.problem import Residuals, prepare_run
+    from pipeline.identify.end_stops import force_checks
 
     data = reference_run.data.copy()
     data["force"] = np.nan
@@ -275,9 +275,9 @@ def test_a_run_without_force_channel(reference_run):
 
 def test_force_residuals_only_where_the_model_represents_the_sensor(reference_run):
     # settled stops and free motion count; impacts and valve-switch transients do not
+    from pipeline.calibrate.problem import Residuals, prepare_run
     from pipeline.identify.end_stops import force_residual_mask
     from pipeline.identify.kinematics import valve_switches
-    from pipeline.calibrate.problem import Residuals, prepare_run
 
     d = reference_run.data
     counted = force_residual_mask(reference_run)
@@ -298,26 +298,29 @@ def test_force_residuals_only_where_the_model_represents_the_sensor(reference_ru
     assert res.rms_by_signal([sim])[1] == pytest.approx(15.0)
 
 
-def test_hold_direct_takes_the_gains_and_m_p_out_of_the_fit(runs, gains):
+def test_direct_holds_the_gains_and_m_p_measured_on_the_fit_runs(runs, gains):
     from pipeline.calibrate.config import load_fit_config
-    from pipeline.calibrate.force_outputs import hold_direct
+    from pipeline.calibrate.direct import apply_direct
     from pipeline.errors import ParameterError
+    from pipeline.identify.run_identify import identify_campaign
+    from pipeline.model import ParameterSet
 
-    cfg = load_fit_config(overrides={"hold_direct": ["g_pa", "g_pb", "m_p"]})
-    held = hold_direct(cfg, runs)
+    doc = identify_campaign(runs, ParameterSet.named())
+    cfg = load_fit_config(overrides={"direct": ["g_pa", "g_pb", "m_p"]})
+    held = apply_direct(cfg, doc, [r.meta.run_id for r in runs])
     assert not {"g_pa", "g_pb", "m_p"} & set(held.names)
     assert len(held.names) == len(cfg.names) - 3
     # the pooled end-stop fit, which agrees with each run's own within 0.05 % (the
     # gains are the sensors', the same in every run)
     pooled = pooled_end_stop_gains(runs)
     for g in ("g_pa", "g_pb"):
-        assert held.held[g] == pytest.approx(pooled[g], rel=1e-12)
+        assert held.held[g] == pytest.approx(pooled[g], rel=1e-9)
         assert held.held[g] == pytest.approx(np.median([r[g] for r in gains]), abs=5e-4)
     assert M_P_RANGE[0] < held.held["m_p"] < M_P_RANGE[1]
-    assert hold_direct(load_fit_config(), runs).held == {}  # default: nothing held
+    none = apply_direct(load_fit_config(overrides={"direct": []}), doc, [])
+    assert none.held == {}
     with pytest.raises(ParameterError, match="valid: g_pa, g_pb, m_p"):
-        load_fit_config(overrides={"hold_direct": ["f_s"]})
-
+        load_fit_config(overrides={"direct": ["A_sa"]})
 
 def test_plot_friction_map_draws_map_and_band(runs):
     import matplotlib

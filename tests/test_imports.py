@@ -108,7 +108,7 @@ LAYERS = {
         "plotting", "friction_figure", "cycles", "fp_env",
     ),
     1: ("ingest",),
-    2: ("energy", "model"),
+    2: ("energy", "model", "identify"),
     3: ("calibrate", "validate"),
     4: ("design", "report"),
     5: ("workflow", "cli", "__main__"),

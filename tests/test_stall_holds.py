@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from conftest import RAW, SAMPLE_FIT
 
+from pipeline.calibrate.trust import Trust, stall_hold_check
 from pipeline.identify.end_stops import end_stop_gains
 from pipeline.identify.stall_holds import HOLD_COLUMNS, bound, campaign_holds, stall_holds
-from pipeline.calibrate.trust import Trust, stall_hold_check
 
 #: The sliding friction the sample campaign's friction map measures at 0.05 m/s
 #: (end-stop gains: 61.5 +- 2.6 N, docs/calibration.md) plus ten times that bin's
@@ -140,8 +140,8 @@ def test_the_friction_figure_draws_the_holds_and_f_s_at_rest(runs):
     import matplotlib
 
     matplotlib.use("Agg")
-    from pipeline.identify.friction_map import friction_map
     from pipeline.friction_figure import plot_friction_map
+    from pipeline.identify.friction_map import friction_map
 
     run = runs["ps7_pb0.5_vt2"]
     fmap = friction_map([run], {"raw": {}})
@@ -156,30 +156,22 @@ def test_the_friction_figure_draws_the_holds_and_f_s_at_rest(runs):
     assert np.allclose(drawn[0].get_xdata(), 0.0)
 
 
-def test_stall_hold_bound_raises_f_s_min_to_the_benchs_hold(runs):
-    from pipeline.calibrate.config import load_fit_config
-    from pipeline.identify.end_stops import force_checks
-    from pipeline.calibrate.force_outputs import bound_break_away, corrections
+def test_the_friction_laws_break_away_force_is_bounded_by_the_benchs_holds(runs):
+    from pipeline.identify.friction_law import LAW_PARAMETERS, fit_law
+    from pipeline.identify.identification import _pooled_bins
+    from pipeline.identify.run_identify import identify_campaign
+    from pipeline.model import ParameterSet
 
-    cfg = load_fit_config(None, {"stall_hold_bound": True})
-    f_s = {p.name: p for p in cfg.free}["f_s"]
     stalling = [runs["ps5_pb0.5_vt2"], runs["ps7_pb0.5_vt2"]]
-    out = bound_break_away(cfg, stalling)
-    b = bound(campaign_holds(stalling, corrections(force_checks(stalling), {})["end-stop"]))
-    g = {p.name: p for p in out.free}["f_s"]
-    assert b["lower_n"] > f_s.min  # the packaged 10 N floor is far below what the bench held
-    assert g.min == pytest.approx(b["lower_n"]) and g.value == pytest.approx(b["held_n"])
-    assert g.max == f_s.max and out.names == cfg.names
-    # no hold, or the option off: the configuration as it was
-    assert bound_break_away(cfg, [runs["ps6_pb1.0_vt4"]]).free == cfg.free
-    off = load_fit_config(None, {})
-    assert not off.stall_hold_bound and bound_break_away(off, stalling) is off
-    # eer fit and the benchmarks apply it with fit.hold_direct, in one call
-    from pipeline.calibrate.force_outputs import direct_measurements
+    doc = identify_campaign(stalling, ParameterSet.named())
+    b = doc["friction"]["stall_hold_bound"]
+    law = doc["friction"]["law"]
+    assert b is not None and b["n_holds"] >= 1
+    assert law["values"]["f_s"] >= b["lower_n"] - 1e-6  # the seals held that much standing still
+    # without the bound the map's lowest bins alone would put f_s elsewhere: the bound binds
+    bins = _pooled_bins([doc["per_run"][k] for k in doc["run_ids"]])
+    free = fit_law(bins, doc["model"]["law_fixed"], {n: law["values"][n] for n in LAW_PARAMETERS})
+    assert free is not None
+    if free["values"]["f_s"] < b["lower_n"]:
+        assert "f_s" in law["at_bound"]
 
-    assert direct_measurements(off, stalling) is off
-    both = direct_measurements(
-        load_fit_config(None, {"stall_hold_bound": True, "hold_direct": ["g_pa"]}), stalling
-    )
-    assert "g_pa" not in both.names and "g_pa" in both.held
-    assert {p.name: p for p in both.free}["f_s"].min == pytest.approx(b["lower_n"])

@@ -107,20 +107,15 @@ def _run(args: argparse.Namespace, log) -> int:
     runs = load_runs(args.runs, quiet=quiet)
     spec = args.holdout if args.holdout is not None else cfg.holdout
     holdout = select_holdout([r.meta for r in runs], spec)
-    from pipeline.calibrate.direct import apply_direct, identification_for_fit
+    from pipeline.calibrate.direct import prepare_config
 
-    fit_ids = [r.meta.run_id for r in runs if r.meta.run_id not in set(holdout)]
-    if cfg.direct:
-        ident = identification_for_fit(args.identify, runs, args.runs, fit_ids, cfg.start_set, log)
-        cfg = apply_direct(cfg, ident, fit_ids, log)
+    cfg, ident = prepare_config(cfg, runs, holdout, args.identify, args.runs, log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 
-    if not cfg.direct:  # the map's end-stop rows need the identification all the same
-        ident = identification_for_fit(args.identify, runs, args.runs, fit_ids, cfg.start_set, log)
     write_force_outputs(runs, doc, args.out, ident, log)
     log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
     if not quiet:

@@ -91,3 +91,88 @@ def identification_for_fit(identify_dir, runs, runs_dir, fit_ids, base_set, log=
     doc = read_identify(identify_dir)
     check_runs(doc, path, fit_ids, runs_dir)
     return doc
+
+
+#: parameters whose bounds and start scale with the cylinder, and the piston area they
+#: scale with: dead volumes and port areas grow with the bore (the packaged bounds are
+#: set for the reference cylinder of :data:`pipeline.ingest.meta.RIG_DEFAULTS`)
+GEOMETRY_SCALED = {
+    "V0_a": "a", "V0_b": "b", "A_sa": "a", "A_sb": "b", "A_ae": "a", "A_bo": "b",
+}
+
+
+def _areas(bore_mm: float, rod_mm: float) -> dict[str, float]:
+    import math
+
+    a = math.pi / 4.0 * (1e-3 * bore_mm) ** 2
+    return {"a": a, "b": a - math.pi / 4.0 * (1e-3 * rod_mm) ** 2}
+
+
+def scale_to_geometry(cfg, meta, base, log=None):
+    """``cfg`` with the bounds (and the start set's start) of :data:`GEOMETRY_SCALED`
+    scaled by the piston area of ``meta``'s cylinder over the reference cylinder's
+    (``bore_mm``, ``rod_mm`` of the metadata; unchanged for the reference itself).
+
+    Parameters
+    ----------
+    cfg : FitConfig
+    meta : RunMeta
+        A run of the campaign (every run of a campaign has one cylinder).
+    base : ParameterSet
+        The start set (its values start a parameter without a configured ``value``).
+    log : callable or None
+    """
+    from pipeline.ingest.meta import RIG_DEFAULTS
+
+    ref = _areas(RIG_DEFAULTS["bore_mm"], RIG_DEFAULTS["rod_mm"])
+    own = _areas(float(meta.bore_mm), float(meta.rod_mm))
+    factor = {k: own[k] / ref[k] for k in ref}
+    if all(abs(f - 1.0) < 1e-9 for f in factor.values()):
+        return cfg
+    values = base.values()
+    free = []
+    for p in cfg.free:
+        side = GEOMETRY_SCALED.get(p.name)
+        if side is not None:
+            f = factor[side]
+            start = p.value if p.value is not None else values[p.name] * f
+            p = replace(p, min=p.min * f, max=p.max * f, value=min(max(start, p.min * f),
+                                                                    p.max * f))
+        free.append(p)
+    if log:
+        log(f"cylinder {meta.bore_mm:g}/{meta.rod_mm:g} mm: bounds of "
+            f"{', '.join(n for n in GEOMETRY_SCALED if n in cfg.names)} scaled by the piston "
+            f"areas (x{factor['a']:.3g} side a, x{factor['b']:.3g} side b)")
+    return replace(cfg, free=free)
+
+
+def prepare_config(cfg, runs, holdout, identify_dir=None, runs_dir=None, log=None):
+    """What ``eer fit`` applies to its configuration before fitting, in one place (the
+    CLI, the benchmarks and the tests fit the same problem).
+
+    The bounds scaled to the cylinder (:func:`scale_to_geometry`), then ``fit.direct``
+    held at the identification (:func:`apply_direct`): identify.json of
+    ``identify_dir`` checked against the runs of ``runs_dir``
+    (:func:`identification_for_fit`), or, without ``identify_dir``, the identification
+    of ``runs`` made here in memory.
+
+    Returns
+    -------
+    (FitConfig, dict or None)
+        The configuration and the identification document (None when ``fit.direct`` is
+        empty and no folder was given).
+    """
+    from pipeline.identify.run_identify import identify_campaign
+    from pipeline.model.params import ParameterSet
+
+    base = ParameterSet.from_file_or_name(cfg.start_set)
+    cfg = scale_to_geometry(cfg, runs[0].meta, base, log)
+    fit_ids = [r.meta.run_id for r in runs if r.meta.run_id not in set(holdout or ())]
+    doc = None
+    if identify_dir is not None:
+        doc = identification_for_fit(identify_dir, runs, runs_dir, fit_ids, cfg.start_set, log)
+    elif cfg.direct:
+        doc = identify_campaign(runs, base)
+    if cfg.direct and doc is not None:
+        cfg = apply_direct(cfg, doc, fit_ids, log)
+    return cfg, doc

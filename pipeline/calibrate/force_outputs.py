@@ -157,6 +157,7 @@ def write_force_outputs(runs, doc: dict, params_path: str | Path, ident: dict,
     log : callable or None
         Takes one line of the fit log.
     """
+    ident = ident or {}
     corr = corrections(ident, doc, Geometry.of(runs[0].meta)) if ident.get("correction") else {}
     fmap = friction_map(runs if corr else [], corr)
     write_friction_map(output_paths(params_path)[0], fmap)

@@ -116,8 +116,8 @@ def fit_law(
     -------
     dict or None
         ``values`` and ``stderr`` (name -> [SI]; 0 for the held ones), ``covariance``
-        (5 x 5, the order of :data:`LAW_PARAMETERS`), ``free``, ``misfit_rms_n`` (RMS of
-        the bins about the law [N]), ``chi2``, ``dof``,
+        (5 x 5, the order of :data:`LAW_PARAMETERS`), ``free``, ``misfit`` (the bins'
+        speeds ``v_m_s`` and the law minus the bin ``residual_n`` [N]), ``chi2``, ``dof``,
         ``p_value``, ``n_bins``, ``at_bound`` (names at a bound); None with fewer bins
         than free parameters + 1.
     """
@@ -152,7 +152,7 @@ def fit_law(
     jac_w = solve_triangular(chol, _jacobian(u, theta, fixed)[:, idx], lower=True)
     resid = whitened(res.x)
     chisq = float(resid @ resid)
-    misfit = float(np.sqrt(np.mean((magnitude(u, theta, fixed) - y) ** 2)))
+    misfit = magnitude(u, theta, fixed) - y
     dof = max(len(b) - len(idx), 1)
     cov_free = np.linalg.pinv(jac_w.T @ jac_w) * max(1.0, chisq / dof)
     cov = np.zeros((len(LAW_PARAMETERS), len(LAW_PARAMETERS)))
@@ -166,7 +166,7 @@ def fit_law(
         "stderr": dict(zip(LAW_PARAMETERS, map(float, np.sqrt(np.diag(cov))), strict=True)),
         "covariance": cov.tolist(),
         "free": list(free),
-        "misfit_rms_n": misfit,
+        "misfit": {"v_m_s": u.tolist(), "residual_n": misfit.tolist()},
         "chi2": chisq,
         "dof": int(dof),
         "p_value": float(chi2.sf(chisq, dof)),
@@ -175,22 +175,41 @@ def fit_law(
     }
 
 
+#: half width of the speed window whose bins' misfit enters the band [m/s]
+MISFIT_HALF_WIDTH = 0.06
+
+
+def _local_misfit(speeds: np.ndarray, misfit: Mapping | None) -> np.ndarray:
+    """RMS of the bins' residuals about the law near each speed [N] (0 without bins)."""
+    if not misfit:
+        return np.zeros(len(speeds))
+    v = np.asarray(misfit["v_m_s"], dtype=float)
+    r = np.asarray(misfit["residual_n"], dtype=float)
+    out = []
+    for s in speeds:
+        near = np.abs(v - s) <= MISFIT_HALF_WIDTH
+        out.append(float(np.sqrt(np.mean(r[near] ** 2 if near.any() else r**2))))
+    return np.array(out)
+
+
 def law_band(
+
     speeds: np.ndarray, law: Mapping, fixed: Mapping[str, float], z: float = 1.959963984540054
 ) -> list[dict]:
     """Rows ``{v_m_s, force_n, lo_n, hi_n}`` of the law and its ``z`` band [m/s, N].
 
     The band's standard uncertainty is the law's (its covariance through the law's
-    gradient) and the bins' RMS misfit about the law in quadrature: the systematic
-    parts that the generalised least squares separates (a gain error moves the two
-    directions apart) and any shape the law cannot follow stay in the band."""
+    gradient) and, in quadrature, the RMS misfit of the bins within
+    :data:`MISFIT_HALF_WIDTH` of the speed (all bins where none is that near): the
+    systematic parts that the generalised least squares separates (a gain error moves
+    the two directions apart) and any shape the law cannot follow stay in the band."""
     theta = np.array([law["values"][n] for n in LAW_PARAMETERS])
     cov = np.asarray(law["covariance"], dtype=float)
     u = np.asarray(speeds, dtype=float)
     f = magnitude(u, theta, fixed)
     jac = _jacobian(u, theta, fixed)
     sd = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", jac, cov, jac), 0.0)
-                 + float(law.get("misfit_rms_n", 0.0)) ** 2)
+                 + _local_misfit(u, law.get("misfit")) ** 2)
 
     return [
         {"v_m_s": float(v), "force_n": float(m), "lo_n": float(m - z * s), "hi_n": float(m + z * s)}

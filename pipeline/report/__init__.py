@@ -108,7 +108,7 @@ def build_context(
         "has_params": inputs.params is not None,
         "has_metrics": inputs.metrics is not None,
         "parameters": sec.parameters_section(inputs),
-        "trust": trust_section(inputs.params, inputs.params_path),
+        "trust": trust_section(inputs.params, inputs.params_path, inputs.identify),
         "energy": sec.energy_section(inputs, op),
         "validation": sec.validation_section(inputs, op),
         "runs": runs,

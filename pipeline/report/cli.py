@@ -36,7 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="validation metrics of `eer validate` (default: %(default)s)",
     )
     parser.add_argument(
+        "--identify",
+        default=str(DEFAULT.identify),
+        metavar="DIR",
+        help="output folder of `eer identify` (identify.json; default: %(default)s)",
+    )
+    parser.add_argument(
         "--sim",
+
         default=None,
         metavar="DIR",
         help="simulated traces stored by `eer validate` (default: sim/ beside --metrics)",
@@ -85,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.report.sections import failed_runs
 
     start = time.perf_counter()
-    inputs = load_inputs(args.runs, args.energy, args.params, args.metrics)
+    inputs = load_inputs(args.runs, args.energy, args.params, args.metrics, args.identify)
     html, pdf = build_report(
         args.out,
         inputs=inputs,

@@ -63,6 +63,8 @@ class ReportInputs:
     paper_tables: pd.DataFrame | None = None
     params: dict | None = None
     metrics: pd.DataFrame | None = None
+    #: identify.json of ``eer identify`` (None where missing)
+    identify: dict | None = None
     notes: dict[str, list[str]] = field(default_factory=lambda: {s: [] for s in SECTIONS})
 
     def note(self, section: str, text: str) -> None:
@@ -148,6 +150,7 @@ def load_inputs(
     energy_dir: str | Path = "data/energy",
     params_path: str | Path = "data/fit/params.json",
     metrics_path: str | Path = "data/validate/metrics.csv",
+    identify_dir: str | Path | None = None,
 ) -> ReportInputs:
     """Read every stored result the report uses; never raises for a missing one.
 
@@ -161,6 +164,8 @@ def load_inputs(
         ``params.json`` of ``eer fit``.
     metrics_path : str or Path
         ``metrics.csv`` of ``eer validate``.
+    identify_dir : str or Path or None
+        Output folder of ``eer identify`` (``identify.json``); None: not read.
 
     Returns
     -------
@@ -180,4 +185,19 @@ def load_inputs(
     )
     inputs.params = _read_params(inputs, inputs.params_path)
     inputs.metrics = _read_table(inputs, inputs.metrics_path, "validation", "Validation metrics")
+    if identify_dir is not None:
+        inputs.identify = _read_identify(inputs, Path(identify_dir))
     return inputs
+
+
+def _read_identify(inputs: ReportInputs, folder: Path) -> dict | None:
+    """identify.json of ``folder``, or None with a note."""
+    from pipeline.errors import InputError
+    from pipeline.identify.record import read_identify
+
+    try:
+        return read_identify(folder)
+    except InputError as exc:
+        inputs.note("parameters", f"Direct identification: {exc}")
+        return None
+

@@ -310,11 +310,17 @@ def parameters_section(inputs: ReportInputs) -> dict:
     if params is None:
         return {"notes": inputs.notes["parameters"]}
     flags = _flag_entries(params)
+    # the trust stage's verdict where params.json has one, so that this table and the
+    # trust section's agree; the flags' words otherwise (older files)
     flagged = {
         name
-        for name in params["parameters"]
-        if any(re.search(rf"\b{re.escape(name)}\b", f) for f in flags)
+        for name, p in params["parameters"].items()
+        if isinstance(p, dict) and (
+            p.get("identified") is False if "identified" in p
+            else any(re.search(rf"\b{re.escape(name)}\b", f) for f in flags)
+        )
     }
+
     free_names = fitted_parameter_names(params)
     table = Table(
         [

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.schema import FIT_STATUS_NFEV as STOPPED
-from pipeline.schema import FORCE_CHECKS_FILE, FRICTION_MAP_FILE
+from pipeline.schema import FRICTION_MAP_FILE
 
 
 def trust_rows(params: dict) -> list[dict]:
@@ -115,21 +115,78 @@ def read_friction_map(params_path: str | Path | None) -> pd.DataFrame | None:
     return pd.read_csv(path) if path.exists() else None
 
 
-def read_stall_holds(params_path: str | Path | None, gains: str = "end-stop") -> list[dict]:
-    """The stall holds of force_checks.json beside ``params_path`` (rows read with
-    ``gains``), or an empty list."""
-    import json
-
-    if params_path is None:
+def stall_holds_of(identify: dict | None) -> list[dict]:
+    """The stall holds of identify.json (every run's, read with the end-stop gains), or
+    an empty list."""
+    if not identify:
         return []
-    path = Path(params_path).with_name(FORCE_CHECKS_FILE)
-    if not path.exists():
-        return []
-    holds = json.loads(path.read_text()).get("stall_holds") or {}
-    return list((holds.get(gains) or {}).get("holds") or [])
+    return [h for r in (identify.get("per_run") or {}).values() for h in r.get("stall_holds") or []]
 
 
-def trust_section(params: dict | None, params_path) -> dict:
+#: the parameter groups of the report, by params.json ``source``, in order
+GROUPS = (
+    ("direct", "Measured directly (eer identify, held in the fit)"),
+    ("fit", "Fitted to the dynamic data"),
+    ("held", "Held at the start set's value"),
+)
+#: characters of a reason shown in the group tables (the full reason is in the appendix)
+SHORT_REASON = 90
+
+
+def short_reason(reason: str) -> str:
+    """The first clause of a reason, cut to :data:`SHORT_REASON` characters."""
+    first = str(reason or "").split(";")[0].strip()
+    return first if len(first) <= SHORT_REASON else first[: SHORT_REASON - 1].rstrip() + "…"
+
+
+def parameter_groups(params: dict) -> list[dict]:
+    """One table per group of :data:`GROUPS` (rows: parameter, value, 95 % interval, unit,
+    source, identified, short reason); groups without a parameter are left out."""
+    from pipeline.report.tables import Table, num, text
+
+    pars = params.get("parameters", {})
+    free = set((params.get("fit") or {}).get("free", []))
+    out = []
+    for source, title in GROUPS:
+        table = Table(["parameter", "value", "95 % interval", "unit", "source", "identified",
+                       "reason"])
+        for name, p in pars.items():
+            if not isinstance(p, dict):
+                continue
+            src = p.get("source") or ("fit" if name in free or p.get("stage") == "supply"
+                                      else "held")
+            if src != source or (source == "held" and name not in HELD_SHOWN
+                                 and not p.get("reason")):
+                continue
+            lo, hi = (p.get("ci95") or [None, None])[:2]
+            ident = p.get("identified")
+            table.add(
+                [name, num(p.get("value"), ".4g"), f"[{num(lo, '.4g')}, {num(hi, '.4g')}]",
+                 str(p.get("unit") or ""), src, text(bool(ident)) if ident is not None else "",
+                 short_reason(p.get("reason", ""))],
+                "" if ident or source == "held" else "flagged",
+            )
+        if len(table):
+            out.append({"title": title, "table": table, "n": len(table)})
+    return out
+
+
+#: held parameters the group table lists even without a reason (the rig's own)
+HELD_SHOWN = ("u_s", "delta", "u_e", "u_tanh", "d_v1", "k_St")
+
+
+def fit_status_line(fit: dict) -> str:
+    """Whether the fit converged by its tolerances or stopped at its evaluation limit."""
+    status = fit.get("status")
+    if status == STOPPED:
+        return ("The fit stopped at its evaluation limit before its tolerances were met: "
+                "the values are the last iterate, not a converged optimum.")
+    if status:
+        return f"The fit converged by its tolerances (status {status})."
+    return ""
+
+
+def trust_section(params: dict | None, params_path, identify: dict | None = None) -> dict:
     """Content of the report's section "How far these parameters can be trusted".
 
     Returns a dict for the template: ``summary`` (sentences in words), ``table`` (every
@@ -152,6 +209,8 @@ def trust_section(params: dict | None, params_path) -> dict:
         )
         return out
     fit = params.get("fit") or {}
+    out["groups"] = parameter_groups(params)
+    out["status"] = fit_status_line(fit)
     out["summary"] = list(fit.get("trust_summary") or [])
     out["direct"] = direct_check_lines(fit.get("trust") or {})
     out["basin"] = basin_lines(fit) + fp_lines(fit)
@@ -193,7 +252,7 @@ def trust_section(params: dict | None, params_path) -> dict:
         fs = (params.get("parameters") or {}).get("f_s") or {}
         band = fs.get("ci95")
         f_s = (fs["value"], *band) if fs.get("vary") and band else None
-        ax = plot_friction_map(fmap, curve, holds=read_stall_holds(params_path), f_s=f_s)
+        ax = plot_friction_map(fmap, curve, holds=stall_holds_of(identify), f_s=f_s)
         out["friction_uri"] = fg.png_data_uri(ax.figure)
         out["friction_points"] = friction_agreement(fmap, curve)
     else:
