@@ -35,7 +35,7 @@ from pipeline.config import (
 from pipeline.errors import ParameterError
 
 #: parameters ``fit.direct`` can take from the direct identification (``eer identify``)
-Direct = Literal["g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c", "beta", "mu", "u_s"]
+Direct = Literal["g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c", "beta", "mu", "u_s", "d_v2", "d_v3"]
 DIRECT: tuple[str, ...] = Direct.__args__
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]

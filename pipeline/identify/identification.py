@@ -29,17 +29,24 @@ import numpy as np
 import pandas as pd
 
 from pipeline import sensors
-from pipeline.identify import end_stops, friction_law, friction_map, stall_holds, tank_cooling
+from pipeline.identify import (
+    end_stops,
+    friction_law,
+    friction_map,
+    stall_holds,
+    tank_cooling,
+    valve_delays,
+)
 from pipeline.identify.quantities import Quantity, pool
 
 #: Schema tag of identify.json.
 SCHEMA = "eer-identify/1"
 #: The parameters of the model that the identification measures (``parameters``).
-MODEL_PARAMETERS = ("g_pa", "g_pb", "m_p", "h_t", *friction_law.LAW_PARAMETERS)
+MODEL_PARAMETERS = ("g_pa", "g_pb", "m_p", "h_t", *friction_law.LAW_PARAMETERS, "d_v2", "d_v3")
 #: Their units.
 UNITS = {
     "g_pa": "-", "g_pb": "-", "stop_offset_n": "N", "m_p": "kg", "load_mass_kg": "kg",
-    "lag_s": "s", "h_t": "W/(m^2 K)", **friction_law.LAW_UNITS,
+    "lag_s": "s", "h_t": "W/(m^2 K)", "d_v2": "s", "d_v3": "s", **friction_law.LAW_UNITS,
 }
 #: a per-run friction bin needs this many samples (the map's own minimum)
 MIN_BIN_SAMPLES = friction_map.MIN_SAMPLES
@@ -191,6 +198,9 @@ def identify(runs, kappa: float, k_st: float, law_fixed: Mapping[str, float],
     corr = first["correction"]
     for run in runs:
         rec = per_run[run.meta.run_id]
+        lag = corr["lag_s"] if corr is not None else 0.0
+        for name, pair in valve_delays.run_dead_times(run, lag).items():
+            rec[name] = pair
         if corr is None or "stops" not in rec:
             continue
         rec["lag"] = _lag_sums(run, corr)
@@ -291,14 +301,21 @@ def pooled(doc: Mapping, run_ids: Sequence[str], stage: str = "all") -> dict:
             not_measured[g] = "no run has a force channel with settled samples at both end stops"
     else:
         q.update(_gain_quantities(with_stops, solved, excluded))
-    for key in ("m_p", "load_mass_kg", "h_t"):
+    why_not = {
+        "h_t": "no closed-tank phase after a recovery stroke in any run",
+        "d_v2": "no Val2 switch-on followed by a rise of p_a",
+        "d_v3": "no Val3 switch-on followed by a rise of p_b",
+    }
+    for key in ("m_p", "load_mass_kg", "h_t", "d_v2", "d_v3"):
+        if stage == "first" and key in ("d_v2", "d_v3"):
+            continue
         got = _quantity_of(recs, key, UNITS[key], excluded)
         if got is None:
-            not_measured[key] = (
-                "no closed-tank phase after a recovery stroke in any run" if key == "h_t"
-                else "no run has a force channel with enough free-motion samples")
+            not_measured[key] = why_not.get(
+                key, "no run has a force channel with enough free-motion samples")
         else:
             q[key] = got
+
     lag = _lag_quantity(recs)
     corr = None
     if solved is not None:
