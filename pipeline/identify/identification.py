@@ -23,6 +23,8 @@ held-out runs stay out of it). What could not be measured is named in
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
@@ -198,15 +200,16 @@ def identify(runs, kappa: float, k_st: float, law_fixed: Mapping[str, float],
     corr = first["correction"]
     for run in runs:
         rec = per_run[run.meta.run_id]
-        lag = corr["lag_s"] if corr is not None else 0.0
-        for name, pair in valve_delays.run_dead_times(run, lag).items():
-            rec[name] = pair
         if corr is None or "stops" not in rec:
             continue
         rec["lag"] = _lag_sums(run, corr)
         rec["friction_bins"] = _run_bins(run, corr)
         holds = stall_holds.campaign_holds([run], corr)
         rec["stall_holds"] = holds.to_dict("records")
+    lag = _lag_quantity(list(per_run.values()))  # the dead times less the sensors' lag
+    for run in runs:
+        for name, pair in valve_delays.run_dead_times(run, lag.value if lag else 0.0).items():
+            per_run[run.meta.run_id][name] = pair
     doc["correction"] = corr
     doc.update({k: v for k, v in pooled(doc, doc["run_ids"]).items() if k != "correction"})
     return doc
@@ -310,6 +313,8 @@ def pooled(doc: Mapping, run_ids: Sequence[str], stage: str = "all") -> dict:
         if stage == "first" and key in ("d_v2", "d_v3"):
             continue
         got = _quantity_of(recs, key, UNITS[key], excluded)
+        if got is not None and key in ("d_v2", "d_v3"):
+            got = replace(got, stderr=math.hypot(got.stderr, valve_delays.SYSTEMATIC_S))
         if got is None:
             not_measured[key] = why_not.get(
                 key, "no run has a force channel with enough free-motion samples")

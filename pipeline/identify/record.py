@@ -14,7 +14,7 @@ import math
 from pathlib import Path
 
 from pipeline.atomic import write_text
-from pipeline.errors import InputError
+from pipeline.errors import InputError, ParameterError
 from pipeline.schema import IDENTIFY_FILE
 
 #: run-file suffixes hashed, in order of preference (the ingest's tables first)
@@ -76,21 +76,22 @@ def check_runs(doc: dict, path: str | Path, run_ids, runs_dir: str | Path) -> No
 
     Raises
     ------
-    InputError
-        Naming the runs it lacks, or the files whose hashes differ.
+    ParameterError
+        ``PATH: made from other runs ...`` or ``PATH: made from other files ...``: the
+        command line paired an identification with another campaign (exit 2).
     """
     missing = sorted(set(run_ids) - set(doc.get("run_ids", [])))
     if missing:
-        raise InputError(
-            path, f"made from other runs: it lacks {', '.join(missing[:5])}"
+        raise ParameterError(
+            f"{path}: made from other runs: it lacks {', '.join(missing[:5])}"
             + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
-            + " (run `eer identify` on the fit's runs)",
+            + " (run `eer identify` on the fit's runs)"
         )
     now = run_file_hashes(runs_dir)
     then = doc.get("files", {})
     changed = sorted(k for k in run_ids if k in now and k in then and now[k] != then[k])
     if changed:
-        raise InputError(
-            path, f"made from other files: {', '.join(now[k]['file'] for k in changed[:5])} "
-            "changed since (run `eer identify` again)",
+        raise ParameterError(
+            f"{path}: made from other files: {', '.join(now[k]['file'] for k in changed[:5])} "
+            "changed since (run `eer identify` again)"
         )

@@ -21,7 +21,12 @@ RISE_PA = 5.0e3
 RISE_NOISE = 6.0
 #: the window before the command that gives the level and the noise [s]
 PRE_S = 0.02
+#: systematic standard uncertainty of a pooled dead time [s]: the response falls anywhere
+#: within the 1 ms sample period, and the threshold's rise time and the lag's error
+#: add to it (no average over switch-ons removes them)
+SYSTEMATIC_S = 5.0e-4
 #: the longest dead time looked for [s]
+
 MAX_DELAY_S = 0.1
 #: valve -> the chamber whose pressure answers its switch-on
 RESPONSE = {"val2": ("p_a", "d_v2"), "val3": ("p_b", "d_v3")}
