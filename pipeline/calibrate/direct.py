@@ -55,8 +55,15 @@ def apply_direct(cfg, doc: dict, fit_ids, log=None):
                 "the friction map starts above the Stribeck velocity" if name == "u_s"
                 else "not measured by the data")
             missing[name] = reason
-    free = [p for p in cfg.free if p.name not in held]
+    # a free parameter that the identification measures starts there (the valves' dead
+    # times: the model's delay is an effective one, so they stay free)
+    free = [
+        replace(p, value=min(max(float(quantities[p.name]["value"]), p.min), p.max))
+        if p.name in quantities and p.value is None else p
+        for p in cfg.free if p.name not in held
+    ]
     if log:
+
         if held:
             log("held at the direct identification (fit runs): " + ", ".join(
                 f"{n} = {v:.5g} +- {values[n]['stderr']:.2g} {values[n]['unit']}"
