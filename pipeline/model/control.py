@@ -146,19 +146,13 @@ def controller_commands(data, op, controller: ControllerSettings | None = None):
         Samples until the controller ended the run (all valves off plus the tail).
     """
     from pipeline.model.controller_kernel import run_controller
+    from pipeline.model.kernel_args import Target
 
     k = (controller or ControllerSettings()).vector()
     cols = [
         np.ascontiguousarray(data[c].to_numpy(dtype=np.float64))
         for c in ("t", "x", "p_a", "p_b", "p_s", "p_t")
     ]
-    cmd, n_end = run_controller(
-        *cols,
-        float(op.ambient_pressure_pa),
-        float(op.supply_gauge_pa),
-        float(op.critical_pa),
-        bool(op.recovery),
-        k,
-        0,
-    )
+    target = Target(float(op.supply_gauge_pa), float(op.critical_pa), bool(op.recovery), 0)
+    cmd, n_end = run_controller(*cols, float(op.ambient_pressure_pa), target, k)
     return cmd > 0.5, int(n_end)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
+from pipeline.model.kernel_args import ControllerState, Reading
 from pipeline.model.layout import (
     K_CONV_CYCLES,
     K_DWELL,
@@ -58,13 +59,13 @@ N_CS = 9
 
 @njit(cache=True)
 def controller_init(K):
-    """Fresh controller memory and the watchdog's position ring buffer."""
+    """Fresh controller memory and the watchdog's position ring buffer (a ControllerState)."""
     cs = np.zeros(N_CS)
     cs[CS_PHASE] = PH_IDLE
     cs[CS_REACHED] = -1.0
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
     n_win = int(round(K[K_WD_WINDOW] / tick))  # noqa: RUF046 (numba typing)
-    return cs, np.zeros(max(n_win, 1) + 1)
+    return ControllerState(cs, np.zeros(max(n_win, 1) + 1))
 
 
 @njit(cache=True, nrt=False)
@@ -77,9 +78,7 @@ def _end_wait_over(waited, p_drive, setting, K):
 
 
 @njit(cache=True, nrt=False)
-def controller_step(
-    k, t, t_prev, x, pa_g, pb_g, ps_g, pt_g, cs, x_hist, cmd, K, setting, p_crit, recovery, n_cycles
-):
+def controller_step(k, t, t_prev, reading, state, cmd, K, target):
     """One 1 kHz tick of the bench controller (sample-campaign/README.md).
 
     Parameters
@@ -88,28 +87,26 @@ def controller_step(
         Tick index (0 at the start of the run).
     t, t_prev : float
         This and the previous tick's time [s].
-    x : float
-        Measured position [m].
-    pa_g, pb_g, ps_g, pt_g : float
-        Measured pressures, gauge [Pa].
-    cs, x_hist : ndarray
+    reading : Reading
+        Measured position [m] and pressures, gauge [Pa] (kernel_args.Reading).
+    state : ControllerState
         Controller memory and position ring buffer (:func:`controller_init`), updated.
     cmd : ndarray
         Valve commands val1..3 (1.0 energised), updated.
     K : ndarray
         ControllerSettings vector.
-    setting, p_crit : float
-        Supply setting and critical pressure, gauge [Pa].
-    recovery : bool
-        Recovery run.
-    n_cycles : int
-        Run exactly this many cycles (0: the bench's stop rules).
+    target : Target
+        Supply setting and critical pressure, gauge [Pa], recovery run, and the
+        cycles to run (0: the bench's stop rules) (kernel_args.Target).
 
     Returns
     -------
     bool
         True once the run is over (all valves off and the tail logged).
     """
+    cs, x_hist = state.cs, state.x_hist
+    x, pa_g, pb_g, ps_g, pt_g = reading.x, reading.pa_g, reading.pb_g, reading.ps_g, reading.pt_g
+    setting, p_crit, recovery, n_cycles = target
     n_win = x_hist.shape[0] - 1
     if k == 0:
         cs[CS_LP_PS] = ps_g
@@ -185,7 +182,7 @@ def controller_step(
 
 
 @njit(cache=True)
-def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K, n_cycles):
+def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, target, K):
     """Run the bench controller on measured signals (e.g. a recorded run).
 
     Parameters
@@ -196,14 +193,13 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
         Position [m].
     p_a, p_b, p_s, p_t : ndarray
         Pressures, absolute [Pa]; a NaN (dropped sample) holds the last value.
-    p_amb, setting, p_crit : float
-        Ambient pressure [Pa abs], supply setting and critical pressure (gauge) [Pa].
-    recovery : bool
-        Recovery run.
+    p_amb : float
+        Ambient pressure [Pa abs].
+    target : Target
+        Supply setting and critical pressure (gauge) [Pa], recovery run, cycles to
+        run (0 for the bench's stop rules) (kernel_args.Target).
     K : ndarray
         ControllerSettings vector.
-    n_cycles : int
-        0 for the bench's stop rules.
 
     Returns
     -------
@@ -216,7 +212,7 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
     out = np.zeros((n, 3))
     cmd = np.zeros(3)
     cmd[2] = 1.0
-    cs, x_hist = controller_init(K)
+    state = controller_init(K)
     last = np.array([0.0, p_amb, p_amb, p_amb, p_amb])
     n_end = n
     for k in range(n):
@@ -224,24 +220,10 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, setting, p_crit, recovery, K
         for i in range(5):
             if math.isfinite(vals[i]):
                 last[i] = vals[i]
-        done = controller_step(
-            k,
-            t[k],
-            t[k - 1] if k > 0 else t[k],
-            last[0],
-            last[1] - p_amb,
-            last[2] - p_amb,
-            last[3] - p_amb,
-            last[4] - p_amb,
-            cs,
-            x_hist,
-            cmd,
-            K,
-            setting,
-            p_crit,
-            recovery,
-            n_cycles,
+        reading = Reading(
+            last[0], last[1] - p_amb, last[2] - p_amb, last[3] - p_amb, last[4] - p_amb
         )
+        done = controller_step(k, t[k], t[k - 1] if k > 0 else t[k], reading, state, cmd, K, target)
         for j in range(3):
             out[k, j] = cmd[j]
         if done:

@@ -15,6 +15,7 @@ import math
 
 from pipeline.constants import RHO_ANR, T_ANR
 from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
+from pipeline.model.kernel_args import Flows
 from pipeline.model.layout import (
     G_A_A,
     G_A_B,
@@ -889,6 +890,106 @@ def settle_exhaust_line(y, valves, P, G, tol_p):
     return True
 
 
+@njit(cache=True, nrt=False, inline="always")  # inlined into rhs, as piston_forces
+def port_flows(y, valves, P, G, nz, c_p):
+    """The mass flows through the valves' ports at state ``y`` [kg/s] (:func:`rhs`'s first half).
+
+    ``nz`` are the nozzle constants and ``c_p`` the specific heat [J/(kg K)]. Returns a
+    :data:`~pipeline.model.kernel_args.Flows`: supply line to a, a to the exhaust line,
+    exhaust line to the tank and to the silencer, supply line to b, b to ambient, the
+    regulator's (0 with a measured supply pressure: :func:`rhs` sets it from the line's
+    balance), the main's and the receiver's, and the exhaust line's pressure [Pa] and
+    temperature [K] (the junction's, V_e = 0; ambient while settled).
+    """
+    iso = P[I_ISOTHERMAL] > 0.5
+    p_amb = G[G_P_AMB]
+    t_amb = G[G_T_AMB]
+    pa, ta = y[Y_PA], y[Y_TA]
+    pb, tb = y[Y_PB], y[Y_TB]
+    pt, tt = y[Y_PT], y[Y_TT]
+    pe, te = y[Y_PE], y[Y_TE]
+    ps, ts = y[Y_PS], y[Y_TS]
+
+    # Val2: supply line -> a, else a -> exhaust line through the one-way restrictor
+    q_sa = 0.0
+    q_ae = 0.0
+    q_et = 0.0
+    q_eo = 0.0
+    quasi_steady_e = not P[I_V_E] > 0.0  # V_e = 0: the exhaust line is a junction
+    settled_e = G[G_LINE_SETTLED] > 0.5  # cut off and held at p_amb (settle_exhaust_line)
+    if valves[1] > 0.5:
+        q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P, nz)
+    if quasi_steady_e:
+        pe, te, q_ae, q_et, q_eo = exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p)
+    elif valves[1] < 0.5:
+        if pa >= pe:
+            q_ae = path_flow(pa, ta, pe, te, PATH_AE, P, nz)  # metered out
+        else:
+            q_ae = path_flow(pa, ta, pe, te, PATH_EA, P, nz)  # free flow back into a
+
+    # Val3: supply line -> b, else b -> ambient
+    q_sb = 0.0
+    q_bo = 0.0
+    if valves[2] > 0.5:
+        q_sb = path_flow(ps, ts, pb, tb, PATH_SB, P, nz)
+    else:
+        q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P, nz)
+
+    # regulator -> supply line (relieving regulator: flow is signed); with a measured
+    # supply pressure as the boundary (REPLAY) it follows from the line's balances below
+    supply_input = G[G_SUPPLY_INPUT] > 0.5
+    q_main = 0.0
+    q_u = 0.0
+    q_reg = 0.0  # supply_input: set from the line's balances below
+    if not supply_input:
+        if P[I_REGULATOR] > 0.5:
+            q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G, nz)
+            q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
+        else:
+            q_reg = path_flow(G[G_P_SET] + P[I_DP_REG], t_amb, ps, ts, PATH_REG, P, nz)
+
+    # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
+    if quasi_steady_e:
+        pass
+    elif valves[0] > 0.5:
+        p_up = pe - P[I_P_CRACK]
+        if p_up > pt:
+            q_et = path_flow(p_up, te, pt, tt, PATH_ET, P, nz)
+    elif settled_e:
+        # held at p_amb (settle_exhaust_line): the wall heat Q moves air through the
+        # silencer at constant U = p V / (kappa - 1): out at T_e (Q > 0), in at T_amb
+        pe = p_amb
+        if not iso:
+            q_w = P[I_H_E] * P[I_S_E] * (t_amb - te)
+            q_eo = q_w / (c_p * (te if q_w >= 0.0 else t_amb))
+    else:
+        q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
+    return Flows(q_sa, q_ae, q_et, q_eo, q_sb, q_bo, q_reg, q_main, q_u, pe, te)
+
+
+@njit(cache=True, nrt=False, inline="always")  # inlined into rhs, as piston_forces
+def bookkeeping(dy, fl, q_reg, h_reg, h_vent, q_wall, p_gas, p_fric):
+    """The bookkeeping integrals' rates into ``dy``: the port flows ``fl`` (:func:`port_flows`)
+    [kg/s], the supplied mass ``q_reg`` [kg/s] and enthalpy ``h_reg`` [W], the vented
+    enthalpy ``h_vent`` [W], the walls' heat ``q_wall`` [W], the gas's work on the piston
+    ``p_gas`` and the friction's ``p_fric`` [W]."""
+    dy[Y_MSUP] = q_reg
+    dy[Y_MVENT] = fl.q_bo + fl.q_eo
+    dy[Y_HSUP] = h_reg
+    dy[Y_HVENT] = h_vent
+    dy[Y_QWALL] = q_wall
+    dy[Y_WGAS] = p_gas
+    dy[Y_EFRIC] = p_fric
+    dy[Y_MTANK] = fl.q_et
+    dy[Y_M_SA] = fl.q_sa
+    dy[Y_M_AE] = fl.q_ae
+    dy[Y_M_SB] = fl.q_sb
+    dy[Y_M_BO] = fl.q_bo
+    dy[Y_M_EO] = fl.q_eo
+    dy[Y_M_MAIN] = fl.q_main
+    dy[Y_M_U] = fl.q_u
+
+
 @njit(cache=True, nrt=False)
 def rhs(y, valves, P, G, dy, aux):
     """Right-hand side of the rig model: writes dy/dt into ``dy``, outputs into ``aux``.
@@ -928,68 +1029,18 @@ def rhs(y, valves, P, G, dy, aux):
     pa, ta = y[Y_PA], y[Y_TA]
     pb, tb = y[Y_PB], y[Y_TB]
     pt, tt = y[Y_PT], y[Y_TT]
-    pe, te = y[Y_PE], y[Y_TE]
     ps, ts = y[Y_PS], y[Y_TS]
 
-    # Val2: supply line -> a, else a -> exhaust line through the one-way restrictor
-    q_sa = 0.0
-    q_ae = 0.0
-    q_et = 0.0
-    q_eo = 0.0
+    fl = port_flows(y, valves, P, G, nz, c_p)
+    q_sa, q_ae, q_et, q_eo, q_sb, q_bo, q_reg, q_main, q_u, pe, te = fl
     quasi_steady_e = not P[I_V_E] > 0.0  # V_e = 0: the exhaust line is a junction
     settled_e = G[G_LINE_SETTLED] > 0.5  # cut off and held at p_amb (settle_exhaust_line)
-    if valves[1] > 0.5:
-        q_sa = path_flow(ps, ts, pa, ta, PATH_SA, P, nz)
-    if quasi_steady_e:
-        pe, te, q_ae, q_et, q_eo = exhaust_junction(pa, ta, pt, valves, P, G, nz, c_p)
-    elif valves[1] < 0.5:
-        if pa >= pe:
-            q_ae = path_flow(pa, ta, pe, te, PATH_AE, P, nz)  # metered out
-        else:
-            q_ae = path_flow(pa, ta, pe, te, PATH_EA, P, nz)  # free flow back into a
+    supply_input = G[G_SUPPLY_INPUT] > 0.5
     h_sa = c_p * (ts if q_sa > 0.0 else ta) * q_sa
     h_ae = c_p * (ta if q_ae > 0.0 else te) * q_ae
-
-    # Val3: supply line -> b, else b -> ambient
-    q_sb = 0.0
-    q_bo = 0.0
-    if valves[2] > 0.5:
-        q_sb = path_flow(ps, ts, pb, tb, PATH_SB, P, nz)
-    else:
-        q_bo = path_flow(pb, tb, p_amb, t_amb, PATH_BO, P, nz)
     h_sb = c_p * (ts if q_sb > 0.0 else tb) * q_sb
     h_bo = c_p * (tb if q_bo > 0.0 else t_amb) * q_bo
-
-    # regulator -> supply line (relieving regulator: flow is signed); with a measured
-    # supply pressure as the boundary (REPLAY) it follows from the line's balances below
-    supply_input = G[G_SUPPLY_INPUT] > 0.5
-    q_main = 0.0
-    q_u = 0.0
-    q_reg = 0.0  # supply_input: set from the line's balances below
-    if not supply_input:
-        if P[I_REGULATOR] > 0.5:
-            q_reg, q_main = regulator_flows(y[Y_PU], ps, ts, G[G_P_SET] + P[I_DP_REG], P, G, nz)
-            q_u = max(q_reg, 0.0)  # a relieving regulator vents to ambient, not the receiver
-        else:
-            q_reg = path_flow(G[G_P_SET] + P[I_DP_REG], t_amb, ps, ts, PATH_REG, P, nz)
     h_reg = c_p * (t_amb if q_reg > 0.0 else ts) * q_reg
-
-    # Val1: exhaust line -> check valve -> tank, else exhaust line -> silencer
-    if quasi_steady_e:
-        pass
-    elif valves[0] > 0.5:
-        p_up = pe - P[I_P_CRACK]
-        if p_up > pt:
-            q_et = path_flow(p_up, te, pt, tt, PATH_ET, P, nz)
-    elif settled_e:
-        # held at p_amb (settle_exhaust_line): the wall heat Q moves air through the
-        # silencer at constant U = p V / (kappa - 1): out at T_e (Q > 0), in at T_amb
-        pe = p_amb
-        if not iso:
-            q_w = P[I_H_E] * P[I_S_E] * (t_amb - te)
-            q_eo = q_w / (c_p * (te if q_w >= 0.0 else t_amb))
-    else:
-        q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
     h_et = c_p * te * q_et
     h_eo = c_p * (te if q_eo > 0.0 else t_amb) * q_eo
 
@@ -1026,18 +1077,8 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_PU] = r_gas * t_amb * (q_main - q_u) / P[I_V_U] if P[I_REGULATOR] > 0.5 else 0.0
     if supply_input:
         q_reg, h_reg = boundary_inflow(
-            G[G_PS_SLOPE],
-            ps,
-            ts,
-            P[I_V_S],
-            h_sa + h_sb,
-            q_sa + q_sb,
-            q_ws,
-            t_amb,
-            r_gas,
-            kappa,
-            iso,
-        )
+            G[G_PS_SLOPE], ps, ts, P[I_V_S], h_sa + h_sb, q_sa + q_sb, q_ws, t_amb, r_gas, kappa, iso
+        )  # fmt: skip
     dy[Y_PS], dy[Y_TS] = gas_rates(
         ps, ts, P[I_V_S], 0.0, q_reg - q_sa - q_sb, h_reg - h_sa - h_sb, q_ws, r_gas, kappa, iso
     )
@@ -1050,21 +1091,8 @@ def rhs(y, valves, P, G, dy, aux):
     dy[Y_V] = acc
 
     # bookkeeping integrals
-    dy[Y_MSUP] = q_reg
-    dy[Y_MVENT] = q_bo + q_eo
-    dy[Y_HSUP] = h_reg
-    dy[Y_HVENT] = h_bo + h_eo
-    dy[Y_QWALL] = q_wa + q_wb + q_wt + q_we + q_ws
-    dy[Y_WGAS] = (pa * a_a - pb * a_b) * v
-    dy[Y_EFRIC] = f_fric * v
-    dy[Y_MTANK] = q_et
-    dy[Y_M_SA] = q_sa
-    dy[Y_M_AE] = q_ae
-    dy[Y_M_SB] = q_sb
-    dy[Y_M_BO] = q_bo
-    dy[Y_M_EO] = q_eo
-    dy[Y_M_MAIN] = q_main
-    dy[Y_M_U] = q_u
+    q_wall = q_wa + q_wb + q_wt + q_we + q_ws
+    bookkeeping(dy, fl, q_reg, h_reg, h_bo + h_eo, q_wall, (pa * a_a - pb * a_b) * v, f_fric * v)
 
     # flow sensors: first-order lags (time constants tau_qs, tau_qt; 0 = ideal)
     q_s_meas = sensor_lag(q_reg, y[Y_QS_MEAS], P[I_TAU_QS], dy, Y_QS_MEAS)

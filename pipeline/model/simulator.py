@@ -11,6 +11,7 @@ from pipeline.errors import ModelError, ParameterError
 from pipeline.model import jit_cache
 from pipeline.model.boundary import knotted_supply
 from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.kernel_args import Drive, KernelOptions
 from pipeline.model.layout import (
     PARAM_NAMES,
     SIGNAL_NAMES,
@@ -328,26 +329,18 @@ class Simulator:
         """Run once and return a :class:`Result` (signals, optional states, status)."""
         p = self.parameter_vector(values)
         jit_cache.announce_compile()
-        out, states, n_used, status, stats = run_kernel(
-            p,
-            self._g,
-            self._k,
-            self.t,
-            self.mode,
-            self._st,
-            self._sv,
-            self.cycles,
+        drive = Drive(self.t, self.mode, self._st, self._sv, self.cycles, self._ps, self._knot)
+        opts = KernelOptions(
             self.rtol,
             self.atol,
             1e-5,
             self.record_states,
             self.stop_at_end,
-            self._ps,
             self.span_ticks,
             self.settle_line,
             self.explicit == "bs23",
-            self._knot,
         )
+        out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()
         return Result(
             self.t[:n_used], out, states if self.record_states else None, int(status), stats

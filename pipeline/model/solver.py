@@ -24,6 +24,16 @@ from pipeline.model.controller_kernel import (
     controller_step,
 )
 from pipeline.model.jit_cache import njit  # numba.njit, cached per model-source hash
+from pipeline.model.kernel_args import (
+    Bench,
+    Buffers,
+    Drive,
+    LoopSettings,
+    Reading,
+    Record,
+    Target,
+    Valves,
+)
 from pipeline.model.layout import (
     CONTROLLED,
     G_L,
@@ -461,20 +471,184 @@ def dense_value(dense, h, theta, out, length, weights):
         out[Y_X] = 0.0
 
 
+#: outcomes of one implicit trial step (:func:`_implicit_trial`)
+TRIAL_ACCEPTED, TRIAL_REJECTED, TRIAL_EXPLICIT, TRIAL_NONFINITE = range(4)
+
+
+@njit(cache=True, nrt=False)
+def _implicit_trial(y, t, t1, h, last, h_prop, valves, P, G, loop, buf):
+    """One Rosenbrock-W trial of :func:`step` while the piston is held, on ``y`` in place.
+
+    Renews the Jacobian (a new valve state, too old, or void) and the LU factors of W
+    (the step moved beyond ``LU_H_RATIO`` of theirs) first.
+
+    Returns
+    -------
+    outcome : int
+        ``TRIAL_ACCEPTED`` (``y`` and ``work[0]`` advanced), ``TRIAL_REJECTED`` (retry
+        with the returned ``h``), ``TRIAL_EXPLICIT`` (the piston left its stop within
+        the step: take an explicit one) or ``TRIAL_NONFINITE``.
+    t_new : float
+        End of an accepted step [s].
+    h : float
+        The next step or the retry's [s].
+    """
+    work, aux, stats = buf.work, buf.aux, buf.stats
+    jac, lu, piv, mem = buf.implicit
+    k1 = work[0]
+    ytmp = work[9]
+    ynew = work[10]
+    n = y.shape[0]
+    if (
+        mem[MEM_JAC_OK] == 0.0
+        or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
+        or mem[MEM_V1] != valves[0]
+        or mem[MEM_V1 + 1] != valves[1]
+        or mem[MEM_V1 + 2] != valves[2]
+    ):
+        _jacobian(y, k1, valves, P, G, loop.atol_vec, jac, ytmp, ynew, aux)
+        stats[2] += N_IMPLICIT
+        stats[4] += 1
+        mem[MEM_JAC_OK] = 1.0
+        mem[MEM_JAC_AGE] = 0.0
+        mem[MEM_H_LU] = 0.0
+        for j in range(3):
+            mem[MEM_V1 + j] = valves[j]
+    if not (mem[MEM_H_LU] > 0.0 and 1.0 / LU_H_RATIO <= h / mem[MEM_H_LU] <= LU_H_RATIO):
+        for r in range(N_IMPLICIT):
+            for c in range(N_IMPLICIT):
+                lu[r, c] = -h * ROS_D * jac[r, c]
+            lu[r, r] += 1.0
+        if not _lu_factor(lu, piv):
+            return TRIAL_NONFINITE, t, h
+        mem[MEM_H_LU] = h
+    rw = work[11:17]
+    if not _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
+        stats[2] += 2
+        return TRIAL_EXPLICIT, t, h
+    stats[2] += 2
+    err = _error_norm(y, ynew, rw[4], loop.rtol, loop.atol_vec)
+    if not (err <= 1.0):
+        if not math.isfinite(err):
+            h *= 0.1
+        else:
+            h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
+        if mem[MEM_JAC_AGE] > 0.0:
+            mem[MEM_JAC_OK] = 0.0  # renew a lagged Jacobian before retrying
+        stats[1] += 1
+        return TRIAL_REJECTED, t, h
+    t_new = t1 if last else t + h
+    for i in range(n):
+        y[i] = ynew[i]
+        k1[i] = rw[3][i]
+    stats[0] += 1
+    stats[3] += 1
+    mem[MEM_JAC_AGE] += 1.0
+    for i in CONTROLLED:
+        if not math.isfinite(y[i]):
+            return TRIAL_NONFINITE, t_new, h
+    fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
+    if not last:
+        h *= fac
+    else:
+        h = max(h_prop, h * fac)
+    return TRIAL_ACCEPTED, t_new, h
+
+
+@njit(cache=True, nrt=False)
+def _stop_contact(y, ynew, f_new, length, karnopp):
+    """Where an accepted explicit step from ``y`` to ``ynew`` leaves the piston.
+
+    ``f_new`` is the derivative at ``ynew``; ``length`` the stroke [m]; ``karnopp`` the
+    Karnopp friction law (``u_tanh`` = 0). Returns ``(hit, frac)``: ``frac`` > 0, the
+    step overshot an end stop (or, with ``karnopp``, passed through zero speed) and
+    is retried shortened to that fraction; else ``hit`` is 1 on the extended stop, -1
+    on the retracted one, 2 stuck at zero speed, 0 none.
+    """
+    xn = ynew[Y_X]
+    if xn > length + X_STOP_TOL and ynew[Y_V] > 0.0 and y[Y_X] < length - X_STOP_TOL:
+        return 0, (length - y[Y_X]) / (xn - y[Y_X])
+    if xn < -X_STOP_TOL and ynew[Y_V] < 0.0 and y[Y_X] > X_STOP_TOL:
+        return 0, y[Y_X] / (y[Y_X] - xn)
+    if xn >= length - X_STOP_TOL and ynew[Y_V] > 0.0:
+        return 1, 0.0
+    if xn <= X_STOP_TOL and ynew[Y_V] < 0.0:
+        return -1, 0.0
+    if karnopp and y[Y_V] != 0.0:
+        # the velocity reaches zero within the stroke: shorten the step onto it, then
+        # the stick state (rhs: static friction) holds the piston or lets it go on
+        vo, vn = y[Y_V], ynew[Y_V]
+        if vo * vn < 0.0 and abs(vn) > V_STICK_TOL:
+            return 0, vo / (vo - vn)
+        if vo * vn <= 0.0 or (abs(vn) <= V_STICK_TOL and vn * f_new[Y_V] < 0.0):
+            return 2, 0.0
+    return 0, 0.0
+
+
+@njit(cache=True, nrt=False)
+def _accept_explicit(y, hit, keep_dense, valves, P, G, buf):
+    """Take an accepted explicit step (``work[10]``) into ``y``, in place.
+
+    Keeps the step's dense output (``keep_dense``), stops the piston on an end stop
+    (``hit`` of :func:`_stop_contact`: inelastic, its kinetic energy booked as impact
+    loss [J]) and sets ``work[0]`` to f of the new ``y``. Returns ``fresh``:
+    ``work[0]`` and ``aux`` are f's at the returned ``y``.
+    """
+    work, aux, stats = buf.work, buf.aux, buf.stats
+    mem = buf.implicit[3]
+    length = G[G_L]
+    k1 = work[0]
+    ks = work[1:9]
+    ynew = work[10]
+    dense = work[17 : 17 + N_DENSE]
+    n = y.shape[0]
+    if keep_dense:
+        for i in range(n):
+            dense[0][i] = y[i]
+            dense[1][i] = k1[i]
+        for j in range(1, 7):
+            for i in range(n):
+                dense[1 + j][i] = ks[j][i]
+    for i in range(n):
+        y[i] = ynew[i]
+    stats[0] += 1
+    if hit != 0:
+        y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
+        if hit != 2:
+            y[Y_X] = length if hit > 0 else 0.0
+        y[Y_V] = 0.0
+        mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
+        rhs(y, valves, P, G, k1, aux)
+        stats[2] += 1
+    else:
+        for i in range(n):
+            k1[i] = ks[6][i]
+    fresh = True  # k1 and aux are f(y)'s, unless x is clamped below
+    if y[Y_X] > length:
+        y[Y_X] = length
+        fresh = False
+    elif y[Y_X] < 0.0:
+        y[Y_X] = 0.0
+        fresh = False
+    return fresh
+
+
 @njit(cache=True, nrt=False, inline="always")
-def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, keep_dense, order3):
+def step(y, t, t1, h, valves, P, G, loop, buf, keep_dense):
     """One accepted step of ``y`` (in place) from ``t`` towards ``t1``, with constant valves.
 
-    ``work`` row 0 holds f(y) on entry and f of the new ``y`` on return; rows
-    17 to 17 + N_DENSE get an explicit step's dense output (:func:`dense_value`) if
-    ``keep_dense``. Rejected trials are retried with a smaller step until one is
-    accepted.
+    ``loop`` is the run's :data:`~pipeline.model.kernel_args.LoopSettings` (tolerances,
+    methods), ``buf`` its :data:`~pipeline.model.kernel_args.Buffers`: ``work`` row 0
+    holds f(y) on entry and f of the new ``y`` on return; rows 17 to 17 + N_DENSE get
+    an explicit step's dense output (:func:`dense_value`) if ``keep_dense``. Rejected
+    trials are retried with a smaller step until one is accepted.
 
-    While the piston is held at rest (:func:`held`: on an end stop, or stuck) the step is the
-    Rosenbrock-W step (:func:`_ros_step`): there only the gas volumes move, and the
-    small one at the stop relaxes through an open port in microseconds (stiff);
-    in motion it is Bogacki-Shampine 3(2) with ``order3``, else Dormand-Prince 5(4). An accepted explicit step that carries the
-    piston onto an end stop (or, with the Karnopp law, to zero speed) ends on it.
+    While the piston is held at rest (:func:`held`: on an end stop, or stuck) and
+    ``loop.implicit_at_rest``, the step is the Rosenbrock-W step (:func:`_ros_step`):
+    there only the gas volumes move, and the small one at the stop relaxes through an
+    open port in microseconds (stiff); in motion it is Bogacki-Shampine 3(2) with
+    ``loop.order3``, else Dormand-Prince 5(4). An accepted explicit step that carries
+    the piston onto an end stop (or, with the Karnopp law, to zero speed) ends on it.
 
     Returns
     -------
@@ -491,17 +665,15 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         ``work[0]`` and ``aux`` are those of :func:`rhs` at the returned ``y`` (its last
         evaluation), so the tick at ``t_new`` need not evaluate it again.
     """
-    jac, lu, piv, mem = implicit
+    work, aux, stats = buf.work, buf.aux, buf.stats
+    rtol, atol_vec, order3 = loop.rtol, loop.atol_vec, loop.order3
     karnopp = P[I_U_TANH] == 0.0
-    use_implicit = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
     expo = -1.0 / 3.0 if order3 else -0.2
     length = G[G_L]
     k1 = work[0]
     ks = work[1:9]
     ytmp = work[9]
     ynew = work[10]
-    dense = work[17 : 17 + N_DENSE]
-    n = y.shape[0]
     while True:
         if h < H_MIN:
             return t, h, STATUS_STEP_UNDERFLOW, 0.0, False
@@ -510,60 +682,14 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         if t + h >= t1 - 1e-12:
             h = t1 - t
             last = True
-        if use_implicit and held(y, k1):
-            if (
-                mem[MEM_JAC_OK] == 0.0
-                or mem[MEM_JAC_AGE] >= JAC_MAX_AGE
-                or mem[MEM_V1] != valves[0]
-                or mem[MEM_V1 + 1] != valves[1]
-                or mem[MEM_V1 + 2] != valves[2]
-            ):
-                _jacobian(y, k1, valves, P, G, atol_vec, jac, ytmp, ynew, aux)
-                stats[2] += N_IMPLICIT
-                stats[4] += 1
-                mem[MEM_JAC_OK] = 1.0
-                mem[MEM_JAC_AGE] = 0.0
-                mem[MEM_H_LU] = 0.0
-                for j in range(3):
-                    mem[MEM_V1 + j] = valves[j]
-            if not (mem[MEM_H_LU] > 0.0 and 1.0 / LU_H_RATIO <= h / mem[MEM_H_LU] <= LU_H_RATIO):
-                for r in range(N_IMPLICIT):
-                    for c in range(N_IMPLICIT):
-                        lu[r, c] = -h * ROS_D * jac[r, c]
-                    lu[r, r] += 1.0
-                if not _lu_factor(lu, piv):
-                    return t, h, STATUS_NONFINITE, 0.0, False
-                mem[MEM_H_LU] = h
-            rw = work[11:17]
-            if _ros_step(y, h, k1, valves, P, G, rw, lu, piv, ynew, aux):
-                stats[2] += 2
-                err = _error_norm(y, ynew, rw[4], rtol, atol_vec)
-                if not (err <= 1.0):
-                    if not math.isfinite(err):
-                        h *= 0.1
-                    else:
-                        h *= max(0.2, 0.9 * err ** (-1.0 / 3.0))
-                    if mem[MEM_JAC_AGE] > 0.0:
-                        mem[MEM_JAC_OK] = 0.0  # renew a lagged Jacobian before retrying
-                    stats[1] += 1
-                    continue
-                t_new = t1 if last else t + h
-                for i in range(n):
-                    y[i] = ynew[i]
-                    k1[i] = rw[3][i]
-                stats[0] += 1
-                stats[3] += 1
-                mem[MEM_JAC_AGE] += 1.0
-                for i in CONTROLLED:
-                    if not math.isfinite(y[i]):
-                        return t_new, h, STATUS_NONFINITE, 0.0, False
-                fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** (-1.0 / 3.0)))
-                if not last:
-                    h *= fac
-                else:
-                    h = max(h_prop, h * fac)
+        if loop.implicit_at_rest and held(y, k1):
+            outcome, t_new, h = _implicit_trial(y, t, t1, h, last, h_prop, valves, P, G, loop, buf)
+            if outcome == TRIAL_ACCEPTED:
                 return t_new, h, STATUS_OK, 0.0, True
-            stats[2] += 2  # the piston left its stop within the step: explicit step instead
+            if outcome == TRIAL_REJECTED:
+                continue
+            if outcome == TRIAL_NONFINITE:
+                return t_new, h, STATUS_NONFINITE, 0.0, False
         if order3:
             _bs23_step(y, t, h, k1, valves, P, G, ks, ytmp, ynew, aux)
             stats[2] += 3
@@ -579,63 +705,14 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
             stats[1] += 1
             continue
         # end stops: shorten the step onto the impact, then stop the piston (inelastic)
-        xn = ynew[Y_X]
-        hit = 0
-        if xn > length + X_STOP_TOL and ynew[Y_V] > 0.0 and y[Y_X] < length - X_STOP_TOL:
-            frac = (length - y[Y_X]) / (xn - y[Y_X])
+        hit, frac = _stop_contact(y, ynew, ks[6], length, karnopp)
+        if frac > 0.0:
             h = h * max(min(frac, 0.999), 1e-3)
             stats[1] += 1
             continue
-        if xn < -X_STOP_TOL and ynew[Y_V] < 0.0 and y[Y_X] > X_STOP_TOL:
-            frac = y[Y_X] / (y[Y_X] - xn)
-            h = h * max(min(frac, 0.999), 1e-3)
-            stats[1] += 1
-            continue
-        if xn >= length - X_STOP_TOL and ynew[Y_V] > 0.0:
-            hit = 1
-        elif xn <= X_STOP_TOL and ynew[Y_V] < 0.0:
-            hit = -1
-        elif karnopp and y[Y_V] != 0.0:
-            # the velocity reaches zero within the stroke: shorten the step onto it, then
-            # the stick state (rhs: static friction) holds the piston or lets it go on
-            vo, vn = y[Y_V], ynew[Y_V]
-            if vo * vn < 0.0 and abs(vn) > V_STICK_TOL:
-                frac = vo / (vo - vn)
-                h = h * max(min(frac, 0.999), 1e-3)
-                stats[1] += 1
-                continue
-            if vo * vn <= 0.0 or (abs(vn) <= V_STICK_TOL and vn * ks[6][Y_V] < 0.0):
-                hit = 2
         h_used = h
         t_new = t1 if last else t + h
-        if keep_dense:
-            for i in range(n):
-                dense[0][i] = y[i]
-                dense[1][i] = k1[i]
-            for j in range(1, 7):
-                for i in range(n):
-                    dense[1 + j][i] = ks[j][i]
-        for i in range(n):
-            y[i] = ynew[i]
-        stats[0] += 1
-        if hit != 0:
-            y[Y_EIMPACT] += 0.5 * moving_mass(P, G) * y[Y_V] * y[Y_V]
-            if hit != 2:
-                y[Y_X] = length if hit > 0 else 0.0
-            y[Y_V] = 0.0
-            mem[MEM_JAC_OK] = 0.0  # the held state's Jacobian is made afresh
-            rhs(y, valves, P, G, k1, aux)
-            stats[2] += 1
-        else:
-            for i in range(n):
-                k1[i] = ks[6][i]
-        fresh = True  # k1 and aux are f(y)'s, unless x is clamped below
-        if y[Y_X] > length:
-            y[Y_X] = length
-            fresh = False
-        elif y[Y_X] < 0.0:
-            y[Y_X] = 0.0
-            fresh = False
+        fresh = _accept_explicit(y, hit, keep_dense, valves, P, G, buf)
         for i in CONTROLLED:
             if not math.isfinite(y[i]):
                 return t_new, h, STATUS_NONFINITE, h_used, False
@@ -647,78 +724,117 @@ def step(y, t, t1, h, valves, P, G, rtol, atol_vec, work, aux, stats, implicit, 
         return t_new, h, STATUS_OK, h_used, fresh
 
 
+@njit(cache=True)
+def _loop_settings(P, G, K, drive, opts):
+    """What :func:`run_kernel` derives once per run from its arguments.
+
+    Returns ``(G, drive, loop, bench)``: a copy of ``G`` with the supply-input and
+    derived slots set (physics.set_derived), ``drive`` with a measured supply
+    pressure taken back from the logged reading to the true one [Pa abs] (its gain
+    and offset inverted), the :data:`~pipeline.model.kernel_args.LoopSettings` and the
+    :data:`~pipeline.model.kernel_args.Bench`.
+    """
+    tk = drive.tk
+    n_t = tk.shape[0]
+    G = G.copy()  # the supply-input slots are written per tick
+    gain = np.empty(4)
+    offset = np.empty(4)  # zero offsets [Pa]
+    for j in range(4):
+        gain[j] = 1.0 + P[I_G_P0 + j]
+        offset[j] = P[I_O_P0 + j]
+    ps_in = drive.ps_in
+    supply_input = ps_in.shape[0] == n_t
+    if supply_input:  # the logged supply pressure, back to the true one
+        ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB] - offset[3]) / gain[3]
+    G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
+    G[G_PS_SLOPE] = 0.0
+    G[G_PE_GUESS] = 0.0  # the exhaust junction starts without a warm start
+    G[G_PE_SLOPE] = 0.0
+    set_derived(P, G)
+    atol_vec = opts.atol * state_scale(G)
+    rtol = opts.rtol
+    p_amb = G[G_P_AMB]
+    # Steps may span ticks (``span_ticks``; with a measured supply pressure only when it
+    # is knotted, ``ps_knot``: the samples are linear within each tick, a knotted
+    # boundary between its knots, where steps end): the state at a tick inside a step is
+    # the step's dense output, and a valve switch the controller orders for a time
+    # inside the step cuts the step there (the dense output's state). Otherwise every
+    # tick ends a step.
+    knotted = supply_input and drive.ps_knot.shape[0] == n_t
+    span = opts.span_ticks and (knotted or not supply_input)
+    # the Rosenbrock-W steps at the stops still end at every tick: their dense output is
+    # of order 2 only (100 Pa off in chamber b's rise after a switch at rtol 1e-6), and
+    # longer steps leave errors of ~30 Pa in the resting chamber that their error
+    # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
+    implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
+    dense_w = DENSE_BS if opts.order3 else DENSE_P
+    # a cut-off exhaust line this close to ambient is held there (physics.settle_exhaust_line):
+    # the laminar band of its port, where the flow is linear in the pressure difference
+    settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
+    G[G_LINE_SETTLED] = 0.0
+    # PREDICT at every tolerance; REPLAY only at loose tolerances (rtol >= 1e-6, with the
+    # Rosenbrock-W steps at rest): REPLAY at the fit's and validate's rtol 1e-7 (and the
+    # synthetic campaigns of the recovery tests) stays bit-identical to the kernel before,
+    # since a change far below the noise moves the fit's optimum (issue 13; docs/model.md)
+    settle = opts.settle_line and (drive.mode == 0 or implicit_at_rest)
+    tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
+    loop = LoopSettings(
+        rtol, atol_vec, opts.h0, opts.record_states, opts.stop_at_end, supply_input, span,
+        implicit_at_rest, settle, settle_p, opts.order3, dense_w, tick, knotted,
+    )  # fmt: skip
+    target = Target(G[G_P_SET] - p_amb, G[G_P_CRIT], G[G_RECOVERY] > 0.5, drive.n_cycles)
+    delays = np.array([P[I_D_V1], P[I_D_V2], P[I_D_V3]])
+    bench = Bench(p_amb, gain, offset, delays, target)
+    drive = Drive(
+        tk, drive.mode, drive.sched_t, drive.sched_v, drive.n_cycles, ps_in, drive.ps_knot
+    )
+    return G, drive, loop, bench
+
+
 @njit(cache=True, nogil=True)  # threads (dask) can run simulations in parallel
-def run_kernel(
-    P,
-    G,
-    K,
-    tk,
-    mode,
-    sched_t,
-    sched_v,
-    n_cycles,
-    rtol,
-    atol,
-    h0,
-    record_states,
-    stop_at_end,
-    ps_in,
-    span_ticks,
-    settle_line,
-    order3,
-    ps_knot,
-):
-    """Simulate the rig on the tick grid ``tk``.
+def run_kernel(P, G, K, drive, opts):
+    """Simulate the rig on the tick grid ``drive.tk``.
 
     Parameters
     ----------
     P, G, K : ndarray
         Parameter, operating-point and controller vectors (layout.py).
-    tk : ndarray
-        Tick boundaries = output times [s], increasing.
-    mode : int
-        0 PREDICT (the bench controller runs), 1 REPLAY (``sched_t``/``sched_v``).
-    sched_t : ndarray
-        Replay: times of the valve events [s].
-    sched_v : ndarray
-        Replay: (n_events, 3) valve states after each event (1.0 energised).
-    n_cycles : int
-        PREDICT: run exactly this many cycles; 0 applies the bench's stop rules.
-    rtol, atol : float
-        Relative tolerance and absolute tolerance (times the state scale).
-    h0 : float
-        First trial step [s].
-    record_states : bool
-        Also return the full state at every tick (else a 1-row array).
-    stop_at_end : bool
-        PREDICT: end the output when the bench's run ends (all valves off plus
-        the tail); False fills the whole grid ``tk`` (valves off after the end).
-    ps_in : ndarray
-        Measured supply pressure on ``tk`` [Pa abs], finite, or an empty array.
-        Given, the supply line follows it (linear within a tick) instead of the
-        regulator model: the measured boundary condition of REPLAY.
-    span_ticks : bool
-        Let a step span ticks (not with ``ps_in``): the sensors and the controller
-        read the step's dense output at the ticks inside it, and a valve switch
-        ordered for a time inside the step cuts it there. False ends a step at
-        every tick, as the bench's loop does.
-    settle_line : bool
-        Hold the exhaust line at ambient pressure while it is cut off from chamber a and
-        open to the silencer only, once near ambient (:func:`physics.settle_exhaust_line`);
-        False leaves its pressure to the solver throughout. PREDICT always; REPLAY
-        (``mode`` 1) only at rtol >= ``IMPLICIT_MIN_RTOL`` (1e-6): below it REPLAY keeps
-        the kernel of before, bit-identical.
-    order3 : bool
-        The explicit step in motion is Bogacki-Shampine 3(2) (:func:`_bs23_step`, 3
-        right-hand sides per step) instead of Dormand-Prince 5(4) (6). The simulator
-        chooses (``Simulator(explicit=...)``; docs/model.md, "Numerics").
-    ps_knot : ndarray of int64
-        With ``ps_in``: for each tick the first knot at or after it (an index into
-        ``tk``; a knot is a tick k with ``ps_knot[k] == k``, the first and the last
-        tick always), ``ps_in`` being linear between knots (a knotted boundary,
-        :func:`pipeline.model.boundary.knotted_supply`). Steps then span the ticks
-        between knots (with ``span_ticks``) and end at every knot. Empty: ``ps_in``
-        is linear within each tick only, and every tick ends a step.
+    drive : Drive
+        What drives the rig (kernel_args.Drive):
+
+        - ``tk``: tick boundaries = output times [s], increasing;
+        - ``mode``: 0 PREDICT (the bench controller runs), 1 REPLAY (``sched_t``/``sched_v``);
+        - ``sched_t``: REPLAY, times of the valve events [s];
+        - ``sched_v``: REPLAY, (n_events, 3) valve states after each event (1.0 energised);
+        - ``n_cycles``: PREDICT, run exactly this many cycles; 0 applies the bench's stop rules;
+        - ``ps_in``: measured supply pressure on ``tk`` [Pa abs], finite, or an empty
+          array. Given, the supply line follows it (linear within a tick) instead of the
+          regulator model: the measured boundary condition of REPLAY;
+        - ``ps_knot`` (int64): with ``ps_in``, for each tick the first knot at or after it
+          (an index into ``tk``; a knot is a tick k with ``ps_knot[k] == k``, the first
+          and the last tick always), ``ps_in`` being linear between knots (a knotted
+          boundary, :func:`pipeline.model.boundary.knotted_supply`). Steps then span the
+          ticks between knots (with ``span_ticks``) and end at every knot. Empty:
+          ``ps_in`` is linear within each tick only, and every tick ends a step.
+    opts : KernelOptions
+        Solver settings (kernel_args.KernelOptions):
+
+        - ``rtol``, ``atol``: relative tolerance and absolute tolerance (times the state scale);
+        - ``h0``: first trial step [s];
+        - ``record_states``: also return the full state at every tick (else a 1-row array);
+        - ``stop_at_end``: PREDICT, end the output when the bench's run ends (all valves
+          off plus the tail); False fills the whole grid ``tk`` (valves off after the end);
+        - ``span_ticks``: let a step span ticks (not with a ``ps_in`` without knots): the
+          sensors and the controller read the step's dense output at the ticks inside
+          it, and a valve switch ordered for a time inside the step cuts it there.
+          False ends a step at every tick, as the bench's loop does;
+        - ``settle_line``: hold the exhaust line at ambient pressure while it is cut off
+          from chamber a and open to the silencer only, once near ambient
+          (:func:`physics.settle_exhaust_line`); False leaves its pressure to the solver
+          throughout. PREDICT always; REPLAY only at rtol >= ``IMPLICIT_MIN_RTOL`` (1e-6);
+        - ``order3``: the explicit step in motion is Bogacki-Shampine 3(2)
+          (:func:`_bs23_step`, 3 right-hand sides per step) instead of Dormand-Prince
+          5(4) (6) (docs/model.md, "Numerics").
 
     Returns
     -------
@@ -734,103 +850,143 @@ def run_kernel(
         accepted steps, rejected steps, rhs calls (Jacobian columns included),
         implicit steps (at the end stops), Jacobians.
     """
-    n_t = tk.shape[0]
-    out = np.full((n_t, N_SIGNALS), np.nan)
-    states = np.full((n_t if record_states else 1, N_STATE), np.nan)
-    stats = np.zeros(5, dtype=np.int64)
-    work = np.zeros((17 + N_DENSE, N_STATE))
-    implicit = implicit_memory()
-    aux = np.empty(N_AUX)
-    G = G.copy()  # the supply-input slots are written per tick
-    gain = np.empty(4)
-    offset = np.empty(4)  # zero offsets [Pa]
-    for j in range(4):
-        gain[j] = 1.0 + P[I_G_P0 + j]
-        offset[j] = P[I_O_P0 + j]
-    supply_input = ps_in.shape[0] == tk.shape[0]
-    if supply_input:  # the logged supply pressure, back to the true one
-        ps_in = G[G_P_AMB] + (ps_in - G[G_P_AMB] - offset[3]) / gain[3]
-    G[G_SUPPLY_INPUT] = 1.0 if supply_input else 0.0
-    G[G_PS_SLOPE] = 0.0
-    G[G_PE_GUESS] = 0.0  # the exhaust junction starts without a warm start
-    G[G_PE_SLOPE] = 0.0
-    set_derived(P, G)
-    atol_vec = atol * state_scale(G)
-
-    p_amb = G[G_P_AMB]
-    setting = G[G_P_SET] - p_amb  # gauge [Pa]
-    p_crit = G[G_P_CRIT]
-    recovery = G[G_RECOVERY] > 0.5
-    delays = np.array([P[I_D_V1], P[I_D_V2], P[I_D_V3]])
-
+    G, drive, loop, bench = _loop_settings(P, G, K, drive, opts)
+    n_t = drive.tk.shape[0]
+    rec = Record(
+        np.full((n_t, N_SIGNALS), np.nan),
+        np.full((n_t if opts.record_states else 1, N_STATE), np.nan),
+    )
+    buf = Buffers(
+        np.zeros((17 + N_DENSE, N_STATE)),
+        implicit_memory(),
+        np.empty(N_AUX),
+        np.zeros(5, dtype=np.int64),
+        np.empty(N_STATE),
+        np.empty(N_STATE),
+    )
     # commands and physical valve states
     cmd = np.zeros(3)
-    if mode == 1:
-        if sched_t.shape[0] > 0:
+    if drive.mode == 1:
+        if drive.sched_t.shape[0] > 0:
             for j in range(3):
-                cmd[j] = sched_v[0, j]
+                cmd[j] = drive.sched_v[0, j]
     else:
         cmd[2] = 1.0
-    phys = cmd.copy()
-    pend_t = np.full(3, np.inf)
-    pend_v = np.zeros(3)
-    y = initial_state(G, phys[2] > 0.5, P[I_P_MAIN] + p_amb)
-    if supply_input:
-        y[Y_PS] = ps_in[0]
-        if phys[2] > 0.5:
-            y[Y_PB] = ps_in[0]
+    valves = Valves(cmd, cmd.copy(), np.full(3, np.inf), np.zeros(3))
+    y = initial_state(G, valves.phys[2] > 0.5, P[I_P_MAIN] + bench.p_amb)
+    if loop.supply_input:
+        y[Y_PS] = drive.ps_in[0]
+        if valves.phys[2] > 0.5:
+            y[Y_PB] = drive.ps_in[0]
+    ctrl = controller_init(K)
+    n_used, status = _tick_loop(P, G, K, drive, loop, bench, valves, ctrl, y, rec, buf)
+    states = rec.states[: (n_used if opts.record_states else 1)]
+    return rec.out[:n_used], states, n_used, status, buf.stats
 
-    cs, x_hist = controller_init(K)
-    tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
-    # Steps may span ticks (``span_ticks``; with a measured supply pressure only when it
-    # is knotted, ``ps_knot``: the samples are linear within each tick, a knotted
-    # boundary between its knots, where steps end): the state at a tick inside a step is
-    # the step's dense output, and a valve switch the controller orders for a time
-    # inside the step cuts the step there (the dense output's state). Otherwise every
-    # tick ends a step.
-    knotted = supply_input and ps_knot.shape[0] == n_t
-    span = span_ticks and (knotted or not supply_input)
-    # the Rosenbrock-W steps at the stops still end at every tick: their dense output is
-    # of order 2 only (100 Pa off in chamber b's rise after a switch at rtol 1e-6), and
-    # longer steps leave errors of ~30 Pa in the resting chamber that their error
-    # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
-    implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
-    dense_w = DENSE_BS if order3 else DENSE_P
-    # a cut-off exhaust line this close to ambient is held there (physics.settle_exhaust_line):
-    # the laminar band of its port, where the flow is linear in the pressure difference
-    settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
-    G[G_LINE_SETTLED] = 0.0
-    # PREDICT at every tolerance; REPLAY only at loose tolerances (rtol >= 1e-6, with the
-    # Rosenbrock-W steps at rest): REPLAY at the fit's and validate's rtol 1e-7 (and the
-    # synthetic campaigns of the recovery tests) stays bit-identical to the kernel before,
-    # since a change far below the noise moves the fit's optimum (issue 13; docs/model.md)
-    settle = settle_line and (mode == 0 or implicit_at_rest)
-    ytick = np.empty(N_STATE)
-    ftick = np.empty(N_STATE)
-    n_used, status = _tick_loop(
-        P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol_vec, h0,
-        record_states, stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle,
-        settle_p, order3, dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain,
-        offset, cmd, phys, pend_t, pend_v, y, cs, x_hist, out, states, stats, work,
-        implicit, aux, ytick, ftick, knotted, ps_knot
-    )
-    return out[:n_used], states[: (n_used if record_states else 1)], n_used, status, stats
+
+@njit(cache=True, nrt=False)
+def _supply_at_tick(k, t, tc, drive, loop, y, G):
+    """Set the measured supply pressure and its slope up to its next knot at tick ``k``
+    (time ``t`` [s], the state's time ``tc``), where it is due: every tick of the samples
+    (never spanning: every tick is at ``tc``), a knotted boundary's own knots (steps end
+    at them, so each is at ``tc``). Returns True when it set ``y``'s supply pressure."""
+    tk, ps_in, ps_knot = drive.tk, drive.ps_in, drive.ps_knot
+    if not (loop.supply_input and (not loop.knotted or (ps_knot[k] == k and abs(t - tc) <= 1e-12))):
+        return False
+    y[Y_PS] = ps_in[k]
+    if k + 1 < tk.shape[0]:
+        e = ps_knot[k + 1] if loop.knotted else k + 1
+        G[G_PS_SLOPE] = (ps_in[e] - ps_in[k]) / (tk[e] - t)
+    return True
+
+
+@njit(cache=True, nrt=False)
+def _record_tick(k, yk, P, aux, bench, loop, rec):
+    """The sensors at tick ``k`` from the state ``yk`` and the right-hand side's ``aux``:
+    the pressure sensors (gauge readings with their gain errors and zero offsets, as
+    logged and as the controller sees them) [Pa abs], position [m], force [N] and flows
+    [kg/s] into ``rec.out[k]``, the state into ``rec.states[k]`` if recorded."""
+    if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
+        yk[Y_PE] = aux[AUX_P_E]
+        yk[Y_TE] = aux[AUX_T_E]
+    out = rec.out
+    p_amb, gain, offset = bench.p_amb, bench.gain, bench.offset
+    out[k, 0] = p_amb + gain[0] * (yk[Y_PA] - p_amb) + offset[0]
+    out[k, 1] = p_amb + gain[1] * (yk[Y_PB] - p_amb) + offset[1]
+    out[k, 2] = p_amb + gain[2] * (yk[Y_PT] - p_amb) + offset[2]
+    out[k, 3] = p_amb + gain[3] * (yk[Y_PS] - p_amb) + offset[3]
+    out[k, 4] = yk[Y_X]
+    out[k, 5] = aux[AUX_FORCE]
+    out[k, 6] = aux[AUX_Q_SUPPLY]
+    out[k, 7] = aux[AUX_Q_TANK]
+    if loop.record_states:
+        for i in range(N_STATE):
+            rec.states[k, i] = yk[i]
+
+
+@njit(cache=True, nrt=False)
+def _reading(out_k, x, p_amb):
+    """The controller's :data:`~pipeline.model.kernel_args.Reading` of one output row."""
+    return Reading(x, out_k[0] - p_amb, out_k[1] - p_amb, out_k[3] - p_amb, out_k[2] - p_amb)
+
+
+@njit(cache=True, nrt=False)
+def _replay_commands(t, drive, i_ev, cmd):
+    """REPLAY: the logged valve events due by tick time ``t`` [s] into ``cmd``; returns
+    the index of the next event."""
+    while i_ev < drive.sched_t.shape[0] and drive.sched_t[i_ev] <= t + 1e-9:
+        for j in range(3):
+            cmd[j] = drive.sched_v[i_ev, j]
+        i_ev += 1
+    return i_ev
+
+
+@njit(cache=True, nrt=False)
+def _order_switches(k, t, tk, bench, loop, valves, out, t_cut):
+    """Log tick ``k``'s commands into ``out[k]`` and order each changed valve to switch
+    after its dead time (a switch within 1 ns of a tick boundary falls on the boundary).
+    Returns ``t_cut``, lowered to the earliest switch ordered [s]."""
+    cmd, phys, pend_t, pend_v = valves
+    delays = bench.delays
+    n_t = tk.shape[0]
+    tick = loop.tick
+    for j in range(3):
+        out[k, 8 + j] = cmd[j]
+        if cmd[j] != (pend_v[j] if pend_t[j] < np.inf else phys[j]):
+            pend_v[j] = cmd[j]
+            pend_t[j] = t + delays[j]
+            for kk in range(k, min(k + 1 + int(delays[j] / tick) + 1, n_t)):
+                if abs(pend_t[j] - tk[kk]) < 1e-9:
+                    pend_t[j] = tk[kk]
+            t_cut = min(t_cut, pend_t[j])
+    return t_cut
+
+
+@njit(cache=True, nrt=False)
+def _switch_due(tc, valves):
+    """The valves whose pending switch is due by ``tc`` [s] switch; True if one changed."""
+    changed = False
+    for j in range(3):
+        if valves.pend_t[j] <= tc + 1e-12:
+            if valves.pend_v[j] != valves.phys[j]:
+                changed = True
+            valves.phys[j] = valves.pend_v[j]
+            valves.pend_t[j] = np.inf
+    return changed
 
 
 @njit(cache=True, nrt=False, nogil=True)
-def _tick_loop(
-    P, G, K, tk, mode, sched_t, sched_v, n_cycles, rtol, atol_vec, h0, record_states,
-    stop_at_end, ps_in, supply_input, span, implicit_at_rest, settle, settle_p, order3,
-    dense_w, tick, p_amb, setting, p_crit, recovery, delays, gain, offset, cmd, phys,
-    pend_t, pend_v, y, cs, x_hist, out, states, stats, work, implicit, aux, ytick,
-    ftick, knotted, ps_knot,
-):
+def _tick_loop(P, G, K, drive, loop, bench, valves, ctrl, y, rec, buf):
     """The tick loop of :func:`run_kernel`, on the arrays it allocated (compiled without
-    numba's reference counts: ``jit_cache.njit(nrt=False)``). Fills ``out``, ``states``,
-    ``stats`` and the work arrays in place; returns ``(n_used, status)``."""
+    numba's reference counts: ``jit_cache.njit(nrt=False)``). Fills ``rec``, ``buf``
+    and ``valves`` in place; returns ``(n_used, status)``."""
+    tk = drive.tk
     n_t = tk.shape[0]
+    work, aux, stats, ytick, ftick = buf.work, buf.aux, buf.stats, buf.ytick, buf.ftick
+    cmd, phys, pend_t = valves.cmd, valves.phys, valves.pend_t
+    out = rec.out
     i_ev = 0
-    h = h0
+    h = loop.h0
     status = STATUS_OK
     n_used = n_t
     dense = work[17 : 17 + N_DENSE]
@@ -852,15 +1008,8 @@ def _tick_loop(
             t_cut = min(t_cut, pend_t[j])
         while k < n_t and tk[k] <= tc + 1e-12 and tk[k] <= t_cut + 1e-12:
             t = tk[k]
-            # the supply input is linear up to its next knot: every tick of the samples
-            # (never spanning: every tick is at tc), a knotted boundary's own knots
-            # (steps end at them, so each is at tc)
-            if supply_input and (not knotted or (ps_knot[k] == k and abs(t - tc) <= 1e-12)):
+            if _supply_at_tick(k, t, tc, drive, loop, y, G):
                 fresh = False
-                y[Y_PS] = ps_in[k]
-                if k + 1 < n_t:
-                    e = ps_knot[k + 1] if knotted else k + 1
-                    G[G_PS_SLOPE] = (ps_in[e] - ps_in[k]) / (tk[e] - t)
             # sensors at the tick; at the state's own time the derivative is where the
             # next step starts from (work[0]; rhs leaves dE_impact/dt at its 0: impacts jump)
             if abs(t - tc) <= 1e-12:
@@ -872,71 +1021,28 @@ def _tick_loop(
             else:  # inside the last (explicit) step
                 yk = ytick
                 fresh = False  # aux gets the tick's values
-                dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L], dense_w)
+                dense_value(dense, h_step, (t - t_old) / h_step, ytick, G[G_L], loop.dense_w)
                 if not sensor_outputs(ytick, P, G, aux):
                     rhs(ytick, phys, P, G, ftick, aux)
                     stats[2] += 1
-            if not P[I_V_E] > 0.0:  # quasi-steady exhaust line: its state is the junction's
-                yk[Y_PE] = aux[AUX_P_E]
-                yk[Y_TE] = aux[AUX_T_E]
-            # pressure sensors (gauge readings with their gain errors and zero offsets),
-            # as logged and as the controller sees them
-            out[k, 0] = p_amb + gain[0] * (yk[Y_PA] - p_amb) + offset[0]
-            out[k, 1] = p_amb + gain[1] * (yk[Y_PB] - p_amb) + offset[1]
-            out[k, 2] = p_amb + gain[2] * (yk[Y_PT] - p_amb) + offset[2]
-            out[k, 3] = p_amb + gain[3] * (yk[Y_PS] - p_amb) + offset[3]
-            out[k, 4] = yk[Y_X]
-            out[k, 5] = aux[AUX_FORCE]
-            out[k, 6] = aux[AUX_Q_SUPPLY]
-            out[k, 7] = aux[AUX_Q_TANK]
-            if record_states:
-                for i in range(N_STATE):
-                    states[k, i] = yk[i]
-
+            _record_tick(k, yk, P, aux, bench, loop, rec)
             # valve commands for the coming tick
-            if mode == 1:
-                while i_ev < sched_t.shape[0] and sched_t[i_ev] <= t + 1e-9:
-                    for j in range(3):
-                        cmd[j] = sched_v[i_ev, j]
-                    i_ev += 1
+            if drive.mode == 1:
+                i_ev = _replay_commands(t, drive, i_ev, cmd)
             else:
                 t_prev = tk[k - 1] if k > 0 else t
-                done = controller_step(
-                    k,
-                    t,
-                    t_prev,
-                    yk[Y_X],
-                    out[k, 0] - p_amb,
-                    out[k, 1] - p_amb,
-                    out[k, 3] - p_amb,
-                    out[k, 2] - p_amb,
-                    cs,
-                    x_hist,
-                    cmd,
-                    K,
-                    setting,
-                    p_crit,
-                    recovery,
-                    n_cycles,
-                )
-                if done and stop_at_end:
+                reading = _reading(out[k], yk[Y_X], bench.p_amb)
+                if controller_step(k, t, t_prev, reading, ctrl, cmd, K, bench.target) and (
+                    loop.stop_at_end
+                ):
                     n_used = k + 1
                     for j in range(3):
                         out[k, 8 + j] = cmd[j]
                     ended = True
                     break
-            for j in range(3):
-                out[k, 8 + j] = cmd[j]
-                if cmd[j] != (pend_v[j] if pend_t[j] < np.inf else phys[j]):
-                    pend_v[j] = cmd[j]
-                    pend_t[j] = t + delays[j]
-                    # a switch within 1 ns of a tick boundary falls on the boundary
-                    for kk in range(k, min(k + 1 + int(delays[j] / tick) + 1, n_t)):
-                        if abs(pend_t[j] - tk[kk]) < 1e-9:
-                            pend_t[j] = tk[kk]
-                    t_cut = min(t_cut, pend_t[j])
+            t_cut = _order_switches(k, t, tk, bench, loop, valves, out, t_cut)
             if k == n_t - 1:
-                if mode == 0 and stop_at_end and cs[CS_PHASE] != PH_STOP:
+                if drive.mode == 0 and loop.stop_at_end and ctrl.cs[CS_PHASE] != PH_STOP:
                     status = STATUS_MAX_DURATION
                 ended = True
                 break
@@ -945,42 +1051,36 @@ def _tick_loop(
             break
         if t_cut < tc - 1e-12:
             # a switch ordered inside the last step: the step ends there instead
-            dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L], dense_w)
+            dense_value(dense, h_step, (t_cut - t_old) / h_step, y, G[G_L], loop.dense_w)
             tc = t_cut
             k1_ready = False
             fresh = False
-        # the switches due now
-        for j in range(3):
-            if pend_t[j] <= tc + 1e-12:
-                if pend_v[j] != phys[j]:
-                    k1_ready = False
-                    fresh = False
-                phys[j] = pend_v[j]
-                pend_t[j] = np.inf
-        # a cut-off exhaust line near ambient is held there; one open again is let go
-        if settle and settle_exhaust_line(y, phys, P, G, settle_p):
+        if _switch_due(tc, valves):  # the switches due now
             k1_ready = False
             fresh = False
-            implicit[3][MEM_JAC_OK] = 0.0  # the line's equations changed
+        # a cut-off exhaust line near ambient is held there; one open again is let go
+        if loop.settle and settle_exhaust_line(y, phys, P, G, loop.settle_p):
+            k1_ready = False
+            fresh = False
+            buf.implicit[3][MEM_JAC_OK] = 0.0  # the line's equations changed
         # integrate: one step, up to the next switch (and the next tick unless spanning)
         if not k1_ready:
             rhs(y, phys, P, G, work[0], aux)
             stats[2] += 1
             k1_ready = True
             fresh = True
-        if knotted and span:
-            t_next = tk[ps_knot[k]]
+        span = loop.span
+        if loop.knotted and span:
+            t_next = tk[drive.ps_knot[k]]
         else:
             t_next = tk[n_t - 1] if span else tk[k]
-        if span and implicit_at_rest and held(y, work[0]):
+        if span and loop.implicit_at_rest and held(y, work[0]):
             t_next = tk[k]
         for j in range(3):
             if pend_t[j] < t_next:
                 t_next = pend_t[j]
         t_old = tc
-        tc, h, st, h_step, fresh = step(
-            y, tc, t_next, h, phys, P, G, rtol, atol_vec, work, aux, stats, implicit, span, order3
-        )
+        tc, h, st, h_step, fresh = step(y, tc, t_next, h, phys, P, G, loop, buf, span)
         if st != STATUS_OK:
             status = st
             n_used = k
