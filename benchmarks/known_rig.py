@@ -58,7 +58,7 @@ def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
 
     from pipeline.ingest import read_run
     from pipeline.ingest.mcap_writer import write_run_mcap
-    from pipeline.model import OperatingPoint, ParameterSet, simulate
+    from pipeline.model import OperatingPoint, ParameterSet, SolverOptions, simulate
 
     truth = ParameterSet.named().with_values(TRUTH)
     rng = np.random.default_rng(SEED)
@@ -67,7 +67,9 @@ def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
     for k, path in enumerate(files, 1):
         real = read_run(path)
         meta = real.meta
-        sim = simulate(OperatingPoint.from_meta(meta), truth, rtol=1e-8, atol=1e-9)
+        sim = simulate(
+            OperatingPoint.from_meta(meta), truth, solver=SolverOptions(rtol=1e-8, atol=1e-9)
+        )
         sensed(sim, float(meta.ambient_pressure_pa), rng)
         strings = {**meta.to_strings(), "notes": "SIMULATION: benchmarks/known_rig.py "
                    "(tests/structural_rig.py), bench controller"}

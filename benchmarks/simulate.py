@@ -31,7 +31,14 @@ import time
 
 import numpy as np
 
-from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
+from pipeline.model import (
+    OperatingPoint,
+    ParameterSet,
+    Simulator,
+    SolverOptions,
+    ValveSchedule,
+    simulate,
+)
 from pipeline.model.baseline import simulate_solve_ivp
 
 #: ratio of the solve_ivp baseline to the compiled REPLAY that issue 14 asks for
@@ -39,6 +46,8 @@ TARGET_RATIO = 800.0
 RTOL = 1e-6
 ATOL = 1e-6
 REF_TOL = 1e-10
+SOLVER = SolverOptions(rtol=RTOL, atol=ATOL)
+REF = SolverOptions(rtol=REF_TOL, atol=REF_TOL)
 CAMPAIGN = [(ps, pb, vt) for ps in (5, 6, 7) for pb in (0.5, 1.0, 1.5) for vt in (2, 3, 4, 5)]
 
 
@@ -62,7 +71,7 @@ def errors(sig, ref):
 
 def replay_case(op, params, cycles=None):
     """A PREDICT run, its valve events and the Simulator that replays them on its grid."""
-    pred = simulate(op, params, cycles=cycles, rtol=RTOL, atol=ATOL)
+    pred = simulate(op, params, cycles=cycles, solver=SOLVER)
     sched = ValveSchedule.from_table(pred)
     t = pred["t"].to_numpy()
     return pred, sched, t
@@ -110,12 +119,12 @@ def main(argv=None) -> int:
     # 1. three cycles at 6 / 1 / 4
     op = OperatingPoint(6.0, 1.0, 4.0)
     _, sched, t = replay_case(op, params, cycles=3)
-    sim_pred = Simulator(op, params, cycles=3, rtol=RTOL, atol=ATOL)
-    sim_rep = Simulator(op, params, valves=sched, t=t, rtol=RTOL, atol=ATOL)
+    sim_pred = Simulator(op, params, cycles=3, solver=SOLVER)
+    sim_rep = Simulator(op, params, valves=sched, t=t, solver=SOLVER)
     t_pred, _ = best_of(sim_pred.run, 5)
     t_rep, sig = best_of(sim_rep.run, 5)
     stats = sim_rep.run_result().stats
-    ref = Simulator(op, params, valves=sched, t=t, rtol=REF_TOL, atol=REF_TOL).run()
+    ref = Simulator(op, params, valves=sched, t=t, solver=REF).run()
     t_ivp, sig_ivp = best_of(lambda: simulate_solve_ivp(sim_rep, RTOL, ATOL), 1)
     ex, ep = errors(sig, ref)
     ex_i, ep_i = errors(sig_ivp, ref)
@@ -143,7 +152,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for ps, pb, vt in CAMPAIGN:
         t1 = time.perf_counter()
-        simulate(OperatingPoint(ps, pb, vt), params, rtol=RTOL, atol=ATOL)
+        simulate(OperatingPoint(ps, pb, vt), params, solver=SOLVER)
         t_all[(ps, pb, vt)] = time.perf_counter() - t1
     t_campaign = time.perf_counter() - t0
     print(f"\n36-run campaign (PREDICT, bench stop rules): compiled {t_campaign:.3f} s")
@@ -154,7 +163,7 @@ def main(argv=None) -> int:
     for ps, pb, vt in chosen:
         opk = OperatingPoint(ps, pb, vt)
         _, sk, tk = replay_case(opk, params)
-        simk = Simulator(opk, params, valves=sk, t=tk, rtol=RTOL, atol=ATOL)
+        simk = Simulator(opk, params, valves=sk, t=tk, solver=SOLVER)
         tc, _ = best_of(simk.run, 3)
         tb, _ = best_of(lambda simk=simk: simulate_solve_ivp(simk, RTOL, ATOL), 1)
         t_comp += tc

@@ -95,7 +95,7 @@ def replays_of(run_ids, params, cycles: int = 2, **solver) -> list:
             params,
             valves=ValveSchedule.from_table(data),
             t=data["t"].to_numpy(),
-            **solver,
+            solver=solver or None,
         )
         out.append((real.meta, sim))
     return out

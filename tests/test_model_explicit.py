@@ -28,7 +28,7 @@ import pytest
 from conftest import P_KPA, X_MM
 
 from pipeline.errors import ModelError
-from pipeline.model import Simulator
+from pipeline.model import Simulator, SolverOptions
 from pipeline.model.simulator import explicit_method
 
 
@@ -36,17 +36,23 @@ from pipeline.model.simulator import explicit_method
 def reference(reference_run, fitted):
     """Dormand-Prince at rtol = atol = 1e-10 (PREDICT of the reference run's point)."""
     sim = Simulator.for_run(
-        reference_run.meta, None, "predict", params=fitted, solver={"rtol": 1e-10, "atol": 1e-10}
+        reference_run.meta,
+        None,
+        "predict",
+        params=fitted,
+        solver=SolverOptions(rtol=1e-10, atol=1e-10, explicit="dp45"),
     )
-    sim.explicit = "dp45"
     return sim.run_result()
 
 
 def _predict(reference_run, fitted, method, rtol, atol):
     sim = Simulator.for_run(
-        reference_run.meta, None, "predict", params=fitted, solver={"rtol": rtol, "atol": atol}
+        reference_run.meta,
+        None,
+        "predict",
+        params=fitted,
+        solver=SolverOptions(rtol=rtol, atol=atol, explicit=method),
     )
-    sim.explicit = method
     res = sim.run_result()
     assert res.status == 0
     return res

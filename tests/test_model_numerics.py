@@ -16,7 +16,14 @@ import numpy as np
 import pytest
 from conftest import P_KPA, X_MM
 
-from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
+from pipeline.model import (
+    OperatingPoint,
+    ParameterSet,
+    Simulator,
+    SolverOptions,
+    ValveSchedule,
+    simulate,
+)
 from pipeline.model.layout import (
     G_NZ_B,
     G_NZ_CHOKED,
@@ -104,7 +111,9 @@ def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1, v_e):
     pset = table1.with_values({"V_e": v_e})
     res = Simulator(sim.op, pset, valves=sim.valves, t=sim.t).run_result()
     assert res.stats[3] > 0  # implicit steps were taken at the stops
-    ref = Simulator(sim.op, pset, valves=sim.valves, t=sim.t, rtol=1e-10, atol=1e-10).run()
+    ref = Simulator(
+        sim.op, pset, valves=sim.valves, t=sim.t, solver=SolverOptions(rtol=1e-10, atol=1e-10)
+    ).run()
     sig = res.signals
     assert np.max(np.abs(sig[:, 4] - ref[:, 4])) * 1e3 < X_MM
     assert np.max(np.abs(sig[:, :4] - ref[:, :4])) / 1e3 < P_KPA
@@ -136,7 +145,8 @@ def test_mass_balances_close_to_1e9_at_tight_tolerance(table1, method, tol):
     3.6e-9 at 1e-9, 9.9e-12 and 4.6e-10 at 1e-10. 1e-9 is the issue-14 bound."""
     op = OperatingPoint(6.0, 1.0, 4.0)
     pv = table1.values()
-    sim = Simulator(op, table1, cycles=3, rtol=tol, atol=tol, record_states=True, explicit=method)
+    opts = SolverOptions(rtol=tol, atol=tol, explicit=method)
+    sim = Simulator(op, table1, cycles=3, record_states=True, solver=opts)
     res = sim.run_result()
     s = res.states
     mass = [

@@ -11,6 +11,8 @@ ambient removed as vented.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -45,9 +47,8 @@ def _pair(reference_run, fitted, method):
             params=fitted,
             solver={"rtol": 1e-6, "atol": 1e-8},
         )
-        sim.settle_line = settle
+        sim.solver = replace(sim.solver, settle_line=settle, explicit=method)
         sim.record_states = True
-        sim.explicit = method
         out[settle] = (sim, sim.run_result())
     return out
 
@@ -179,7 +180,7 @@ def test_replay_settles_the_line_at_loose_tolerances_only(reference_run, fitted,
             params=fitted,
             solver={"rtol": rtol, "atol": rtol * 1e-2},
         )
-        sim.settle_line = settle
+        sim.solver = replace(sim.solver, settle_line=settle)
         out[settle] = sim.run_result()
     on, off = out[True], out[False]
     if rtol < 1e-6:

@@ -19,11 +19,13 @@ Tolerances:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import P_KPA, X_MM
 
-from pipeline.model import Simulator
+from pipeline.model import Simulator, SolverOptions
 
 
 def _predictor(reference_run, params, **kw):
@@ -35,7 +37,7 @@ def _predictor(reference_run, params, **kw):
 def test_spanning_steps_predict_the_same_run(reference_run, fitted, rtol, atol):
     base = _predictor(reference_run, fitted, rtol=rtol, atol=atol)
     span = base.run_result()
-    tick = Simulator(base.op, fitted, rtol=rtol, atol=atol, span_ticks=False).run_result()
+    tick = Simulator(base.op, fitted, solver=replace(base.solver, span_ticks=False)).run_result()
     assert span.status == 0 and tick.status == 0
     assert abs(len(span.t) - len(tick.t)) <= 1
     n = min(len(span.t), len(tick.t))
@@ -62,7 +64,7 @@ def test_spanning_steps_against_the_tight_reference(reference_run, fitted):
     """The predicted run at validate's tolerances against rtol = atol = 1e-10."""
     sim = _predictor(reference_run, fitted, rtol=1e-7, atol=1e-9)
     res = sim.run_result()
-    ref = Simulator(sim.op, fitted, rtol=1e-10, atol=1e-10).run_result()
+    ref = Simulator(sim.op, fitted, solver=SolverOptions(rtol=1e-10, atol=1e-10)).run_result()
     assert (res.signals[:, 8:] == ref.signals[: len(res.t), 8:]).all()
     assert np.abs(res.signals[:, :4] - ref.signals[: len(res.t), :4]).max() / 1e3 < P_KPA
     assert np.abs(res.signals[:, 4] - ref.signals[: len(res.t), 4]).max() * 1e3 < X_MM
@@ -80,8 +82,7 @@ def test_a_measured_supply_keeps_a_step_boundary_at_every_tick(reference_run, fi
         valves=a.valves,
         t=a.t,
         supply=table["p_s"].to_numpy(dtype=float),
-        span_ticks=False,
-        **kw,
+        solver=replace(a.solver, span_ticks=False),
     )
     ra, rb = a.run_result(), b.run_result()
     assert np.array_equal(ra.signals, rb.signals, equal_nan=True)

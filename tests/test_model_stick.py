@@ -131,7 +131,7 @@ def test_stick_law_keeps_the_mechanical_energy_books(stall):
     W_gas - p_amb A_r dx = E_friction + E_impacts (+ kinetic energy at the end), the
     friction only dissipates, and the impacts and landings on the stick state only
     take energy."""
-    from pipeline.model import OperatingPoint, Simulator, ValveSchedule
+    from pipeline.model import OperatingPoint, Simulator, SolverOptions, ValveSchedule
     from pipeline.model.layout import Y_EFRIC, Y_EIMPACT, Y_V, Y_WGAS, Y_X
 
     (run, params, _), _ = stall
@@ -144,8 +144,7 @@ def test_stick_law_keeps_the_mechanical_energy_books(stall):
         valves=ValveSchedule.from_table(d),
         t=t,
         supply=d["p_s"].to_numpy(dtype=float),
-        rtol=1e-7,
-        atol=1e-9,
+        solver=SolverOptions(rtol=1e-7, atol=1e-9),
         record_states=True,
     )
     res = sim.run_result()

@@ -18,8 +18,18 @@ import numpy as np
 import pytest
 
 from pipeline.errors import ModelError
-from pipeline.model import OperatingPoint, ParameterSet, Simulator, ValveSchedule, simulate
+from pipeline.model import (
+    OperatingPoint,
+    ParameterSet,
+    Simulator,
+    SolverOptions,
+    ValveSchedule,
+    simulate,
+)
 from pipeline.model.layout import PARAM_NAMES, SIGNAL_NAMES
+
+#: the fit's and validate's tolerances
+TIGHT = SolverOptions(rtol=1e-7, atol=1e-9)
 
 BOUNDARY_X_MAX = 0.05e-3  # m
 BOUNDARY_P_RMS = 200.0  # Pa
@@ -54,9 +64,9 @@ def replay_case(reference_run):
 def test_own_supply_pressure_as_boundary_gives_the_run_again(replay_case):
     op, valves, t, _ = replay_case
     pset = ParameterSet.named()
-    modelled = Simulator(op, pset, valves=valves, t=t, rtol=1e-7, atol=1e-9).run()
+    modelled = Simulator(op, pset, valves=valves, t=t, solver=TIGHT).run()
     bound = Simulator(
-        op, pset, valves=valves, t=t, rtol=1e-7, atol=1e-9, supply=modelled[:, P_S]
+        op, pset, valves=valves, t=t, solver=TIGHT, supply=modelled[:, P_S]
     ).run()
     assert np.array_equal(bound[:, P_S], modelled[:, P_S])  # the boundary is followed exactly
     x = SIGNAL_NAMES.index("x")

@@ -14,7 +14,10 @@ Public API
     ``ValveSchedule.from_table(run.data)``: logged valve events (REPLAY mode).
 ``controller_commands(run.data, op)``
     The bench controller run on measured signals (reproduces the logged valves).
-``simulate(op, params, *, valves=None, cycles=None, controller=None, t=None, rtol, atol)``
+``SolverOptions``
+    The numerical options of a simulation (tolerances, step methods, ...), apart
+    from the experiment (operating point, valves, time grid, supply boundary).
+``simulate(op, params, *, valves=None, cycles=None, controller=None, t=None, supply=None, solver=None)``
     The run table (columns of docs/contracts.md) as a DataFrame.
 ``Simulator``
     The fast path for calibration: build once, run many times, no pandas::
@@ -39,6 +42,7 @@ from __future__ import annotations
 from pipeline.model.control import ControllerSettings, ValveSchedule, controller_commands
 from pipeline.model.layout import PARAM_NAMES, SIGNAL_NAMES, STATE_NAMES
 from pipeline.model.operating import OperatingPoint
+from pipeline.model.options import SolverOptions
 from pipeline.model.params import NAMED_SETS, Parameter, ParameterSet
 from pipeline.model.simulator import Result, Simulator, simulate
 
@@ -53,6 +57,7 @@ __all__ = [
     "ParameterSet",
     "Result",
     "Simulator",
+    "SolverOptions",
     "ValveSchedule",
     "controller_commands",
     "simulate",

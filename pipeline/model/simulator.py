@@ -20,14 +20,11 @@ from pipeline.model.layout import (
     STATUS_TEXT,
 )
 from pipeline.model.operating import OperatingPoint
+from pipeline.model.options import EXPLICIT_METHODS, SolverOptions
 from pipeline.model.params import ParameterSet
 from pipeline.model.solver import run_kernel
 from pipeline.schema import VALVES
 
-#: default solver tolerances: relative, and absolute times the state scale
-#: (0.2 m, 1 m/s, 1e5 Pa, 300 K), see docs/model.md
-RTOL = 1e-6
-ATOL = 1e-6
 RUN_COLUMNS = ("t", *SIGNAL_NAMES)
 _PARAM_INDEX = {n: i for i, n in enumerate(PARAM_NAMES)}
 
@@ -80,8 +77,6 @@ class Result:
         return df
 
 
-#: explicit steps in motion (``Simulator(explicit=...)``)
-EXPLICIT_METHODS = ("auto", "bs23", "dp45")
 #: ``"auto"`` steps in motion with Bogacki-Shampine 3(2) from this relative tolerance
 #: up, with Dormand-Prince 5(4) below it [-]
 ORDER3_MIN_RTOL = 1e-6
@@ -134,8 +129,6 @@ class Simulator:
         PREDICT: run exactly this many cycles instead of the bench's stop rules.
     controller : ControllerSettings, optional
         Bench controller thresholds.
-    rtol, atol : float
-        Solver tolerances (``atol`` is scaled per state, see ``RTOL``).
     record_states : bool
         Keep the full state at every output time.
     supply : array_like, optional
@@ -143,29 +136,9 @@ class Simulator:
         supply line then follows it instead of the regulator model (the
         measured boundary condition; docs/model.md). NaN samples (logger gaps)
         are filled by linear interpolation.
-    span_ticks : bool
-        Let a solver step span controller ticks (default; not with ``supply``,
-        whose measured values are linear within each tick): the ticks inside a
-        step read its dense output (docs/model.md, "Numerics"). False ends a step
-        at every tick.
-    settle_line : bool
-        PREDICT: hold the exhaust line at ambient pressure while it is cut off from
-        chamber a (Val2 energised) and open only to the silencer (Val1 off), once near
-        ambient (default; physics.settle_exhaust_line; docs/model.md, "The cut-off
-        exhaust line is held at ambient pressure"). False leaves its pressure to the
-        solver. REPLAY settles it at rtol >= 1e-6 only: at the fit's and validate's
-        rtol 1e-7 it is the kernel of before, bit-identical (a change far below the
-        noise moves the fit's optimum; docs/model.md).
-    explicit : {"auto", "bs23", "dp45"}
-        The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
-        ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine at rtol >=
-        1e-6 and Dormand-Prince below (the fit's and validate's rtol 1e-7).
-    supply_spacing : int
-        With ``supply``: 1 (default) replays the samples, linear within each tick;
-        more makes the boundary a least-squares line with a knot every that many
-        ticks, and at every tick where p_s moves faster than its noise (the sags
-        after a switch; :func:`pipeline.model.boundary.knotted_supply`), so that the
-        solver's steps span the ticks between knots (docs/model.md).
+    solver : SolverOptions or mapping, optional
+        The numerical options (:class:`~pipeline.model.options.SolverOptions`;
+        a mapping overrides its defaults by name). Default: ``SolverOptions()``.
     """
 
     def __init__(
@@ -178,16 +151,12 @@ class Simulator:
         names: Iterable[str] | None = None,
         cycles: int | None = None,
         controller: ControllerSettings | None = None,
-        rtol: float = RTOL,
-        atol: float = ATOL,
         record_states: bool = False,
         supply=None,
-        span_ticks: bool = True,
-        settle_line: bool = True,
-        explicit: str = "auto",
-        supply_spacing: int = 1,
+        solver: SolverOptions | Mapping | None = None,
     ):
         self.op = op
+        self.solver = SolverOptions.of(solver)
         self.params = params if params is not None else ParameterSet.named()
         self.controller = controller or ControllerSettings()
         self.valves = valves
@@ -224,15 +193,10 @@ class Simulator:
         if self._ps.size and valves is None:
             raise ModelError("a measured supply pressure can only be replayed with valve events")
         self._knot = np.zeros(0, dtype=np.int64)
-        if self._ps.size and int(supply_spacing) > 1:
-            self._ps, self._knot = knotted_supply(t, self._ps, int(supply_spacing))
+        if self._ps.size and self.solver.supply_spacing > 1:
+            self._ps, self._knot = knotted_supply(t, self._ps, self.solver.supply_spacing)
         self.cycles = int(cycles or 0)
-        self.rtol = float(rtol)
-        self.atol = float(atol)
         self.record_states = bool(record_states)
-        self.span_ticks = bool(span_ticks)
-        self.settle_line = bool(settle_line)
-        self.explicit = explicit_method(explicit, self.rtol)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
@@ -242,7 +206,7 @@ class Simulator:
         table,
         mode: str,
         *,
-        solver: Mapping[str, float] | None = None,
+        solver: SolverOptions | Mapping | None = None,
         controller: ControllerSettings | Mapping[str, float] | None = None,
         params: ParameterSet | None = None,
         names: Iterable[str] | None = None,
@@ -261,8 +225,9 @@ class Simulator:
             must then be the table's own time base. PREDICT: not used (may be None).
         mode : {"replay", "predict"}
             Replay the logged valves, or let the bench controller run.
-        solver : mapping, optional
-            Solver tolerances ``rtol``, ``atol`` (default :data:`RTOL`, :data:`ATOL`).
+        solver : SolverOptions or mapping, optional
+            The numerical options, or overrides of the defaults by name (a
+            configuration's ``solver:`` section; default ``SolverOptions()``).
         controller : ControllerSettings or mapping, optional
             PREDICT: controller thresholds, or overrides of the bench's by name
             (an empty mapping = the bench's). REPLAY ignores it.
@@ -286,7 +251,7 @@ class Simulator:
         ParameterError
             An unknown controller setting or parameter name.
         """
-        kwargs = dict(solver or {})
+        kwargs = {"solver": SolverOptions.of(solver)}
         if mode == "replay":
             if table is None:
                 raise ModelError("replay mode needs the run table's valve columns")
@@ -330,15 +295,16 @@ class Simulator:
         p = self.parameter_vector(values)
         jit_cache.announce_compile()
         drive = Drive(self.t, self.mode, self._st, self._sv, self.cycles, self._ps, self._knot)
+        so = self.solver
         opts = KernelOptions(
-            self.rtol,
-            self.atol,
-            1e-5,
+            so.rtol,
+            so.atol,
+            so.h0,
             self.record_states,
             self.stop_at_end,
-            self.span_ticks,
-            self.settle_line,
-            self.explicit == "bs23",
+            so.span_ticks,
+            so.settle_line,
+            explicit_method(so.explicit, so.rtol) == "bs23",
         )
         out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()
@@ -454,9 +420,8 @@ def simulate(
     cycles: int | None = None,
     controller: ControllerSettings | None = None,
     t=None,
-    rtol: float = RTOL,
-    atol: float = ATOL,
     supply=None,
+    solver: SolverOptions | Mapping | None = None,
 ):
     """Simulate one run of the rig; returns the run table (docs/contracts.md).
 
@@ -474,11 +439,11 @@ def simulate(
         Bench controller thresholds.
     t : array_like, optional
         Output times [s] (default 1 kHz).
-    rtol, atol : float
-        Solver tolerances.
     supply : array_like, optional
         REPLAY: measured p_s on ``t`` [Pa abs] as the supply boundary (see
         :class:`Simulator`).
+    solver : SolverOptions or mapping, optional
+        The numerical options (default ``SolverOptions()``).
 
     Returns
     -------
@@ -499,8 +464,7 @@ def simulate(
         t=t,
         cycles=cycles,
         controller=controller,
-        rtol=rtol,
-        atol=atol,
         supply=supply,
+        solver=solver,
     )
     return sim.frame()
