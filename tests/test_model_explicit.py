@@ -1,8 +1,8 @@
 """The explicit step in motion: Bogacki-Shampine 3(2) against Dormand-Prince 5(4).
 
-``Simulator(explicit="auto")`` steps in motion with Bogacki-Shampine 3(2) at rtol >=
-1e-6 and with Dormand-Prince 5(4) below (docs/model.md, "Bogacki-Shampine 3(2) at
-loose tolerances"); either can be forced. Checked on the sample fit (``tests/data/sample_fit.json``) at the
+``SolverOptions(explicit=...)`` chooses the step in motion: Dormand-Prince 5(4) by
+default, Bogacki-Shampine 3(2) for loose tolerances (docs/model.md, "Bogacki-Shampine
+3(2) at loose tolerances", "Solver options"). Checked on the sample fit (``tests/data/sample_fit.json``) at the
 operating point of the measured run ps6_pb1.0_vt4, in PREDICT, against a
 Dormand-Prince reference at rtol = atol = 1e-10.
 
@@ -27,9 +27,8 @@ import numpy as np
 import pytest
 from conftest import P_KPA, X_MM
 
-from pipeline.errors import ModelError
+from pipeline.errors import ParameterError
 from pipeline.model import Simulator, SolverOptions
-from pipeline.model.simulator import explicit_method
 
 
 @pytest.fixture(scope="module")
@@ -46,27 +45,41 @@ def reference(reference_run, fitted):
 
 
 def _predict(reference_run, fitted, method, rtol, atol):
+    """PREDICT with ``method`` in motion; at rest the Rosenbrock-W step from rtol 1e-6
+    up, as ``LOOSE_METHODS`` (Dormand-Prince at rest there missed the 0.05 kPa target,
+    2026-12-25)."""
+    at_rest = "rosenbrock-w" if rtol >= 1e-6 else "explicit"
     sim = Simulator.for_run(
         reference_run.meta,
         None,
         "predict",
         params=fitted,
-        solver=SolverOptions(rtol=rtol, atol=atol, explicit=method),
+        solver=SolverOptions(rtol=rtol, atol=atol, explicit=method, at_rest=at_rest),
     )
     res = sim.run_result()
     assert res.status == 0
     return res
 
 
-def test_auto_is_bogacki_shampine_from_rtol_1e6_up():
-    assert explicit_method("auto", 1e-5) == "bs23"  # the design's draws
-    assert explicit_method("auto", 1e-6) == "bs23"  # simulate's default
-    assert explicit_method("auto", 1e-7) == "dp45"  # the fit's and validate's
-    assert explicit_method("auto", 1e-10) == "dp45"  # the references
-    assert explicit_method("dp45", 1e-5) == "dp45"
-    assert explicit_method("bs23", 1e-9) == "bs23"
-    with pytest.raises(ModelError, match="expected one of auto, bs23, dp45"):
-        explicit_method("rk45", 1e-6)
+def test_solver_options_are_explicit_and_checked():
+    """The default is the fit's and validate's: rtol 1e-7, atol 1e-9, Dormand-Prince in
+    motion and at rest; nothing is chosen from the tolerance; bad names and values are
+    refused with the valid ones."""
+    d = SolverOptions()
+    assert (d.rtol, d.atol, d.explicit, d.at_rest) == (1e-7, 1e-9, "dp45", "explicit")
+    loose = SolverOptions(rtol=1e-5, atol=1e-7)
+    assert (loose.explicit, loose.at_rest) == ("dp45", "explicit")
+    assert SolverOptions.of({"rtol": 1e-6, "explicit": "bs23"}) == SolverOptions(
+        rtol=1e-6, explicit="bs23"
+    )
+    with pytest.raises(ParameterError, match="expected one of dp45, bs23"):
+        SolverOptions(explicit="rk45")
+    with pytest.raises(ParameterError, match="expected one of explicit, rosenbrock-w"):
+        SolverOptions(at_rest="auto")
+    with pytest.raises(ParameterError, match="did you mean rtol"):
+        SolverOptions.of({"rtoll": 1e-6})
+    with pytest.raises(ParameterError, match="positive"):
+        SolverOptions(atol=0.0)
 
 
 @pytest.mark.parametrize("method", ["bs23", "dp45"])

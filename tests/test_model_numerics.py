@@ -40,6 +40,7 @@ from pipeline.model.layout import (
     Y_PT,
     Y_TA,
 )
+from pipeline.model.options import LOOSE_METHODS
 from pipeline.model.physics import exhaust_junction, nozzle_constants, path_flow
 
 JUNCTION_RTOL = 1e-9
@@ -105,11 +106,12 @@ def test_exhaust_junction_balances_its_flows(two_cycles, junction_set, val1):
 
 @pytest.mark.parametrize("v_e", [0.0, 3e-5])
 def test_default_tolerances_meet_the_accuracy_targets(two_cycles, table1, v_e):
-    """The hybrid stepper (Dormand-Prince in motion, Rosenbrock-W at the stops) at the
-    default tolerances against the same kernel at rtol = atol = 1e-10."""
+    """The hybrid stepper (Bogacki-Shampine in motion, Rosenbrock-W at the stops) at
+    rtol = atol = 1e-6 against the same kernel at rtol = atol = 1e-10."""
     sim, _ = two_cycles
     pset = table1.with_values({"V_e": v_e})
-    res = Simulator(sim.op, pset, valves=sim.valves, t=sim.t).run_result()
+    loose = SolverOptions(rtol=1e-6, atol=1e-6, **LOOSE_METHODS)
+    res = Simulator(sim.op, pset, valves=sim.valves, t=sim.t, solver=loose).run_result()
     assert res.stats[3] > 0  # implicit steps were taken at the stops
     ref = Simulator(
         sim.op, pset, valves=sim.valves, t=sim.t, solver=SolverOptions(rtol=1e-10, atol=1e-10)

@@ -32,6 +32,7 @@ from pipeline.model.layout import (
     Y_QWALL,
     Y_TE,
 )
+from pipeline.model.options import LOOSE_METHODS
 from pipeline.model.physics import N_AUX, rhs, settle_exhaust_line
 from pipeline.model.solver import initial_state
 
@@ -47,7 +48,9 @@ def _pair(reference_run, fitted, method):
             params=fitted,
             solver={"rtol": 1e-6, "atol": 1e-8},
         )
-        sim.solver = replace(sim.solver, settle_line=settle, explicit=method)
+        sim.solver = replace(
+            sim.solver, settle_line=settle, explicit=method, at_rest="rosenbrock-w"
+        )
         sim.record_states = True
         out[settle] = (sim, sim.run_result())
     return out
@@ -167,10 +170,11 @@ def test_settling_saves_steps_and_changes_no_signal_beyond_the_solver_tolerance(
 
 
 @pytest.mark.parametrize("rtol", [1e-7, 1e-6])
-def test_replay_settles_the_line_at_loose_tolerances_only(reference_run, fitted, rtol):
-    """REPLAY of the measured run (its valve events and p_s): at the fit's rtol 1e-7 the
-    settling is off, bit for bit; at rtol 1e-6 (the Rosenbrock-W steps at rest) it is on,
-    saves steps and stays within the accuracy targets."""
+def test_replay_settles_the_line(reference_run, fitted, rtol):
+    """REPLAY of the measured run (its valve events and p_s), at the fit's rtol 1e-7
+    (Dormand-Prince throughout) and at rtol 1e-6 (Bogacki-Shampine in motion, the
+    Rosenbrock-W steps at rest): the settling saves steps and stays within the accuracy
+    targets."""
     out = {}
     for settle in (True, False):
         sim = Simulator.for_run(
@@ -178,15 +182,11 @@ def test_replay_settles_the_line_at_loose_tolerances_only(reference_run, fitted,
             reference_run.data,
             "replay",
             params=fitted,
-            solver={"rtol": rtol, "atol": rtol * 1e-2},
+            solver={"rtol": rtol, "atol": rtol * 1e-2, **(LOOSE_METHODS if rtol >= 1e-6 else {})},
         )
         sim.solver = replace(sim.solver, settle_line=settle)
         out[settle] = sim.run_result()
     on, off = out[True], out[False]
-    if rtol < 1e-6:
-        assert np.array_equal(on.signals, off.signals)
-        assert on.stats[2] == off.stats[2]
-        return
     names = list(sim.signal_names)
     diff = np.max(np.abs(on.signals - off.signals), axis=0)
     # measured at six runs of the campaign: within 15.0 Pa and 2.3e-8 m, with 11-18 %

@@ -26,6 +26,7 @@ import pytest
 from conftest import P_KPA, X_MM
 
 from pipeline.model import Simulator, SolverOptions
+from pipeline.model.options import LOOSE_METHODS
 
 
 def _predictor(reference_run, params, **kw):
@@ -35,7 +36,10 @@ def _predictor(reference_run, params, **kw):
 
 @pytest.mark.parametrize("rtol, atol", [(1e-7, 1e-9), (1e-6, 1e-6)])
 def test_spanning_steps_predict_the_same_run(reference_run, fitted, rtol, atol):
-    base = _predictor(reference_run, fitted, rtol=rtol, atol=atol)
+    # from rtol 1e-6 up the loose methods (Bogacki-Shampine, Rosenbrock-W at rest)
+    base = _predictor(
+        reference_run, fitted, rtol=rtol, atol=atol, **(LOOSE_METHODS if rtol >= 1e-6 else {})
+    )
     span = base.run_result()
     tick = Simulator(base.op, fitted, solver=replace(base.solver, span_ticks=False)).run_result()
     assert span.status == 0 and tick.status == 0

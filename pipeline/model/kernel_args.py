@@ -25,10 +25,12 @@ Drive = namedtuple("Drive", "tk mode sched_t sched_v n_cycles ps_in ps_knot")
 
 #: Solver settings of one simulation: ``rtol`` [-], ``atol`` (times the state scale),
 #: ``h0`` the first trial step [s]; flags ``record_states``, ``stop_at_end``,
-#: ``span_ticks``, ``settle_line``, ``order3`` (Bogacki-Shampine 3(2) in motion)
+#: ``span_ticks``, ``settle_line``, ``order3`` (Bogacki-Shampine 3(2) in motion),
+#: ``implicit_at_rest`` (Rosenbrock-W while the piston is held)
 #: (:func:`pipeline.model.solver.run_kernel` documents each).
 KernelOptions = namedtuple(
-    "KernelOptions", "rtol atol h0 record_states stop_at_end span_ticks settle_line order3"
+    "KernelOptions",
+    "rtol atol h0 record_states stop_at_end span_ticks settle_line order3 implicit_at_rest",
 )
 
 #: The tick loop's settings, derived once per run by ``run_kernel``: ``rtol``,

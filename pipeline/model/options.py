@@ -17,9 +17,12 @@ from dataclasses import dataclass
 
 from pipeline.errors import ParameterError
 
+#: the options of ``eer design``'s draws and of quick looks (rtol 1e-5 to 1e-6): the
+#: cheaper methods there (docs/model.md, "Solver options")
+LOOSE_METHODS = {"explicit": "bs23", "at_rest": "rosenbrock-w"}
 #: the explicit steps in motion: Dormand-Prince 5(4) (6 right-hand sides per step) or
 #: Bogacki-Shampine 3(2) (3)
-EXPLICIT_METHODS = ("auto", "bs23", "dp45")
+EXPLICIT_METHODS = ("dp45", "bs23")
 #: the step while the piston is held at rest: the explicit method's, or the
 #: Rosenbrock-W step of Shampine and Reichelt (ode23s), linearly implicit
 AT_REST_METHODS = ("explicit", "rosenbrock-w")
@@ -38,13 +41,17 @@ class SolverOptions:
         0.01 kg/s) (default 1e-9).
     explicit : {"dp45", "bs23"}
         The explicit step in motion: Dormand-Prince 5(4) (default) or Bogacki-Shampine
-        3(2), which is as accurate at rtol >= 1e-6 for 1.2-1.3 times less CPU and keeps
-        the mass balance 100 times less close below.
+        3(2). At rtol >= 1e-6 the stiff exhaust line, not accuracy, holds the step
+        back, and Bogacki-Shampine is as accurate against a rtol 1e-10 reference for
+        1.2-1.3 times less CPU; at tighter tolerances accuracy sets the step and
+        Dormand-Prince's order 5 keeps the mass balance 100 times closer.
     at_rest : {"explicit", "rosenbrock-w"}
         The step while the piston is held at rest (an end stop, or stuck):
         ``"explicit"`` (default) the explicit method's; ``"rosenbrock-w"`` the
-        linearly implicit step, which pays from rtol 1e-6 up (the stiff small chamber at
-        the stop) and costs more steps below (its order is 2).
+        linearly implicit step (order 2, L-stable), which pays from rtol 1e-6 up, where
+        the small chamber at the stop relaxes in microseconds (stiff), and takes more
+        steps below (the fit's replay of ps6_pb1.0_vt3 at rtol 1e-7: 173 against 90 ms).
+        Its steps end at every tick (their dense output is of order 2 only).
     span_ticks : bool
         Let a step span controller ticks (default; with a measured supply pressure only
         when it is knotted): the ticks inside a step read its dense output. False ends a
@@ -67,9 +74,10 @@ class SolverOptions:
         a spacing below 1.
     """
 
-    rtol: float = 1e-6
-    atol: float = 1e-6
-    explicit: str = "auto"
+    rtol: float = 1e-7
+    atol: float = 1e-9
+    explicit: str = "dp45"
+    at_rest: str = "explicit"
     span_ticks: bool = True
     settle_line: bool = True
     supply_spacing: int = 1
@@ -78,10 +86,14 @@ class SolverOptions:
     def __post_init__(self):
         for name in ("rtol", "atol", "h0"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, int | float)
+                or not (math.isfinite(v) and v > 0)
+            ):
                 raise ParameterError(f"solver option {name} = {v!r}: expected a positive number")
             object.__setattr__(self, name, float(v))
-        for name, valid in (("explicit", EXPLICIT_METHODS),):
+        for name, valid in (("explicit", EXPLICIT_METHODS), ("at_rest", AT_REST_METHODS)):
             if getattr(self, name) not in valid:
                 raise ParameterError(
                     f"solver option {name} = {getattr(self, name)!r}: expected one of "
@@ -89,7 +101,9 @@ class SolverOptions:
                 )
         spacing = self.supply_spacing
         if isinstance(spacing, bool) or not isinstance(spacing, int) or spacing < 1:
-            raise ParameterError(f"solver option supply_spacing = {spacing!r}: expected an integer >= 1")
+            raise ParameterError(
+                f"solver option supply_spacing = {spacing!r}: expected an integer >= 1"
+            )
         for name in ("span_ticks", "settle_line"):
             object.__setattr__(self, name, bool(getattr(self, name)))
 

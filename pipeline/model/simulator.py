@@ -20,7 +20,7 @@ from pipeline.model.layout import (
     STATUS_TEXT,
 )
 from pipeline.model.operating import OperatingPoint
-from pipeline.model.options import EXPLICIT_METHODS, SolverOptions
+from pipeline.model.options import SolverOptions
 from pipeline.model.params import ParameterSet
 from pipeline.model.solver import run_kernel
 from pipeline.schema import VALVES
@@ -75,35 +75,6 @@ class Result:
         df = pd.DataFrame(self.states, columns=list(STATE_NAMES))
         df.insert(0, "t", self.t)
         return df
-
-
-#: ``"auto"`` steps in motion with Bogacki-Shampine 3(2) from this relative tolerance
-#: up, with Dormand-Prince 5(4) below it [-]
-ORDER3_MIN_RTOL = 1e-6
-
-
-def explicit_method(name: str, rtol: float) -> str:
-    """The explicit step in motion, ``"bs23"`` or ``"dp45"``, for a simulation at ``rtol``.
-
-    ``"auto"`` is Bogacki-Shampine 3(2) (3 right-hand sides per step, stability
-    interval 2.5 on h|lambda|) at rtol >= :data:`ORDER3_MIN_RTOL`, where the stiff
-    exhaust line, not accuracy, holds the step back: there it is as accurate as
-    Dormand-Prince 5(4) (6 right-hand sides, interval 3.3) against a rtol 1e-10
-    reference, for 1.2 to 1.3 times less CPU. Below it (the fit's and validate's rtol
-    1e-7, the tight references) accuracy sets the step, and Dormand-Prince's order 5
-    keeps its mass balance 100 times closer: the results there are those of the kernel
-    before, bit-identical (docs/model.md, "Bogacki-Shampine 3(2) at loose tolerances").
-
-    Raises
-    ------
-    ModelError
-        ``name`` is not one of :data:`EXPLICIT_METHODS`.
-    """
-    if name not in EXPLICIT_METHODS:
-        raise ModelError(f"explicit method {name!r}: expected one of {', '.join(EXPLICIT_METHODS)}")
-    if name != "auto":
-        return name
-    return "bs23" if rtol >= ORDER3_MIN_RTOL * (1.0 - 1e-9) else "dp45"
 
 
 class Simulator:
@@ -304,7 +275,8 @@ class Simulator:
             self.stop_at_end,
             so.span_ticks,
             so.settle_line,
-            explicit_method(so.explicit, so.rtol) == "bs23",
+            so.explicit == "bs23",
+            so.at_rest == "rosenbrock-w",
         )
         out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()

@@ -257,11 +257,6 @@ ROS_E32 = 6.0 + math.sqrt(2.0)
 JAC_MAX_AGE = 200
 #: an LU factorisation is reused while the step is within this factor of its own
 LU_H_RATIO = 1.25
-#: the implicit step at the stops is used only at relative tolerances from this one up:
-#: at tighter ones its order 2 takes more steps than Dormand-Prince's order 5 (the fit's
-#: rtol 1e-7 replay of ps6_pb1.0_vt3: 173 against 90 ms at the fitted values, 1 605
-#: against 548 ms at the start values; docs/model.md "Numerics")
-IMPLICIT_MIN_RTOL = 1e-6
 
 
 @njit(cache=True, nrt=False)
@@ -475,7 +470,7 @@ def dense_value(dense, h, theta, out, length, weights):
 TRIAL_ACCEPTED, TRIAL_REJECTED, TRIAL_EXPLICIT, TRIAL_NONFINITE = range(4)
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _implicit_trial(y, t, t1, h, last, h_prop, valves, P, G, loop, buf):
     """One Rosenbrock-W trial of :func:`step` while the piston is held, on ``y`` in place.
 
@@ -555,7 +550,7 @@ def _implicit_trial(y, t, t1, h, last, h_prop, valves, P, G, loop, buf):
     return TRIAL_ACCEPTED, t_new, h
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _stop_contact(y, ynew, f_new, length, karnopp):
     """Where an accepted explicit step from ``y`` to ``ynew`` leaves the piston.
 
@@ -585,7 +580,7 @@ def _stop_contact(y, ynew, f_new, length, karnopp):
     return 0, 0.0
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _accept_explicit(y, hit, keep_dense, valves, P, G, buf):
     """Take an accepted explicit step (``work[10]``) into ``y``, in place.
 
@@ -766,17 +761,13 @@ def _loop_settings(P, G, K, drive, opts):
     # of order 2 only (100 Pa off in chamber b's rise after a switch at rtol 1e-6), and
     # longer steps leave errors of ~30 Pa in the resting chamber that their error
     # estimate (passed through W^-1) does not see (docs/model.md, "Numerics")
-    implicit_at_rest = rtol >= IMPLICIT_MIN_RTOL * (1.0 - 1e-9)
+    implicit_at_rest = opts.implicit_at_rest
     dense_w = DENSE_BS if opts.order3 else DENSE_P
     # a cut-off exhaust line this close to ambient is held there (physics.settle_exhaust_line):
     # the laminar band of its port, where the flow is linear in the pressure difference
     settle_p = max((1.0 - P[I_R_LAM]) * p_amb, SETTLE_FACTOR * (atol_vec[Y_PE] + rtol * p_amb))
     G[G_LINE_SETTLED] = 0.0
-    # PREDICT at every tolerance; REPLAY only at loose tolerances (rtol >= 1e-6, with the
-    # Rosenbrock-W steps at rest): REPLAY at the fit's and validate's rtol 1e-7 (and the
-    # synthetic campaigns of the recovery tests) stays bit-identical to the kernel before,
-    # since a change far below the noise moves the fit's optimum (issue 13; docs/model.md)
-    settle = opts.settle_line and (drive.mode == 0 or implicit_at_rest)
+    settle = opts.settle_line
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
     loop = LoopSettings(
         rtol, atol_vec, opts.h0, opts.record_states, opts.stop_at_end, supply_input, span,
@@ -831,10 +822,13 @@ def run_kernel(P, G, K, drive, opts):
         - ``settle_line``: hold the exhaust line at ambient pressure while it is cut off
           from chamber a and open to the silencer only, once near ambient
           (:func:`physics.settle_exhaust_line`); False leaves its pressure to the solver
-          throughout. PREDICT always; REPLAY only at rtol >= ``IMPLICIT_MIN_RTOL`` (1e-6);
+          throughout;
         - ``order3``: the explicit step in motion is Bogacki-Shampine 3(2)
           (:func:`_bs23_step`, 3 right-hand sides per step) instead of Dormand-Prince
-          5(4) (6) (docs/model.md, "Numerics").
+          5(4) (6);
+        - ``implicit_at_rest``: the step while the piston is held at rest is the
+          Rosenbrock-W step (:func:`_ros_step`) instead of the explicit one
+          (:class:`pipeline.model.options.SolverOptions` weighs the choices).
 
     Returns
     -------
@@ -884,7 +878,7 @@ def run_kernel(P, G, K, drive, opts):
     return rec.out[:n_used], states, n_used, status, buf.stats
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _supply_at_tick(k, t, tc, drive, loop, y, G):
     """Set the measured supply pressure and its slope up to its next knot at tick ``k``
     (time ``t`` [s], the state's time ``tc``), where it is due: every tick of the samples
@@ -900,7 +894,7 @@ def _supply_at_tick(k, t, tc, drive, loop, y, G):
     return True
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _record_tick(k, yk, P, aux, bench, loop, rec):
     """The sensors at tick ``k`` from the state ``yk`` and the right-hand side's ``aux``:
     the pressure sensors (gauge readings with their gain errors and zero offsets, as
@@ -924,13 +918,13 @@ def _record_tick(k, yk, P, aux, bench, loop, rec):
             rec.states[k, i] = yk[i]
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _reading(out_k, x, p_amb):
     """The controller's :data:`~pipeline.model.kernel_args.Reading` of one output row."""
     return Reading(x, out_k[0] - p_amb, out_k[1] - p_amb, out_k[3] - p_amb, out_k[2] - p_amb)
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _replay_commands(t, drive, i_ev, cmd):
     """REPLAY: the logged valve events due by tick time ``t`` [s] into ``cmd``; returns
     the index of the next event."""
@@ -941,7 +935,7 @@ def _replay_commands(t, drive, i_ev, cmd):
     return i_ev
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _order_switches(k, t, tk, bench, loop, valves, out, t_cut):
     """Log tick ``k``'s commands into ``out[k]`` and order each changed valve to switch
     after its dead time (a switch within 1 ns of a tick boundary falls on the boundary).
@@ -962,7 +956,7 @@ def _order_switches(k, t, tk, bench, loop, valves, out, t_cut):
     return t_cut
 
 
-@njit(cache=True, nrt=False)
+@njit(cache=True, nrt=False, inline="always")
 def _switch_due(tc, valves):
     """The valves whose pending switch is due by ``tc`` [s] switch; True if one changed."""
     changed = False
