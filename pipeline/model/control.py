@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -18,8 +18,9 @@ class ControllerSettings:
     ----------
     idle_s : float
         Idle logging before the first extension [s].
-    x_extended_m : float
-        Position that counts as extended [m].
+    x_extended_m : float or None
+        Position that counts as extended [m]; None (default): the declared stroke
+        less ``end_margin_m`` (199.5 mm on the sample campaign's 200 mm cylinder).
     dwell_s : float
         Dwell at either end [s].
     wait_fraction : float
@@ -37,8 +38,8 @@ class ControllerSettings:
         ``watchdog_window_s`` [s, s, m] ...
     watchdog_max_stroke_s : float
         ... or when the stroke has lasted this long [s]. Latched.
-    x_retracted_m : float
-        Position that counts as retracted [m].
+    x_retracted_m : float or None
+        Position that counts as retracted [m]; None (default): ``end_margin_m``.
     max_cycles : int
         Most cycles of a recovery run.
     conventional_cycles : int
@@ -51,10 +52,13 @@ class ControllerSettings:
         Controller and logging period [s].
     max_duration_s : float
         Safety limit of a predicted run [s].
+    end_margin_m : float
+        Distance from either end of the stroke that counts as arrived, where
+        ``x_extended_m`` or ``x_retracted_m`` is None [m].
     """
 
     idle_s: float = 0.4
-    x_extended_m: float = 0.1995
+    x_extended_m: float | None = None
     dwell_s: float = 0.15
     wait_fraction: float = 0.9
     wait_timeout_s: float = 0.5
@@ -64,19 +68,40 @@ class ControllerSettings:
     watchdog_window_s: float = 0.4
     watchdog_min_travel_m: float = 0.002
     watchdog_max_stroke_s: float = 2.2
-    x_retracted_m: float = 0.0005
+    x_retracted_m: float | None = None
     max_cycles: int = 10
     conventional_cycles: int = 4
     extra_cycles: int = 1
     tail_s: float = 0.2
     tick_s: float = 0.001
     max_duration_s: float = 60.0
+    end_margin_m: float = 0.0005
 
-    def vector(self) -> np.ndarray:
-        """The kernel's controller vector (layout.K_NAMES)."""
-        k = np.array(astuple(self), dtype=np.float64)
-        assert k.shape[0] == len(K_NAMES)
-        return k
+    def end_positions(self, stroke_m: float) -> tuple[float, float]:
+        """The positions that count as extended and as retracted on a cylinder of
+        stroke ``stroke_m`` [m].
+
+        Raises
+        ------
+        ModelError
+            The retracted position is not below the extended one.
+        """
+        x_ext = stroke_m - self.end_margin_m if self.x_extended_m is None else self.x_extended_m
+        x_ret = self.end_margin_m if self.x_retracted_m is None else self.x_retracted_m
+        if not 0.0 <= x_ret < x_ext <= stroke_m:
+            raise ModelError(
+                f"controller end positions {x_ret * 1e3:g} mm (retracted) and "
+                f"{x_ext * 1e3:g} mm (extended) do not lie in order within the "
+                f"{stroke_m * 1e3:g} mm stroke"
+            )
+        return float(x_ext), float(x_ret)
+
+    def vector(self, stroke_m: float = 0.2) -> np.ndarray:
+        """The kernel's controller vector (layout.K_NAMES) for a cylinder of stroke
+        ``stroke_m`` [m] (default the sample campaign's 0.2 m)."""
+        x_ext, x_ret = self.end_positions(stroke_m)
+        values = {**asdict(self), "x_extended_m": x_ext, "x_retracted_m": x_ret}
+        return np.array([values[name] for name in K_NAMES], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -148,7 +173,7 @@ def controller_commands(data, op, controller: ControllerSettings | None = None):
     from pipeline.model.controller_kernel import run_controller
     from pipeline.model.kernel_args import Target
 
-    k = (controller or ControllerSettings()).vector()
+    k = (controller or ControllerSettings()).vector(op.stroke_m)
     cols = [
         np.ascontiguousarray(data[c].to_numpy(dtype=np.float64))
         for c in ("t", "x", "p_a", "p_b", "p_s", "p_t")

@@ -140,7 +140,7 @@ class Simulator:
         self._index = np.array([_PARAM_INDEX[n] for n in self.param_names], dtype=np.int64)
         self._base = self.params.vector()
         self._g = op.vector()
-        self._k = self.controller.vector()
+        self._k = self.controller.vector(op.stroke_m)
         dt = self.controller.tick_s
         self.stop_at_end = t is None and valves is None
         if t is None:

@@ -4,8 +4,9 @@ The bench is a 1 kHz loop acting on sampled signals, so the valves are constant
 between tick boundaries (apart from the valve delays, which split a tick at the
 delayed switching instant). :func:`run_kernel` integrates with an adaptive embedded
 Runge-Kutta step in motion (RMS error norm like scipy's RK45: Dormand-Prince 5(4), or
-Bogacki-Shampine 3(2) where the simulator chooses it) and, at loose tolerances, a
-Rosenbrock-W step while the piston is held at rest; it locates the end-stop impacts
+Bogacki-Shampine 3(2)) and, while the piston is held at rest, the same or a
+Rosenbrock-W step (the options' choice, :class:`pipeline.model.options.SolverOptions`;
+the arguments are the named tuples of :mod:`pipeline.model.kernel_args`); it locates the end-stop impacts
 by shortening the step, and evaluates the controller (or the replayed valve
 schedule) and the sensor outputs at every tick boundary.
 The controller's tick is :func:`pipeline.model.controller_kernel.controller_step`.
