@@ -40,13 +40,16 @@ from pipeline.model import (
     simulate,
 )
 from pipeline.model.baseline import simulate_solve_ivp
+from pipeline.model.options import LOOSE_METHODS
 
 #: ratio of the solve_ivp baseline to the compiled REPLAY that issue 14 asks for
 TARGET_RATIO = 800.0
 RTOL = 1e-6
 ATOL = 1e-6
 REF_TOL = 1e-10
-SOLVER = SolverOptions(rtol=RTOL, atol=ATOL)
+#: the compiled model at the benchmark's tolerances, with the loose methods (Bogacki-Shampine
+#: in motion, Rosenbrock-W at rest) that pay there
+SOLVER = SolverOptions(rtol=RTOL, atol=ATOL, **LOOSE_METHODS)
 REF = SolverOptions(rtol=REF_TOL, atol=REF_TOL)
 CAMPAIGN = [(ps, pb, vt) for ps in (5, 6, 7) for pb in (0.5, 1.0, 1.5) for vt in (2, 3, 4, 5)]
 
