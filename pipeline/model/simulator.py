@@ -11,6 +11,7 @@ from pipeline.errors import ModelError, ParameterError
 from pipeline.model import jit_cache
 from pipeline.model.boundary import knotted_supply
 from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.kernel_args import Drive, KernelOptions
 from pipeline.model.layout import (
     PARAM_NAMES,
     SIGNAL_NAMES,
@@ -19,14 +20,11 @@ from pipeline.model.layout import (
     STATUS_TEXT,
 )
 from pipeline.model.operating import OperatingPoint
+from pipeline.model.options import SolverOptions
 from pipeline.model.params import ParameterSet
 from pipeline.model.solver import run_kernel
 from pipeline.schema import VALVES
 
-#: default solver tolerances: relative, and absolute times the state scale
-#: (0.2 m, 1 m/s, 1e5 Pa, 300 K), see docs/model.md
-RTOL = 1e-6
-ATOL = 1e-6
 RUN_COLUMNS = ("t", *SIGNAL_NAMES)
 _PARAM_INDEX = {n: i for i, n in enumerate(PARAM_NAMES)}
 
@@ -79,37 +77,6 @@ class Result:
         return df
 
 
-#: explicit steps in motion (``Simulator(explicit=...)``)
-EXPLICIT_METHODS = ("auto", "bs23", "dp45")
-#: ``"auto"`` steps in motion with Bogacki-Shampine 3(2) from this relative tolerance
-#: up, with Dormand-Prince 5(4) below it [-]
-ORDER3_MIN_RTOL = 1e-6
-
-
-def explicit_method(name: str, rtol: float) -> str:
-    """The explicit step in motion, ``"bs23"`` or ``"dp45"``, for a simulation at ``rtol``.
-
-    ``"auto"`` is Bogacki-Shampine 3(2) (3 right-hand sides per step, stability
-    interval 2.5 on h|lambda|) at rtol >= :data:`ORDER3_MIN_RTOL`, where the stiff
-    exhaust line, not accuracy, holds the step back: there it is as accurate as
-    Dormand-Prince 5(4) (6 right-hand sides, interval 3.3) against a rtol 1e-10
-    reference, for 1.2 to 1.3 times less CPU. Below it (the fit's and validate's rtol
-    1e-7, the tight references) accuracy sets the step, and Dormand-Prince's order 5
-    keeps its mass balance 100 times closer: the results there are those of the kernel
-    before, bit-identical (docs/model.md, "Bogacki-Shampine 3(2) at loose tolerances").
-
-    Raises
-    ------
-    ModelError
-        ``name`` is not one of :data:`EXPLICIT_METHODS`.
-    """
-    if name not in EXPLICIT_METHODS:
-        raise ModelError(f"explicit method {name!r}: expected one of {', '.join(EXPLICIT_METHODS)}")
-    if name != "auto":
-        return name
-    return "bs23" if rtol >= ORDER3_MIN_RTOL * (1.0 - 1e-9) else "dp45"
-
-
 class Simulator:
     """The rig model prepared for many evaluations (the calibration fast path).
 
@@ -133,8 +100,6 @@ class Simulator:
         PREDICT: run exactly this many cycles instead of the bench's stop rules.
     controller : ControllerSettings, optional
         Bench controller thresholds.
-    rtol, atol : float
-        Solver tolerances (``atol`` is scaled per state, see ``RTOL``).
     record_states : bool
         Keep the full state at every output time.
     supply : array_like, optional
@@ -142,29 +107,9 @@ class Simulator:
         supply line then follows it instead of the regulator model (the
         measured boundary condition; docs/model.md). NaN samples (logger gaps)
         are filled by linear interpolation.
-    span_ticks : bool
-        Let a solver step span controller ticks (default; not with ``supply``,
-        whose measured values are linear within each tick): the ticks inside a
-        step read its dense output (docs/model.md, "Numerics"). False ends a step
-        at every tick.
-    settle_line : bool
-        PREDICT: hold the exhaust line at ambient pressure while it is cut off from
-        chamber a (Val2 energised) and open only to the silencer (Val1 off), once near
-        ambient (default; physics.settle_exhaust_line; docs/model.md, "The cut-off
-        exhaust line is held at ambient pressure"). False leaves its pressure to the
-        solver. REPLAY settles it at rtol >= 1e-6 only: at the fit's and validate's
-        rtol 1e-7 it is the kernel of before, bit-identical (a change far below the
-        noise moves the fit's optimum; docs/model.md).
-    explicit : {"auto", "bs23", "dp45"}
-        The explicit step in motion: Bogacki-Shampine 3(2) or Dormand-Prince 5(4).
-        ``"auto"`` (default, :func:`explicit_method`) is Bogacki-Shampine at rtol >=
-        1e-6 and Dormand-Prince below (the fit's and validate's rtol 1e-7).
-    supply_spacing : int
-        With ``supply``: 1 (default) replays the samples, linear within each tick;
-        more makes the boundary a least-squares line with a knot every that many
-        ticks, and at every tick where p_s moves faster than its noise (the sags
-        after a switch; :func:`pipeline.model.boundary.knotted_supply`), so that the
-        solver's steps span the ticks between knots (docs/model.md).
+    solver : SolverOptions or mapping, optional
+        The numerical options (:class:`~pipeline.model.options.SolverOptions`;
+        a mapping overrides its defaults by name). Default: ``SolverOptions()``.
     """
 
     def __init__(
@@ -177,16 +122,12 @@ class Simulator:
         names: Iterable[str] | None = None,
         cycles: int | None = None,
         controller: ControllerSettings | None = None,
-        rtol: float = RTOL,
-        atol: float = ATOL,
         record_states: bool = False,
         supply=None,
-        span_ticks: bool = True,
-        settle_line: bool = True,
-        explicit: str = "auto",
-        supply_spacing: int = 1,
+        solver: SolverOptions | Mapping | None = None,
     ):
         self.op = op
+        self.solver = SolverOptions.of(solver)
         self.params = params if params is not None else ParameterSet.named()
         self.controller = controller or ControllerSettings()
         self.valves = valves
@@ -199,7 +140,7 @@ class Simulator:
         self._index = np.array([_PARAM_INDEX[n] for n in self.param_names], dtype=np.int64)
         self._base = self.params.vector()
         self._g = op.vector()
-        self._k = self.controller.vector()
+        self._k = self.controller.vector(op.stroke_m)
         dt = self.controller.tick_s
         self.stop_at_end = t is None and valves is None
         if t is None:
@@ -223,15 +164,10 @@ class Simulator:
         if self._ps.size and valves is None:
             raise ModelError("a measured supply pressure can only be replayed with valve events")
         self._knot = np.zeros(0, dtype=np.int64)
-        if self._ps.size and int(supply_spacing) > 1:
-            self._ps, self._knot = knotted_supply(t, self._ps, int(supply_spacing))
+        if self._ps.size and self.solver.supply_spacing > 1:
+            self._ps, self._knot = knotted_supply(t, self._ps, self.solver.supply_spacing)
         self.cycles = int(cycles or 0)
-        self.rtol = float(rtol)
-        self.atol = float(atol)
         self.record_states = bool(record_states)
-        self.span_ticks = bool(span_ticks)
-        self.settle_line = bool(settle_line)
-        self.explicit = explicit_method(explicit, self.rtol)
         self.signal_names = SIGNAL_NAMES
 
     @classmethod
@@ -241,7 +177,7 @@ class Simulator:
         table,
         mode: str,
         *,
-        solver: Mapping[str, float] | None = None,
+        solver: SolverOptions | Mapping | None = None,
         controller: ControllerSettings | Mapping[str, float] | None = None,
         params: ParameterSet | None = None,
         names: Iterable[str] | None = None,
@@ -260,8 +196,9 @@ class Simulator:
             must then be the table's own time base. PREDICT: not used (may be None).
         mode : {"replay", "predict"}
             Replay the logged valves, or let the bench controller run.
-        solver : mapping, optional
-            Solver tolerances ``rtol``, ``atol`` (default :data:`RTOL`, :data:`ATOL`).
+        solver : SolverOptions or mapping, optional
+            The numerical options, or overrides of the defaults by name (a
+            configuration's ``solver:`` section; default ``SolverOptions()``).
         controller : ControllerSettings or mapping, optional
             PREDICT: controller thresholds, or overrides of the bench's by name
             (an empty mapping = the bench's). REPLAY ignores it.
@@ -285,7 +222,7 @@ class Simulator:
         ParameterError
             An unknown controller setting or parameter name.
         """
-        kwargs = dict(solver or {})
+        kwargs = {"solver": SolverOptions.of(solver)}
         if mode == "replay":
             if table is None:
                 raise ModelError("replay mode needs the run table's valve columns")
@@ -328,26 +265,20 @@ class Simulator:
         """Run once and return a :class:`Result` (signals, optional states, status)."""
         p = self.parameter_vector(values)
         jit_cache.announce_compile()
-        out, states, n_used, status, stats = run_kernel(
-            p,
-            self._g,
-            self._k,
-            self.t,
-            self.mode,
-            self._st,
-            self._sv,
-            self.cycles,
-            self.rtol,
-            self.atol,
-            1e-5,
+        drive = Drive(self.t, self.mode, self._st, self._sv, self.cycles, self._ps, self._knot)
+        so = self.solver
+        opts = KernelOptions(
+            so.rtol,
+            so.atol,
+            so.h0,
             self.record_states,
             self.stop_at_end,
-            self._ps,
-            self.span_ticks,
-            self.settle_line,
-            self.explicit == "bs23",
-            self._knot,
+            so.span_ticks,
+            so.settle_line,
+            so.explicit == "bs23",
+            so.at_rest == "rosenbrock-w",
         )
+        out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()
         return Result(
             self.t[:n_used], out, states if self.record_states else None, int(status), stats
@@ -461,9 +392,8 @@ def simulate(
     cycles: int | None = None,
     controller: ControllerSettings | None = None,
     t=None,
-    rtol: float = RTOL,
-    atol: float = ATOL,
     supply=None,
+    solver: SolverOptions | Mapping | None = None,
 ):
     """Simulate one run of the rig; returns the run table (docs/contracts.md).
 
@@ -481,11 +411,11 @@ def simulate(
         Bench controller thresholds.
     t : array_like, optional
         Output times [s] (default 1 kHz).
-    rtol, atol : float
-        Solver tolerances.
     supply : array_like, optional
         REPLAY: measured p_s on ``t`` [Pa abs] as the supply boundary (see
         :class:`Simulator`).
+    solver : SolverOptions or mapping, optional
+        The numerical options (default ``SolverOptions()``).
 
     Returns
     -------
@@ -506,8 +436,7 @@ def simulate(
         t=t,
         cycles=cycles,
         controller=controller,
-        rtol=rtol,
-        atol=atol,
         supply=supply,
+        solver=solver,
     )
     return sim.frame()
