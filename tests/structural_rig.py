@@ -41,16 +41,41 @@ TRUTH = {
 FIT_HOLDS = {"delta": 1.0, "u_tanh": 1.0e-3, "d_v1": 0.015, "d_v3": 0.015}
 
 
+def _lagged(y: np.ndarray, lag_s: float, continuous: bool, dt: float = 1e-3) -> np.ndarray:
+    """``y`` through a first-order lag of time constant ``lag_s`` [s] at sample period
+    ``dt`` [s], starting settled. ``continuous``: the exact response of tau y' + y = x to
+    an input linear between the samples; otherwise :func:`sensed`'s recursive filter
+    y[n] = a y[n-1] + (1 - a) x[n], a = exp(-dt / lag_s), which delays a slow signal
+    by a / (1 - a) samples (0.58 ms for 1 ms), not by ``lag_s``."""
+    if lag_s <= 0.0:
+        return y
+    alpha = np.exp(-dt / lag_s)
+    if continuous:
+        r = lag_s / dt * (1.0 - alpha)
+        b = [1.0 - r, r - alpha]
+    else:
+        b = [1 - alpha]
+    return lfilter(b, [1, -alpha], y - y[0]) + y[0]
+
+
+def sensed_with(sim, p_amb: float, rng: np.random.Generator, gain, offset, lag_s: float,
+                continuous: bool = True):
+    """:func:`sensed` with other sensors: the pressure sensors of ``gain`` [-] and
+    ``offset`` [Pa] (mappings over ``p_a``, ``p_b``, ``p_t``) and a first-order lag of
+    time constant ``lag_s`` [s] (0: none; ``continuous`` as in :func:`_lagged`: a real
+    sensor's lag, which the identification's tau dF/dt measures), then the bench's
+    noise; ``sim`` in place, and returned."""
+    for col in ("p_a", "p_b", "p_t"):
+        lagged = _lagged(sim[col].to_numpy(), lag_s, continuous)
+        sim[col] = p_amb + (1 + gain[col]) * (lagged - p_amb) + offset[col]
+    for col, sd in NOISE.items():
+        sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
+    return sim
+
+
 def sensed(sim, p_amb: float, rng: np.random.Generator):
     """The generator's sensors applied to a simulated run table ``sim`` (in place, and
     returned): each pressure sensor lags (``LAG_S``, 1 kHz samples), reads with
     ``GAIN`` and ``OFFSET`` around the ambient ``p_amb`` [Pa], then every sensor of
     ``NOISE`` gets white noise from ``rng``."""
-    alpha = np.exp(-1e-3 / LAG_S)
-    for col in ("p_a", "p_b", "p_t"):
-        y = sim[col].to_numpy()
-        lagged = lfilter([1 - alpha], [1, -alpha], y - y[0]) + y[0]
-        sim[col] = p_amb + (1 + GAIN[col]) * (lagged - p_amb) + OFFSET[col]
-    for col, sd in NOISE.items():
-        sim[col] = sim[col] + rng.normal(0.0, sd, len(sim))
-    return sim
+    return sensed_with(sim, p_amb, rng, GAIN, OFFSET, LAG_S, continuous=False)

@@ -108,7 +108,22 @@ def test_apply_direct_holds_the_measured_parameters(known):
     _truth, runs, doc = known
     cfg = load_fit_config()
     out = apply_direct(cfg, doc, [r.meta.run_id for r in runs])
-    assert set(out.held) == set(cfg.direct)
-    assert not set(cfg.direct) & set(out.names)
-    assert len(out.names) == len(cfg.names) - len(set(cfg.direct) & set(cfg.names))
+    measured = set(cfg.direct) - set(doc["not_measured"])
+    assert set(out.held) == measured
+    assert set(out.direct_missing) == set(cfg.direct) - measured  # fitted or held at start
+    assert not measured & set(out.names)
+    assert len(out.names) == len(cfg.names) - len(measured & set(cfg.names))
     assert out.held["h_t"] == pytest.approx(doc["quantities"]["h_t"]["value"])
+
+
+def test_f_s_is_measured_only_where_the_map_sees_the_stribeck_drop(known):
+    import pandas as pd
+
+    from pipeline.identify.friction_law import F_S_SEEN_BELOW, free_parameters
+
+    _truth, _runs, doc = known
+    u_s = doc["model"]["law_start"]["u_s"]
+    lowest = min(b["v_m_s"] for b in doc["friction"]["bins"])
+    assert ("f_s" in doc["not_measured"]) == (lowest >= F_S_SEEN_BELOW * u_s)
+    assert "f_s" in free_parameters(pd.DataFrame({"v_m_s": [0.02, 0.1]}), {"u_s": 0.01})
+    assert "f_s" not in free_parameters(pd.DataFrame({"v_m_s": [0.05, 0.1]}), {"u_s": 0.01})

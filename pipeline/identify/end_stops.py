@@ -24,10 +24,11 @@ import numpy as np
 
 from pipeline.identify.kinematics import (
     WINDOW,
+    as_acceleration,
+    as_rate,
     near_events,
     rate,
     sample_period,
-    smooth,
     valve_switches,
     velocity_acceleration,
 )
@@ -250,15 +251,16 @@ def lag_samples(run, gains: dict) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     (ndarray, ndarray)
-        F_sensor - F_pneu [N] (F_pneu read with ``gains``, :func:`pneumatic_force`), and
+        F_sensor - F_pneu [N] (F_pneu read with ``gains``, :func:`pneumatic_force`; through
+        the rate's own filter, :func:`~pipeline.identify.kinematics.as_rate`), and
         dF_pneu/dt [N/s] (Savitzky-Golay, the kinematics' window), at those samples.
     """
     _pa, _pb, force, m, _ret, _ext = _stop_masks(run)
     t = run.data["t"].to_numpy(dtype=float)
     f_p = pneumatic_force(run, gains["g_pa"], gains["g_pb"], gains["stop_offset_n"])
     dfdt = rate(t, f_p)
-    m = m & ~near_events(~np.isfinite(f_p), WINDOW // 2)
-    return (force - f_p)[m], dfdt[m]
+    m = m & ~near_events(~np.isfinite(f_p) | ~np.isfinite(force), WINDOW // 2)
+    return as_rate(t, force - f_p)[m], dfdt[m]
 
 
 def pressure_lag(runs, gains: dict) -> dict | None:
@@ -401,7 +403,8 @@ def pooled_end_stop_gains(runs) -> dict | None:
 def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: float = 0.0) -> dict:
     """The load's mass and the piston's from the free-motion samples.
 
-    Two least-squares fits on the smoothed signals (:mod:`pipeline.identify.kinematics`):
+    Two least-squares fits on the signals through the acceleration's own filter
+    (:func:`pipeline.identify.kinematics.as_acceleration`):
 
     - load: F_sensor = M a + F_0, i.e. the sensor reads the load's inertia; M is
       compared with the metadata's ``load_mass_kg``, F_0 is the sensor's offset;
@@ -432,8 +435,8 @@ def motion_inertia(run, g_pa: float = 0.0, g_pb: float = 0.0, stop_offset_n: flo
     m = free_motion_mask(run, v)
     if m.sum() < 100:
         raise ValueError(f"{run.meta.run_id}: too few free-motion samples ({int(m.sum())})")
-    f_s = smooth(np.nan_to_num(d["force"].to_numpy(dtype=float)))
-    f_p = smooth(np.nan_to_num(pneumatic_force(run, g_pa, g_pb, stop_offset_n)))
+    f_s = as_acceleration(t, d["force"].to_numpy(dtype=float))
+    f_p = as_acceleration(t, pneumatic_force(run, g_pa, g_pb, stop_offset_n))
     design = np.column_stack([a[m], np.ones(m.sum())])
     (mass, offset), *_ = np.linalg.lstsq(design, f_s[m], rcond=None)
     r_load = f_s[m] - design @ (mass, offset)

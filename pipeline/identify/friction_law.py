@@ -46,6 +46,21 @@ LAW_UNITS = {"f_s": "N", "f_c": "N", "beta": "N s/m", "mu": "N s/m", "u_s": "m/s
 #: (f_s - f_c) exp(-u/u_s) of the drop and cannot tell f_s from u_s; u_s keeps the
 #: start set's value and f_s is what the lowest bins and the stall holds say at it
 LAW_FREE = ("f_s", "f_c", "beta", "mu")
+#: f_s is fitted only where a bin lies below this many u_s: above it the drop's tail
+#: (f_s - f_c) exp(-u / u_s) is under 5 % of f_s - f_c, and a free f_s runs to its
+#: bound to bend the curve between the lowest bins instead (a 50 N band at 0.05 m/s)
+F_S_SEEN_BELOW = 3.0
+#: why a parameter of :data:`LAW_FREE` was not fitted (:func:`free_parameters`)
+NOT_SEEN = {"f_s": f"no friction-map bin below {F_S_SEEN_BELOW:g} u_s: the map does not "
+                   "see the Stribeck drop (f_s keeps its start value in the law)"}
+
+
+def free_parameters(bins: pd.DataFrame, start: Mapping[str, float]) -> tuple[str, ...]:
+    """The parameters of :data:`LAW_FREE` that the map's ``bins`` (``v_m_s`` [m/s])
+    determine: f_s only with a bin below :data:`F_S_SEEN_BELOW` times the start's u_s."""
+    v = bins["v_m_s"].to_numpy(dtype=float) if len(bins) else np.array([])
+    seen = v.size and float(np.nanmin(v)) < F_S_SEEN_BELOW * float(start["u_s"])
+    return LAW_FREE if seen else tuple(n for n in LAW_FREE if n != "f_s")
 
 
 def magnitude(u: np.ndarray, theta: np.ndarray, fixed: Mapping[str, float]) -> np.ndarray:
@@ -129,6 +144,8 @@ def fit_law(
     se = b["se_n"].to_numpy(dtype=float)
     idx = [LAW_PARAMETERS.index(n) for n in free]
     full = np.array([float(start[n]) for n in LAW_PARAMETERS])
+    if "f_s" not in free:  # held, but never below what the stall holds show
+        full[0] = max(full[0], f_s_min or 0.0)
     lo_all = np.array([max(0.0, f_s_min or 0.0), 0.0, 0.0, 0.0, 1e-4])
     hi_all = np.array([5e3, 5e3, 5e4, 5e4, 0.1])
     lower, upper = lo_all[idx], hi_all[idx]

@@ -187,13 +187,14 @@ def identify(runs, kappa: float, k_st: float, law_fixed: Mapping[str, float],
            "failed": failed,
            "model": {"kappa": kappa, "k_St": k_st, "law_fixed": dict(law_fixed),
                      "law_start": dict(law_start)}}
-    first = pooled(doc, doc["run_ids"], stage="first")
-    corr = first["correction"]
-    for run in runs:
+    gains = pooled(doc, doc["run_ids"], stage="first")["correction"]
+    measured = [r for r in runs if gains is not None and "stops" in per_run[r.meta.run_id]]
+    for run in measured:  # the lag needs the gains only
+        per_run[run.meta.run_id]["lag"] = _lag_sums(run, gains)
+    # the map's correction with the pooled lag (and its error) that the runs now give
+    corr = pooled(doc, doc["run_ids"], stage="first")["correction"]
+    for run in measured:
         rec = per_run[run.meta.run_id]
-        if corr is None or "stops" not in rec:
-            continue
-        rec["lag"] = _lag_sums(run, corr)
         rec["friction_bins"] = _run_bins(run, corr)
         holds = stall_holds.campaign_holds([run], corr)
         rec["stall_holds"] = holds.to_dict("records")
@@ -244,11 +245,13 @@ def _gain_quantities(recs, solved, excluded) -> dict[str, Quantity]:
         _q_runs, _ = pool(per, UNITS[g])
         vals = [p[0] for p in per.values()]
         p16, p84 = np.percentile(vals, 16), np.percentile(vals, 84)
-        se = solved[f"se_{g}"]
-        if g != "stop_offset_n":
+        # the runs' scatter as well as the pooled fit's error (neighbouring stop samples
+        # are correlated: the runs' values scatter more than their own errors say)
+        se = math.hypot(solved[f"se_{g}"], 0.5 * (p84 - p16) / math.sqrt(len(vals)))
+        if g != "stop_offset_n":  # and the force sensor's own gain accuracy
             rel_force = sensors.FORCE.accuracy / float(np.median(
                 [r["stops"]["abs_force_n"] for r in recs]))
-            se = math.hypot(se, 0.5 * (p84 - p16) / math.sqrt(len(vals)), rel_force)
+            se = math.hypot(se, rel_force)
         out[g] = Quantity(solved[g], float(se), float(p16), float(p84), len(vals), UNITS[g])
     return out
 
@@ -336,8 +339,11 @@ def _friction(doc, recs, q, not_measured, corr) -> dict:
               "stop_offset_n": q["stop_offset_n"].stderr if "stop_offset_n" in q else 0.0}
         sens = {"matrix": bins[[f"d_{k}" for k in SENSITIVITIES]].to_numpy(float),
                 "stderr": np.array([se[k] for k in SENSITIVITIES])}
+    free = friction_law.free_parameters(bins, model["law_start"])
+    for n in set(friction_law.LAW_FREE) - set(free):
+        not_measured[n] = friction_law.NOT_SEEN[n]
     law = friction_law.fit_law(bins, model["law_fixed"], model["law_start"],
-                               bound["lower_n"] if bound else None,
+                               bound["lower_n"] if bound else None, free=free,
                                sensitivity=sens) if len(bins) else None
     if law is None:
         for n in friction_law.LAW_PARAMETERS:
@@ -347,10 +353,13 @@ def _friction(doc, recs, q, not_measured, corr) -> dict:
         for r in recs:
             b = _pooled_bins([r])
             fit = friction_law.fit_law(b, model["law_fixed"], law["values"],
-                                       bound["lower_n"] if bound else None) if len(b) else None
+                                       bound["lower_n"] if bound else None,
+                                       free=free) if len(b) else None
             if fit is not None:
                 own.append(fit["values"])
         for n in friction_law.LAW_PARAMETERS:
+            if n in not_measured:
+                continue
             v, se = law["values"][n], law["stderr"][n]
             vals = [o[n] for o in own] or [v]
             q[n] = Quantity(v, se, float(np.percentile(vals, 16)), float(np.percentile(vals, 84)),

@@ -46,6 +46,36 @@ def rate(t: np.ndarray, signal: np.ndarray, window: int = WINDOW, order: int = O
     return savgol_filter(y, window, order, deriv=1, delta=sample_period(t), mode="interp")
 
 
+def as_rate(t: np.ndarray, signal: np.ndarray, window: int = WINDOW, order: int = ORDER) -> np.ndarray:
+    """``signal`` through the kernel that :func:`rate` applies to a derivative [signal unit].
+
+    :func:`rate` of a signal's running integral (trapezoidal, so centred): a regression
+    of ``signal`` on the :func:`rate` of another, y = tau dF/dt, then compares the two
+    through one filter. The derivative filter's own kernel differs from :func:`smooth`'s
+    (derivative 0), and against a raw or a :func:`smooth` ed ``signal`` the slope comes
+    out too steep where the rate peaks (by about 11 % for the lag of a stop's filling,
+    on the generator of tests/structural_rig.py). NaN samples read as 0."""
+    y = np.nan_to_num(np.asarray(signal, dtype=float))
+    dt = sample_period(t)
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]))]) * dt
+    return rate(t, integral, window, order)
+
+
+def as_acceleration(
+    t: np.ndarray, signal: np.ndarray, window: int = WINDOW, order: int = ORDER
+) -> np.ndarray:
+    """``signal`` through the kernel that :func:`velocity_acceleration` applies to an
+    acceleration [signal unit]: its second derivative of the signal's double running
+    integral (centred: the integral's second difference at a sample is the sample), so
+    that a force F = M a compares with the acceleration through one filter (against a
+    :func:`smooth` ed force M comes out about 1 % high). NaN samples read as 0."""
+    y = np.nan_to_num(np.asarray(signal, dtype=float))
+    dt = sample_period(t)
+    once = np.cumsum(y) * dt
+    twice = np.concatenate([[0.0], np.cumsum(once)[:-1]]) * dt
+    return savgol_filter(twice, window, order, deriv=2, delta=dt, mode="interp")
+
+
 def velocity_acceleration(
     t: np.ndarray, x: np.ndarray, window: int = WINDOW, order: int = ORDER
 ) -> tuple[np.ndarray, np.ndarray]:
