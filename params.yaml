@@ -30,7 +30,7 @@ fit:
     g_pb: {min: -0.03, max: 0.03}
     g_pt: {min: -0.03, max: 0.03}
     m_p: {min: 0.5, max: 3.0}
-  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu]
+  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu, u_s]
   supply: measured
   supply_stage:
     enabled: true

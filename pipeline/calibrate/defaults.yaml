@@ -72,7 +72,7 @@ fit:
   # (source "direct" in params.json). One the data cannot measure (no force channel,
   # no settled stops, no closed-tank phase) is fitted instead if `free` lists it, else
   # held at the start set's value; the fit never fails for it (docs/calibration.md).
-  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu]
+  direct: [g_pa, g_pb, m_p, h_t, f_s, f_c, beta, mu, u_s]
   # Model discrepancy: after the global stage each signal's scale becomes
   # sqrt(sigma^2 + rms_residual^2) so that no signal's model error swamps the
   # others (the sensor accuracy stays the floor). `none` keeps the sensor accuracy.

@@ -232,3 +232,13 @@ def law_band(
         {"v_m_s": float(v), "force_n": float(m), "lo_n": float(m - z * s), "hi_n": float(m + z * s)}
         for v, m, s in zip(u, f, sd, strict=True)
     ]
+
+
+def with_measured(law: dict, name: str, stderr: float) -> dict:
+    """``law`` with a parameter that was held in its fit (measured elsewhere) given that
+    measurement's standard error on the covariance's diagonal [SI]."""
+    k = LAW_PARAMETERS.index(name)
+    cov = np.array(law["covariance"], dtype=float)
+    cov[k, k] = stderr**2
+    return {**law, "covariance": cov.tolist(),
+            "stderr": {**law["stderr"], name: float(stderr)}}

@@ -23,15 +23,15 @@ held-out runs stay out of it). What could not be measured is named in
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 
 from pipeline import sensors
 from pipeline.identify import (
+    break_away,
     end_stops,
     friction_law,
     friction_map,
@@ -205,6 +205,9 @@ def identify(runs, kappa: float, k_st: float, law_fixed: Mapping[str, float],
     for run in measured:
         rec = per_run[run.meta.run_id]
         rec["friction_bins"] = _run_bins(run, corr)
+        f_break = break_away.run_break_away(run, corr)
+        if f_break is not None:
+            rec["f_break"] = f_break
         holds = stall_holds.campaign_holds([run], corr)
         rec["stall_holds"] = holds.to_dict("records")
     lag = _lag_quantity(list(per_run.values()))  # the dead times less the sensors' lag
@@ -339,7 +342,7 @@ def pooled(doc: Mapping, run_ids: Sequence[str], stage: str = "all") -> dict:
         not_measured["lag_s"] = "no settled end-stop samples with a pressure rate"
     else:
         q["lag_s"] = lag
-    fric = _friction(doc, recs, q, not_measured, corr)
+    fric = _friction(doc, recs, q, not_measured, corr, excluded)
 
     out.update({
         "quantities": {k: v.as_dict() for k, v in q.items()},
@@ -350,7 +353,18 @@ def pooled(doc: Mapping, run_ids: Sequence[str], stage: str = "all") -> dict:
     return out
 
 
-def _friction(doc, recs, q, not_measured, corr) -> dict:
+def _break_away_quantity(recs, corr, excluded) -> Quantity | None:
+    """The break-away force pooled over the runs, with the correction's systematic part
+    (the gains' and the offset's errors on the pneumatic force at departure) added in
+    quadrature: no average over runs removes it."""
+    got = _quantity_of(recs, "f_break", "N", excluded)
+    if got is None or corr is None:
+        return got
+    sys_n = math.hypot(sensors.FORCE.accuracy, got.value * max(corr["se_g_pa"], corr["se_g_pb"]))
+    return replace(got, stderr=math.hypot(got.stderr, sys_n))
+
+
+def _friction(doc, recs, q, not_measured, corr, excluded) -> dict:
     bins = _pooled_bins(recs)
     holds = [h for r in recs for h in r.get("stall_holds") or []]
     bound = stall_holds.bound(pd.DataFrame(holds)) if holds else None
@@ -362,11 +376,18 @@ def _friction(doc, recs, q, not_measured, corr) -> dict:
         sens = {"matrix": bins[[f"d_{k}" for k in SENSITIVITIES]].to_numpy(float),
                 "stderr": np.array([se[k] for k in SENSITIVITIES])}
     free = friction_law.free_parameters(bins, model["law_start"])
-    for n in set(friction_law.LAW_FREE) - set(free):
+    start = dict(model["law_start"])
+    f_break = _break_away_quantity(recs, corr, excluded)
+    if f_break is not None:  # measured at the stroke starts: the law's drop then gives u_s
+        start["f_s"] = f_break.value
+        free = tuple(n for n in free if n != "f_s") + (("u_s",) if "f_s" in free else ())
+    for n in set(friction_law.LAW_FREE) - set(free) - ({"f_s"} if f_break else set()):
         not_measured[n] = friction_law.NOT_SEEN[n]
-    law = friction_law.fit_law(bins, model["law_fixed"], model["law_start"],
+    law = friction_law.fit_law(bins, model["law_fixed"], start,
                                bound["lower_n"] if bound else None, free=free,
                                sensitivity=sens) if len(bins) else None
+    if law is not None and f_break is not None:
+        law = friction_law.with_measured(law, "f_s", f_break.stderr)
     if law is None:
         for n in friction_law.LAW_PARAMETERS:
             not_measured[n] = "too few friction-map bins (no force channel or no free motion)"
@@ -380,7 +401,10 @@ def _friction(doc, recs, q, not_measured, corr) -> dict:
             if fit is not None:
                 own.append(fit["values"])
         for n in friction_law.LAW_PARAMETERS:
-            if n in not_measured:
+            if n in not_measured or (n == "u_s" and n not in free):
+                continue
+            if n == "f_s" and f_break is not None:
+                q[n] = f_break
                 continue
             v, se = law["values"][n], law["stderr"][n]
             vals = [o[n] for o in own] or [v]
