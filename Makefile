@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 APT_STAMP := $(VENV)/.system-deps-stamp
 
-.PHONY: run repro test lint bench clean system-deps venv
+.PHONY: run repro test lint bench clean system-deps venv sample-fit
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ system-deps: $(APT_STAMP)
 
 run: $(STAMP)
 	$(BIN)/eer run raw_data
+
+# tests/data/sample_fit.json regenerated from the default fit of the sample campaign
+sample-fit: run
+	$(BIN)/python tests/data/make_sample_fit.py data/fit/params.json tests/data/sample_fit.json
 
 # The same steps as DVC stages (unchanged stages skipped); dvc.yaml calls `eer`.
 repro: $(STAMP)
