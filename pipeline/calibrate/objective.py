@@ -255,7 +255,10 @@ def minimize(
     Jacobian can shrink the trust region until ``xtol`` stops it far from the optimum
     (2026-12-24: a 36-run fit stopped so after 27 of 40 evaluations, at 9.6 times the
     cost of the fit from another start). ``out.restarts`` lists the restarts'
-    ``{"nfev", "cost_before", "cost_after"}``; ``out.nfev`` counts every evaluation.
+    ``{"nfev", "cost_before", "cost_after"}``; ``out.nfev`` counts every evaluation. A
+    restart that runs out of evaluations within ``ftol`` of the point where the
+    tolerances were met leaves that point the result (converged): its change is below
+    the tolerances.
     """
     out = _least_squares(obj, cfg, start, max_nfev)
     out.restarts = []
@@ -278,10 +281,15 @@ def minimize(
         if obj.log is not None:
             obj.log(f"{obj.label}: stopped by {out.message!r} with {left} evaluations left; "
                     f"restarted with fresh differences: cost {before:.6g} -> {after:.6g}")
-        if not after < before:
+        if not after < before or (
+            not nxt.success and not after < before * (1.0 - float(cfg.local.ftol))
+        ):
+            # no better, or stopped by the budget within ftol of the converged point: the
+            # tolerances were met there, and the restart's change is below them
             out.restarts = nxt.restarts
             break
         out = nxt
+
         if not after < before * (1.0 - float(cfg.local.ftol)):
             break
     out.nfev = used
