@@ -80,9 +80,10 @@ def near_events(events: np.ndarray, half_width: int) -> np.ndarray:
 
 
 def valve_switches(data) -> np.ndarray:
-    """True at every sample where any of val1..val3 changed (run table ``data``)."""
-    out = np.zeros(len(data), dtype=bool)
+    """True at every sample where any of val1..val3 changed (``data``: a run table, or
+    any mapping of those names to equally long arrays)."""
+    out = np.zeros(len(data["val1"]), dtype=bool)
     for col in ("val1", "val2", "val3"):
-        v = data[col].to_numpy().astype(np.int8)
+        v = np.asarray(data[col]).astype(np.int8)
         out[1:] |= v[1:] != v[:-1]
     return out

@@ -74,6 +74,50 @@ def _segments(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2], strict=True))
 
 
+def hold_segments(
+    t: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    switches: np.ndarray,
+    finite: np.ndarray,
+    stroke: float,
+) -> list[tuple[int, int]]:
+    """Index ranges ``(i0, i1)`` (stop exclusive) of the holds, by the module docstring's rules.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s], uniform.
+    x : ndarray
+        Piston displacement [m] (NaN where missing).
+    v : ndarray
+        Savitzky-Golay piston speed [m/s] (:mod:`kinematics`).
+    switches : ndarray of bool
+        True at the valve switches (:func:`kinematics.valve_switches`).
+    finite : ndarray of bool
+        True where every channel the caller needs is finite.
+    stroke : float
+        Stroke [m] (the far stop).
+
+    Returns
+    -------
+    list of (int, int)
+        Runs of at least :data:`MIN_HOLD_S` below :data:`V_REST`, clear of the stops by
+        :data:`STOP_CLEARANCE` and of switches and gaps by ``SWITCH_HALF_WIDTH``
+        samples, spanning at most twice :data:`X_SPAN` (a slow creep is not a hold).
+    """
+    half = SWITCH_HALF_WIDTH
+    clear = (x > STOP_CLEARANCE) & (x < stroke - STOP_CLEARANCE)
+    calm = ~near_events(switches, half) & ~near_events(~np.asarray(finite, dtype=bool), half)
+    rest = clear & calm & (np.abs(v) < V_REST)
+    dt = sample_period(t)
+    return [
+        (i0, i1)
+        for i0, i1 in _segments(rest)
+        if (i1 - i0) * dt >= MIN_HOLD_S and np.ptp(x[i0:i1]) <= 2 * X_SPAN
+    ]
+
+
 def stall_holds(
     run,
     g_pa: float = 0.0,
@@ -116,18 +160,9 @@ def stall_holds(
     v, f_f, sys_n = friction_balance(
         run, g_pa, g_pb, 0.0, se_g_pa, se_g_pb, stop_offset_n=stop_offset_n
     )
-    half = SWITCH_HALF_WIDTH
-    clear = (x > STOP_CLEARANCE) & (x < geo.stroke - STOP_CLEARANCE)
-    calm = ~near_events(valve_switches(d), half) & ~near_events(~finite, half)
-    rest = clear & calm & (np.abs(v) < V_REST)
-    dt = sample_period(t)
     rows = []
-    for i0, i1 in _segments(rest):
-        if (i1 - i0) * dt < MIN_HOLD_S:
-            continue
+    for i0, i1 in hold_segments(t, x, v, valve_switches(d), finite, geo.stroke):
         seg = slice(i0, i1)
-        if np.ptp(x[seg]) > 2 * X_SPAN:
-            continue  # a slow creep, not a hold
         k = i0 + int(np.argmax(np.abs(f_f[seg])))
         rows.append(
             {
