@@ -215,7 +215,7 @@ def header(records: dict, paths: dict, run_ids: list[str], split: str, note: str
     """Title, date, commit, runs and the parameter files' fit status."""
     date = datetime.datetime.now(datetime.UTC).date().isoformat()
     lines = [
-        "## Replay residuals by phase",
+        "# Replay residuals by phase",
         "",
         f"Measured {date} at commit {_git_commit()} by `benchmarks/residual_phases.py`: "
         f"replay (logged valves, logged p_s), {split} runs ({len(run_ids)}): "
