@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import hashlib
 import subprocess
 import sys
 from pathlib import Path
@@ -226,12 +227,18 @@ def header(records: dict, paths: dict, run_ids: list[str], split: str, note: str
     ]
     if note:
         lines += [note, ""]
-    lines += ["| set | params file | fit.status | chi-square | nfev |", "|---|---|---|--:|--:|"]
+    lines += [
+        "| set | params file | sha256 | fit.status | chi-square | nfev |",
+        "|---|---|---|---|--:|--:|",
+    ]
     for lab, rec in records.items():
         chi = rec.stats.get("chisqr")
         chi_s = _cell(float(chi), ".2f") if chi is not None else "-"
         nfev = rec.stats.get("nfev", "-")
-        lines.append(f"| {lab} | `{paths[lab]}` | {rec.status or '-'} | {chi_s} | {nfev} |")
+        digest = hashlib.sha256(Path(paths[lab]).read_bytes()).hexdigest()[:12]
+        lines.append(
+            f"| {lab} | `{paths[lab]}` | {digest} | {rec.status or '-'} | {chi_s} | {nfev} |"
+        )
     return [*lines, ""]
 
 
