@@ -9,7 +9,7 @@ import time
 from contextlib import contextmanager
 
 from pipeline.errors import ParameterError
-from pipeline.options import DIR, OUT_FILE, TEXT, add_print_config_argument
+from pipeline.options import DIR, OUT_DIR, OUT_FILE, TEXT, add_print_config_argument
 from pipeline.paths import DEFAULT
 
 DEFAULT_OUT = str(DEFAULT.params)
@@ -18,7 +18,7 @@ DEFAULT_CONFIG = str(DEFAULT.config)
 
 
 #: the kinds of the path options, checked before the command runs (pipeline.options)
-PATHS = {"runs": DIR, "config": TEXT, "out": OUT_FILE}
+PATHS = {"runs": DIR, "config": TEXT, "out": OUT_FILE, "identify": OUT_DIR}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,6 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"params.yaml with a fit: section (default: ./{DEFAULT_CONFIG} if present)",
     )
     parser.add_argument("--out", default=DEFAULT_OUT, help="parameter file to write")
+    parser.add_argument(
+        "--identify",
+        default=str(DEFAULT.identify),
+        help=f"folder of eer identify's identify.json, whose measured parameters the fit "
+        f"holds (default {DEFAULT.identify}; missing: the fit identifies them itself)",
+    )
     parser.add_argument(
         "--holdout",
         default=None,
@@ -109,16 +115,16 @@ def _run(args: argparse.Namespace, log) -> int:
         raise ParameterError(
             f"holdout {spec!r} holds out every run of {args.runs} ({len(runs)}): no run to fit"
         )
-    from pipeline.calibrate.force_outputs import direct_measurements
+    from pipeline.calibrate.direct import prepare_config
 
-    cfg = direct_measurements(cfg, [r for r in runs if r.meta.run_id not in set(holdout)], log)
+    cfg, ident = prepare_config(cfg, runs, holdout, args.identify, args.runs, log)
     log(f"{len(runs)} runs, {len(holdout)} held out, {len(cfg.free)} free parameters")
     # the scheduler is passed down (fit_campaign(..., scheduler=)), not set in the environment
     result = fit_campaign(runs, cfg, holdout=holdout, quiet=quiet, scheduler=scheduler)
     doc = write_params(args.out, result, cfg)
     from pipeline.calibrate.force_outputs import write_force_outputs
 
-    write_force_outputs(runs, doc, args.out, log)
+    write_force_outputs(runs, doc, args.out, ident, log)
     log(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
     if not quiet:
         trust = result.trust

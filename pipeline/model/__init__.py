@@ -14,7 +14,10 @@ Public API
     ``ValveSchedule.from_table(run.data)``: logged valve events (REPLAY mode).
 ``controller_commands(run.data, op)``
     The bench controller run on measured signals (reproduces the logged valves).
-``simulate(op, params, *, valves=None, cycles=None, controller=None, t=None, rtol, atol)``
+``SolverOptions``
+    The numerical options of a simulation (tolerances, step methods, ...), apart
+    from the experiment (operating point, valves, time grid, supply boundary).
+``simulate(op, params, *, valves=None, cycles=None, controller=None, t=None, supply=None, solver=None)``
     The run table (columns of docs/contracts.md) as a DataFrame.
 ``Simulator``
     The fast path for calibration: build once, run many times, no pandas::
@@ -51,6 +54,7 @@ _LAZY = {
     "NAMED_SETS": "pipeline.model.params",
     "Parameter": "pipeline.model.params",
     "ParameterSet": "pipeline.model.params",
+    "SolverOptions": "pipeline.model.options",
     "Result": "pipeline.model.simulator",
     "Simulator": "pipeline.model.simulator",
     "simulate": "pipeline.model.simulator",

@@ -17,6 +17,7 @@ PATHS = {
     "metrics": FILE,
     "sim": DIR,
     "design": DIR,
+    "identify": DIR,
     "out": OUT_DIR,
 }
 
@@ -48,7 +49,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="validation metrics of `eer validate` (default: %(default)s)",
     )
     parser.add_argument(
+        "--identify",
+        default=str(DEFAULT.identify),
+        metavar="DIR",
+        help="output folder of `eer identify` (identify.json; default: %(default)s)",
+    )
+    parser.add_argument(
         "--sim",
+
         default=None,
         metavar="DIR",
         help="simulated traces stored by `eer validate` (default: sim/ beside --metrics)",
@@ -100,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.report.sections import failed_runs
 
     start = time.perf_counter()
-    inputs = load_inputs(args.runs, args.energy, args.params, args.metrics)
+    inputs = load_inputs(args.runs, args.energy, args.params, args.metrics, args.identify)
     if nothing_to_report(inputs):
         raise InputError(
             args.runs,

@@ -40,9 +40,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.calibrate.force_checks import STOP_CLEARANCE, SWITCH_HALF_WIDTH, Geometry
-from pipeline.calibrate.friction_map import friction_balance
-from pipeline.calibrate.kinematics import near_events, sample_period, valve_switches
+from pipeline.identify.end_stops import STOP_CLEARANCE, SWITCH_HALF_WIDTH, Geometry
+from pipeline.identify.friction_map import friction_balance
+from pipeline.identify.kinematics import near_events, sample_period, valve_switches
 
 #: At rest: Savitzky-Golay speed below this [m/s] (8 times its noise of 1.2e-4 m/s at
 #: the bench's displacement noise, kinematics; a creep of 1 mm/s is not a hold).
@@ -72,6 +72,50 @@ def _segments(mask: np.ndarray) -> list[tuple[int, int]]:
     m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
     edges = np.flatnonzero(np.diff(m.astype(np.int8)))
     return list(zip(edges[::2], edges[1::2], strict=True))
+
+
+def hold_segments(
+    t: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    switches: np.ndarray,
+    finite: np.ndarray,
+    stroke: float,
+) -> list[tuple[int, int]]:
+    """Index ranges ``(i0, i1)`` (stop exclusive) of the holds, by the module docstring's rules.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s], uniform.
+    x : ndarray
+        Piston displacement [m] (NaN where missing).
+    v : ndarray
+        Savitzky-Golay piston speed [m/s] (:mod:`kinematics`).
+    switches : ndarray of bool
+        True at the valve switches (:func:`kinematics.valve_switches`).
+    finite : ndarray of bool
+        True where every channel the caller needs is finite.
+    stroke : float
+        Stroke [m] (the far stop).
+
+    Returns
+    -------
+    list of (int, int)
+        Runs of at least :data:`MIN_HOLD_S` below :data:`V_REST`, clear of the stops by
+        :data:`STOP_CLEARANCE` and of switches and gaps by ``SWITCH_HALF_WIDTH``
+        samples, spanning at most twice :data:`X_SPAN` (a slow creep is not a hold).
+    """
+    half = SWITCH_HALF_WIDTH
+    clear = (x > STOP_CLEARANCE) & (x < stroke - STOP_CLEARANCE)
+    calm = ~near_events(switches, half) & ~near_events(~np.asarray(finite, dtype=bool), half)
+    rest = clear & calm & (np.abs(v) < V_REST)
+    dt = sample_period(t)
+    return [
+        (i0, i1)
+        for i0, i1 in _segments(rest)
+        if (i1 - i0) * dt >= MIN_HOLD_S and np.ptp(x[i0:i1]) <= 2 * X_SPAN
+    ]
 
 
 def stall_holds(
@@ -116,18 +160,9 @@ def stall_holds(
     v, f_f, sys_n = friction_balance(
         run, g_pa, g_pb, 0.0, se_g_pa, se_g_pb, stop_offset_n=stop_offset_n
     )
-    half = SWITCH_HALF_WIDTH
-    clear = (x > STOP_CLEARANCE) & (x < geo.stroke - STOP_CLEARANCE)
-    calm = ~near_events(valve_switches(d), half) & ~near_events(~finite, half)
-    rest = clear & calm & (np.abs(v) < V_REST)
-    dt = sample_period(t)
     rows = []
-    for i0, i1 in _segments(rest):
-        if (i1 - i0) * dt < MIN_HOLD_S:
-            continue
+    for i0, i1 in hold_segments(t, x, v, valve_switches(d), finite, geo.stroke):
         seg = slice(i0, i1)
-        if np.ptp(x[seg]) > 2 * X_SPAN:
-            continue  # a slow creep, not a hold
         k = i0 + int(np.argmax(np.abs(f_f[seg])))
         rows.append(
             {
