@@ -49,7 +49,7 @@ def small_fit(ingested_campaign, tmp_path_factory):
         "free": FREE,
         "multistart": {"n_starts": 2, "n_local": 1, "local_max_nfev": 3, "screen_runs": 2,
                        "screen_cycles": 1, "chains": 1},
-        "local": {"subset_runs": 0, "max_nfev": 30},
+        "local": {"subset_runs": 0},  # the default budget, max_nfev 40
         "uncertainty": {"bootstrap": 20, "boundary_noise": 0},
         "profile": {"enabled": False},
         "consistency": {"enabled": False},
