@@ -133,6 +133,8 @@ def pin(environ=None, loaded=None) -> dict:
     """
     global _RECORD
     if environ is None:  # this process: what record() reports
+        if _RECORD is not None and _RECORD["pinned"]:
+            return _RECORD  # pinned before numpy loaded: a later call changes nothing
         _RECORD = pin(os.environ, loaded)
         return _RECORD
     loaded = set(sys.modules if loaded is None else loaded)

@@ -173,8 +173,8 @@ def test_eer_fit_failure_exits_1_a_bad_holdout_2_and_nothing_is_written(tmp_path
     shutil.copy(raw / "ps5_pb1.5_vt2.mcap", runs)
     out = tmp_path / "fit" / "params.json"
     args = ["fit", "--runs", str(runs), "--out", str(out), "--quiet", "--workers", "1"]
-    assert main([*args, "--holdout", "ps5_pb1.5_vt2"]) == 1
-    assert "no run left to fit" in capsys.readouterr().err
+    assert main([*args, "--holdout", "ps5_pb1.5_vt2"]) == 2  # a bad value: no run to fit
+    assert "holds out every run" in capsys.readouterr().err
     assert main([*args, "--holdout", "ps9_pb9.9_vt9"]) == 2  # a bad value: usage error
     assert "not in the campaign" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob("fit/*"))

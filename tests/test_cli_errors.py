@@ -57,6 +57,7 @@ BAD_VALUES = {
         "--delimiter ',' and --decimal ',' are the same",
     ),
     "energy-out-is-runs": (["energy", "--runs", "{runs}", "--out", "{runs}"], "is the --runs"),
+    "identify-out-is-runs": (["identify", "--runs", "{runs}", "--out", "{runs}"], "is the --runs"),
     "simulate-ps-above-range": (
         _sim("--ps", "60", "--pb", "1", "--vt", "4"),
         "--ps 60: eer.run supply_pressure_bar = '60.0' is outside [0, 10]",

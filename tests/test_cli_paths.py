@@ -45,6 +45,10 @@ CASES = {
     "profile-out-is-a-folder": (["profile", str(CSV_LOG), "--out", "{dir}"], WRONG_KIND, "{dir}"),
     "energy-runs-is-a-file": (["energy", "--runs", "{file}", "--out", "{t}/e"], WRONG_KIND, "{file}"),
     "energy-out-is-a-file": (["energy", "--runs", "{t}/r", "--out", "{file}"], WRONG_KIND, "{file}"),
+    "identify-runs-is-a-file": (
+        ["identify", "--runs", "{file}", "--out", "{t}/i"], WRONG_KIND, "{file}"),
+    "identify-out-is-a-file": (
+        ["identify", "--runs", "{t}/r", "--out", "{file}"], WRONG_KIND, "{file}"),
     "simulate-params-is-binary": (
         ["simulate", "--params", "{binary}", "--ps", "6", "--pb", "1", "--vt", "4",
          "--out", "{t}/x.parquet"], UNREADABLE, "{binary}"),
@@ -158,7 +162,7 @@ def test_every_command_has_each_kind_of_mistake():
 #: options that name a file or folder, by their ``dest``; each must be declared
 PATH_DESTS = {
     "paths", "out", "profile", "log", "runs", "energy", "params", "metrics", "sim", "design",
-    "config", "like", "reuse", "plots", "traces", "raw",
+    "config", "like", "reuse", "plots", "traces", "raw", "identify",
 }
 
 

@@ -20,11 +20,11 @@ import pytest
 import yaml
 
 RUNS = ("ps5_pb1.0_vt3", "ps6_pb0.5_vt4", "ps7_pb1.5_vt2")
-FREE = {
-    "h_a": {"min": 1.0, "max": 300.0, "log": True},
-    "h_b": {"min": 1.0, "max": 300.0, "log": True},
+FREE = {  # flow areas and dead volumes: what the pressures' rise and fall pin down
     "A_sa": {"min": 2.0e-6, "max": 3.0e-4, "log": True},
     "A_sb": {"min": 2.0e-6, "max": 3.0e-4, "log": True},
+    "V0_a": {"min": 1.0e-5, "max": 2.0e-4, "log": True},
+    "V0_b": {"min": 1.0e-5, "max": 2.0e-4, "log": True},
 }
 
 
@@ -73,7 +73,9 @@ def test_the_fit_identifies_first_and_holds_what_was_measured(small_fit):
     assert sorted(ident_doc["run_ids"]) == sorted(RUNS)
     measured = pooled(ident_doc, doc["runs"]["fit"])["quantities"]
     par = doc["parameters"]
-    for name in ("g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c", "beta", "mu", "u_s"):
+    held = set(measured) & {"g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c", "beta", "mu", "u_s"}
+    assert {"g_pa", "g_pb", "m_p", "h_t", "f_s", "f_c"} <= held
+    for name in sorted(held):
         assert par[name]["source"] == "direct", name
         assert par[name]["value"] == pytest.approx(measured[name]["value"], rel=1e-12), name
         lo, hi = par[name]["ci95"]

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 DVC = str(BIN / "dvc")
 KEEP = ("ps6_pb1.0_vt2", "ps7_pb1.5_vt4")
-STAGES = ("ingest", "energy", "fit", "validate", "report", "summary")
+STAGES = ("ingest", "energy", "identify", "fit", "validate", "report", "summary")
 TIMEOUT = 900  # a hang guard [s], not a speed target
 
 

@@ -164,7 +164,7 @@ def test_eer_identify_writes_its_outputs_and_the_fit_refuses_other_files(three_r
     victim.write_bytes(victim.read_bytes() + b"\0")
     with pytest.raises(ParameterError, match=f"made from other files: {ids[0]}.parquet"):
         check_runs(doc, out / "identify.json", ids, changed)
-def test_f_s_is_measured_only_where_the_map_sees_the_stribeck_drop(known):
+def test_f_s_at_the_stroke_starts_and_u_s_where_the_map_sees_the_stribeck_drop(known):
     import pandas as pd
 
     from pipeline.identify.friction_law import F_S_SEEN_BELOW, free_parameters
@@ -172,6 +172,9 @@ def test_f_s_is_measured_only_where_the_map_sees_the_stribeck_drop(known):
     _truth, _runs, doc = known
     u_s = doc["model"]["law_start"]["u_s"]
     lowest = min(b["v_m_s"] for b in doc["friction"]["bins"])
-    assert ("f_s" in doc["not_measured"]) == (lowest >= F_S_SEEN_BELOW * u_s)
+    # the break-away force is measured at the stroke starts, the map or not; with it the
+    # map's lowest bins give u_s, where they see the Stribeck drop
+    assert "f_s" in doc["quantities"] and "f_s" not in doc["not_measured"]
+    assert ("u_s" in doc["not_measured"]) == (lowest >= F_S_SEEN_BELOW * u_s)
     assert "f_s" in free_parameters(pd.DataFrame({"v_m_s": [0.02, 0.1]}), {"u_s": 0.01})
     assert "f_s" not in free_parameters(pd.DataFrame({"v_m_s": [0.05, 0.1]}), {"u_s": 0.01})

@@ -160,7 +160,7 @@ def interrupted_then_done(tmp_path_factory):
     # 1) Ctrl-C (SIGINT to the process group) while the fit runs
     log: list[str] = []
     p = start(eer_run_cmd(work), work)
-    wait_for_step(p, "[3/5] eer fit", log)
+    wait_for_step(p, "[4/6] eer fit", log)
     # inside the fit's local stage (its first evaluation logged; about 5 s of the fit
     # are still to come here), not a fixed time: on a fast machine the fit may be over
     # in 2 s
@@ -179,7 +179,7 @@ def interrupted_then_done(tmp_path_factory):
     # 2) SIGTERM to eer run alone (``kill PID``) while the validation's pool works
     log = []
     p = start(eer_run_cmd(work), work)
-    wait_for_step(p, "[4/5] eer validate", log)
+    wait_for_step(p, "[5/6] eer validate", log)
     # wait (polling, not a fixed sleep: a quiet machine is fast) for the pool's workers
     deadline = time.monotonic() + TIMEOUT
     children = child_pids(p.pid)
@@ -202,7 +202,7 @@ def interrupted_then_done(tmp_path_factory):
     # 3) SIGKILL of the whole process group while the report is being written
     log = []
     p = start(eer_run_cmd(work), work)
-    wait_for_step(p, "[5/5] eer report", log)
+    wait_for_step(p, "[6/6] eer report", log)
     time.sleep(2.0)
     os.killpg(p.pid, signal.SIGKILL)
     p.communicate(timeout=TIMEOUT)
@@ -233,7 +233,7 @@ def test_sigterm_stops_the_worker_pool_and_cleans_up(interrupted_then_done):
     r = interrupted_then_done["sigterm"]
     assert r["rc"] == 143, r["stderr"]
     assert "terminated" in r["stderr"]
-    assert "[3/5] eer fit" in r["stderr"] and "fit ran" in r["stderr"]  # redone after SIGINT
+    assert "[4/6] eer fit" in r["stderr"] and "fit ran" in r["stderr"]  # redone after SIGINT
     assert len(r["children"]) == 2  # validate.workers: 2
     assert r["orphans"] == []  # the pool's workers are stopped, not left running
     assert r["tmp"] == []
@@ -243,8 +243,8 @@ def test_sigterm_stops_the_worker_pool_and_cleans_up(interrupted_then_done):
 def test_sigkill_leaves_no_stamp_for_the_unfinished_step(interrupted_then_done):
     r = interrupted_then_done["sigkill"]
     assert r["rc"] == -signal.SIGKILL
-    assert "[1/5] ingest: up to date" in r["stderr"]
-    assert "[2/5] energy: up to date" in r["stderr"]
+    assert "[1/6] ingest: up to date" in r["stderr"]
+    assert "[2/6] energy: up to date" in r["stderr"]
     assert r["stamps"] == ["energy", "fit", "ingest", "validate"]
 
 

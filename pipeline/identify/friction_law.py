@@ -52,7 +52,10 @@ LAW_FREE = ("f_s", "f_c", "beta", "mu")
 F_S_SEEN_BELOW = 3.0
 #: why a parameter of :data:`LAW_FREE` was not fitted (:func:`free_parameters`)
 NOT_SEEN = {"f_s": f"no friction-map bin below {F_S_SEEN_BELOW:g} u_s: the map does not "
-                   "see the Stribeck drop (f_s keeps its start value in the law)"}
+                   "see the Stribeck drop (f_s keeps its start value in the law)",
+            "u_s": f"no friction-map bin below {F_S_SEEN_BELOW:g} u_s, or no break-away "
+                   "force to pin the drop's height: the map cannot tell u_s (it keeps the "
+                   "start set's value)"}
 
 
 def free_parameters(bins: pd.DataFrame, start: Mapping[str, float]) -> tuple[str, ...]:

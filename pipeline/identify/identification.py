@@ -383,6 +383,9 @@ def _friction(doc, recs, q, not_measured, corr, excluded) -> dict:
         free = tuple(n for n in free if n != "f_s") + (("u_s",) if "f_s" in free else ())
     for n in set(friction_law.LAW_FREE) - set(free) - ({"f_s"} if f_break else set()):
         not_measured[n] = friction_law.NOT_SEEN[n]
+    if "u_s" not in free:
+        not_measured["u_s"] = friction_law.NOT_SEEN["u_s"]
+
     law = friction_law.fit_law(bins, model["law_fixed"], start,
                                bound["lower_n"] if bound else None, free=free,
                                sensitivity=sens) if len(bins) else None
