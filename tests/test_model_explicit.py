@@ -8,7 +8,7 @@ Dormand-Prince reference at rtol = atol = 1e-10.
 
 Tolerances:
 
-- 0.05 kPa and 0.01 mm: the accuracy targets of issue 14 (``test_model_numerics``),
+- 0.05 kPa and 0.01 mm: the accuracy targets (``test_model_numerics``),
   at rtol 1e-7 and 1e-6. Measured for Bogacki-Shampine: 0.0018 / 0.038 kPa and
   4e-5 / 9e-4 mm; for Dormand-Prince 0.0044 / 0.031 kPa and 3e-5 / 1.2e-4 mm;
 - the valve commands switch at the same ticks as the reference's (measured: all);

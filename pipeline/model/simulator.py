@@ -378,7 +378,7 @@ def kernel_array(a) -> np.ndarray:
     numba compiles one specialisation of the kernel per combination of array types,
     and a read-only array (a pandas column's ``to_numpy``, an array unpickled in a
     worker) is another type: three or four compiles on a fresh machine where one
-    does (session 16). Copies only when ``a`` is not already such an array.
+    does. Copies only when ``a`` is not already such an array.
     """
     a = np.ascontiguousarray(a, dtype=np.float64)
     return a if a.flags.writeable else a.copy()
