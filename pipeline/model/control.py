@@ -178,6 +178,11 @@ def controller_commands(data, op, controller: ControllerSettings | None = None):
         np.ascontiguousarray(data[c].to_numpy(dtype=np.float64))
         for c in ("t", "x", "p_a", "p_b", "p_s", "p_t")
     ]
-    target = Target(float(op.supply_gauge_pa), float(op.critical_pa), bool(op.recovery), 0)
+    target = Target(
+        setting=float(op.supply_gauge_pa),
+        p_crit=float(op.critical_pa),
+        recovery=bool(op.recovery),
+        n_cycles=0,
+    )
     cmd, n_end = run_controller(*cols, float(op.ambient_pressure_pa), target, k)
     return cmd > 0.5, int(n_end)

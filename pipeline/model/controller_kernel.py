@@ -65,7 +65,7 @@ def controller_init(K):
     cs[CS_REACHED] = -1.0
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
     n_win = int(round(K[K_WD_WINDOW] / tick))  # noqa: RUF046 (numba typing)
-    return ControllerState(cs, np.zeros(max(n_win, 1) + 1))
+    return ControllerState(cs=cs, x_hist=np.zeros(max(n_win, 1) + 1))
 
 
 @njit(cache=True, nrt=False)
@@ -106,7 +106,8 @@ def controller_step(k, t, t_prev, reading, state, cmd, K, target):
     """
     cs, x_hist = state.cs, state.x_hist
     x, pa_g, pb_g, ps_g, pt_g = reading.x, reading.pa_g, reading.pb_g, reading.ps_g, reading.pt_g
-    setting, p_crit, recovery, n_cycles = target
+    setting, p_crit = target.setting, target.p_crit
+    recovery, n_cycles = target.recovery, target.n_cycles
     n_win = x_hist.shape[0] - 1
     if k == 0:
         cs[CS_LP_PS] = ps_g
@@ -221,7 +222,11 @@ def run_controller(t, x, p_a, p_b, p_s, p_t, p_amb, target, K):
             if math.isfinite(vals[i]):
                 last[i] = vals[i]
         reading = Reading(
-            last[0], last[1] - p_amb, last[2] - p_amb, last[3] - p_amb, last[4] - p_amb
+            x=last[0],
+            pa_g=last[1] - p_amb,
+            pb_g=last[2] - p_amb,
+            ps_g=last[3] - p_amb,
+            pt_g=last[4] - p_amb,
         )
         done = controller_step(k, t[k], t[k - 1] if k > 0 else t[k], reading, state, cmd, K, target)
         for j in range(3):

@@ -964,7 +964,10 @@ def port_flows(y, valves, P, G, nz, c_p):
             q_eo = q_w / (c_p * (te if q_w >= 0.0 else t_amb))
     else:
         q_eo = path_flow(pe, te, p_amb, t_amb, PATH_EO, P, nz)
-    return Flows(q_sa, q_ae, q_et, q_eo, q_sb, q_bo, q_reg, q_main, q_u, pe, te)
+    return Flows(
+        q_sa=q_sa, q_ae=q_ae, q_et=q_et, q_eo=q_eo, q_sb=q_sb, q_bo=q_bo, q_reg=q_reg,
+        q_main=q_main, q_u=q_u, pe=pe, te=te,
+    )  # fmt: skip
 
 
 @njit(cache=True, nrt=False, inline="always")  # inlined into rhs, as piston_forces
@@ -1032,7 +1035,8 @@ def rhs(y, valves, P, G, dy, aux):
     ps, ts = y[Y_PS], y[Y_TS]
 
     fl = port_flows(y, valves, P, G, nz, c_p)
-    q_sa, q_ae, q_et, q_eo, q_sb, q_bo, q_reg, q_main, q_u, pe, te = fl
+    q_sa, q_ae, q_et, q_eo, q_sb, q_bo = fl.q_sa, fl.q_ae, fl.q_et, fl.q_eo, fl.q_sb, fl.q_bo
+    q_reg, q_main, q_u, pe, te = fl.q_reg, fl.q_main, fl.q_u, fl.pe, fl.te
     quasi_steady_e = not P[I_V_E] > 0.0  # V_e = 0: the exhaust line is a junction
     settled_e = G[G_LINE_SETTLED] > 0.5  # cut off and held at p_amb (settle_exhaust_line)
     supply_input = G[G_SUPPLY_INPUT] > 0.5

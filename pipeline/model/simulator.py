@@ -265,18 +265,26 @@ class Simulator:
         """Run once and return a :class:`Result` (signals, optional states, status)."""
         p = self.parameter_vector(values)
         jit_cache.announce_compile()
-        drive = Drive(self.t, self.mode, self._st, self._sv, self.cycles, self._ps, self._knot)
+        drive = Drive(
+            tk=self.t,
+            mode=self.mode,
+            sched_t=self._st,
+            sched_v=self._sv,
+            n_cycles=self.cycles,
+            ps_in=self._ps,
+            ps_knot=self._knot,
+        )
         so = self.solver
         opts = KernelOptions(
-            so.rtol,
-            so.atol,
-            so.h0,
-            self.record_states,
-            self.stop_at_end,
-            so.span_ticks,
-            so.settle_line,
-            so.explicit == "bs23",
-            so.at_rest == "rosenbrock-w",
+            rtol=so.rtol,
+            atol=so.atol,
+            h0=so.h0,
+            record_states=self.record_states,
+            stop_at_end=self.stop_at_end,
+            span_ticks=so.span_ticks,
+            settle_line=so.settle_line,
+            order3=so.explicit == "bs23",
+            implicit_at_rest=so.at_rest == "rosenbrock-w",
         )
         out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()

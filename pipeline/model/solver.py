@@ -771,14 +771,37 @@ def _loop_settings(P, G, K, drive, opts):
     settle = opts.settle_line
     tick = K[K_TICK] if K[K_TICK] > 0.0 else 1e-3
     loop = LoopSettings(
-        rtol, atol_vec, opts.h0, opts.record_states, opts.stop_at_end, supply_input, span,
-        implicit_at_rest, settle, settle_p, opts.order3, dense_w, tick, knotted,
-    )  # fmt: skip
-    target = Target(G[G_P_SET] - p_amb, G[G_P_CRIT], G[G_RECOVERY] > 0.5, drive.n_cycles)
+        rtol=rtol,
+        atol_vec=atol_vec,
+        h0=opts.h0,
+        record_states=opts.record_states,
+        stop_at_end=opts.stop_at_end,
+        supply_input=supply_input,
+        span=span,
+        implicit_at_rest=implicit_at_rest,
+        settle=settle,
+        settle_p=settle_p,
+        order3=opts.order3,
+        dense_w=dense_w,
+        tick=tick,
+        knotted=knotted,
+    )
+    target = Target(
+        setting=G[G_P_SET] - p_amb,
+        p_crit=G[G_P_CRIT],
+        recovery=G[G_RECOVERY] > 0.5,
+        n_cycles=drive.n_cycles,
+    )
     delays = np.array([P[I_D_V1], P[I_D_V2], P[I_D_V3]])
-    bench = Bench(p_amb, gain, offset, delays, target)
+    bench = Bench(p_amb=p_amb, gain=gain, offset=offset, delays=delays, target=target)
     drive = Drive(
-        tk, drive.mode, drive.sched_t, drive.sched_v, drive.n_cycles, ps_in, drive.ps_knot
+        tk=tk,
+        mode=drive.mode,
+        sched_t=drive.sched_t,
+        sched_v=drive.sched_v,
+        n_cycles=drive.n_cycles,
+        ps_in=ps_in,
+        ps_knot=drive.ps_knot,
     )
     return G, drive, loop, bench
 
@@ -848,16 +871,16 @@ def run_kernel(P, G, K, drive, opts):
     G, drive, loop, bench = _loop_settings(P, G, K, drive, opts)
     n_t = drive.tk.shape[0]
     rec = Record(
-        np.full((n_t, N_SIGNALS), np.nan),
-        np.full((n_t if opts.record_states else 1, N_STATE), np.nan),
+        out=np.full((n_t, N_SIGNALS), np.nan),
+        states=np.full((n_t if opts.record_states else 1, N_STATE), np.nan),
     )
     buf = Buffers(
-        np.zeros((17 + N_DENSE, N_STATE)),
-        implicit_memory(),
-        np.empty(N_AUX),
-        np.zeros(5, dtype=np.int64),
-        np.empty(N_STATE),
-        np.empty(N_STATE),
+        work=np.zeros((17 + N_DENSE, N_STATE)),
+        implicit=implicit_memory(),
+        aux=np.empty(N_AUX),
+        stats=np.zeros(5, dtype=np.int64),
+        ytick=np.empty(N_STATE),
+        ftick=np.empty(N_STATE),
     )
     # commands and physical valve states
     cmd = np.zeros(3)
@@ -867,7 +890,7 @@ def run_kernel(P, G, K, drive, opts):
                 cmd[j] = drive.sched_v[0, j]
     else:
         cmd[2] = 1.0
-    valves = Valves(cmd, cmd.copy(), np.full(3, np.inf), np.zeros(3))
+    valves = Valves(cmd=cmd, phys=cmd.copy(), pend_t=np.full(3, np.inf), pend_v=np.zeros(3))
     y = initial_state(G, valves.phys[2] > 0.5, P[I_P_MAIN] + bench.p_amb)
     if loop.supply_input:
         y[Y_PS] = drive.ps_in[0]
@@ -922,7 +945,9 @@ def _record_tick(k, yk, P, aux, bench, loop, rec):
 @njit(cache=True, nrt=False, inline="always")
 def _reading(out_k, x, p_amb):
     """The controller's :data:`~pipeline.model.kernel_args.Reading` of one output row."""
-    return Reading(x, out_k[0] - p_amb, out_k[1] - p_amb, out_k[3] - p_amb, out_k[2] - p_amb)
+    return Reading(
+        x=x, pa_g=out_k[0] - p_amb, pb_g=out_k[1] - p_amb, ps_g=out_k[3] - p_amb, pt_g=out_k[2] - p_amb
+    )  # fmt: skip
 
 
 @njit(cache=True, nrt=False, inline="always")
@@ -941,7 +966,7 @@ def _order_switches(k, t, tk, bench, loop, valves, out, t_cut):
     """Log tick ``k``'s commands into ``out[k]`` and order each changed valve to switch
     after its dead time (a switch within 1 ns of a tick boundary falls on the boundary).
     Returns ``t_cut``, lowered to the earliest switch ordered [s]."""
-    cmd, phys, pend_t, pend_v = valves
+    cmd, phys, pend_t, pend_v = valves.cmd, valves.phys, valves.pend_t, valves.pend_v
     delays = bench.delays
     n_t = tk.shape[0]
     tick = loop.tick
