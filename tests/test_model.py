@@ -23,9 +23,11 @@ from pipeline.ingest.run import COLUMNS as RUN_COLUMNS  # the ingest's run-table
 from pipeline.model import (
     NAMED_SETS,
     ControllerSettings,
+    Experiment,
     OperatingPoint,
     ParameterSet,
     Simulator,
+    SolverOptions,
     ValveSchedule,
     simulate,
 )
@@ -402,6 +404,11 @@ def test_simulator_for_run_replay_and_predict(table1):
     )
     y = sim.run(signals=["x", "p_s"])
     assert np.array_equal(y, hand.run()[:, [SIGNAL_NAMES.index("x"), SIGNAL_NAMES.index("p_s")]])
+    # the same from its experiment, parameters and solver options kept apart
+    exp = Experiment.for_run(run.meta, run.data[cols], "replay")
+    assert exp.mode == sim.experiment.mode == "replay" and exp.cycles is None
+    again = Simulator.of(exp, table1, solver=SolverOptions(rtol=1e-7, atol=1e-9))
+    assert np.array_equal(again.run(signals=["x", "p_s"]), y)
     # the logged p_s is the supply boundary: the model's p_s reads it back (round-off)
     ps = run.data.p_s.to_numpy()
     ok = np.isfinite(ps)

@@ -14,6 +14,9 @@ Public API
     ``ValveSchedule.from_table(run.data)``: logged valve events (REPLAY mode).
 ``controller_commands(run.data, op)``
     The bench controller run on measured signals (reproduces the logged valves).
+``Experiment``
+    The operating point and how the rig is driven (valves, time grid, supply, cycles,
+    controller); ``Simulator.of(experiment, params, solver=...)``.
 ``SolverOptions``
     The numerical options of a simulation (tolerances, step methods, ...), apart
     from the experiment (operating point, valves, time grid, supply boundary).
@@ -40,6 +43,7 @@ Equations, units and deviations from the paper: ``docs/model.md``.
 from __future__ import annotations
 
 from pipeline.model.control import ControllerSettings, ValveSchedule, controller_commands
+from pipeline.model.experiment import Experiment
 from pipeline.model.layout import PARAM_NAMES, SIGNAL_NAMES, STATE_NAMES
 from pipeline.model.operating import OperatingPoint
 from pipeline.model.options import SolverOptions
@@ -52,6 +56,7 @@ __all__ = [
     "SIGNAL_NAMES",
     "STATE_NAMES",
     "ControllerSettings",
+    "Experiment",
     "OperatingPoint",
     "Parameter",
     "ParameterSet",

@@ -11,6 +11,7 @@ from pipeline.errors import ModelError, ParameterError
 from pipeline.model import jit_cache
 from pipeline.model.boundary import knotted_supply
 from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.experiment import Experiment
 from pipeline.model.kernel_args import Drive, KernelOptions
 from pipeline.model.layout import (
     PARAM_NAMES,
@@ -80,6 +81,10 @@ class Result:
 class Simulator:
     """The rig model prepared for many evaluations (the calibration fast path).
 
+    An experiment (the operating point and the keywords ``valves``, ``t``, ``cycles``,
+    ``controller``, ``supply``; :attr:`experiment`, :meth:`of`), a parameter set and
+    the solver options, kept apart.
+
     Parameters
     ----------
     op : OperatingPoint
@@ -127,6 +132,9 @@ class Simulator:
         solver: SolverOptions | Mapping | None = None,
     ):
         self.op = op
+        self.experiment = Experiment(
+            op, valves=valves, t=t, cycles=cycles, controller=controller, supply=supply
+        )
         self.solver = SolverOptions.of(solver)
         self.params = params if params is not None else ParameterSet.named()
         self.controller = controller or ControllerSettings()
@@ -222,25 +230,34 @@ class Simulator:
         ParameterError
             An unknown controller setting or parameter name.
         """
-        kwargs = {"solver": SolverOptions.of(solver)}
-        if mode == "replay":
-            if table is None:
-                raise ModelError("replay mode needs the run table's valve columns")
-            kwargs["valves"] = ValveSchedule.from_table(table)
-            if "p_s" in table.columns:
-                kwargs["supply"] = table["p_s"].to_numpy(dtype=float)
-            if t is None:
-                t = table["t"].to_numpy(dtype=float)
-        elif mode == "predict":
-            if isinstance(controller, ControllerSettings):
-                kwargs["controller"] = controller
-            elif controller:
-                kwargs["controller"] = controller_settings(controller)
-        else:
-            raise ModelError(f"mode {mode!r}: expected 'replay' or 'predict'")
-        if t is not None:
-            t = np.asarray(t, dtype=float)
-        return cls(OperatingPoint.from_meta(meta), params, t=t, names=names, **kwargs)
+        experiment = Experiment.for_run(meta, table, mode, controller=controller, t=t)
+        return cls.of(experiment, params, names=names, solver=solver)
+
+    @classmethod
+    def of(
+        cls,
+        experiment: Experiment,
+        params: ParameterSet | None = None,
+        *,
+        names: Iterable[str] | None = None,
+        record_states: bool = False,
+        solver: SolverOptions | Mapping | None = None,
+    ) -> Simulator:
+        """The simulator of ``experiment`` with the base set ``params`` and the options
+        ``solver`` (the keyword form of :class:`Simulator` otherwise; the same
+        simulator)."""
+        return cls(
+            experiment.op,
+            params,
+            valves=experiment.valves,
+            t=experiment.t,
+            names=names,
+            cycles=experiment.cycles,
+            controller=experiment.controller,
+            record_states=record_states,
+            supply=experiment.supply,
+            solver=solver,
+        )
 
     def parameter_vector(self, values=None) -> np.ndarray:
         """The kernel's full parameter vector with ``values`` applied (vector or dict)."""
@@ -337,16 +354,6 @@ def signal_columns(signals: Iterable[str]) -> list[int]:
     except ValueError:
         bad = [s for s in signals if s not in cols]
         raise ModelError(f"unknown signals {bad}; valid: {', '.join(cols)}") from None
-
-
-def controller_settings(overrides: Mapping[str, float]) -> ControllerSettings:
-    """The bench's controller settings with ``overrides`` by name; ``ParameterError``
-    names an unknown one."""
-    valid = ControllerSettings.__dataclass_fields__
-    unknown = [k for k in overrides if k not in valid]
-    if unknown:
-        raise ParameterError(f"unknown controller settings {unknown}; valid: {', '.join(valid)}")
-    return ControllerSettings(**overrides)
 
 
 def supply_boundary(supply, t) -> np.ndarray:
