@@ -195,21 +195,15 @@ class Simulator:
 
         Parameters
         ----------
-        meta : RunMeta
-            The run's metadata (its operating point, :meth:`OperatingPoint.from_meta`).
-        table : pandas.DataFrame or None
-            REPLAY: the run table, or its columns ``t, val1, val2, val3`` (the logged
-            valve events are replayed); with a ``p_s`` column [Pa abs] the logged
-            supply pressure is the supply line's boundary (``supply=``), so ``t``
-            must then be the table's own time base. PREDICT: not used (may be None).
-        mode : {"replay", "predict"}
-            Replay the logged valves, or let the bench controller run.
+        meta, table, mode
+            The run's metadata, its run table (REPLAY: the logged valve events and, with
+            a ``p_s`` column, the supply boundary; PREDICT: may be None) and
+            ``"replay"`` or ``"predict"``, as :meth:`Experiment.for_run` takes them.
         solver : SolverOptions or mapping, optional
             The numerical options, or overrides of the defaults by name (a
             configuration's ``solver:`` section; default ``SolverOptions()``).
         controller : ControllerSettings or mapping, optional
-            PREDICT: controller thresholds, or overrides of the bench's by name
-            (an empty mapping = the bench's). REPLAY ignores it.
+            PREDICT: controller thresholds or overrides by name (:meth:`Experiment.for_run`).
         params : ParameterSet, optional
             Base set (default ``yu2021-table1``): the values of everything not in
             ``names``.
