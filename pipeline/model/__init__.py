@@ -14,6 +14,9 @@ Public API
     ``ValveSchedule.from_table(run.data)``: logged valve events (REPLAY mode).
 ``controller_commands(run.data, op)``
     The bench controller run on measured signals (reproduces the logged valves).
+``Experiment``
+    The operating point and how the rig is driven (valves, time grid, supply, cycles,
+    controller); ``Simulator.of(experiment, params, solver=...)``.
 ``SolverOptions``
     The numerical options of a simulation (tolerances, step methods, ...), apart
     from the experiment (operating point, valves, time grid, supply boundary).
@@ -50,6 +53,7 @@ _LAZY = {
     "PARAM_NAMES": "pipeline.model.layout",
     "SIGNAL_NAMES": "pipeline.model.layout",
     "STATE_NAMES": "pipeline.model.layout",
+    "Experiment": "pipeline.model.experiment",
     "OperatingPoint": "pipeline.model.operating",
     "NAMED_SETS": "pipeline.model.params",
     "Parameter": "pipeline.model.params",

@@ -11,6 +11,7 @@ from pipeline.errors import ModelError, ParameterError
 from pipeline.model import jit_cache
 from pipeline.model.boundary import knotted_supply
 from pipeline.model.control import ControllerSettings, ValveSchedule
+from pipeline.model.experiment import Experiment
 from pipeline.model.kernel_args import Drive, KernelOptions
 from pipeline.model.layout import (
     PARAM_NAMES,
@@ -80,6 +81,10 @@ class Result:
 class Simulator:
     """The rig model prepared for many evaluations (the calibration fast path).
 
+    An experiment (the operating point and the keywords ``valves``, ``t``, ``cycles``,
+    ``controller``, ``supply``; :attr:`experiment`, :meth:`of`), a parameter set and
+    the solver options, kept apart.
+
     Parameters
     ----------
     op : OperatingPoint
@@ -127,6 +132,9 @@ class Simulator:
         solver: SolverOptions | Mapping | None = None,
     ):
         self.op = op
+        self.experiment = Experiment(
+            op, valves=valves, t=t, cycles=cycles, controller=controller, supply=supply
+        )
         self.solver = SolverOptions.of(solver)
         self.params = params if params is not None else ParameterSet.named()
         self.controller = controller or ControllerSettings()
@@ -187,21 +195,15 @@ class Simulator:
 
         Parameters
         ----------
-        meta : RunMeta
-            The run's metadata (its operating point, :meth:`OperatingPoint.from_meta`).
-        table : pandas.DataFrame or None
-            REPLAY: the run table, or its columns ``t, val1, val2, val3`` (the logged
-            valve events are replayed); with a ``p_s`` column [Pa abs] the logged
-            supply pressure is the supply line's boundary (``supply=``), so ``t``
-            must then be the table's own time base. PREDICT: not used (may be None).
-        mode : {"replay", "predict"}
-            Replay the logged valves, or let the bench controller run.
+        meta, table, mode
+            The run's metadata, its run table (REPLAY: the logged valve events and, with
+            a ``p_s`` column, the supply boundary; PREDICT: may be None) and
+            ``"replay"`` or ``"predict"``, as :meth:`Experiment.for_run` takes them.
         solver : SolverOptions or mapping, optional
             The numerical options, or overrides of the defaults by name (a
             configuration's ``solver:`` section; default ``SolverOptions()``).
         controller : ControllerSettings or mapping, optional
-            PREDICT: controller thresholds, or overrides of the bench's by name
-            (an empty mapping = the bench's). REPLAY ignores it.
+            PREDICT: controller thresholds or overrides by name (:meth:`Experiment.for_run`).
         params : ParameterSet, optional
             Base set (default ``yu2021-table1``): the values of everything not in
             ``names``.
@@ -222,25 +224,34 @@ class Simulator:
         ParameterError
             An unknown controller setting or parameter name.
         """
-        kwargs = {"solver": SolverOptions.of(solver)}
-        if mode == "replay":
-            if table is None:
-                raise ModelError("replay mode needs the run table's valve columns")
-            kwargs["valves"] = ValveSchedule.from_table(table)
-            if "p_s" in table.columns:
-                kwargs["supply"] = table["p_s"].to_numpy(dtype=float)
-            if t is None:
-                t = table["t"].to_numpy(dtype=float)
-        elif mode == "predict":
-            if isinstance(controller, ControllerSettings):
-                kwargs["controller"] = controller
-            elif controller:
-                kwargs["controller"] = controller_settings(controller)
-        else:
-            raise ModelError(f"mode {mode!r}: expected 'replay' or 'predict'")
-        if t is not None:
-            t = np.asarray(t, dtype=float)
-        return cls(OperatingPoint.from_meta(meta), params, t=t, names=names, **kwargs)
+        experiment = Experiment.for_run(meta, table, mode, controller=controller, t=t)
+        return cls.of(experiment, params, names=names, solver=solver)
+
+    @classmethod
+    def of(
+        cls,
+        experiment: Experiment,
+        params: ParameterSet | None = None,
+        *,
+        names: Iterable[str] | None = None,
+        record_states: bool = False,
+        solver: SolverOptions | Mapping | None = None,
+    ) -> Simulator:
+        """The simulator of ``experiment`` with the base set ``params`` and the options
+        ``solver`` (the keyword form of :class:`Simulator` otherwise; the same
+        simulator)."""
+        return cls(
+            experiment.op,
+            params,
+            valves=experiment.valves,
+            t=experiment.t,
+            names=names,
+            cycles=experiment.cycles,
+            controller=experiment.controller,
+            record_states=record_states,
+            supply=experiment.supply,
+            solver=solver,
+        )
 
     def parameter_vector(self, values=None) -> np.ndarray:
         """The kernel's full parameter vector with ``values`` applied (vector or dict)."""
@@ -265,18 +276,26 @@ class Simulator:
         """Run once and return a :class:`Result` (signals, optional states, status)."""
         p = self.parameter_vector(values)
         jit_cache.announce_compile()
-        drive = Drive(self.t, self.mode, self._st, self._sv, self.cycles, self._ps, self._knot)
+        drive = Drive(
+            tk=self.t,
+            mode=self.mode,
+            sched_t=self._st,
+            sched_v=self._sv,
+            n_cycles=self.cycles,
+            ps_in=self._ps,
+            ps_knot=self._knot,
+        )
         so = self.solver
         opts = KernelOptions(
-            so.rtol,
-            so.atol,
-            so.h0,
-            self.record_states,
-            self.stop_at_end,
-            so.span_ticks,
-            so.settle_line,
-            so.explicit == "bs23",
-            so.at_rest == "rosenbrock-w",
+            rtol=so.rtol,
+            atol=so.atol,
+            h0=so.h0,
+            record_states=self.record_states,
+            stop_at_end=self.stop_at_end,
+            span_ticks=so.span_ticks,
+            settle_line=so.settle_line,
+            order3=so.explicit == "bs23",
+            implicit_at_rest=so.at_rest == "rosenbrock-w",
         )
         out, states, n_used, status, stats = run_kernel(p, self._g, self._k, drive, opts)
         jit_cache.mark_warm()
@@ -331,16 +350,6 @@ def signal_columns(signals: Iterable[str]) -> list[int]:
         raise ModelError(f"unknown signals {bad}; valid: {', '.join(cols)}") from None
 
 
-def controller_settings(overrides: Mapping[str, float]) -> ControllerSettings:
-    """The bench's controller settings with ``overrides`` by name; ``ParameterError``
-    names an unknown one."""
-    valid = ControllerSettings.__dataclass_fields__
-    unknown = [k for k in overrides if k not in valid]
-    if unknown:
-        raise ParameterError(f"unknown controller settings {unknown}; valid: {', '.join(valid)}")
-    return ControllerSettings(**overrides)
-
-
 def supply_boundary(supply, t) -> np.ndarray:
     """A measured supply pressure as the kernel's boundary input [Pa abs].
 
@@ -378,7 +387,7 @@ def kernel_array(a) -> np.ndarray:
     numba compiles one specialisation of the kernel per combination of array types,
     and a read-only array (a pandas column's ``to_numpy``, an array unpickled in a
     worker) is another type: three or four compiles on a fresh machine where one
-    does (2026-12-24). Copies only when ``a`` is not already such an array.
+    does. Copies only when ``a`` is not already such an array.
     """
     a = np.ascontiguousarray(a, dtype=np.float64)
     return a if a.flags.writeable else a.copy()
