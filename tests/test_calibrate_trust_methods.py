@@ -1,6 +1,6 @@
 """The trust stage's statistics on problems whose answer is known in closed form.
 
-* Weight sensitivity (``consistency.weight_shifts``): on a linear model that is right,
+* Weight sensitivity (``subsets.weight_shifts``): on a linear model that is right,
   the shift of the optimum under a reweighting is pure noise, so its ``z`` must be
   standard normal: over 400 seeded replicates the standard deviation of ``z`` lies
   within 0.85-1.15 (the sampling error of a standard deviation from 400 draws is 3.5 %,
@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.calibrate import boundary_noise, consistency
-from pipeline.calibrate.profile import Z_95, profile_parameters
+from pipeline.calibrate.trust import boundary_noise, subsets
+from pipeline.calibrate.trust.profile_likelihood import Z_95, profile_parameters
 
 N, P = 600, 3
 
@@ -41,7 +41,7 @@ def _weighted_z(rng, misspecified: bool) -> np.ndarray:
     series = np.repeat([0, 1], N // 2)  # two "signals"
     names = ["run:a", "run:b"]
     groups = {"signal a": series == 0}
-    out = consistency.weight_shifts(jac, r, series, names, {}, groups, ["b0", "b1", "b2"])
+    out = subsets.weight_shifts(jac, r, series, names, {}, groups, ["b0", "b1", "b2"])
     return np.array([list(o["z"].values()) for o in out])
 
 
@@ -55,7 +55,7 @@ def test_weight_shift_is_noise_for_a_right_model():
 def test_weight_shift_reveals_a_missing_term():
     rng = np.random.default_rng(6)
     z = np.concatenate([_weighted_z(rng, True) for _ in range(50)], axis=0)
-    assert np.median(np.abs(z).max(axis=1)) > consistency.bonferroni_z(1, 0.05)
+    assert np.median(np.abs(z).max(axis=1)) > subsets.bonferroni_z(1, 0.05)
 
 
 class _LinearObjective:
@@ -101,10 +101,10 @@ def test_profile_reaching_a_bound_is_not_identified():
 
 
 def test_profile_interval_is_no_narrower_than_the_wald_interval():
-    """``trust.wald_floor``: a converged profile of a linear problem is its Wald interval
+    """``verdicts.wald_floor``: a converged profile of a linear problem is its Wald interval
     and is left alone; a profile narrower on one side (refits stopped short of the
     conditional minimum rise too steeply) is widened to the Wald edge on that side only."""
-    from pipeline.calibrate.trust import wald_floor
+    from pipeline.calibrate.trust.verdicts import wald_floor
 
     rng = np.random.default_rng(9)
     x, _ = _design(rng)

@@ -18,8 +18,9 @@ import json
 import numpy as np
 import pytest
 
-from pipeline.calibrate import holdout, uncertainty
+from pipeline.calibrate import holdout
 from pipeline.calibrate.config import load_fit_config
+from pipeline.calibrate.trust import uncertainty
 from pipeline.errors import ParameterError
 
 TAU_REL_TOL = 0.15

@@ -18,7 +18,7 @@ from conftest import RAW, SAMPLE_FIT
 
 from pipeline.calibrate import direct_checks
 from pipeline.calibrate.friction_curve import FRICTION_PARAMETERS, friction_magnitude
-from pipeline.calibrate.trust import Trust
+from pipeline.calibrate.trust.verdicts import Trust
 
 #: Friction law and sensor gains of the simulated rig.
 TRUTH = {

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import RAW, SAMPLE_FIT
 
-from pipeline.calibrate.trust import Trust, stall_hold_check
+from pipeline.calibrate.trust.verdicts import Trust, stall_hold_check
 from pipeline.identify.end_stops import end_stop_gains
 from pipeline.identify.stall_holds import HOLD_COLUMNS, bound, campaign_holds, stall_holds
 

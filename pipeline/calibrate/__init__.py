@@ -8,7 +8,8 @@ Modules: ``config`` (the ``fit:`` section of params.yaml: its schema and the typ
 for the fit, their simulation in worker processes, scaled residuals), ``objective``
 (residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
 joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags),
-``uncertainty`` (standard errors, flags), ``supply`` (the supply-line stage), ``holdout``
+``trust`` (the trust stage: standard errors, profile likelihoods, subset
+refits, the verdicts on each parameter), ``supply`` (the supply-line stage), ``holdout``
 (re-exports :mod:`pipeline.campaign`, the default split), ``params_file`` (the
 params.json writer), ``runs_io`` (re-exports
 ``pipeline.ingest.reader.load_runs``), ``cli``.

@@ -155,7 +155,7 @@ class Profile(StrictModel):
 
 
 class Consistency(StrictModel):
-    """``fit.consistency``: subset refits and weight shifts (``trust.py``)."""
+    """``fit.consistency``: subset refits and weight shifts (``trust/verdicts.py``)."""
 
     enabled: bool
     max_nfev: Count

@@ -120,11 +120,11 @@ fit:
   # Uncertainty: autocorrelation-based effective sample size (always), plus a
   # bootstrap over runs (one Gauss-Newton step from the optimum per resample).
   # boundary_noise: realisations of fresh sensor noise on the measured boundary p_s
-  # whose parameter shifts are added to the standard errors (0 = none; boundary_noise.py).
+  # whose parameter shifts are added to the standard errors (0 = none; trust/boundary_noise.py).
   uncertainty: {bootstrap: 200, seed: 7, max_lag: 2000, boundary_noise: 4}
   # Profile likelihood (ci95, identified): on `runs` runs spread over the campaign, cut
   # to `cycles` cycles, every `decimate`-th sample; each profile point is a warm-started
-  # refit of the other parameters of at most `max_nfev` evaluations (profile.py).
+  # refit of the other parameters of at most `max_nfev` evaluations (trust/profile_likelihood.py).
   # runs: 0 profiles on every fit run (the deeper, slower analysis).
   profile: {enabled: true, runs: 4, cycles: 2, decimate: 10, max_nfev: 4, centre_nfev: 8}
   # Subset consistency: refits of the runs grouped by supply pressure and by tank
@@ -133,7 +133,7 @@ fit:
   # signal and each phase of the stroke (x4, x1/4, Gauss-Newton, no simulation); where
   # the optimum moves beyond its noise (family-wise level `alpha` per parameter,
   # Bonferroni over the groups) the interval is widened by the shift and the parameter
-  # is not identified (consistency.py).
+  # is not identified (trust/subsets.py).
   consistency: {enabled: true, max_nfev: 4, min_runs: 2, p_min: 0.01, weights: true,
                 alpha: 0.05}
   # Poor identification: relative stderr above this, or |corr| above corr_max.

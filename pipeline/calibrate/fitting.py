@@ -17,8 +17,8 @@
    scales renewed at its optimum), then the shared stage runner
    (``pipeline.calibrate.stage.run_stage``) on every fit run: lmfit ``least_squares``
    (trust-region reflective, bounds, explicit forward differences in parallel), the
-   standard errors (``pipeline.calibrate.uncertainty``) and the flags;
-5. trust (``pipeline.calibrate.trust``): profile-likelihood intervals, boundary noise,
+   standard errors (``pipeline.calibrate.trust.uncertainty``) and the flags;
+5. trust (``pipeline.calibrate.trust.verdicts``): profile-likelihood intervals, boundary noise,
    subset consistency and weight sensitivity; the flags again on the widened errors;
 6. supply (``pipeline.calibrate.supply``): with the measured p_s as the replay's
    boundary in stages 3-5 (``fit.supply: measured``), the regulator model is fitted
@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import qmc
 
-from pipeline.calibrate import boundary_noise, direct_checks, trust, uncertainty
+from pipeline.calibrate import direct_checks
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.evaluators import RunSubset, open_evaluators
 from pipeline.calibrate.objective import (
@@ -56,6 +56,7 @@ from pipeline.calibrate.problem import (
 )
 from pipeline.calibrate.stage import StageFit, run_stage, start_and_bounds
 from pipeline.calibrate.supply import fit_supply
+from pipeline.calibrate.trust import boundary_noise, uncertainty, verdicts
 from pipeline.errors import FitError
 from pipeline.model import ParameterSet
 from pipeline.progress import progress_bar
@@ -86,7 +87,7 @@ class FitResult:
     message: str = ""
     failed_runs: list[dict] = field(default_factory=list)
     supply: object = None  # supply.SupplyFit of the second stage, or None
-    trust: trust.Trust | None = None  # intervals, identifiability, subset consistency
+    trust: verdicts.Trust | None = None  # intervals, identifiability, subset consistency
 
     @property
     def writable(self) -> bool:
@@ -340,7 +341,7 @@ def _fit_campaign(
 
     # 5. trust: intervals, identifiability, subset consistency; then the flags ----------
     t = time.perf_counter()
-    trusted = trust.assess(
+    trusted = verdicts.assess(
         cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
         upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
     )
@@ -355,7 +356,7 @@ def _fit_campaign(
             if g in cfg.direct_values
         }
         hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base, held_se)
-        trust.stall_hold_check(trusted, cfg.names, fit.values, hold)
+        verdicts.stall_hold_check(trusted, cfg.names, fit.values, hold)
         if hold is not None:
             say(
                 f"stall holds: {hold['n_holds']} in the fit runs; the strongest held "

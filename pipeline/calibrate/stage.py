@@ -6,7 +6,7 @@ A stage is, in this order:
    start, else the start set's value, clipped into its bounds;
 2. the fit (:func:`run_stage`): lmfit ``least_squares`` of an :class:`Objective` from
    that start, at most ``max_nfev`` evaluations, with a progress bar;
-3. the uncertainty at the optimum (``pipeline.calibrate.uncertainty.estimate``) and the
+3. the uncertainty at the optimum (``pipeline.calibrate.trust.uncertainty.estimate``) and the
    identifiability flags (:meth:`StageFit.flag`).
 
 :class:`StageFit` is the result of either stage. Both stages build their objective and
@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.calibrate import uncertainty
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.objective import Objective, minimize
+from pipeline.calibrate.trust import uncertainty
 from pipeline.config import nearest_key
 from pipeline.errors import FitError, ParameterError
 from pipeline.progress import progress_bar

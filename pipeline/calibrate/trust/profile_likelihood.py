@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.calibrate.refit import conditional_start, refit
-from pipeline.calibrate.uncertainty import safe_inv
+from pipeline.calibrate.trust.refit import conditional_start, refit
+from pipeline.calibrate.trust.uncertainty import safe_inv
 
 #: chi-square quantile of one degree of freedom at 95 % [-]
 CHI2_95 = 3.841458820694124

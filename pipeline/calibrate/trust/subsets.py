@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from pipeline.calibrate.refit import refit
-from pipeline.calibrate.uncertainty import safe_inv
+from pipeline.calibrate.trust.refit import refit
+from pipeline.calibrate.trust.uncertainty import safe_inv
 
 #: the operating-point factors the campaign is split by (RunMeta attributes)
 SPLITS = {"supply_pressure_bar": "supply pressure", "tank_volume_l": "tank volume"}
@@ -242,7 +242,7 @@ def weight_shifts(
     extra_sd : ndarray, shape (p,), optional
         Scatter of the estimates from a source the residuals do not hold, added in
         quadrature to the shift's noise [parameter units]: the measured boundary's
-        noise moves each weighting's optimum differently (boundary_noise.py).
+        noise moves each weighting's optimum differently (:mod:`boundary_noise`).
 
     Returns
     -------

@@ -5,9 +5,9 @@ After the local fit and its standard errors (:mod:`uncertainty`):
 1. **Errors the residuals cannot see**, added in quadrature to ``stderr``: the noise
    of the measured model input ``p_s`` (:mod:`boundary_noise`) and the Gauss-Newton
    step still open at the final point (a fit stopped by its budget or ``ftol``).
-2. **Profile likelihood** of every free parameter on a few runs (:mod:`profile`):
+2. **Profile likelihood** of every free parameter on a few runs (:mod:`profile_likelihood`):
    ``ci95`` and ``identified`` with a reason.
-3. **Subset consistency** (:mod:`consistency`): refits of the runs grouped by supply
+3. **Subset consistency** (:mod:`subsets`): refits of the runs grouped by supply
    pressure and by tank volume; where the groups disagree beyond their errors the
    interval is widened by their spread (``ci_method`` says so).
 
@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.calibrate import boundary_noise, consistency
 from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import Residuals
-from pipeline.calibrate.profile import Z_95, profile_parameters
-from pipeline.calibrate.uncertainty import identifiability_flags
+from pipeline.calibrate.trust import boundary_noise, subsets
+from pipeline.calibrate.trust.profile_likelihood import Z_95, profile_parameters
+from pipeline.calibrate.trust.uncertainty import identifiability_flags
 from pipeline.errors import ModelError
 from pipeline.progress import progress_bar
 
@@ -138,7 +138,7 @@ def wald_floor(profile_ci, wald_ci) -> tuple[tuple[float, float], str]:
     """A profile interval no narrower than the Wald interval: ``(ci95, ci_method)``.
 
     The profile's threshold reproduces the Wald interval (value +- 1.96 honest stderr)
-    exactly where the problem is linear (:mod:`profile`), and a nonlinear profile may
+    exactly where the problem is linear (:mod:`profile_likelihood`), and a nonlinear profile may
     widen it on either side. Where it comes back narrower, its refits (a few
     evaluations each, warm-started) did not reach the conditional minimum along a
     valley of the cost, so the rise it measured is too steep: the interval is then
@@ -267,8 +267,8 @@ def assess(
     weighting: dict = {}
     run_of_row = run_of[series]
     groups = sum(
-        len([g for g in consistency.group_runs(ev.items, f).values() if len(g) >= 2])
-        for f in consistency.SPLITS
+        len([g for g in subsets.group_runs(ev.items, f).values() if len(g) >= 2])
+        for f in subsets.SPLITS
     )
     do_prof = prof_cfg.enabled and profile_runs
     do_cons = cons_cfg.enabled and groups >= 2
@@ -313,7 +313,7 @@ def assess(
                 f"{sum(pr.nfev for pr in profs)} evaluations"
             )
         if do_cons:
-            res = consistency.split_refits(
+            res = subsets.split_refits(
                 lambda runs: Objective(ev, obj.resid, runs, names, obj.steps, lower, upper),
                 ev.items, jac, run_of_row, values, unc.stderr, names, lower, upper,
                 max_nfev=cons_cfg.max_nfev,
@@ -321,7 +321,7 @@ def assess(
                 advance=advance,
             )
             splits = [s.record() for s in res]
-            widening = consistency.widen(
+            widening = subsets.widen(
                 names, values, ci, res, lower, upper, cons_cfg.p_min
             )
             for n, w in widening.items():
@@ -329,7 +329,7 @@ def assess(
                     ci[n] = w["ci95"]
                     method[n] += "+subset-spread"
                     reason[n] += (
-                        f"; widened by the spread of the {consistency.SPLITS[w['by']]} subsets "
+                        f"; widened by the spread of the {subsets.SPLITS[w['by']]} subsets "
                         f"({w['spread']:.3g}, p = {w['p_value']:.2g})"
                     )
                     v = float(values[names.index(n)])
@@ -339,12 +339,12 @@ def assess(
             say(f"subset consistency: {groups} group refits")
         if cons_cfg.weights:
             groups = row_groups(obj.resid, series, snames)
-            shifts = consistency.weight_shifts(
+            shifts = subsets.weight_shifts(
                 jac, r, series, snames, unc.tau, groups, names,
                 extra_sd=np.asarray(components["boundary_noise"]),
             )
-            z_max = consistency.bonferroni_z(len(groups), cons_cfg.alpha)
-            by_weight = consistency.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
+            z_max = subsets.bonferroni_z(len(groups), cons_cfg.alpha)
+            by_weight = subsets.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
             for n, w in by_weight.items():
                 if not w["widened"]:
                     continue

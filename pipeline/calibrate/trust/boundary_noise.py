@@ -22,7 +22,7 @@ import dataclasses
 
 import numpy as np
 
-from pipeline.calibrate.uncertainty import safe_inv
+from pipeline.calibrate.trust.uncertainty import safe_inv
 
 #: the boundary columns of a run's valve table that are measurements [Pa abs]
 BOUNDARY_COLUMNS = ("p_s",)
