@@ -18,7 +18,7 @@ from conftest import RAW, SAMPLE_FIT
 
 from pipeline.calibrate import direct_checks
 from pipeline.calibrate.friction_curve import FRICTION_PARAMETERS, friction_magnitude
-from pipeline.calibrate.trust.verdicts import Trust
+from pipeline.calibrate.trust.verdicts import Trust, Verdict
 
 #: Friction law and sensor gains of the simulated rig.
 TRUTH = {
@@ -104,12 +104,10 @@ def _law(values):
 
 
 def _trust(names, values, se):
-    return Trust(
-        ci95={n: (v - 1.96 * s, v + 1.96 * s) for n, v, s in zip(names, values, se, strict=True)},
-        ci_method={n: "profile" for n in names},
-        identified={n: True for n in names},
-        reason={n: "profile rises on both sides" for n in names},
-    )
+    return Trust({
+        n: Verdict(n, (v - 1.96 * s, v + 1.96 * s), "profile", True, ("profile rises on both sides",))
+        for n, v, s in zip(names, values, se, strict=True)
+    })
 
 
 def _check(ref, law, names=LAW_NAMES, se=LAW_SE):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import RAW, SAMPLE_FIT
 
-from pipeline.calibrate.trust.verdicts import Trust, stall_hold_check
+from pipeline.calibrate.trust.verdicts import Trust, Verdict, stall_hold_check
 from pipeline.identify.end_stops import end_stop_gains
 from pipeline.identify.stall_holds import HOLD_COLUMNS, bound, campaign_holds, stall_holds
 
@@ -95,12 +95,8 @@ def test_the_models_own_stick_state_is_found_and_held_below_f_s(runs):
 
 
 def _trust(value, lo, hi):
-    return Trust(
-        {"f_s": (lo, hi)},
-        {"f_s": "profile-likelihood"},
-        {"f_s": True},
-        {"f_s": "profile rises on both sides"},
-    )
+    return Trust({"f_s": Verdict("f_s", (lo, hi), "profile-likelihood", True,
+                                 ("profile rises on both sides",))})
 
 
 HOLD = {

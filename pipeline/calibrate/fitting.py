@@ -50,7 +50,12 @@ from pipeline.calibrate.objective import (
 )
 from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
+    FIT_SET,
+    PROFILE_SET,
+    SCREEN_SET,
     Residuals,
+    Role,
+    RunSet,
     prepare_run,
     spread_subset,
 )
@@ -321,7 +326,7 @@ def _fit_campaign(
     # 3. global stage: multi-start, short local fits, Jacobian check ----------------------
     t = time.perf_counter()
     ranked, multistart_log, jcheck, steps = _global_stage(
-        evs["screen"], start, cfg, lower, upper, say
+        evs[SCREEN_SET], start, cfg, lower, upper, say
     )
     local_best = ranked[0]
     clock.since("global_s", t)
@@ -329,7 +334,7 @@ def _fit_campaign(
     # 4. local stage on every fit run: run subset, then the shared stage runner ---------
     t = time.perf_counter()
     ev, kept, sims, failed_runs = _simulatable(
-        evs["fit"], local_best, "global-stage optimum", "local: left out, fit runs", say
+        evs[FIT_SET], local_best, "global-stage optimum", "local: left out, fit runs", say
     )
     fit_runs = [fit_runs[i] for i in kept]
     obj, fit, subset_log = _local_stage(
@@ -341,10 +346,12 @@ def _fit_campaign(
 
     # 5. trust: intervals, identifiability, subset consistency; then the flags ----------
     t = time.perf_counter()
-    trusted = verdicts.assess(
-        cfg, evs, ev, kept, obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower,
-        upper, [j for j, i in enumerate(profile_pick) if i in kept], say, quiet,
-    )
+    point = verdicts.FitPoint(obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower, upper)
+    noise_sets = sorted((k for k in evs if k.role is Role.NOISE), key=lambda k: k.index)
+    noise = [evs[k] for k in noise_sets]
+    profile_runs = [j for j, i in enumerate(profile_pick) if i in kept]
+    trust_runs = verdicts.TrustRuns(ev, kept, noise, evs[PROFILE_SET], profile_runs)
+    trusted = verdicts.assess(cfg, point, trust_runs, say, quiet)
     checked = set(direct_checks.GAINS) | {"f_s", "f_c", "beta", "mu"}
     if checked <= set(cfg.direct_values):
         say("direct checks: the gains and the friction law are held at their direct "
@@ -619,8 +626,8 @@ def _direct_checks(trusted, ref, names, values, unc, base, say) -> None:
 
 def _run_sets(fit_runs, cfg: FitConfig):
     """The prepared runs of every evaluator set: ``fit`` (all fit runs), ``screen``
-    (the multi-start's subset), ``profile`` (the profiles' subset) and ``noise<k>``
-    (perturbed boundaries). Returns ``(sets, profile_pick)``, the latter the profile
+    (the multi-start's subset), ``profile`` (the profiles' subset) and ``noise`` k
+    (perturbed boundaries), keyed by :class:`RunSet`. Returns ``(sets, profile_pick)``, the latter the profile
     runs' indices among the fit runs."""
     sig = tuple(s.name for s in cfg.signals)
     measured = cfg.supply == "measured"
@@ -639,8 +646,8 @@ def _run_sets(fit_runs, cfg: FitConfig):
     noise = boundary_noise.perturbed_items(
         items, cfg.uncertainty.boundary_noise, cfg.uncertainty.seed
     )
-    sets = {"fit": items, "screen": screen, "profile": profile}
-    sets.update({f"noise{k}": v for k, v in enumerate(noise)})
+    sets = {FIT_SET: items, SCREEN_SET: screen, PROFILE_SET: profile}
+    sets.update({RunSet(Role.NOISE, k): v for k, v in enumerate(noise)})
     return sets, profile_pick
 
 

@@ -9,11 +9,33 @@ or a Dask cluster), which build each run's simulator once per worker and reuse i
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from pipeline.errors import ModelError, ParameterError
+
+
+class Role(Enum):
+    """What a set of the fit's runs is for."""
+
+    FIT = "fit"  #: every fit run
+    SCREEN = "screen"  #: the multi-start's subset
+    PROFILE = "profile"  #: the profile likelihoods' subset
+    NOISE = "noise"  #: a copy of the fit runs with a perturbed boundary p_s
+
+
+class RunSet(NamedTuple):
+    """Key of one set of the fit's runs: its role, and which one of a repeated role
+    (the ``index``-th perturbed boundary)."""
+
+    role: Role
+    index: int = 0
+
+
+FIT_SET, SCREEN_SET, PROFILE_SET = RunSet(Role.FIT), RunSet(Role.SCREEN), RunSet(Role.PROFILE)
 
 
 @dataclass

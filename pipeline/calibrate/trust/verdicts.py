@@ -10,6 +10,12 @@ After the local fit and its standard errors (:mod:`uncertainty`):
 3. **Subset consistency** (:mod:`subsets`): refits of the runs grouped by supply
    pressure and by tank volume; where the groups disagree beyond their errors the
    interval is widened by their spread (``ci_method`` says so).
+4. **Weight sensitivity**, the **flags** of ``fit.flags`` and the **correlations**.
+
+Each check gives a :class:`Verdict` per parameter it has a word on; :func:`fold` is the
+one place that combines them (a later check widens the interval, appends to the
+method, can take identification away and adds its reasons); the reasons become the
+one ``reason`` string of params.json only when rendered (:attr:`Trust.reason`).
 
 Every step is configured in ``fit.uncertainty``, ``fit.profile`` and
 ``fit.consistency`` (defaults.yaml) and recorded in params.json.
@@ -17,6 +23,7 @@ Every step is configured in ``fit.uncertainty``, ``fit.profile`` and
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,7 +32,7 @@ from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import Residuals
 from pipeline.calibrate.trust import boundary_noise, subsets
 from pipeline.calibrate.trust.profile_likelihood import Z_95, profile_parameters
-from pipeline.calibrate.trust.uncertainty import identifiability_flags
+from pipeline.calibrate.trust.uncertainty import Uncertainty, identifiability_flags
 from pipeline.errors import ModelError
 from pipeline.progress import progress_bar
 
@@ -33,14 +40,70 @@ from pipeline.progress import progress_bar
 MATERIAL = 1.0 / 3.0
 
 
+@dataclass(frozen=True)
+class Verdict:
+    """One check's word on one parameter, or (from :func:`fold`) all of them together.
+
+    Attributes
+    ----------
+    name : str
+        The parameter.
+    ci : (float, float) or None
+        Its 95 % interval after the check [the parameter's unit]; None: unchanged.
+    method : str or None
+        A first verdict's ``ci_method`` (``"wald"``, ``"profile-likelihood"``); a later
+        check's suffix to it (``"+subset-spread"``); None: unchanged.
+    identified : bool or None
+        None: the check has no word on it; a later check can only take it away.
+    reasons : tuple of str
+        The check's reasons in words, joined with ``"; "`` when rendered.
+    """
+
+    name: str
+    ci: tuple[float, float] | None = None
+    method: str | None = None
+    identified: bool | None = None
+    reasons: tuple[str, ...] = ()
+
+
+def fold(first: Verdict, *later: Verdict) -> Verdict:
+    """The verdicts of one parameter in the order of the checks, as one verdict.
+
+    ``first`` (the Wald or the profile verdict) has every field; each later verdict
+    replaces the interval if it gives one, appends its method suffix and its reasons,
+    and makes the parameter not identified if it says so.
+    """
+    ci, method, identified, reasons = first.ci, first.method, first.identified, first.reasons
+    for v in later:
+        if v.name != first.name:
+            raise ValueError(f"verdict on {v.name} folded into {first.name}'s")
+        if v.ci is not None:
+            ci = v.ci
+        if v.method:
+            method += v.method
+        if v.identified is not None:
+            identified = identified and v.identified
+        reasons += v.reasons
+    return Verdict(first.name, ci, method, identified, reasons)
+
+
+def fold_all(state: dict[str, Verdict], verdicts: Iterable[Verdict]) -> dict[str, Verdict]:
+    """``state`` (one verdict per parameter) with ``verdicts`` folded in, in their order."""
+    out = dict(state)
+    for v in verdicts:
+        out[v.name] = fold(out[v.name], v)
+    return out
+
+
 @dataclass
 class Trust:
-    """Per-parameter intervals and verdicts, and the records behind them."""
+    """Per-parameter verdicts, and the records behind them.
 
-    ci95: dict[str, tuple[float, float]]
-    ci_method: dict[str, str]
-    identified: dict[str, bool]
-    reason: dict[str, str]
+    ``verdicts`` holds one folded :class:`Verdict` per free parameter; ``ci95``,
+    ``ci_method``, ``identified`` and ``reason`` render them (params.json's fields).
+    """
+
+    verdicts: dict[str, Verdict]
     profiles: dict[str, dict] = field(default_factory=dict)
     splits: list[dict] = field(default_factory=list)
     widening: dict[str, dict] = field(default_factory=dict)
@@ -49,6 +112,26 @@ class Trust:
     stall_hold: dict | None = None
     end_stop_gains: dict | None = None
     friction_map: dict | None = None
+
+    @property
+    def ci95(self) -> dict[str, tuple[float, float]]:
+        """95 % interval per parameter [its unit]."""
+        return {n: v.ci for n, v in self.verdicts.items()}
+
+    @property
+    def ci_method(self) -> dict[str, str]:
+        """How each interval was found (``profile-likelihood+subset-spread``...)."""
+        return {n: v.method for n, v in self.verdicts.items()}
+
+    @property
+    def identified(self) -> dict[str, bool]:
+        """Whether the data identify each parameter."""
+        return {n: bool(v.identified) for n, v in self.verdicts.items()}
+
+    @property
+    def reason(self) -> dict[str, str]:
+        """Each parameter's reasons in words, one string (params.json's ``reason``)."""
+        return {n: "; ".join(v.reasons) for n, v in self.verdicts.items()}
 
     def record(self) -> dict:
         """The ``fit.trust`` record of params.json."""
@@ -66,29 +149,28 @@ class Trust:
     def contradict(self, name: str, why: str, cover=None, method: str | None = None) -> None:
         """Mark ``name`` not identified because a measurement contradicts it (in place).
 
-        ``why`` is appended to its reason; ``cover`` ``(lo, hi)`` [its unit], if given,
+        ``why`` is added to its reasons; ``cover`` ``(lo, hi)`` [its unit], if given,
         widens its ``ci95`` to cover that range, and ``method`` is appended to its
         ``ci_method`` (e.g. ``"+end-stop"``).
         """
+        ci = None
         if cover is not None:
-            lo, hi = self.ci95[name]
-            self.ci95[name] = (min(float(lo), float(cover[0])), max(float(hi), float(cover[1])))
-        if method:
-            self.ci_method[name] += method
-        self.identified[name] = False
-        self.reason[name] += "; " + why
+            lo, hi = self.verdicts[name].ci
+            ci = (min(float(lo), float(cover[0])), max(float(hi), float(cover[1])))
+        self.verdicts[name] = fold(self.verdicts[name], Verdict(name, ci, method, False, (why,)))
 
     def summary_lines(self) -> list[str]:
         """One line in words per parameter that is not identified or was widened."""
         lines = []
+        reason, ci_method = self.reason, self.ci_method
         for name, ok in self.identified.items():
             lo, hi = self.ci95[name]
             if not ok:
-                why = self.reason[name].removeprefix("profile rises on both sides; ")
+                why = reason[name].removeprefix("profile rises on both sides; ")
                 lines.append(f"{name} is NOT identified by these data: {why}")
-            elif "+" in self.ci_method[name]:
+            elif "+" in ci_method[name]:
                 lines.append(f"{name}: interval widened to [{lo:.4g}, {hi:.4g}]: "
-                             + self.reason[name].split("; ", 1)[-1])
+                             + reason[name].split("; ", 1)[-1])
         return lines
 
 
@@ -170,28 +252,79 @@ def row_groups(resid: Residuals, series: np.ndarray, snames: list[str]) -> dict:
     return groups
 
 
-def input_noise_and_convergence(ev_noise, kept, obj, values, jac, r, unc, at_bound, say):
-    """Add the boundary-noise and convergence shifts to ``unc.stderr`` (in place).
+@dataclass(frozen=True)
+class FitPoint:
+    """The fit at its optimum, as the trust stage sees it.
 
-    ``ev_noise`` are evaluators of the perturbed copies of the fit's runs (indices
+    Attributes
+    ----------
+    objective : Objective
+        The fit's objective over every kept run.
+    values, jac, r : ndarray
+        Optimum [parameter units], Jacobian and scaled residuals [-] there.
+    unc : Uncertainty
+        Standard errors of the fit (the trust stage adds to them in place).
+    at_bound : list of bool
+    lower, upper : ndarray
+        Bounds [parameter units].
+    """
+
+    objective: Objective
+    values: np.ndarray
+    jac: np.ndarray
+    r: np.ndarray
+    unc: Uncertainty
+    at_bound: list[bool]
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrustRuns:
+    """The runs the trust stage simulates.
+
+    Attributes
+    ----------
+    evaluator : Evaluator or RunSubset
+        The runs the fit kept; ``kept`` their indices among the fit runs.
+    kept : list of int
+    noise : list of Evaluator
+        Perturbed-boundary copies of the fit runs (:mod:`boundary_noise`).
+    profile : Evaluator or None
+        The profiles' runs; ``profile_runs`` the indices among them to profile on.
+    profile_runs : list of int
+    """
+
+    evaluator: object
+    kept: list[int]
+    noise: list
+    profile: object
+    profile_runs: list[int]
+
+
+def input_noise_and_convergence(noise, kept, point: FitPoint, log_line) -> dict:
+    """Add the boundary-noise and convergence shifts to ``point.unc.stderr`` (in place).
+
+    ``noise`` are evaluators of the perturbed copies of the fit's runs (indices
     ``kept`` are the runs the fit kept). Returns the components [parameter units].
     """
+    values, jac, r, unc = point.values, point.jac, point.r, point.unc
     perturbed = []
-    for ev in ev_noise:
-        sims = ev.simulate([values], kept)[0]
+    for evaluator in noise:
+        sims = evaluator.simulate([values], kept)[0]
         try:
-            perturbed.append(obj.resid.vector(sims))
+            perturbed.append(point.objective.resid.vector(sims))
         except ModelError as exc:
-            say(f"uncertainty: a perturbed-boundary run failed and is left out: {exc}")
+            log_line(f"uncertainty: a perturbed-boundary run failed and is left out: {exc}")
     shifts = boundary_noise.parameter_shifts(jac, r, perturbed)
     se_input = np.sqrt(np.mean(shifts**2, axis=0)) if shifts.size else np.zeros(values.size)
-    se_conv = boundary_noise.convergence_shift(jac, r, at_bound)
+    se_conv = boundary_noise.convergence_shift(jac, r, point.at_bound)
     stat = unc.stderr.copy()
     unc.stderr = np.sqrt(stat**2 + se_input**2 + se_conv**2)
     with np.errstate(invalid="ignore"):
         unc.covariance = unc.correlation * np.outer(unc.stderr, unc.stderr)
     if perturbed:
-        say(
+        log_line(
             f"uncertainty: boundary noise from {len(perturbed)} perturbed p_s realisations "
             "added to the standard errors"
         )
@@ -203,194 +336,202 @@ def input_noise_and_convergence(ev_noise, kept, obj, values, jac, r, unc, at_bou
     }
 
 
-def assess(
-    cfg,
-    evs: dict,
-    ev,
-    kept: list[int],
-    obj: Objective,
-    values: np.ndarray,
-    jac: np.ndarray,
-    r: np.ndarray,
-    unc,
-    at_bound: list[bool],
-    lower: np.ndarray,
-    upper: np.ndarray,
-    profile_runs: list[int],
-    say,
-    quiet: bool = True,
-) -> Trust:
-    """Stages 1-3 of this module's docstring; ``unc.stderr`` is updated in place.
+def wald_verdicts(names: list[str], point: FitPoint) -> dict[str, Verdict]:
+    """The first verdict of every parameter: its Wald interval (value +- 1.96 stderr,
+    clipped to the bounds), not identified at a bound."""
+    out = {}
+    for n, v, s, lo, hi, b in zip(names, point.values, point.unc.stderr, point.lower,
+                                  point.upper, point.at_bound, strict=True):
+        why = f"the fitted value sits at its bound ({v:.6g})" if b else "Wald interval only"
+        out[n] = Verdict(n, (max(v - Z_95 * s, lo), min(v + Z_95 * s, hi)), "wald", not b, (why,))
+    return out
 
-    Parameters
-    ----------
-    cfg : FitConfig
-    evs : dict
-        The fit's evaluators by set name (``noise<k>`` and ``profile`` sets included).
-    ev : Evaluator or RunSubset
-        The evaluator of the runs the fit kept; ``kept`` their indices in ``evs["fit"]``.
-    obj : Objective
-        The fit's objective over every kept run.
-    values, jac, r : ndarray
-        Optimum [parameter units], Jacobian and scaled residuals there.
-    unc : Uncertainty
-        Standard errors of the fit.
-    at_bound : list of bool
-    lower, upper : ndarray
-        Bounds [parameter units].
-    profile_runs : list of int
-        Indices into ``evs["profile"]``'s runs to profile on (kept runs only).
-    say : callable
-        Fit log.
-    quiet : bool
-        No progress bar.
-    """
-    names = list(cfg.names)
-    p = len(names)
-    noise_sets = sorted(k for k in evs if k.startswith("noise"))
-    components = input_noise_and_convergence(
-        [evs[k] for k in noise_sets], kept, obj, values, jac, r, unc, at_bound, say
+
+def profile_verdicts(cfg, point: FitPoint, runs: TrustRuns, wald: dict[str, Verdict],
+                     advance) -> tuple[list[Verdict], dict[str, dict], int]:
+    """The profile likelihood's first verdicts (they replace the Wald ones), the
+    ``fit.trust.profiles`` record and the evaluations used."""
+    names, obj, values = list(cfg.names), point.objective, point.values
+    lower, upper = point.lower, point.upper
+    pev = runs.profile
+    pres = Residuals(pev.items, obj.resid.signals, obj.resid.sigma, obj.resid.weight)
+    pres.scale = obj.resid.scale.copy()
+    pobj = Objective(pev, pres, runs.profile_runs, names, obj.steps, lower, upper)
+    free = {f.name: f for f in cfg.free}
+    profs = profile_parameters(
+        pobj, pobj.jacobian_at(values), values, point.unc.stderr, names, lower, upper,
+        [free[n].log for n in names], point.at_bound,
+        max_nfev=cfg.profile.max_nfev,
+        centre_nfev=cfg.profile.centre_nfev,
+        advance=advance,
     )
-    wald = {
-        n: (max(v - Z_95 * s, lo), min(v + Z_95 * s, hi))
-        for n, v, s, lo, hi in zip(names, values, unc.stderr, lower, upper, strict=True)
-    }
-    ci = dict(wald)
-    method = dict.fromkeys(names, "wald")
-    identified = {n: not b for n, b in zip(names, at_bound, strict=True)}
-    reason = {
-        n: (f"the fitted value sits at its bound ({v:.6g})" if b else "Wald interval only")
-        for n, v, b in zip(names, values, at_bound, strict=True)
-    }
-    prof_cfg, cons_cfg = cfg.profile, cfg.consistency
-    series, snames, run_of = obj.resid.layout()
-    weighting: dict = {}
-    run_of_row = run_of[series]
-    groups = sum(
-        len([g for g in subsets.group_runs(ev.items, f).values() if len(g) >= 2])
-        for f in subsets.SPLITS
+    out = []
+    for pr in profs:
+        ci, method = wald_floor(pr.ci95, wald[pr.name].ci)
+        identified, reasons = pr.identified, [pr.reason]
+        if method != "profile-likelihood":
+            why = ("widened to its Wald interval (value +- 1.96 stderr), which the "
+                   "profile's short refits undercut")
+            k = names.index(pr.name)
+            side = [b for b, edge, bound in (("lower", ci[0], lower[k]),
+                                             ("upper", ci[1], upper[k]))
+                    if edge == bound]
+            if side and pr.identified:
+                identified = False
+                why += f": it reaches the {side[0]} bound"
+            reasons.append(why)
+        out.append(Verdict(pr.name, ci, method, identified, tuple(reasons)))
+    return out, {pr.name: pr.record() for pr in profs}, sum(pr.nfev for pr in profs)
+
+
+def subset_verdicts(cfg, point: FitPoint, runs: TrustRuns, ci: dict, advance):
+    """Subset consistency: ``(verdicts, splits record, widening record)``."""
+    names, obj, values = list(cfg.names), point.objective, point.values
+    lower, upper, ev = point.lower, point.upper, runs.evaluator
+    series, _, run_of = obj.resid.layout()
+    res = subsets.split_refits(
+        lambda group: Objective(ev, obj.resid, group, names, obj.steps, lower, upper),
+        ev.items, point.jac, run_of[series], values, point.unc.stderr, names, lower, upper,
+        max_nfev=cfg.consistency.max_nfev,
+        min_runs=cfg.consistency.min_runs,
+        advance=advance,
     )
-    do_prof = prof_cfg.enabled and profile_runs
-    do_cons = cons_cfg.enabled and groups >= 2
-    total = (1 + 4 * p if do_prof else 0) + (groups if do_cons else 0)
-    profiles = {}
-    splits = []
-    widening = {}
-    with progress_bar("eer fit: profiles and subset refits", total or None, quiet) as advance:
-        if do_prof:
-            pev = evs["profile"]
-            pres = Residuals(pev.items, obj.resid.signals, obj.resid.sigma, obj.resid.weight)
-            pres.scale = obj.resid.scale.copy()
-            pobj = Objective(pev, pres, profile_runs, names, obj.steps, lower, upper)
-            pjac = pobj.jacobian_at(values)
-            free = {f.name: f for f in cfg.free}
-            profs = profile_parameters(
-                pobj, pjac, values, unc.stderr, names, lower, upper,
-                [free[n].log for n in names], at_bound,
-                max_nfev=prof_cfg.max_nfev,
-                centre_nfev=prof_cfg.centre_nfev,
-                advance=advance,
-            )
-            for pr in profs:
-                ci[pr.name], method[pr.name] = wald_floor(pr.ci95, wald[pr.name])
-                identified[pr.name] = pr.identified
-                reason[pr.name] = pr.reason
-                if method[pr.name] != "profile-likelihood":
-                    reason[pr.name] += (
-                        "; widened to its Wald interval (value +- 1.96 stderr), which the "
-                        "profile's short refits undercut"
-                    )
-                    k = names.index(pr.name)
-                    side = [b for b, edge, bound in (("lower", ci[pr.name][0], lower[k]),
-                                                     ("upper", ci[pr.name][1], upper[k]))
-                            if edge == bound]
-                    if side and pr.identified:
-                        identified[pr.name] = False
-                        reason[pr.name] += f": it reaches the {side[0]} bound"
-                profiles[pr.name] = pr.record()
-            say(
-                f"profiles: {len(profs)} parameters on {len(profile_runs)} runs, "
-                f"{sum(pr.nfev for pr in profs)} evaluations"
-            )
-        if do_cons:
-            res = subsets.split_refits(
-                lambda runs: Objective(ev, obj.resid, runs, names, obj.steps, lower, upper),
-                ev.items, jac, run_of_row, values, unc.stderr, names, lower, upper,
-                max_nfev=cons_cfg.max_nfev,
-                min_runs=cons_cfg.min_runs,
-                advance=advance,
-            )
-            splits = [s.record() for s in res]
-            widening = subsets.widen(
-                names, values, ci, res, lower, upper, cons_cfg.p_min
-            )
-            for n, w in widening.items():
-                if w["widened"]:
-                    ci[n] = w["ci95"]
-                    method[n] += "+subset-spread"
-                    reason[n] += (
-                        f"; widened by the spread of the {subsets.SPLITS[w['by']]} subsets "
-                        f"({w['spread']:.3g}, p = {w['p_value']:.2g})"
-                    )
-                    v = float(values[names.index(n)])
-                    if w["spread"] > abs(v) > 0:
-                        identified[n] = False
-                        reason[n] += ": the subsets disagree by more than the value itself"
-            say(f"subset consistency: {groups} group refits")
-        if cons_cfg.weights:
-            groups = row_groups(obj.resid, series, snames)
-            shifts = subsets.weight_shifts(
-                jac, r, series, snames, unc.tau, groups, names,
-                extra_sd=np.asarray(components["boundary_noise"]),
-            )
-            z_max = subsets.bonferroni_z(len(groups), cons_cfg.alpha)
-            by_weight = subsets.widen_by_weights(names, values, ci, shifts, lower, upper, z_max)
-            for n, w in by_weight.items():
-                if not w["widened"]:
-                    continue
-                ci[n] = w["ci95"]
-                method[n] += "+weight-sensitivity"
-                reason[n] += (
-                    f"; its optimum moves by {w['shift']:.3g} (z = {w['z']:.3g}) when the "
-                    f"weight of {w['by']}: widened by that"
-                )
-                # a material shift: its value depends on how the analysis weights the
-                # data, not on the rig alone (a shift below stderr/3 widens the
-                # interval by under 6 % in quadrature: the interval holds it already)
-                if w["shift"] > MATERIAL * unc.stderr[names.index(n)]:
-                    identified[n] = False
-                    reason[n] += "; it compensates a model error"
-            weighting = {"shifts": shifts, "widening": by_weight, "z_max": z_max}
+    widening = subsets.widen(names, values, ci, res, lower, upper, cfg.consistency.p_min)
+    out = []
+    for n, w in widening.items():
+        if not w["widened"]:
+            continue
+        why = (f"widened by the spread of the {subsets.SPLITS[w['by']]} subsets "
+               f"({w['spread']:.3g}, p = {w['p_value']:.2g})")
+        identified = None
+        if w["spread"] > abs(float(values[names.index(n)])) > 0:
+            identified = False
+            why += ": the subsets disagree by more than the value itself"
+        out.append(Verdict(n, w["ci95"], "+subset-spread", identified, (why,)))
+    return out, [s.record() for s in res], widening
+
+
+def weight_verdicts(cfg, point: FitPoint, ci: dict, boundary_sd) -> tuple[list[Verdict], dict]:
+    """Weight sensitivity: ``(verdicts, fit.trust.signal_weighting record)``."""
+    names, obj, values = list(cfg.names), point.objective, point.values
+    series, snames, _ = obj.resid.layout()
+    groups = row_groups(obj.resid, series, snames)
+    shifts = subsets.weight_shifts(
+        point.jac, point.r, series, snames, point.unc.tau, groups, names,
+        extra_sd=np.asarray(boundary_sd),
+    )
+    z_max = subsets.bonferroni_z(len(groups), cfg.consistency.alpha)
+    by_weight = subsets.widen_by_weights(
+        names, values, ci, shifts, point.lower, point.upper, z_max
+    )
+    out = []
+    for n, w in by_weight.items():
+        if not w["widened"]:
+            continue
+        reasons = (f"its optimum moves by {w['shift']:.3g} (z = {w['z']:.3g}) when the "
+                   f"weight of {w['by']}: widened by that",)
+        # a material shift: its value depends on how the analysis weights the data, not
+        # on the rig alone (a shift below stderr/3 widens the interval by under 6 % in
+        # quadrature: the interval holds it already)
+        material = w["shift"] > MATERIAL * point.unc.stderr[names.index(n)]
+        if material:
+            reasons += ("it compensates a model error",)
+        out.append(Verdict(n, w["ci95"], "+weight-sensitivity",
+                           False if material else None, reasons))
+    return out, {"shifts": shifts, "widening": by_weight, "z_max": z_max}
+
+
+def flag_verdicts(cfg, point: FitPoint) -> list[Verdict]:
+    """The flags of ``fit.flags`` (:func:`uncertainty.identifiability_flags`): a value the
+    data do not pin down, or one correlated with another beyond ``corr_max``, is not
+    identified."""
+    names, values, unc = list(cfg.names), point.values, point.unc
     corr_max, rel_max = cfg.flags.corr_max, cfg.flags.rel_stderr_max
-    # the flags of fit.flags (uncertainty.identifiability_flags): a value the data do not
-    # pin down is not identified
+    out = []
     for f in identifiability_flags(names, values, unc.stderr, unc.correlation, rel_max,
                                    corr_max):
         if f["reason"] in ("rel_stderr", "stderr_undefined"):
-            n = f["parameter"]
-            identified[n] = False
-            reason[n] += (
-                f"; its standard error is {f.get('rel_stderr', np.nan):.0%} of its value "
-                f"(above fit.flags.rel_stderr_max = {rel_max:g}): the data do not pin it down"
-            )
+            out.append(Verdict(f["parameter"], identified=False, reasons=(
+                f"its standard error is {f.get('rel_stderr', np.nan):.0%} of its value "
+                f"(above fit.flags.rel_stderr_max = {rel_max:g}): the data do not pin it down",
+            )))
+    p = len(names)
     for i, n in enumerate(names):
         c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
         j = int(np.argmax(np.abs(c)))
         if abs(c[j]) > corr_max:
-            identified[n] = False
-            reason[n] += (
-                f"; correlated {c[j]:+.3f} with {names[j]}: the data constrain their "
-                "combination, not each"
-            )
-    # an interval holds its own estimate: a profile edge found at the value itself (a flat
-    # side, a bound) can come back a rounding below or above it
-    for i, n in enumerate(names):
-        v = float(values[i])
+            out.append(Verdict(n, identified=False, reasons=(
+                f"correlated {c[j]:+.3f} with {names[j]}: the data constrain their "
+                "combination, not each",
+            )))
+    return out
+
+
+def holding_the_value(names: list[str], values: np.ndarray, ci: dict) -> list[Verdict]:
+    """An interval holds its own estimate: a profile edge found at the value itself (a
+    flat side, a bound) can come back a rounding below or above it."""
+    out = []
+    for n, v in zip(names, map(float, values), strict=True):
         lo, hi = ci[n]
-        ci[n] = (min(float(lo), v), max(float(hi), v))
-    trust = Trust(
-        ci, method, identified, reason, profiles, splits, widening, components, weighting
+        out.append(Verdict(n, (min(float(lo), v), max(float(hi), v))))
+    return out
+
+
+def _subset_groups(items) -> int:
+    """Groups of at least two runs over both splits of the subset check."""
+    return sum(
+        len([g for g in subsets.group_runs(items, f).values() if len(g) >= 2])
+        for f in subsets.SPLITS
     )
+
+
+def assess(
+    cfg, point: FitPoint, runs: TrustRuns, log_line: Callable[[str], None], quiet: bool = True
+) -> Trust:
+    """Stages 1-4 of this module's docstring; ``point.unc.stderr`` is updated in place.
+
+    Parameters
+    ----------
+    cfg : FitConfig
+    point : FitPoint
+        The fit at its optimum.
+    runs : TrustRuns
+        The fit's kept runs, their perturbed copies and the profiles' runs.
+    log_line : callable
+        Fit log, one line per call.
+    quiet : bool
+        No progress bar.
+    """
+    names = list(cfg.names)
+    components = input_noise_and_convergence(runs.noise, runs.kept, point, log_line)
+    state = wald_verdicts(names, point)
+
+    def cis():
+        return {n: v.ci for n, v in state.items()}
+
+    groups = _subset_groups(runs.evaluator.items)
+    do_prof = cfg.profile.enabled and runs.profile_runs
+    do_cons = cfg.consistency.enabled and groups >= 2
+    total = (1 + 4 * len(names) if do_prof else 0) + (groups if do_cons else 0)
+    profiles, splits, widening, weighting = {}, [], {}, {}
+    with progress_bar("eer fit: profiles and subset refits", total or None, quiet) as advance:
+        if do_prof:
+            firsts, profiles, nfev = profile_verdicts(cfg, point, runs, state, advance)
+            state.update({v.name: v for v in firsts})
+            log_line(
+                f"profiles: {len(firsts)} parameters on {len(runs.profile_runs)} runs, "
+                f"{nfev} evaluations"
+            )
+        if do_cons:
+            amend, splits, widening = subset_verdicts(cfg, point, runs, cis(), advance)
+            state = fold_all(state, amend)
+            log_line(f"subset consistency: {groups} group refits")
+        if cfg.consistency.weights:
+            amend, weighting = weight_verdicts(cfg, point, cis(), components["boundary_noise"])
+            state = fold_all(state, amend)
+    state = fold_all(state, flag_verdicts(cfg, point))
+    state = fold_all(state, holding_the_value(names, point.values, cis()))
+    trust = Trust(state, profiles, splits, widening, components, weighting)
     for line in trust.summary_lines():
-        say(line)
+        log_line(line)
     return trust
