@@ -178,10 +178,11 @@ def test_bad_config_is_one_line_on_stderr_and_exit_2(tmp_path, capsys, command):
 
 
 def test_library_warnings_go_through_logging(tmp_path, caplog):
-    from pipeline.calibrate.params_file import STATUS_NFEV, read_fit_record
+    from pipeline.calibrate.params_file import read_fit_record
+    from pipeline.schema import FIT_STATUS_NFEV
 
     path = tmp_path / "params.json"
-    path.write_text(json.dumps({"parameters": {}, "fit": {"status": STATUS_NFEV}}), "utf-8")
+    path.write_text(json.dumps({"parameters": {}, "fit": {"status": FIT_STATUS_NFEV}}), "utf-8")
     with caplog.at_level(logging.WARNING, logger="pipeline"):
         read_fit_record(path)
     assert [r.name for r in caplog.records] == ["pipeline.fit_record"]  # the one reader

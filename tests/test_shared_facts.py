@@ -62,7 +62,6 @@ def test_the_old_import_places_still_give_the_same_objects():
     assert holdout.select_holdout is campaign.select_holdout
     assert runs_io.load_runs is reader.load_runs
     assert params_file.read_fit_record is fit_record.read_fit_record
-    assert params_file.STATUS_NFEV == "stopped-at-nfev-limit" == schema.FIT_STATUS_NFEV
     assert figures.plot_friction_map is friction_figure.plot_friction_map
     assert run.COLUMNS == schema.RUN_COLUMNS and layout.SIGNAL_NAMES == schema.RUN_COLUMNS[1:]
     assert set(schema.RUN_COLUMN_UNITS) == set(schema.RUN_COLUMNS)

@@ -121,7 +121,11 @@ def _run(args: argparse.Namespace, log) -> int:
     if not quiet:
         trust = result.trust
         for name, v, se, m in zip(
-            result.names, result.values, result.unc.stderr, result.unc.stderr_method, strict=True
+            result.names,
+            result.values,
+            result.uncertainty.stderr,
+            result.uncertainty.stderr_method,
+            strict=True,
         ):
             line = f"  {name:>12s} = {v:.6g} +- {se:.3g} ({m})"
             if trust is not None:

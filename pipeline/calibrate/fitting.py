@@ -48,7 +48,6 @@ from pipeline.calibrate.objective import (
     minimize,
     seeded_objective,
 )
-from pipeline.calibrate.params_file import STATUS_NFEV
 from pipeline.calibrate.problem import (
     FIT_SET,
     PROFILE_SET,
@@ -61,10 +60,12 @@ from pipeline.calibrate.problem import (
 )
 from pipeline.calibrate.stage import StageFit, run_stage, start_and_bounds
 from pipeline.calibrate.supply import fit_supply
-from pipeline.calibrate.trust import boundary_noise, uncertainty, verdicts
+from pipeline.calibrate.trust import boundary_noise, verdicts
+from pipeline.calibrate.trust.uncertainty import Uncertainty
 from pipeline.errors import FitError
 from pipeline.model import ParameterSet
 from pipeline.progress import progress_bar
+from pipeline.schema import FIT_STATUS_NFEV
 
 _log = logging.getLogger(__name__)
 
@@ -78,7 +79,7 @@ class FitResult:
     start: np.ndarray
     params: object  # fitted ParameterSet
     base: object  # start ParameterSet
-    unc: uncertainty.Uncertainty | None
+    uncertainty: Uncertainty | None
     flags: list[dict]
     stats: dict
     runs_fit: list[str]
@@ -97,7 +98,7 @@ class FitResult:
     @property
     def writable(self) -> bool:
         """Converged, or stopped at the evaluation limit with that explicitly allowed."""
-        return self.success or self.stats.get("status") == STATUS_NFEV
+        return self.success or self.stats.get("status") == FIT_STATUS_NFEV
 
 
 def _sobol_starts(cfg: FitConfig, n: int, seed: int) -> np.ndarray:
@@ -115,8 +116,9 @@ def _sobol_starts(cfg: FitConfig, n: int, seed: int) -> np.ndarray:
     return out
 
 
-def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
-    """Stages 1-3 on the screen runs of ``ev``: multi-start, short local fits, Jacobian check.
+def _global_stage(evaluator, start, cfg: FitConfig, lower, upper, log_line):
+    """Stages 1-3 on the screen runs of ``evaluator``: multi-start, short local fits,
+    Jacobian check.
 
     A screen run that fails at the start values leaves the screen (FitError when none
     is left). Returns ``(ranked, multistart_log, jacobian_check, steps)``: the end
@@ -125,19 +127,23 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     carry over to the local stage).
     """
     ms = cfg.multistart
-    ev, _kept, sims0, _failed = _simulatable(ev, start, "start values", "global: screen runs", say)
+    evaluator, _kept, sims0, _failed = _simulatable(
+        evaluator, start, "start values", "global: screen runs", log_line
+    )
     # signals scaled by the discrepancy at the start, so the screen is not decided by x
-    obj = seeded_objective(ev, start, sims0, cfg, fd_steps(cfg, start), lower, upper)
+    objective = seeded_objective(evaluator, start, sims0, cfg, fd_steps(cfg, start), lower, upper)
     cands = np.vstack([start[None, :], _sobol_starts(cfg, ms.n_starts, ms.seed)])
     log: list[dict] = []
     costs = []
     for v, r in zip(
-        cands, [obj.residual_at(start), *obj.uncached_residuals(list(cands[1:]))], strict=True
+        cands,
+        [objective.residual_at(start), *objective.uncached_residuals(list(cands[1:]))],
+        strict=True,
     ):
         c = float(r @ r) if r is not None else np.inf
         costs.append(c)
         log.append({"start": v.tolist(), "screen_cost": c})
-    say(f"global: screened {len(cands)} starts on {len(ev.items)} runs")
+    log_line(f"global: screened {len(cands)} starts on {len(evaluator.items)} runs")
     # n_local = 0: no local fits on the screen runs, the best screened start goes on
     best = np.argsort(costs)[: ms.n_local]
     winner, winner_cost = cands[int(np.argmin(costs))], np.inf
@@ -145,79 +151,84 @@ def _global_stage(ev, start, cfg: FitConfig, lower, upper, say):
     for i in best:
         if not np.isfinite(costs[i]):
             continue
-        obj.steps = fd_steps(cfg, cands[i])
-        out = minimize(obj, cfg, cands[i], ms.local_max_nfev)
+        objective.steps = fd_steps(cfg, cands[i])
+        out = minimize(objective, cfg, cands[i], ms.local_max_nfev)
         v = np.array([out.params[n].value for n in cfg.names])
-        r = obj.residual_at(v)
+        r = objective.residual_at(v)
         c = float(r @ r) if r is not None else np.inf
         log[i].update(local_value=v.tolist(), local_cost=c)
-        say(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
+        log_line(f"global: local fit from start {i}: cost {costs[i]:.4g} -> {c:.4g}")
         if np.isfinite(c):
             ends.append((c, v))
         if c < winner_cost:
             winner, winner_cost = v, c
     ranked = [winner] + [v for _c, v in sorted(ends, key=lambda e: e[0]) if v is not winner]
     # the Jacobian check runs on the screen runs (cheap, same model and solver)
-    jcheck = {"ok": None, "runs": [it.run_id for it in ev.items]}
-    obj.steps = fd_steps(cfg, winner)
+    jcheck = {"ok": None, "runs": [it.run_id for it in evaluator.items]}
+    objective.steps = fd_steps(cfg, winner)
     if cfg.fd.check:
-        jcheck.update(check_jacobian(obj, winner, cfg.fd.check_factor, cfg.fd.check_tol))
+        jcheck.update(check_jacobian(objective, winner, cfg.fd.check_factor, cfg.fd.check_tol))
         worst = max(jcheck["rel_diff"].items(), key=lambda kv: kv[1])
-        say(
+        log_line(
             f"jacobian check: {'ok' if jcheck['ok'] else 'NOT ok'}; worst column "
             f"{worst[0]} rel. diff {worst[1]:.3g}; noisy {jcheck['noisy']}"
         )
-    return ranked, log, jcheck, obj.steps.copy()
+    return ranked, log, jcheck, objective.steps.copy()
 
 
-def _simulatable(ev, v, where: str, label: str, say):
-    """Every run of ``ev`` simulated at ``v`` (``where`` names the point); the ones that
-    fail are left out, and ``say`` names them after ``label``.
+def _simulatable(evaluator, v, where: str, label: str, log_line):
+    """Every run of ``evaluator`` simulated at ``v`` (``where`` names the point); the ones that
+    fail are left out, and ``log_line`` names them after ``label``.
 
     Returns ``(evaluator, kept, sims, failed_runs)``: the evaluator of the kept runs,
-    their indices in ``ev``, their simulations and one record per run left out.
+    their indices in ``evaluator``, their simulations and one record per run left out.
     FitError when no run is left.
     """
-    sims = ev.simulate([v])[0]
+    sims = evaluator.simulate([v])[0]
     errors = [sm for sm in sims if isinstance(sm, str)]
     kept = [i for i, sm in enumerate(sims) if not isinstance(sm, str)]
     if not errors:
-        return ev, kept, sims, []
+        return evaluator, kept, sims, []
     if not kept:
         raise FitError(f"no fit run can be simulated at the {where}: {errors[0]}")
-    say(f"{label} the model cannot simulate at the {where}: " + "; ".join(errors))
+    log_line(f"{label} the model cannot simulate at the {where}: " + "; ".join(errors))
     failed = [
         {"run_id": it.run_id, "reason": f"fails to simulate at the {where}: {sm}"}
-        for it, sm in zip(ev.items, sims, strict=True)
+        for it, sm in zip(evaluator.items, sims, strict=True)
         if isinstance(sm, str)
     ]
-    return RunSubset(ev, kept), kept, [sims[i] for i in kept], failed
+    return RunSubset(evaluator, kept), kept, [sims[i] for i in kept], failed
 
 
-def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_start: float):
+def _subset_phase(
+    objective: Objective, cfg: FitConfig, start, log_line, quiet: bool, t_start: float
+):
     """Local fit on ``local.subset_runs`` runs spread over the factorial (a fraction of
-    the simulations per Jacobian), then ``obj``'s signal scales re-estimated at its
+    the simulations per Jacobian), then ``objective``'s signal scales re-estimated at its
     optimum, from where the fit on all runs goes on.
 
     Returns ``(optimum, record)``; ``(start, None)`` when there is no subset to fit.
     """
-    items = obj.ev.items
+    items = objective.evaluator.items
     n_sub = cfg.local.subset_runs
     if not 0 < n_sub < len(items):
         return start, None
     sub_runs = spread_subset(items, n_sub)
-    sub = Objective(obj.ev, obj.resid, sub_runs, cfg.names, obj.steps, obj.lower, obj.upper)
-    sub.refresh_every, sub.log, sub.label = obj.refresh_every, say, "subset"
+    sub = Objective(
+        objective.evaluator, objective.resid, sub_runs, cfg.names, objective.steps,
+        objective.lower, objective.upper,
+    )
+    sub.refresh_every, sub.log, sub.label = objective.refresh_every, log_line, "subset"
     sub_nfev = cfg.local.subset_max_nfev
     with progress_bar("eer fit: local, run subset", sub_nfev, quiet) as advance:
         sub.advance = advance
         out = minimize(sub, cfg, start, sub_nfev, restart=True)
     optimum = np.array([out.params[n].value for n in cfg.names])
     if cfg.discrepancy == "rms":
-        sims = obj.sims_at(optimum)
+        sims = objective.sims_at(optimum)
         if any(isinstance(sm, str) for sm in sims):
             raise FitError(f"model fails at the run-subset optimum: {sims}")
-        obj.scale_to_discrepancy(sims)
+        objective.scale_to_discrepancy(sims)
     record = {
         "runs": [items[i].run_id for i in sub_runs],
         "nfev": int(out.nfev),
@@ -227,10 +238,10 @@ def _subset_phase(obj: Objective, cfg: FitConfig, start, say, quiet: bool, t_sta
         "value": optimum.tolist(),
         "time_s": time.perf_counter() - t_start,
     }
-    obj.n_fail += sub.n_fail
-    obj.n_jac += sub.n_jac
-    obj.n_broyden += sub.n_broyden
-    say(f"local: run subset converged in {out.nfev} evaluations; all runs next")
+    objective.n_fail += sub.n_fail
+    objective.n_jac += sub.n_jac
+    objective.n_broyden += sub.n_broyden
+    log_line(f"local: run subset converged in {out.nfev} evaluations; all runs next")
     return optimum, record
 
 
@@ -279,14 +290,14 @@ def fit_campaign(
 
 
 class _Clock:
-    """The fit's log (``say``: seconds since the start, then the message) and timings."""
+    """The fit's log (``log_line``: seconds since the start, then the message) and timings."""
 
     def __init__(self, log=None):
         self.t0 = time.perf_counter()
         self.log = log
         self.timings: dict[str, float] = {}
 
-    def say(self, msg: str) -> None:
+    def log_line(self, msg: str) -> None:
         line = f"[{time.perf_counter() - self.t0:6.1f} s] {msg}"
         _log.info(line)
         if self.log is not None:
@@ -300,7 +311,7 @@ class _Clock:
 def _fit_campaign(
     runs, cfg: FitConfig, holdout, quiet, clock: _Clock, stack, scheduler, on_batch=None
 ):
-    say = clock.say
+    log_line = clock.log_line
     holdout = list(holdout or [])
     fit_runs = [r for r in runs if r.meta.run_id not in holdout]
     if not fit_runs:
@@ -320,25 +331,25 @@ def _fit_campaign(
             sets, base, cfg.names, cfg.solver.kwargs(), cfg.workers, scheduler=scheduler
         )
     )
-    for evaluator in evs.values():
-        evaluator.on_batch = on_batch
+    for run_set_evaluator in evs.values():
+        run_set_evaluator.on_batch = on_batch
 
     # 3. global stage: multi-start, short local fits, Jacobian check ----------------------
     t = time.perf_counter()
     ranked, multistart_log, jcheck, steps = _global_stage(
-        evs[SCREEN_SET], start, cfg, lower, upper, say
+        evs[SCREEN_SET], start, cfg, lower, upper, log_line
     )
     local_best = ranked[0]
     clock.since("global_s", t)
 
     # 4. local stage on every fit run: run subset, then the shared stage runner ---------
     t = time.perf_counter()
-    ev, kept, sims, failed_runs = _simulatable(
-        evs[FIT_SET], local_best, "global-stage optimum", "local: left out, fit runs", say
+    evaluator, kept, sims, failed_runs = _simulatable(
+        evs[FIT_SET], local_best, "global-stage optimum", "local: left out, fit runs", log_line
     )
     fit_runs = [fit_runs[i] for i in kept]
-    obj, fit, subset_log = _local_stage(
-        ev, local_best, sims, steps, cfg, lower, upper, say, quiet,
+    objective, fit, subset_log = _local_stage(
+        evaluator, local_best, sims, steps, cfg, lower, upper, log_line, quiet,
         alternatives=ranked[1 : cfg.multistart.chains],
     )
     fit.start = start  # the fit's start is the configured one, not the subset optimum
@@ -346,15 +357,17 @@ def _fit_campaign(
 
     # 5. trust: intervals, identifiability, subset consistency; then the flags ----------
     t = time.perf_counter()
-    point = verdicts.FitPoint(obj, fit.values, fit.jac, fit.r, fit.unc, fit.at_bound, lower, upper)
+    point = verdicts.FitPoint(
+        objective, fit.values, fit.jac, fit.r, fit.uncertainty, fit.at_bound, lower, upper
+    )
     noise_sets = sorted((k for k in evs if k.role is Role.NOISE), key=lambda k: k.index)
     noise = [evs[k] for k in noise_sets]
     profile_runs = [j for j, i in enumerate(profile_pick) if i in kept]
-    trust_runs = verdicts.TrustRuns(ev, kept, noise, evs[PROFILE_SET], profile_runs)
-    trusted = verdicts.assess(cfg, point, trust_runs, say, quiet)
+    trust_runs = verdicts.TrustRuns(evaluator, kept, noise, evs[PROFILE_SET], profile_runs)
+    trusted = verdicts.assess(cfg, point, trust_runs, log_line, quiet)
     checked = set(direct_checks.GAINS) | {"f_s", "f_c", "beta", "mu"}
     if checked <= set(cfg.direct_values):
-        say("direct checks: the gains and the friction law are held at their direct "
+        log_line("direct checks: the gains and the friction law are held at their direct "
             "measurement (identify.json); nothing fitted to compare")
     else:
         ref = direct_checks.end_stop_reference(fit_runs)  # the force sensor's measurements
@@ -362,18 +375,18 @@ def _fit_campaign(
             g: cfg.direct_values[g]["stderr"] for g in direct_checks.GAINS
             if g in cfg.direct_values
         }
-        hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.unc.stderr, base, held_se)
+        hold = _stall_hold(fit_runs, cfg.names, fit.values, fit.uncertainty.stderr, base, held_se)
         verdicts.stall_hold_check(trusted, cfg.names, fit.values, hold)
         if hold is not None:
-            say(
+            log_line(
                 f"stall holds: {hold['n_holds']} in the fit runs; the strongest held "
                 f"{hold['held_n']:.1f} +- {hold['sys_n']:.1f} N standing still "
                 f"({hold['run_id']} at {hold['x_mm']:.1f} mm)"
             )
-        _direct_checks(trusted, ref, cfg.names, fit.values, fit.unc, base, say)
+        _direct_checks(trusted, ref, cfg.names, fit.values, fit.uncertainty, base, log_line)
     clock.since("trust_s", t)
     fit.flag(cfg)  # trust widened the standard errors
-    stats = _stats(fit, obj, ev.n_sim, cfg, subset_log)
+    stats = _stats(fit, objective, evaluator.n_sim, cfg, subset_log)
     clock.since("total_s", clock.t0)
     fitted = base.with_values(_named(fit))
     success, message = _status(fit, stats, cfg)
@@ -384,7 +397,7 @@ def _fit_campaign(
     if cfg.supply_stage is not None:
         t = time.perf_counter()
         supply_fit = fit_supply(
-            fit_runs, fitted, cfg.supply_stage, say, quiet=quiet, scheduler=scheduler,
+            fit_runs, fitted, cfg.supply_stage, log_line, quiet=quiet, scheduler=scheduler,
             on_batch=on_batch,
         )
         fitted = fitted.with_values({**supply_fit.fixed, **_named(supply_fit)})
@@ -398,12 +411,12 @@ def _fit_campaign(
         start=start,
         params=fitted,
         base=base,
-        unc=fit.unc,
+        uncertainty=fit.uncertainty,
         flags=flags,
         stats=stats,
-        runs_fit=[it.run_id for it in ev.items],
+        runs_fit=[it.run_id for it in evaluator.items],
         runs_holdout=holdout,
-        scales=dict(zip(obj.resid.signals, map(float, obj.resid.scale), strict=True)),
+        scales=dict(zip(objective.resid.signals, map(float, objective.resid.scale), strict=True)),
         jacobian_check=jcheck,
         multistart=multistart_log,
         at_bound=fit.at_bound,
@@ -422,9 +435,9 @@ def _named(fit: StageFit) -> dict[str, float]:
 
 
 def _local_stage(
-    ev, v, sims, steps, cfg: FitConfig, lower, upper, say, quiet: bool, alternatives=()
+    evaluator, v, sims, steps, cfg: FitConfig, lower, upper, log_line, quiet: bool, alternatives=()
 ):
-    """Stage 4 on the runs of ``ev`` from the global optimum ``v`` (``sims``: the runs
+    """Stage 4 on the runs of ``evaluator`` from the global optimum ``v`` (``sims``: the runs
     simulated there): the run-subset phase, then :func:`run_stage` on every run.
 
     ``alternatives`` are further end points of the global stage (``multistart.chains``):
@@ -437,43 +450,43 @@ def _local_stage(
     Returns ``(objective, fit, subset_log)``.
     """
     t = time.perf_counter()
-    obj = seeded_objective(ev, v, sims, cfg, steps, lower, upper)
-    obj.log = say
-    local_start, subset_log = _subset_phase(obj, cfg, v, say, quiet, t)
+    objective = seeded_objective(evaluator, v, sims, cfg, steps, lower, upper)
+    objective.log = log_line
+    local_start, subset_log = _subset_phase(objective, cfg, v, log_line, quiet, t)
     if subset_log is not None and len(alternatives):
-        chains = [(obj, local_start, subset_log, v)]
+        chains = [(objective, local_start, subset_log, v)]
         for k, w in enumerate(alternatives, start=2):
-            sims_w = ev.simulate([w])[0]
+            sims_w = evaluator.simulate([w])[0]
             if any(isinstance(sm, str) for sm in sims_w):
-                say(f"local: chain {k} left out: a fit run fails at its start")
+                log_line(f"local: chain {k} left out: a fit run fails at its start")
                 continue
-            say(f"local: chain {k}, from the global stage's end point {k}")
-            obj_w = seeded_objective(ev, w, sims_w, cfg, steps, lower, upper)
-            obj_w.log = say
-            start_w, log_w = _subset_phase(obj_w, cfg, w, say, quiet, time.perf_counter())
+            log_line(f"local: chain {k}, from the global stage's end point {k}")
+            obj_w = seeded_objective(evaluator, w, sims_w, cfg, steps, lower, upper)
+            obj_w.log = log_line
+            start_w, log_w = _subset_phase(obj_w, cfg, w, log_line, quiet, time.perf_counter())
             chains.append((obj_w, start_w, log_w, w))
         if cfg.local.finish_chains > 1 and len(chains) > 1:
-            return _finish_chains(chains, cfg, lower, upper, say, quiet)
-        obj, local_start, subset_log = _choose_chain(chains, say)
+            return _finish_chains(chains, cfg, lower, upper, log_line, quiet)
+        objective, local_start, subset_log = _choose_chain(chains, log_line)
     elif cfg.local.finish_chains > 1:
-        say("local: no basin check (fit.local.finish_chains): one chain only (no run-subset "
+        log_line("local: no basin check (fit.local.finish_chains): one chain only (no run-subset "
             "phase with these runs, or one global end point)")
-    return obj, _all_runs_phase(obj, cfg, local_start, lower, upper, quiet), subset_log
+    return objective, _all_runs_phase(objective, cfg, local_start, lower, upper, quiet), subset_log
 
 
-def _all_runs_phase(obj, cfg: FitConfig, start, lower, upper, quiet: bool, label: str = ""):
+def _all_runs_phase(objective, cfg: FitConfig, start, lower, upper, quiet: bool, label: str = ""):
     """The local stage over every fit run from ``start``: :func:`run_stage` with
     ``fit.local.max_nfev`` and the uncertainty settings."""
-    unc = cfg.uncertainty
+    uncertainty = cfg.uncertainty
     return run_stage(
-        obj, cfg, start, lower, upper,
-        max_nfev=cfg.local.max_nfev, bootstrap=unc.bootstrap, seed=unc.seed,
-        max_lag=unc.max_lag, title="eer fit: local least-squares", quiet=quiet,
+        objective, cfg, start, lower, upper,
+        max_nfev=cfg.local.max_nfev, bootstrap=uncertainty.bootstrap, seed=uncertainty.seed,
+        max_lag=uncertainty.max_lag, title="eer fit: local least-squares", quiet=quiet,
         label=label, restart=True,
     )
 
 
-def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
+def _finish_chains(chains, cfg: FitConfig, lower, upper, log_line, quiet: bool):
     """The basin check (``fit.local.finish_chains`` > 1): the best ``finish_chains``
     chains by their subset optimum's cost over every fit run (:func:`_choose_chain`'s
     ranking) each go on over all fit runs, and the one that ends lowest on common signal
@@ -486,17 +499,17 @@ def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
     :func:`_local_stage`; ``subset_log["chains"]`` records each chain's ``finished``
     (its final cost on common scales, evaluations, status).
     """
-    _obj, _opt, log = _choose_chain(chains, say, verdict="; it ranks first")
+    _obj, _opt, log = _choose_chain(chains, log_line, verdict="; it ranks first")
     ranked = np.argsort([c["cost_common"] for c in log["chains"]])[: cfg.local.finish_chains]
     finished, failed = [], []
     for k in ranked:
         o, start, _lg, _w = chains[k]
-        say(f"local: chain {k + 1} goes on over all fit runs (basin check)")
+        log_line(f"local: chain {k + 1} goes on over all fit runs (basin check)")
         try:
             fit_k = _all_runs_phase(o, cfg, start, lower, upper, quiet,
                                     label=f"chain {k + 1}: ")
         except FitError as exc:  # the model fails at this chain's end point: the others go on
-            say(f"local: chain {k + 1} left out of the basin check: {exc}")
+            log_line(f"local: chain {k + 1} left out of the basin check: {exc}")
             failed.append(exc)
             continue
         finished.append((int(k), o, fit_k))
@@ -505,17 +518,19 @@ def _finish_chains(chains, cfg: FitConfig, lower, upper, say, quiet: bool):
     costs, _rms = _common_costs([(o, f.values) for _k, o, f in finished])
     best = int(np.argmin(costs))
     for (k, _o, f), c in zip(finished, costs, strict=True):
-        say(f"local: chain {k + 1} ends at cost {c:.6g} over all fit runs (common scales) "
-            f"after {f.out.nfev} evaluations" + ("; it is the fit" if k == finished[best][0] else ""))
+        log_line(
+            f"local: chain {k + 1} ends at cost {c:.6g} over all fit runs (common scales) "
+            f"after {f.out.nfev} evaluations" + ("; it is the fit" if k == finished[best][0] else "")
+        )
         log["chains"][k]["finished"] = {"cost_common": c, "nfev": int(f.out.nfev),
                                         "success": bool(f.out.success),
                                         "value": list(map(float, f.values))}
-    k_best, obj, fit = finished[best]
-    _merge_counts(obj, [o for _k, o, _f in finished])
+    k_best, objective, fit = finished[best]
+    _merge_counts(objective, [o for _k, o, _f in finished])
     for k, rec in enumerate(log["chains"]):
         rec["chosen"] = k == k_best
     chosen = chains[k_best][2]
-    return obj, fit, {**chosen, "chains": log["chains"]}
+    return objective, fit, {**chosen, "chains": log["chains"]}
 
 
 def _common_costs(points):
@@ -530,16 +545,16 @@ def _common_costs(points):
     return [float(r @ r) for r in map(common.vector, sims)], rms
 
 
-def _merge_counts(obj, objectives) -> None:
-    """Add the failure, Jacobian and Broyden counts of ``objectives`` to ``obj``'s."""
+def _merge_counts(objective, objectives) -> None:
+    """Add the failure, Jacobian and Broyden counts of ``objectives`` to ``objective``'s."""
     for o in objectives:
-        if o is not obj:
-            obj.n_fail += o.n_fail
-            obj.n_jac += o.n_jac
-            obj.n_broyden += o.n_broyden
+        if o is not objective:
+            objective.n_fail += o.n_fail
+            objective.n_jac += o.n_jac
+            objective.n_broyden += o.n_broyden
 
 
-def _choose_chain(chains, say, verdict: str = "; it goes on"):
+def _choose_chain(chains, log_line, verdict: str = "; it goes on"):
     """The chain of :func:`_local_stage` whose subset optimum fits every run best.
 
     ``chains`` are ``(objective, optimum, subset_log, start)``; each objective holds the
@@ -553,10 +568,10 @@ def _choose_chain(chains, say, verdict: str = "; it goes on"):
     signals = chains[0][0].resid.signals
     best = int(np.argmin(costs))
     for k, c in enumerate(costs, start=1):
-        say(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
+        log_line(f"local: chain {k} ends at cost {c:.6g} over all fit runs (common scales)"
             + (verdict if k - 1 == best else ""))
-    obj, optimum, log, _w = chains[best]
-    _merge_counts(obj, [o for o, *_ in chains])
+    objective, optimum, log, _w = chains[best]
+    _merge_counts(objective, [o for o, *_ in chains])
     log = dict(log)
     log["chains"] = [
         {"start": list(map(float, w)), "value": list(map(float, opt)), "nfev": lg["nfev"],
@@ -564,7 +579,7 @@ def _choose_chain(chains, say, verdict: str = "; it goes on"):
          "chosen": k == best}
         for k, ((_o, opt, lg, w), c, rm) in enumerate(zip(chains, costs, rms, strict=True))
     ]
-    return obj, optimum, log
+    return objective, optimum, log
 
 
 def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | None:
@@ -595,28 +610,28 @@ def _stall_hold(fit_runs, names, values, stderr, base, held_se=None) -> dict | N
     return bound(campaign_holds(fit_runs, gains))
 
 
-def _direct_checks(trusted, ref, names, values, unc, base, say) -> None:
+def _direct_checks(trusted, ref, names, values, uncertainty, base, log_line) -> None:
     """The fitted gains and friction curve against the force sensor's direct
     measurements on the fit runs (``ref``: :func:`direct_checks.end_stop_reference`;
     :mod:`direct_checks`; ``trusted`` in place)."""
     if ref is None:
-        say("direct checks: no fit run has a force channel at both end stops; none made")
+        log_line("direct checks: no fit run has a force channel at both end stops; none made")
         return
     trusted.end_stop_gains = direct_checks.gain_check(
-        trusted, names, values, unc.stderr, ref["gains"]
+        trusted, names, values, uncertainty.stderr, ref["gains"]
     )
     for g, c in trusted.end_stop_gains["gains"].items():
-        say(
+        log_line(
             f"{g}: fitted {100 * c['fitted']:.3g} +- {100 * c['se_fitted']:.2g} %, end stops "
             f"{100 * c['measured']:.3g} +- {100 * c['se_measured']:.2g} % (z = {c['z']:.1f})"
         )
     law = dict(base.with_values(dict(zip(names, map(float, values), strict=True))).values())
-    sigma = direct_checks.curve_sigma(names, unc.stderr, trusted.ci95)
-    rec = direct_checks.map_check(trusted, names, law, sigma, unc.correlation, ref["map"])
+    sigma = direct_checks.curve_sigma(names, uncertainty.stderr, trusted.ci95)
+    rec = direct_checks.map_check(trusted, names, law, sigma, uncertainty.correlation, ref["map"])
     trusted.friction_map = rec
     if rec is not None:
         n_bad = sum(r["contradicted"] for r in rec["rows"])
-        say(
+        log_line(
             f"friction curve against the measured map (end-stop gains): {n_bad} of "
             f"{len(rec['rows'])} bins beyond |z| {rec['z_crit']:.2f}; largest offset "
             f"{rec['max_offset_n']:+.1f} N"
@@ -627,7 +642,8 @@ def _direct_checks(trusted, ref, names, values, unc, base, say) -> None:
 def _run_sets(fit_runs, cfg: FitConfig):
     """The prepared runs of every evaluator set: ``fit`` (all fit runs), ``screen``
     (the multi-start's subset), ``profile`` (the profiles' subset) and ``noise`` k
-    (perturbed boundaries), keyed by :class:`RunSet`. Returns ``(sets, profile_pick)``, the latter the profile
+    (perturbed boundaries), keyed by :class:`RunSet`. Returns ``(sets, profile_pick)``, the
+    latter the profile
     runs' indices among the fit runs."""
     sig = tuple(s.name for s in cfg.signals)
     measured = cfg.supply == "measured"
@@ -651,7 +667,7 @@ def _run_sets(fit_runs, cfg: FitConfig):
     return sets, profile_pick
 
 
-def _stats(fit: StageFit, obj: Objective, n_sim: int, cfg: FitConfig, subset_log) -> dict:
+def _stats(fit: StageFit, objective: Objective, n_sim: int, cfg: FitConfig, subset_log) -> dict:
     """params.json's ``fit`` statistics of the rig fit's local stage."""
     r, out = fit.r, fit.out
     n, p = r.size, len(fit.values)
@@ -662,22 +678,22 @@ def _stats(fit: StageFit, obj: Objective, n_sim: int, cfg: FitConfig, subset_log
         "aic": float(n * np.log(chisqr / n) + 2 * p),
         "bic": float(n * np.log(chisqr / n) + np.log(n) * p),
         "ndata": int(n),
-        "n_effective": float(fit.unc.n_effective),
+        "n_effective": float(fit.uncertainty.n_effective),
         "nvarys": int(p),
         "nfev": int(out.nfev),
         "n_simulations": int(n_sim),
-        "n_model_failures": int(obj.n_fail),
-        "n_jacobians": int(obj.n_jac),
-        "n_jacobians_broyden": int(obj.n_broyden),
+        "n_model_failures": int(objective.n_fail),
+        "n_jacobians": int(objective.n_jac),
+        "n_jacobians_broyden": int(objective.n_broyden),
         "success": bool(out.success),
         "message": str(out.message),
         "restarts": list(out.restarts),
         "method": "lmfit.Minimizer.least_squares (trf, forward differences)",
         "decimate": cfg.decimate,
-        "residual_rms": dict(zip(obj.resid.signals, map(float, fit.rms), strict=True)),
+        "residual_rms": dict(zip(objective.resid.signals, map(float, fit.rms), strict=True)),
         "local_subset": subset_log,
         # the all-runs phase, evaluation by evaluation: how far from converged it stopped
-        "cost_history": list(obj.costs),
+        "cost_history": list(objective.costs),
     }
 
 
@@ -691,7 +707,7 @@ def _status(fit: StageFit, stats: dict, cfg: FitConfig) -> tuple[bool, str]:
     if not success and finite and "function evaluations" in message:
         # stopped by the evaluation budget: usable only if the config says so, and marked
         if cfg.local.accept_nfev_limit:
-            status = STATUS_NFEV
+            status = FIT_STATUS_NFEV
         else:
             raise FitError(
                 f"fit did not converge within local.max_nfev = {out.nfev} evaluations: {message}"

@@ -45,7 +45,7 @@ class Objective:
     """
 
     def __init__(self, evaluator: Evaluator, resid: Residuals, runs, names, steps, lower, upper):
-        self.ev = evaluator
+        self.evaluator = evaluator
         self.resid = resid
         self.runs = list(runs)
         self.names = list(names)
@@ -94,7 +94,7 @@ class Objective:
     def uncached_residuals(self, vectors) -> list[np.ndarray | None]:
         """Residual vectors at several free-value vectors (simulated together, not
         cached; None for a point where the model failed)."""
-        return self._residuals(self.ev.simulate(vectors, self.runs))
+        return self._residuals(self.evaluator.simulate(vectors, self.runs))
 
     def _residuals(self, sims) -> list[np.ndarray | None]:
         """Residual vectors of simulated runs (None for a failed simulation)."""
@@ -111,7 +111,7 @@ class Objective:
         """Residual vector at free values ``v`` (cached), None when the model failed."""
         key = np.asarray(v, dtype=float).tobytes()
         if key not in self._cache:
-            self.seed(v, self.ev.simulate([v], self.runs)[0])
+            self.seed(v, self.evaluator.simulate([v], self.runs)[0])
         return self._cache[key]
 
     def sims_at(self, v: np.ndarray) -> list:
@@ -241,9 +241,9 @@ class Objective:
 
 
 def minimize(
-    obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int, restart: bool = False
+    objective: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int, restart: bool = False
 ):
-    """lmfit ``least_squares`` (trf, bounds, ``x_scale='jac'``) of ``obj`` from ``start``.
+    """lmfit ``least_squares`` (trf, bounds, ``x_scale='jac'``) of ``objective`` from ``start``.
 
     Tolerances from ``cfg.local`` (``ftol``, ``xtol``, ``gtol``); at most ``max_nfev``
     evaluations. Returns lmfit's result with the best point evaluated as its values.
@@ -257,27 +257,29 @@ def minimize(
     cost of the fit from another start). ``out.restarts`` lists the restarts'
     ``{"nfev", "cost_before", "cost_after"}``; ``out.nfev`` counts every evaluation.
     """
-    out = _least_squares(obj, cfg, start, max_nfev)
+    out = _least_squares(objective, cfg, start, max_nfev)
     out.restarts = []
     used = int(out.nfev)
     min_left = int(cfg.local.restart_min_nfev) if restart else 0
     while min_left > 0 and out.success and max_nfev - used >= min_left:
-        v = np.array([out.params[n].value for n in obj.names])
-        r = obj.residual_at(v)
+        v = np.array([out.params[n].value for n in objective.names])
+        r = objective.residual_at(v)
         if r is None:
             break
         before, left = float(r @ r), max_nfev - used
-        obj._j_last = None  # the next Jacobian is a full forward-difference one
-        nxt = _least_squares(obj, cfg, v, left)
+        objective._j_last = None  # the next Jacobian is a full forward-difference one
+        nxt = _least_squares(objective, cfg, v, left)
         used += int(nxt.nfev)
-        w = np.array([nxt.params[n].value for n in obj.names])
-        r = obj.residual_at(w)
+        w = np.array([nxt.params[n].value for n in objective.names])
+        r = objective.residual_at(w)
         after = float(r @ r) if r is not None else np.inf
         nxt.restarts = [*out.restarts, {"nfev": int(nxt.nfev), "cost_before": before,
                                         "cost_after": after}]
-        if obj.log is not None:
-            obj.log(f"{obj.label}: stopped by {out.message!r} with {left} evaluations left; "
-                    f"restarted with fresh differences: cost {before:.6g} -> {after:.6g}")
+        if objective.log is not None:
+            objective.log(
+                f"{objective.label}: stopped by {out.message!r} with {left} evaluations left; "
+                f"restarted with fresh differences: cost {before:.6g} -> {after:.6g}"
+            )
         if not after < before:
             out.restarts = nxt.restarts
             break
@@ -288,19 +290,19 @@ def minimize(
     return out
 
 
-def _least_squares(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
+def _least_squares(objective: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: int):
     """One lmfit ``least_squares`` run of :func:`minimize` (the best point evaluated)."""
     params = lmfit.Parameters()
     for p, v in zip(cfg.free, start, strict=True):
         params.add(p.name, value=float(np.clip(v, p.min, p.max)), min=p.min, max=p.max)
-    mini = lmfit.Minimizer(obj, params)
+    mini = lmfit.Minimizer(objective, params)
     loc = cfg.local
-    obj.best_cost, obj.best_v = np.inf, None
+    objective.best_cost, objective.best_v = np.inf, None
     # lmfit's own covariance and correlations of the result (not used: the stage runner
     # computes the uncertainty) divide by zero where the trust region's Jacobian is singular
     with np.errstate(invalid="ignore", divide="ignore"):
         out = mini.least_squares(
-            jac=obj.jac,
+            jac=objective.jac,
             max_nfev=int(max_nfev),
             ftol=float(loc.ftol),
             xtol=float(loc.xtol),
@@ -310,10 +312,10 @@ def _least_squares(obj: Objective, cfg: FitConfig, start: np.ndarray, max_nfev: 
     # lmfit stops at max_nfev inside the objective and reports the point it was then
     # evaluating, often a trial step the trust region was about to reject: take the
     # best point evaluated instead (at convergence that is the accepted one anyway)
-    v = np.array([out.params[n].value for n in obj.names])
-    r = obj.residual_at(v)
-    if obj.best_v is not None and (r is None or obj.best_cost < float(r @ r)):
-        for n, b in zip(obj.names, obj.best_v, strict=True):
+    v = np.array([out.params[n].value for n in objective.names])
+    r = objective.residual_at(v)
+    if objective.best_v is not None and (r is None or objective.best_cost < float(r @ r)):
+        for n, b in zip(objective.names, objective.best_v, strict=True):
             out.params[n].value = float(b)
     return out
 
@@ -331,7 +333,7 @@ def fd_steps(cfg: FitConfig, v: np.ndarray) -> np.ndarray:
     return np.where(h > 0, h, rel * spans)
 
 
-def check_jacobian(obj: Objective, v: np.ndarray, factor: float, tol: float) -> dict:
+def check_jacobian(objective: Objective, v: np.ndarray, factor: float, tol: float) -> dict:
     """Compare forward-difference Jacobians at steps h and factor*h, column by column.
 
     A column whose relative difference exceeds ``tol`` is noise (solver noise larger
@@ -339,9 +341,9 @@ def check_jacobian(obj: Objective, v: np.ndarray, factor: float, tol: float) -> 
     ``factor`` and the check repeated once. Returns the report (also stored in
     params.json).
     """
-    h = obj.steps.copy()
-    j1 = obj.jacobian_at(v, h)
-    j2 = obj.jacobian_at(v, h * factor)
+    h = objective.steps.copy()
+    j1 = objective.jacobian_at(v, h)
+    j2 = objective.jacobian_at(v, h * factor)
     report = {"steps": h.tolist(), "factor": factor, "tol": tol}
 
     def rel_diff(a, b):
@@ -351,9 +353,9 @@ def check_jacobian(obj: Objective, v: np.ndarray, factor: float, tol: float) -> 
             return np.linalg.norm(a - b, axis=0) / np.maximum(np.maximum(na, nb), 1e-300)
 
     d = rel_diff(j1, j2)
-    report["rel_diff"] = dict(zip(obj.names, map(float, d), strict=True))
+    report["rel_diff"] = dict(zip(objective.names, map(float, d), strict=True))
     report["zero_columns"] = [
-        n for n, c in zip(obj.names, np.linalg.norm(j1, axis=0), strict=True) if c == 0
+        n for n, c in zip(objective.names, np.linalg.norm(j1, axis=0), strict=True) if c == 0
     ]
     bad = d > tol
     if np.any(bad):
@@ -361,31 +363,33 @@ def check_jacobian(obj: Objective, v: np.ndarray, factor: float, tol: float) -> 
         # the other columns of j3 are j2's (the same point and step): not simulated again
         j3 = j2.copy()
         cols = np.flatnonzero(bad)
-        j3[:, cols] = obj.jacobian_at(v, h2 * factor, columns=cols)[:, cols]
+        j3[:, cols] = objective.jacobian_at(v, h2 * factor, columns=cols)[:, cols]
         d2 = rel_diff(j2, j3)
-        report["raised"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
-        report["rel_diff_after"] = dict(zip(obj.names, map(float, d2), strict=True))
-        obj.steps = h2
+        report["raised"] = [n for n, b in zip(objective.names, bad, strict=True) if b]
+        report["rel_diff_after"] = dict(zip(objective.names, map(float, d2), strict=True))
+        objective.steps = h2
         bad = bad & (d2 > tol)
-    report["noisy"] = [n for n, b in zip(obj.names, bad, strict=True) if b]
+    report["noisy"] = [n for n, b in zip(objective.names, bad, strict=True) if b]
     report["ok"] = not np.any(bad) and not report["zero_columns"]
-    report["steps_used"] = obj.steps.tolist()
+    report["steps_used"] = objective.steps.tolist()
     return report
 
 
-def seeded_objective(ev, v, sims, cfg: FitConfig, steps, lower, upper) -> Objective:
-    """The objective over all of ``ev``'s runs, with ``sims`` (those runs simulated at
+def seeded_objective(evaluator, v, sims, cfg: FitConfig, steps, lower, upper) -> Objective:
+    """The objective over all of ``evaluator``'s runs, with ``sims`` (those runs simulated at
     ``v``) as its cached point and, with ``discrepancy: rms``, each signal's scale
     raised to sqrt(accuracy^2 + rms^2) of the residual at ``v``."""
     res = Residuals(
-        ev.items,
+        evaluator.items,
         [s.name for s in cfg.signals],
         [s.sigma for s in cfg.signals],
         [s.weight for s in cfg.signals],
     )
-    obj = Objective(ev, res, range(len(ev.items)), cfg.names, steps, lower, upper)
-    obj.seed(v, sims)
+    objective = Objective(
+        evaluator, res, range(len(evaluator.items)), cfg.names, steps, lower, upper
+    )
+    objective.seed(v, sims)
     if cfg.discrepancy == "rms":
-        obj.scale_to_discrepancy(sims)
-    obj.refresh_every = int(cfg.fd.refresh_every)
-    return obj
+        objective.scale_to_discrepancy(sims)
+    objective.refresh_every = int(cfg.fd.refresh_every)
+    return objective

@@ -21,7 +21,6 @@ from pipeline import __version__, fp_env
 from pipeline.atomic import write_text
 from pipeline.errors import FitError
 from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
-from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV  # noqa: F401  (fitting imports it)
 from pipeline.schema import FIT_STATUS_OK as STATUS_OK
 
 _log = logging.getLogger(__name__)
@@ -51,7 +50,7 @@ def params_document(result, cfg) -> dict[str, Any]:
         raise FitError(f"refusing to write a parameter file for a failed fit: {result.message}")
     doc = result.params.to_dict()
     doc["name"] = "eer-fit"
-    unc = result.unc
+    uncertainty = result.uncertainty
     params = doc.setdefault("parameters", {})
     free = {p.name: p for p in cfg.free}
     direct = getattr(cfg, "direct_values", {}) or {}
@@ -75,11 +74,14 @@ def params_document(result, cfg) -> dict[str, Any]:
             min=free[name].min,
             max=free[name].max,
             start=float(result.start[i]),
-            stderr=unc.stderr[i],
-            stderr_method=unc.stderr_method[i],
-            stderr_naive=unc.stderr_naive[i],
-            stderr_ess=unc.stderr_ess[i],
-            stderr_bootstrap=None if unc.stderr_bootstrap is None else unc.stderr_bootstrap[i],
+            stderr=uncertainty.stderr[i],
+            stderr_method=uncertainty.stderr_method[i],
+            stderr_naive=uncertainty.stderr_naive[i],
+            stderr_ess=uncertainty.stderr_ess[i],
+            stderr_bootstrap=(
+                None if uncertainty.stderr_bootstrap is None
+                else uncertainty.stderr_bootstrap[i]
+            ),
             at_bound=bool(result.at_bound[i]),
             provenance=f"eer fit {__version__} on {len(result.runs_fit)} runs",
             source="fit",
@@ -119,8 +121,8 @@ def params_document(result, cfg) -> dict[str, Any]:
         "status": result.stats.get("status", STATUS_OK),
         "free": result.names,
         "signal_scale": result.scales,
-        "tau_median": float(np.median(list(unc.tau.values()))) if unc.tau else None,
-        "autocorr_time": unc.tau,
+        "tau_median": float(np.median(list(uncertainty.tau.values()))) if uncertainty.tau else None,
+        "autocorr_time": uncertainty.tau,
         "stderr_note": (
             "stderr = max(acf-ess, run-bootstrap) per parameter; acf-ess divides each "
             "residual series' information by its integrated autocorrelation time; "
@@ -136,7 +138,7 @@ def params_document(result, cfg) -> dict[str, Any]:
     if trust is not None:
         doc["fit"]["trust"] = trust.record()
         doc["fit"]["trust_summary"] = trust.summary_lines()
-    doc["correlation"] = {"names": result.names, "matrix": unc.correlation}
+    doc["correlation"] = {"names": result.names, "matrix": uncertainty.correlation}
     law = getattr(cfg, "direct_law", None)
     if law is not None and {"f_s", "f_c", "beta", "mu"} <= set(direct):
         doc["friction_curve"] = friction_curve_of_law(law)
@@ -225,7 +227,7 @@ def friction_curve_of_fit(result) -> list[dict[str, Any]]:
     from pipeline.calibrate.direct_checks import widen_curve
     from pipeline.calibrate.friction_curve import covariance_from_stderr, friction_curve
 
-    cov = covariance_from_stderr(interval_sigma(result), result.unc.correlation)
+    cov = covariance_from_stderr(interval_sigma(result), result.uncertainty.correlation)
     rows = friction_curve(dict(result.params.values()), result.names, cov)
     trust = getattr(result, "trust", None)
     return widen_curve(rows, None if trust is None else trust.friction_map)
@@ -238,8 +240,8 @@ def interval_sigma(result) -> np.ndarray:
 
     trust = getattr(result, "trust", None)
     if trust is None:
-        return np.asarray(result.unc.stderr, dtype=float).copy()
-    return curve_sigma(result.names, result.unc.stderr, trust.ci95)
+        return np.asarray(result.uncertainty.stderr, dtype=float).copy()
+    return curve_sigma(result.names, result.uncertainty.stderr, trust.ci95)
 
 
 def write_params(path: str | Path, result, cfg) -> dict[str, Any]:

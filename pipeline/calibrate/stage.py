@@ -22,7 +22,7 @@ import numpy as np
 
 from pipeline.calibrate.config import FitConfig
 from pipeline.calibrate.objective import Objective, minimize
-from pipeline.calibrate.trust import uncertainty
+from pipeline.calibrate.trust.uncertainty import Uncertainty, estimate, flags_of_fit
 from pipeline.config import nearest_key
 from pipeline.errors import FitError, ParameterError
 from pipeline.progress import progress_bar
@@ -73,7 +73,7 @@ class StageFit:
         lmfit's result (``nfev``, ``success``, ``message``).
     r, jac : ndarray
         Scaled residuals [-] and their Jacobian at the optimum.
-    unc : Uncertainty
+    uncertainty : Uncertainty
         Standard errors and correlation at the optimum.
     rms : ndarray
         Residual RMS per signal at the optimum [signal units].
@@ -94,7 +94,7 @@ class StageFit:
     out: object
     r: np.ndarray
     jac: np.ndarray
-    unc: uncertainty.Uncertainty
+    uncertainty: Uncertainty
     rms: np.ndarray
     at_bound: list[bool] = field(default_factory=list)
     flags: list[dict] = field(default_factory=list)
@@ -104,18 +104,18 @@ class StageFit:
     @property
     def stderr(self) -> np.ndarray:
         """Standard errors of ``values`` [parameter units]."""
-        return np.asarray(self.unc.stderr, dtype=float)
+        return np.asarray(self.uncertainty.stderr, dtype=float)
 
     def flag(self, cfg: FitConfig) -> list[dict]:
-        """Set (and return) ``at_bound`` and the flags from the current ``unc``."""
-        self.at_bound, self.flags = uncertainty.flags_of_fit(
-            self.names, self.values, self.lower, self.upper, self.unc, cfg.flags
+        """Set (and return) ``at_bound`` and the flags from the current ``uncertainty``."""
+        self.at_bound, self.flags = flags_of_fit(
+            self.names, self.values, self.lower, self.upper, self.uncertainty, cfg.flags
         )
         return self.flags
 
 
 def run_stage(
-    obj: Objective,
+    objective: Objective,
     cfg: FitConfig,
     start: np.ndarray,
     lower: np.ndarray,
@@ -130,11 +130,11 @@ def run_stage(
     label: str = "",
     restart: bool = False,
 ) -> StageFit:
-    """Fit ``obj`` from ``start``, then its uncertainty and flags at the optimum.
+    """Fit ``objective`` from ``start``, then its uncertainty and flags at the optimum.
 
     Parameters
     ----------
-    obj : Objective
+    objective : Objective
         The stage's objective (its evaluator open).
     cfg : FitConfig
         The stage's configuration (free parameters, ``local`` tolerances, ``flags``).
@@ -143,7 +143,8 @@ def run_stage(
     max_nfev : int
         Evaluation budget of the least-squares fit.
     bootstrap, seed, max_lag : int, int, int or None
-        ``uncertainty.estimate``'s run bootstrap, its seed and the ACF lag limit.
+        ``estimate``'s run bootstrap (:mod:`pipeline.calibrate.trust.uncertainty`), its
+        seed and the ACF lag limit.
     title : str
         Progress-bar title.
     quiet : bool
@@ -160,19 +161,19 @@ def run_stage(
         The model fails at the fitted values, or they are not finite.
     """
     with progress_bar(title, max_nfev, quiet) as advance:
-        obj.advance = advance
-        out = minimize(obj, cfg, start, max_nfev, restart=restart)
-    obj.advance = None
+        objective.advance = advance
+        out = minimize(objective, cfg, start, max_nfev, restart=restart)
+    objective.advance = None
     values = np.array([out.params[n].value for n in cfg.names])
-    r = obj.residual_at(values)
+    r = objective.residual_at(values)
     if r is None or not np.all(np.isfinite(values)):
-        raise FitError(f"{label}model fails at the fitted values: {obj.last_error}")
-    jac = obj.jacobian_at(values)
-    series, snames, run_of = obj.resid.layout()
-    unc = uncertainty.estimate(
+        raise FitError(f"{label}model fails at the fitted values: {objective.last_error}")
+    jac = objective.jacobian_at(values)
+    series, snames, run_of = objective.resid.layout()
+    uncertainty = estimate(
         jac, r, series, snames, run_of, n_bootstrap=bootstrap, seed=seed, max_lag=max_lag
     )
-    rms = obj.resid.rms_by_signal(obj.sims_at(values))
-    fit = StageFit(list(cfg.names), start, lower, upper, values, out, r, jac, unc, rms)
+    rms = objective.resid.rms_by_signal(objective.sims_at(values))
+    fit = StageFit(list(cfg.names), start, lower, upper, values, out, r, jac, uncertainty, rms)
     fit.flag(cfg)
     return fit

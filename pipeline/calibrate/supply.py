@@ -35,7 +35,7 @@ def fit_supply(
     fit_runs,
     rig_params,
     scfg: FitConfig,
-    say=None,
+    log_line=None,
     *,
     quiet: bool = True,
     scheduler=None,
@@ -56,7 +56,7 @@ def fit_supply(
     scfg : FitConfig
         The ``fit.supply_stage`` section (free parameters, signal p_s, ``fixed``:
         parameters set for this stage, e.g. ``regulator: 1``).
-    say : callable, optional
+    log_line : callable, optional
         Progress messages (default: this module's logger, INFO).
     quiet : bool
         No progress bar.
@@ -74,7 +74,7 @@ def fit_supply(
     FitError
         The model fails at the start, or the fit ends with non-finite values.
     """
-    say = say or _log.info
+    log_line = log_line or _log.info
     t0 = time.perf_counter()
     fixed = {k: float(v) for k, v in scfg.fixed.items()}
     base = rig_params.with_values(fixed) if fixed else rig_params
@@ -89,20 +89,24 @@ def fit_supply(
     )
     with make_evaluator(
         items, base, scfg.names, scfg.solver.kwargs(), scfg.workers, scheduler=scheduler
-    ) as ev:
-        ev.on_batch = on_batch  # the fit's progress bar counts these simulations too
-        obj = Objective(ev, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper)
-        obj.label = "supply"
-        obj.log = say
-        r0 = obj.residual_at(start)
+    ) as evaluator:
+        evaluator.on_batch = on_batch  # the fit's progress bar counts these simulations too
+        objective = Objective(
+            evaluator, res, range(len(items)), scfg.names, fd_steps(scfg, start), lower, upper
+        )
+        objective.label = "supply"
+        objective.log = log_line
+        r0 = objective.residual_at(start)
         if r0 is None:
-            raise FitError(f"supply stage: the model fails at the start values: {obj.last_error}")
+            raise FitError(
+                f"supply stage: the model fails at the start values: {objective.last_error}"
+            )
         fit = run_stage(
-            obj, scfg, start, lower, upper,
+            objective, scfg, start, lower, upper,
             max_nfev=scfg.local.max_nfev, bootstrap=0, seed=0, max_lag=None,
             title="eer fit: supply stage", quiet=quiet, label="supply stage: the ",
         )
-        rms0 = res.rms_by_signal(obj.sims_at(start))
+        rms0 = res.rms_by_signal(objective.sims_at(start))
     for f in fit.flags:
         f["stage"] = "supply"
     fit.fixed = fixed
@@ -111,9 +115,12 @@ def fit_supply(
         "set": fixed,
         "start": start.tolist(),
         "values": fit.values.tolist(),
-        "stderr": list(fit.unc.stderr),
+        "stderr": list(fit.uncertainty.stderr),
         "stderr_method": "acf-ess",
-        "correlation": {"names": scfg.names, "matrix": np.asarray(fit.unc.correlation).tolist()},
+        "correlation": {
+            "names": scfg.names,
+            "matrix": np.asarray(fit.uncertainty.correlation).tolist(),
+        },
         "flags": fit.flags,
         "at_bound": fit.at_bound,
         "runs": [it.run_id for it in items],
@@ -125,7 +132,7 @@ def fit_supply(
         "message": str(fit.out.message),
         "time_s": time.perf_counter() - t0,
     }
-    say(
+    log_line(
         "supply stage: p_s RMS "
         + ", ".join(
             f"{s} {a:.4g} -> {b:.4g} Pa" for s, a, b in zip(sig, rms0, fit.rms, strict=True)

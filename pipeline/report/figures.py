@@ -79,12 +79,12 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
     -------
     ndarray of Axes, shape (5, 2) or (5, 1)
     """
-    from pipeline.schema import TRACE_SIGNALS as SIGNALS
+    from pipeline.schema import TRACE_SIGNALS
 
     ncols = 2 if simulated else 1
     if axes is None:
         _, axes = new_figure(
-            len(SIGNALS),
+            len(TRACE_SIGNALS),
             ncols,
             width=7.0,
             height=6.4,
@@ -93,7 +93,7 @@ def plot_run_traces(data: pd.DataFrame, simulated: dict, p_amb: float, axes=None
             gridspec_kw={"width_ratios": [2.2, 1.0][:ncols]},
         )
     t = data["t"].to_numpy(float)
-    for i, sig in enumerate(SIGNALS):
+    for i, sig in enumerate(TRACE_SIGNALS):
         ax = axes[i, 0]
         measured = to_display(sig, data[sig], p_amb) if sig in data else None
         if measured is not None:

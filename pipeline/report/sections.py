@@ -32,8 +32,7 @@ from pipeline.report.campaign import (
 from pipeline.report.inputs import ReportInputs
 from pipeline.report.tables import MISSING, Table, frame_table, is_number, num, num_u, text
 from pipeline.schema import CAMPAIGN_FACTORS as FACTORS
-from pipeline.schema import FIT_STATUS_NFEV as STOPPED
-from pipeline.schema import METRIC_SIGNALS, MODES, RUN_OK
+from pipeline.schema import FIT_STATUS_NFEV, METRIC_SIGNALS, MODES, RUN_OK
 
 # --------------------------------------------------------------------------- summary
 
@@ -200,7 +199,7 @@ def summary_section(inputs: ReportInputs, metas: dict, op: pd.DataFrame, version
         ]
         if truthy(fit.get("success")):
             parts.append("success")
-        elif fit.get("status") == STOPPED:
+        elif fit.get("status") == FIT_STATUS_NFEV:
             parts.append(
                 "NOT converged: stopped at the evaluation limit, its best point is the fitted "
                 f"set (usable; {fit.get('message', '')})"

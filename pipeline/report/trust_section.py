@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.schema import FIT_STATUS_NFEV as STOPPED
-from pipeline.schema import FRICTION_MAP_FILE
+from pipeline.schema import FIT_STATUS_NFEV, FRICTION_MAP_FILE
 
 
 def trust_rows(params: dict) -> list[dict]:
@@ -178,7 +177,7 @@ HELD_SHOWN = ("u_s", "delta", "u_e", "u_tanh", "d_v1", "k_St")
 def fit_status_line(fit: dict) -> str:
     """Whether the fit converged by its tolerances or stopped at its evaluation limit."""
     status = fit.get("status")
-    if status == STOPPED:
+    if status == FIT_STATUS_NFEV:
         return ("The fit stopped at its evaluation limit before its tolerances were met: "
                 "the values are the last iterate, not a converged optimum.")
     if status:
@@ -308,7 +307,7 @@ def basin_lines(fit: dict) -> list[str]:
             + (", not the subset phase's first." if chosen != first else ".")
         ]
     line = f"No basin check: {ranked}, and only it went on over every fit run."
-    if fit.get("status") == STOPPED:
+    if fit.get("status") == FIT_STATUS_NFEV:
         line += (
             " That phase stopped at its evaluation limit (fit.local.max_nfev) before it "
             "converged, and the subset ranking does not foretell where it ends: with another "

@@ -24,7 +24,7 @@ import pandas as pd
 
 from pipeline.bench_units import PA_PER_BAR
 from pipeline.energy.balance import setting_cycle
-from pipeline.schema import METRIC_SIGNALS as SIGNALS  # the scored signals
+from pipeline.schema import METRIC_SIGNALS  # the scored signals
 
 
 def on_time_base(
@@ -123,7 +123,7 @@ def run_metrics(
     t = measured["t"].to_numpy(dtype=float)
     t_sim = simulated["t"].to_numpy(dtype=float)
     out: dict[str, float] = {}
-    for s in SIGNALS:
+    for s in METRIC_SIGNALS:
         m = measured[s].to_numpy(dtype=float)
         y = simulated[s].to_numpy(dtype=float)
         rng = signal_range(m)

@@ -20,8 +20,10 @@ from pipeline.atomic import write_csv, write_text
 from pipeline.fit_record import FitRecord, FitRecordError, fit_record
 from pipeline.formatting import finite_or_none, fmt_num
 from pipeline.paths import Layout
-from pipeline.schema import FIT_STATUS_NFEV as STATUS_NFEV
-from pipeline.schema import METRIC_SIGNALS as SIGNALS  # summarised: nrmse_<signal>
+from pipeline.schema import (
+    FIT_STATUS_NFEV,
+    METRIC_SIGNALS,  # summarised: nrmse_<signal>
+)
 
 SCHEMA = "eer-metrics/1"
 #: Columns of the run status table ``data/runs.csv``.
@@ -207,7 +209,8 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
                 )
         for mode, g in ok_rows.groupby("mode", sort=True):
             nrmse[str(mode)] = {
-                s: _num(pd.to_numeric(g.get(f"nrmse_{s}"), errors="coerce").mean()) for s in SIGNALS
+                s: _num(pd.to_numeric(g.get(f"nrmse_{s}"), errors="coerce").mean())
+                for s in METRIC_SIGNALS
             }
             for split, gs in g.groupby("split", sort=True):
                 nrmse[str(mode)][f"{split}_n_runs"] = len(gs)
@@ -270,7 +273,7 @@ def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str
         )
     for mode, d in m["nrmse"].items():
         lines.append(
-            f"  mean NRMSE ({mode}): " + ", ".join(f"{s} {_pct(d.get(s))}" for s in SIGNALS)
+            f"  mean NRMSE ({mode}): " + ", ".join(f"{s} {_pct(d.get(s))}" for s in METRIC_SIGNALS)
         )
     f = m["fit"]
     if f.get("chisqr") is not None:
@@ -280,7 +283,7 @@ def closing_summary(lay: Layout, outcome: Outcome, steps: dict[str, str]) -> str
                 "converged"
                 if f["success"]
                 else f"NOT converged ({f.get('status') or 'failed'}: usable, see params.json)"
-                if f.get("status") == STATUS_NFEV
+                if f.get("status") == FIT_STATUS_NFEV
                 else f"FAILED ({f.get('status') or 'failed'})"
             )
         )

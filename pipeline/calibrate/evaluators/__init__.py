@@ -64,8 +64,8 @@ def open_evaluators(sets: dict, base, names, solver, workers, *, scheduler: str 
         try:
             yield evs
         finally:
-            for ev in evs.values():
-                ev.close()
+            for evaluator in evs.values():
+                evaluator.close()
         return
     with EvaluatorPool(sets, base, names, solver, workers) as pool:
         yield {k: pool.evaluator(k) for k in sets}

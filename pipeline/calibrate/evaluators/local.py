@@ -183,7 +183,7 @@ class RunSubset:
     """
 
     def __init__(self, evaluator, indices):
-        self.ev = evaluator
+        self.evaluator = evaluator
         self.indices = list(indices)
         self.items = [evaluator.items[i] for i in self.indices]
         self.base_params = getattr(evaluator, "base_params", None)
@@ -191,18 +191,18 @@ class RunSubset:
     @property
     def n_sim(self) -> int:
         """Simulations run by the wrapped evaluator."""
-        return self.ev.n_sim
+        return self.evaluator.n_sim
 
     @property
     def on_batch(self) -> Callable[[int], None] | None:
         """The wrapped evaluator's batch hook (see :class:`Evaluator`)."""
-        return self.ev.on_batch
+        return self.evaluator.on_batch
 
     @on_batch.setter
     def on_batch(self, hook: Callable[[int], None] | None) -> None:
-        self.ev.on_batch = hook
+        self.evaluator.on_batch = hook
 
     def simulate(self, vectors, runs=None) -> list[list]:
         """As the wrapped evaluator's ``simulate``, with ``runs`` positions in ``indices``."""
         runs = range(len(self.indices)) if runs is None else runs
-        return self.ev.simulate(vectors, [self.indices[r] for r in runs])
+        return self.evaluator.simulate(vectors, [self.indices[r] for r in runs])

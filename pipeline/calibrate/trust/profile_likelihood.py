@@ -135,7 +135,7 @@ def profile_parameters(
     for i, name in enumerate(names):
         prof = _profile_one(
             objective, jac, vc, cost_c, cov, i, values, stderr, lower, upper,
-            bool(is_log[i]), max_nfev, advance,
+            is_log=bool(is_log[i]), nfev=max_nfev, advance=advance,
         )
         prof.name = name
         if at_bound[i]:
@@ -145,7 +145,13 @@ def profile_parameters(
     return out
 
 
-def _profile_one(obj, jac, vc, cost_c, cov, i, values, stderr, lower, upper, is_log, nfev, advance):
+def _profile_one(
+    objective, jac, vc, cost_c, cov, i, values, stderr, lower, upper, *, is_log: bool, nfev: int,
+    advance,
+):
+    """The profile of parameter ``i`` around the profile data's optimum ``vc`` (cost
+    ``cost_c``, covariance ``cov``) by refits of at most ``nfev`` evaluations; its
+    interval is applied to the fitted ``values`` [parameter units]."""
     se = float(stderr[i])
     theta = float(values[i])
     c_ii = float(cov[i, i])
@@ -168,7 +174,7 @@ def _profile_one(obj, jac, vc, cost_c, cov, i, values, stderr, lower, upper, is_
         nonlocal total_nfev
         th = _from_u(u, is_log)
         start = conditional_start(vc, cov, i, th, lower, upper)
-        fit = refit(obj, start, jac, free, lower, upper, nfev)
+        fit = refit(objective, start, jac, free, lower, upper, nfev)
         total_nfev += fit.nfev
         if advance is not None:
             advance()

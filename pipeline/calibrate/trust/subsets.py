@@ -120,8 +120,8 @@ def split_refits(
                 continue
             rows = np.isin(run_of_row, runs)
             jg = jac[rows]
-            obj = objective_for(runs)
-            fit = refit(obj, values, jg, np.arange(p), lower, upper, max_nfev)
+            objective = objective_for(runs)
+            fit = refit(objective, values, jg, np.arange(p), lower, upper, max_nfev)
             if advance is not None:
                 advance()
             c_g = np.diag(safe_inv(jg.T @ jg))

@@ -242,7 +242,7 @@ def identifiability_flags(
     return flags
 
 
-def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg):
+def flags_of_fit(names, values, lower, upper, uncertainty: Uncertainty, flags_cfg):
     """Which parameters ended at a bound, and the identifiability flags of a fit.
 
     Parameters
@@ -250,7 +250,7 @@ def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg):
     names : list of str
     values, lower, upper : ndarray
         Fitted values and their bounds [parameter units].
-    unc : Uncertainty
+    uncertainty : Uncertainty
         The fit's standard errors and correlation.
     flags_cfg : pipeline.calibrate.config.Flags
         ``rel_stderr_max`` and ``corr_max`` [-] (the ``fit.flags`` section).
@@ -268,8 +268,8 @@ def flags_of_fit(names, values, lower, upper, unc: Uncertainty, flags_cfg):
     flags = identifiability_flags(
         list(names),
         values,
-        unc.stderr,
-        unc.correlation,
+        uncertainty.stderr,
+        uncertainty.correlation,
         float(flags_cfg.rel_stderr_max),
         float(flags_cfg.corr_max),
         at_bound,

@@ -262,7 +262,7 @@ class FitPoint:
         The fit's objective over every kept run.
     values, jac, r : ndarray
         Optimum [parameter units], Jacobian and scaled residuals [-] there.
-    unc : Uncertainty
+    uncertainty : Uncertainty
         Standard errors of the fit (the trust stage adds to them in place).
     at_bound : list of bool
     lower, upper : ndarray
@@ -273,7 +273,7 @@ class FitPoint:
     values: np.ndarray
     jac: np.ndarray
     r: np.ndarray
-    unc: Uncertainty
+    uncertainty: Uncertainty
     at_bound: list[bool]
     lower: np.ndarray
     upper: np.ndarray
@@ -303,12 +303,12 @@ class TrustRuns:
 
 
 def input_noise_and_convergence(noise, kept, point: FitPoint, log_line) -> dict:
-    """Add the boundary-noise and convergence shifts to ``point.unc.stderr`` (in place).
+    """Add the boundary-noise and convergence shifts to ``point.uncertainty.stderr`` (in place).
 
     ``noise`` are evaluators of the perturbed copies of the fit's runs (indices
     ``kept`` are the runs the fit kept). Returns the components [parameter units].
     """
-    values, jac, r, unc = point.values, point.jac, point.r, point.unc
+    values, jac, r, uncertainty = point.values, point.jac, point.r, point.uncertainty
     perturbed = []
     for evaluator in noise:
         sims = evaluator.simulate([values], kept)[0]
@@ -319,10 +319,12 @@ def input_noise_and_convergence(noise, kept, point: FitPoint, log_line) -> dict:
     shifts = boundary_noise.parameter_shifts(jac, r, perturbed)
     se_input = np.sqrt(np.mean(shifts**2, axis=0)) if shifts.size else np.zeros(values.size)
     se_conv = boundary_noise.convergence_shift(jac, r, point.at_bound)
-    stat = unc.stderr.copy()
-    unc.stderr = np.sqrt(stat**2 + se_input**2 + se_conv**2)
+    stat = uncertainty.stderr.copy()
+    uncertainty.stderr = np.sqrt(stat**2 + se_input**2 + se_conv**2)
     with np.errstate(invalid="ignore"):
-        unc.covariance = unc.correlation * np.outer(unc.stderr, unc.stderr)
+        uncertainty.covariance = uncertainty.correlation * np.outer(
+            uncertainty.stderr, uncertainty.stderr
+        )
     if perturbed:
         log_line(
             f"uncertainty: boundary noise from {len(perturbed)} perturbed p_s realisations "
@@ -340,7 +342,7 @@ def wald_verdicts(names: list[str], point: FitPoint) -> dict[str, Verdict]:
     """The first verdict of every parameter: its Wald interval (value +- 1.96 stderr,
     clipped to the bounds), not identified at a bound."""
     out = {}
-    for n, v, s, lo, hi, b in zip(names, point.values, point.unc.stderr, point.lower,
+    for n, v, s, lo, hi, b in zip(names, point.values, point.uncertainty.stderr, point.lower,
                                   point.upper, point.at_bound, strict=True):
         why = f"the fitted value sits at its bound ({v:.6g})" if b else "Wald interval only"
         out[n] = Verdict(n, (max(v - Z_95 * s, lo), min(v + Z_95 * s, hi)), "wald", not b, (why,))
@@ -351,15 +353,16 @@ def profile_verdicts(cfg, point: FitPoint, runs: TrustRuns, wald: dict[str, Verd
                      advance) -> tuple[list[Verdict], dict[str, dict], int]:
     """The profile likelihood's first verdicts (they replace the Wald ones), the
     ``fit.trust.profiles`` record and the evaluations used."""
-    names, obj, values = list(cfg.names), point.objective, point.values
+    names, objective, values = list(cfg.names), point.objective, point.values
     lower, upper = point.lower, point.upper
     pev = runs.profile
-    pres = Residuals(pev.items, obj.resid.signals, obj.resid.sigma, obj.resid.weight)
-    pres.scale = obj.resid.scale.copy()
-    pobj = Objective(pev, pres, runs.profile_runs, names, obj.steps, lower, upper)
+    resid = objective.resid
+    pres = Residuals(pev.items, resid.signals, resid.sigma, resid.weight)
+    pres.scale = resid.scale.copy()
+    pobj = Objective(pev, pres, runs.profile_runs, names, objective.steps, lower, upper)
     free = {f.name: f for f in cfg.free}
     profs = profile_parameters(
-        pobj, pobj.jacobian_at(values), values, point.unc.stderr, names, lower, upper,
+        pobj, pobj.jacobian_at(values), values, point.uncertainty.stderr, names, lower, upper,
         [free[n].log for n in names], point.at_bound,
         max_nfev=cfg.profile.max_nfev,
         centre_nfev=cfg.profile.centre_nfev,
@@ -386,12 +389,15 @@ def profile_verdicts(cfg, point: FitPoint, runs: TrustRuns, wald: dict[str, Verd
 
 def subset_verdicts(cfg, point: FitPoint, runs: TrustRuns, ci: dict, advance):
     """Subset consistency: ``(verdicts, splits record, widening record)``."""
-    names, obj, values = list(cfg.names), point.objective, point.values
-    lower, upper, ev = point.lower, point.upper, runs.evaluator
-    series, _, run_of = obj.resid.layout()
+    names, objective, values = list(cfg.names), point.objective, point.values
+    lower, upper, evaluator = point.lower, point.upper, runs.evaluator
+    series, _, run_of = objective.resid.layout()
     res = subsets.split_refits(
-        lambda group: Objective(ev, obj.resid, group, names, obj.steps, lower, upper),
-        ev.items, point.jac, run_of[series], values, point.unc.stderr, names, lower, upper,
+        lambda group: Objective(
+            evaluator, objective.resid, group, names, objective.steps, lower, upper
+        ),
+        evaluator.items, point.jac, run_of[series], values, point.uncertainty.stderr, names,
+        lower, upper,
         max_nfev=cfg.consistency.max_nfev,
         min_runs=cfg.consistency.min_runs,
         advance=advance,
@@ -413,11 +419,11 @@ def subset_verdicts(cfg, point: FitPoint, runs: TrustRuns, ci: dict, advance):
 
 def weight_verdicts(cfg, point: FitPoint, ci: dict, boundary_sd) -> tuple[list[Verdict], dict]:
     """Weight sensitivity: ``(verdicts, fit.trust.signal_weighting record)``."""
-    names, obj, values = list(cfg.names), point.objective, point.values
-    series, snames, _ = obj.resid.layout()
-    groups = row_groups(obj.resid, series, snames)
+    names, objective, values = list(cfg.names), point.objective, point.values
+    series, snames, _ = objective.resid.layout()
+    groups = row_groups(objective.resid, series, snames)
     shifts = subsets.weight_shifts(
-        point.jac, point.r, series, snames, point.unc.tau, groups, names,
+        point.jac, point.r, series, snames, point.uncertainty.tau, groups, names,
         extra_sd=np.asarray(boundary_sd),
     )
     z_max = subsets.bonferroni_z(len(groups), cfg.consistency.alpha)
@@ -433,7 +439,7 @@ def weight_verdicts(cfg, point: FitPoint, ci: dict, boundary_sd) -> tuple[list[V
         # a material shift: its value depends on how the analysis weights the data, not
         # on the rig alone (a shift below stderr/3 widens the interval by under 6 % in
         # quadrature: the interval holds it already)
-        material = w["shift"] > MATERIAL * point.unc.stderr[names.index(n)]
+        material = w["shift"] > MATERIAL * point.uncertainty.stderr[names.index(n)]
         if material:
             reasons += ("it compensates a model error",)
         out.append(Verdict(n, w["ci95"], "+weight-sensitivity",
@@ -445,11 +451,12 @@ def flag_verdicts(cfg, point: FitPoint) -> list[Verdict]:
     """The flags of ``fit.flags`` (:func:`uncertainty.identifiability_flags`): a value the
     data do not pin down, or one correlated with another beyond ``corr_max``, is not
     identified."""
-    names, values, unc = list(cfg.names), point.values, point.unc
+    names, values, uncertainty = list(cfg.names), point.values, point.uncertainty
     corr_max, rel_max = cfg.flags.corr_max, cfg.flags.rel_stderr_max
     out = []
-    for f in identifiability_flags(names, values, unc.stderr, unc.correlation, rel_max,
-                                   corr_max):
+    for f in identifiability_flags(
+        names, values, uncertainty.stderr, uncertainty.correlation, rel_max, corr_max
+    ):
         if f["reason"] in ("rel_stderr", "stderr_undefined"):
             out.append(Verdict(f["parameter"], identified=False, reasons=(
                 f"its standard error is {f.get('rel_stderr', np.nan):.0%} of its value "
@@ -457,7 +464,7 @@ def flag_verdicts(cfg, point: FitPoint) -> list[Verdict]:
             )))
     p = len(names)
     for i, n in enumerate(names):
-        c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(unc.correlation[i]))
+        c = np.where(np.arange(p) == i, 0.0, np.nan_to_num(uncertainty.correlation[i]))
         j = int(np.argmax(np.abs(c)))
         if abs(c[j]) > corr_max:
             out.append(Verdict(n, identified=False, reasons=(
@@ -488,7 +495,7 @@ def _subset_groups(items) -> int:
 def assess(
     cfg, point: FitPoint, runs: TrustRuns, log_line: Callable[[str], None], quiet: bool = True
 ) -> Trust:
-    """Stages 1-4 of this module's docstring; ``point.unc.stderr`` is updated in place.
+    """Stages 1-4 of this module's docstring; ``point.uncertainty.stderr`` is updated in place.
 
     Parameters
     ----------
