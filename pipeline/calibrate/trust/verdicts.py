@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.calibrate.evaluators import DaskEvaluator, Evaluator, RunSubset
 from pipeline.calibrate.objective import Objective
 from pipeline.calibrate.problem import Residuals
 from pipeline.calibrate.trust import boundary_noise, subsets
@@ -285,20 +286,20 @@ class TrustRuns:
 
     Attributes
     ----------
-    evaluator : Evaluator or RunSubset
+    evaluator : Evaluator, DaskEvaluator or RunSubset
         The runs the fit kept; ``kept`` their indices among the fit runs.
     kept : list of int
-    noise : list of Evaluator
+    noise : list of Evaluator or DaskEvaluator
         Perturbed-boundary copies of the fit runs (:mod:`boundary_noise`).
-    profile : Evaluator or None
+    profile : Evaluator or DaskEvaluator
         The profiles' runs; ``profile_runs`` the indices among them to profile on.
     profile_runs : list of int
     """
 
-    evaluator: object
+    evaluator: Evaluator | DaskEvaluator | RunSubset
     kept: list[int]
-    noise: list
-    profile: object
+    noise: list[Evaluator | DaskEvaluator]
+    profile: Evaluator | DaskEvaluator
     profile_runs: list[int]
 
 
