@@ -360,11 +360,9 @@ def _fit_campaign(
     point = verdicts.FitPoint(
         objective, fit.values, fit.jac, fit.r, fit.uncertainty, fit.at_bound, lower, upper
     )
-    noise_sets = sorted((k for k in evs if k.role is Role.NOISE), key=lambda k: k.index)
-    noise = [evs[k] for k in noise_sets]
-    profile_runs = [j for j, i in enumerate(profile_pick) if i in kept]
-    trust_runs = verdicts.TrustRuns(evaluator, kept, noise, evs[PROFILE_SET], profile_runs)
-    trusted = verdicts.assess(cfg, point, trust_runs, log_line, quiet)
+    trusted = verdicts.assess(
+        cfg, point, _trust_runs(evs, evaluator, kept, profile_pick), log_line, quiet
+    )
     checked = set(direct_checks.GAINS) | {"f_s", "f_c", "beta", "mu"}
     if checked <= set(cfg.direct_values):
         log_line("direct checks: the gains and the friction law are held at their direct "
@@ -665,6 +663,16 @@ def _run_sets(fit_runs, cfg: FitConfig):
     sets = {FIT_SET: items, SCREEN_SET: screen, PROFILE_SET: profile}
     sets.update({RunSet(Role.NOISE, k): v for k, v in enumerate(noise)})
     return sets, profile_pick
+
+
+def _trust_runs(evs, evaluator, kept, profile_pick) -> verdicts.TrustRuns:
+    """The trust stage's runs: the kept fit runs (``evaluator``, indices ``kept``), the
+    perturbed-boundary sets in their order, and the profile runs among the kept ones."""
+    noise_sets = sorted((k for k in evs if k.role is Role.NOISE), key=lambda k: k.index)
+    profile_runs = [j for j, i in enumerate(profile_pick) if i in kept]
+    return verdicts.TrustRuns(
+        evaluator, kept, [evs[k] for k in noise_sets], evs[PROFILE_SET], profile_runs
+    )
 
 
 def _stats(fit: StageFit, objective: Objective, n_sim: int, cfg: FitConfig, subset_log) -> dict:
