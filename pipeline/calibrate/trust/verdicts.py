@@ -5,8 +5,8 @@ After the local fit and its standard errors (:mod:`uncertainty`):
 1. **Errors the residuals cannot see**, added in quadrature to ``stderr``: the noise
    of the measured model input ``p_s`` (:mod:`boundary_noise`) and the Gauss-Newton
    step still open at the final point (a fit stopped by its budget or ``ftol``).
-2. **Profile likelihood** of every free parameter on a few runs (:mod:`profile_likelihood`):
-   ``ci95`` and ``identified`` with a reason.
+2. **Profile likelihood** of every free parameter on a few runs
+   (:mod:`profile_likelihood`): ``ci95`` and ``identified`` with a reason.
 3. **Subset consistency** (:mod:`subsets`): refits of the runs grouped by supply
    pressure and by tank volume; where the groups disagree beyond their errors the
    interval is widened by their spread (``ci_method`` says so).
@@ -485,6 +485,11 @@ def holding_the_value(names: list[str], values: np.ndarray, ci: dict) -> list[Ve
     return out
 
 
+def _intervals(state: dict[str, Verdict]) -> dict[str, tuple[float, float]]:
+    """The current interval of every parameter [its unit]."""
+    return {n: v.ci for n, v in state.items()}
+
+
 def _subset_groups(items) -> int:
     """Groups of at least two runs over both splits of the subset check."""
     return sum(
@@ -496,7 +501,8 @@ def _subset_groups(items) -> int:
 def assess(
     cfg, point: FitPoint, runs: TrustRuns, log_line: Callable[[str], None], quiet: bool = True
 ) -> Trust:
-    """Stages 1-4 of this module's docstring; ``point.uncertainty.stderr`` is updated in place.
+    """Stages 1-4 of this module's docstring; ``point.uncertainty.stderr`` is updated in
+    place.
 
     Parameters
     ----------
@@ -513,10 +519,6 @@ def assess(
     names = list(cfg.names)
     components = input_noise_and_convergence(runs.noise, runs.kept, point, log_line)
     state = wald_verdicts(names, point)
-
-    def cis():
-        return {n: v.ci for n, v in state.items()}
-
     groups = _subset_groups(runs.evaluator.items)
     do_prof = cfg.profile.enabled and runs.profile_runs
     do_cons = cfg.consistency.enabled and groups >= 2
@@ -531,14 +533,16 @@ def assess(
                 f"{nfev} evaluations"
             )
         if do_cons:
-            amend, splits, widening = subset_verdicts(cfg, point, runs, cis(), advance)
+            amend, splits, widening = subset_verdicts(cfg, point, runs, _intervals(state), advance)
             state = fold_all(state, amend)
             log_line(f"subset consistency: {groups} group refits")
         if cfg.consistency.weights:
-            amend, weighting = weight_verdicts(cfg, point, cis(), components["boundary_noise"])
+            amend, weighting = weight_verdicts(
+                cfg, point, _intervals(state), components["boundary_noise"]
+            )
             state = fold_all(state, amend)
     state = fold_all(state, flag_verdicts(cfg, point))
-    state = fold_all(state, holding_the_value(names, point.values, cis()))
+    state = fold_all(state, holding_the_value(names, point.values, _intervals(state)))
     trust = Trust(state, profiles, splits, widening, components, weighting)
     for line in trust.summary_lines():
         log_line(line)
