@@ -161,7 +161,7 @@ def test_fit_parameter_reruns_fit_validate_report_only(clone):
     exp = sh(repo, DVC, "exp", "run", "-S", "fit.local.max_nfev=32")
     out = exp.stdout + exp.stderr
     assert ran(out) == {"fit", "validate", "report", "summary"}
-    assert skipped(out) == {"ingest", "energy"}
+    assert skipped(out) == {"ingest", "energy", "identify"}
     shown = sh(repo, DVC, "exp", "show", "--json").stdout
     assert "max_nfev" in shown and "32" in shown
     config = json.loads((repo / "data/fit/params.json").read_text("utf-8"))["config"]

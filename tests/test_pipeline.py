@@ -226,7 +226,7 @@ def test_sigint_stops_cleanly_and_keeps_finished_steps(interrupted_then_done):
     assert "interrupted" in r["stderr"]
     assert r["tmp"] == []  # Ctrl-C unwinds: no temporary file left behind
     assert not r["params_exists"]  # the fit was not finished: no params.json
-    assert r["stamps"] == ["energy", "ingest"]
+    assert r["stamps"] == ["energy", "identify", "ingest"]
 
 
 def test_sigterm_stops_the_worker_pool_and_cleans_up(interrupted_then_done):
@@ -237,7 +237,7 @@ def test_sigterm_stops_the_worker_pool_and_cleans_up(interrupted_then_done):
     assert len(r["children"]) == 2  # validate.workers: 2
     assert r["orphans"] == []  # the pool's workers are stopped, not left running
     assert r["tmp"] == []
-    assert r["stamps"] == ["energy", "fit", "ingest"]
+    assert r["stamps"] == ["energy", "fit", "identify", "ingest"]
 
 
 def test_sigkill_leaves_no_stamp_for_the_unfinished_step(interrupted_then_done):
@@ -245,7 +245,7 @@ def test_sigkill_leaves_no_stamp_for_the_unfinished_step(interrupted_then_done):
     assert r["rc"] == -signal.SIGKILL
     assert "[1/6] ingest: up to date" in r["stderr"]
     assert "[2/6] energy: up to date" in r["stderr"]
-    assert r["stamps"] == ["energy", "fit", "ingest", "validate"]
+    assert r["stamps"] == ["energy", "fit", "identify", "ingest", "validate"]
 
 
 def test_rerun_redoes_only_the_unfinished_step(interrupted_then_done):
