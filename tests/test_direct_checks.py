@@ -227,22 +227,42 @@ def test_gain_check_flags_a_compensating_gain_and_covers_the_measurement(rig):
     assert trust.ci_method["g_pa"].endswith("+end-stop")
 
 
-def test_sample_fits_friction_against_the_real_map():
-    """The sample campaign: the fitted curve (tests/data/sample_fit.json, whose g_pa is
-    1.44 % against the end stops' 0.65 %) lies 10-20 N above the map read with the
-    end-stop gains at 0.1-0.5 m/s (docs/calibration.md), so the check flags it."""
+#: the friction law of the sample campaign's fit before the direct identification
+#: (commit b1fe965: friction fitted, the force channel out, g_pa 1.44 % against the end
+#: stops' 0.59 %), value and stderr: a curve 10-20 N above the map at 0.1-0.5 m/s
+FITTED_BEFORE = {"f_s": (98.17, 2.04), "f_c": (26.55, 4.25), "beta": (515.2, 43.5),
+                 "mu": (30.48, 6.13), "u_s": (0.02479, 0.00158)}
+
+
+def _sample_runs():
     from pipeline import read_run
 
-    runs = [read_run(RAW / f"{n}.mcap") for n in ("ps5_pb1.0_vt3", "ps6_pb1.0_vt4", "ps7_pb1.5_vt5")]
-    ref = direct_checks.end_stop_reference(runs)
-    par = json.loads(SAMPLE_FIT.read_text())["parameters"]
-    law = _law({n: par[n]["value"] for n in FRICTION_PARAMETERS if n in par})
-    se = [par[n]["stderr"] for n in LAW_NAMES]
-    _trust_after, rec = _check(ref, law, se=se)
+    return [read_run(RAW / f"{n}.mcap") for n in ("ps5_pb1.0_vt3", "ps6_pb1.0_vt4",
+                                                   "ps7_pb1.5_vt5")]
+
+
+def test_a_fitted_friction_above_the_real_map_is_flagged():
+    """The check flags the fitted law of :data:`FITTED_BEFORE` against the real map."""
+    ref = direct_checks.end_stop_reference(_sample_runs())
+    law = _law({n: v for n, (v, _se) in FITTED_BEFORE.items()})
+    _trust_after, rec = _check(ref, law, se=[FITTED_BEFORE[n][1] for n in LAW_NAMES])
     assert rec["contradicted"]
     assert 8.0 < rec["mean_offset_n"] < 25.0
     assert {"f_c", "beta"} <= set(rec["flagged"])
     assert all(r["fitted_n"] > r["measured_n"] for r in rec["rows"] if r["contradicted"])
+
+
+def test_the_sample_fits_identified_friction_agrees_with_the_real_map():
+    """tests/data/sample_fit.json holds the law that eer identify fitted to the map of the
+    fit runs: against three runs' map it is not contradicted, within 2 N on average (the
+    bins' systematic uncertainty is 2.3-2.7 N)."""
+    ref = direct_checks.end_stop_reference(_sample_runs())
+    par = json.loads(SAMPLE_FIT.read_text())["parameters"]
+    law = _law({n: par[n]["value"] for n in FRICTION_PARAMETERS if n in par})
+    se = [par[n]["stderr"] or 0.0 for n in LAW_NAMES]
+    _trust_after, rec = _check(ref, law, se=se)
+    assert not rec["contradicted"] and not rec["flagged"]
+    assert abs(rec["mean_offset_n"]) < 2.0
 
 
 def test_a_bin_outside_the_band_widens_it_without_a_flag():
