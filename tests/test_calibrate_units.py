@@ -18,7 +18,8 @@ import json
 import numpy as np
 import pytest
 
-from pipeline.calibrate import holdout, uncertainty
+from pipeline import campaign
+from pipeline.calibrate import uncertainty
 from pipeline.calibrate.config import load_fit_config
 from pipeline.errors import ParameterError
 
@@ -102,30 +103,30 @@ class _Meta:
 def test_default_holdout_covers_every_level_and_keeps_all_in_the_fit():
     metas = [
         _Meta(ps, pb, vt)
-        for ps in holdout.SUPPLY_LEVELS_BAR
-        for pb in holdout.CRITICAL_LEVELS_BAR
-        for vt in holdout.TANK_LEVELS_L
+        for ps in campaign.SUPPLY_LEVELS_BAR
+        for pb in campaign.CRITICAL_LEVELS_BAR
+        for vt in campaign.TANK_LEVELS_L
     ]
-    held = holdout.select_holdout(metas, "default")
+    held = campaign.select_holdout(metas, "default")
     assert len(held) == 9
     hm = [m for m in metas if m.run_id in held]
     fm = [m for m in metas if m.run_id not in held]
     for attr, levels in (
-        ("supply_pressure_bar", holdout.SUPPLY_LEVELS_BAR),
-        ("critical_pressure_bar", holdout.CRITICAL_LEVELS_BAR),
-        ("tank_volume_l", holdout.TANK_LEVELS_L),
+        ("supply_pressure_bar", campaign.SUPPLY_LEVELS_BAR),
+        ("critical_pressure_bar", campaign.CRITICAL_LEVELS_BAR),
+        ("tank_volume_l", campaign.TANK_LEVELS_L),
     ):
         assert {getattr(m, attr) for m in hm} == set(levels)
         assert {getattr(m, attr) for m in fm} == set(levels)
     # the documented table
     assert "ps6_pb0.5_vt5" in held and "ps7_pb1.5_vt2" in held and "ps5_pb1.0_vt3" in held
-    assert holdout.select_holdout(metas, "none") == []
-    assert holdout.select_holdout(metas, "ps5_pb0.5_vt2,ps7_pb1.5_vt5") == [
+    assert campaign.select_holdout(metas, "none") == []
+    assert campaign.select_holdout(metas, "ps5_pb0.5_vt2,ps7_pb1.5_vt5") == [
         "ps5_pb0.5_vt2",
         "ps7_pb1.5_vt5",
     ]
     with pytest.raises(ParameterError, match=r"ps9_pb0\.5_vt2"):
-        holdout.select_holdout(metas, "ps9_pb0.5_vt2")
+        campaign.select_holdout(metas, "ps9_pb0.5_vt2")
 
 
 def test_config_defaults_merge_and_errors(tmp_path):

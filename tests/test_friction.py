@@ -323,7 +323,7 @@ def test_plot_friction_map_draws_map_and_band(runs):
     import matplotlib
 
     matplotlib.use("Agg")
-    from pipeline.calibrate.figures import plot_friction_map
+    from pipeline.friction_figure import plot_friction_map
 
     fmap = friction_map(runs[:1], {"raw": {"m_p": 1.4}})
     curve = friction_curve(VALUES, ["f_c"], np.array([[4.0]]))

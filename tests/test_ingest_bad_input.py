@@ -9,6 +9,7 @@ import numpy as np
 import orjson
 import pandas as pd
 import pytest
+from hand_mcap import raw_mcap
 from mcap.writer import Writer
 
 from pipeline import read_run
@@ -32,30 +33,6 @@ def extract(reference_run):
 def good(tmp_path, extract):
     data, meta = extract
     return write_run_mcap(tmp_path / "good.mcap", data, meta, decimals=3)
-
-
-def raw_mcap(path, meta, messages, channels=None):
-    """Write an MCAP with hand-made messages: ``messages`` = [(topic, t_ns, payload dict)]."""
-    channels = channels or {
-        "/bench/pressure": {"unit": "bar", "reference": "gauge"},
-        "/bench/displacement": {"unit": "mm"},
-        "/bench/valves": {},
-    }
-    with open(path, "wb") as fh:
-        w = Writer(fh)
-        w.start()
-        ids = {}
-        for topic, md in channels.items():
-            sid = w.register_schema(name=topic, encoding="jsonschema", data=b"{}")
-            ids[topic] = w.register_channel(
-                topic=topic, message_encoding="json", schema_id=sid, metadata=md
-            )
-        if meta is not None:
-            w.add_metadata("eer.run", meta)
-        for topic, t, payload in messages:
-            w.add_message(ids[topic], log_time=t, publish_time=t, data=orjson.dumps(payload))
-        w.finish()
-    return path
 
 
 def simple_messages(n=50, pressure=None, x=None, t_pressure=None):

@@ -86,25 +86,75 @@ def test_byte_flips(base, flips):
     check(p, original)
 
 
-@FUZZ
-@given(
-    col=st.sampled_from(["p_a", "p_t", "x", "force", "q_tank"]),
-    row=st.integers(0, N - 1),
-    value=st.one_of(
-        st.text(max_size=5), st.booleans(), st.none(), st.lists(st.integers(), max_size=2)
-    ),
-)
-def test_wrong_field_type(base, reference_run, col, row, value):
+#: the run-table column, and its channel and field in the file, that a test corrupts
+FIELDS = {
+    "p_a": ("/bench/pressure", "chamber_a"),
+    "p_t": ("/bench/pressure", "tank"),
+    "x": ("/bench/displacement", "x"),
+    "force": ("/bench/force", "force"),
+    "q_tank": ("/bench/flow", "to_tank"),
+}
+#: examples of test_wrong_field_type that must reach the reader: every one (hypothesis
+#: runs ``max_examples`` unless it finds the space exhausted, which a row x value space of
+#: 300 rows and open-ended text is not)
+REACHED_MIN = FUZZ.max_examples
+
+
+@pytest.fixture(scope="module")
+def base_messages(base):
+    """The base file as hand-made messages: ``(metadata, channels, [(topic, t_ns, payload)])``."""
+    import orjson
+    from mcap.reader import make_reader
+
     d, _raw, original = base
-    data = original.data.copy()
-    data[col] = data[col].astype(object)
-    data.at[row, col] = value
-    p = d / "type.mcap"
-    try:
-        write_run_mcap(p, data, original.meta.to_strings(), decimals=None)
-    except (TypeError, ValueError):
-        return  # the writer itself refuses; nothing to read
-    check(p, original)
+    with open(d / "base.mcap", "rb") as fh:
+        reader = make_reader(fh)
+        channels = {c.topic: dict(c.metadata) for c in reader.get_summary().channels.values()}
+        messages = [
+            (channel.topic, msg.log_time, orjson.loads(msg.data))
+            for _schema, channel, msg in reader.iter_messages(log_time_order=True)
+        ]
+    return original.meta.to_strings(), channels, messages
+
+
+def test_wrong_field_type(base, base_messages):
+    """A field of the wrong JSON type (text, boolean, null, array) in any message: the
+    payloads are written by hand (as in test_ingest_bad_input.py, the run writer writes
+    numbers only), so each example reaches the reader, which must refuse the file and
+    name the channel, the field and the message."""
+    from hand_mcap import raw_mcap
+
+    d = base[0]
+    meta, channels, messages = base_messages
+    reached = []
+
+    @FUZZ
+    @given(
+        col=st.sampled_from(sorted(FIELDS)),
+        row=st.integers(0, N - 1),
+        value=st.one_of(
+            st.text(max_size=5), st.booleans(), st.none(), st.lists(st.integers(), max_size=2)
+        ),
+    )
+    def one(col, row, value):
+        topic, field = FIELDS[col]
+        out, k = [], 0
+        for top, t, payload in messages:
+            if top == topic:
+                if k == row:
+                    payload = {**payload, field: value}
+                k += 1
+            out.append((top, t, payload))
+        p = raw_mcap(d / "type.mcap", meta, out, channels)
+        reached.append(col)
+        with pytest.raises(InputError) as info:  # never a table
+            read_run(p)
+        msg = str(info.value)
+        assert msg.startswith(f"{p}: {topic}: field '{field}' of message {row} is "), msg
+        assert "\n" not in msg
+
+    one()
+    assert len(reached) >= REACHED_MIN, f"{len(reached)} of {FUZZ.max_examples} examples read"
 
 
 @FUZZ

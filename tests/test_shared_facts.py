@@ -54,16 +54,13 @@ def test_imports_nothing_from_the_model_or_the_calibration(module):
 
 
 def test_the_old_import_places_still_give_the_same_objects():
-    from pipeline import campaign, fit_record, friction_figure, schema
-    from pipeline.calibrate import figures, holdout, params_file, runs_io
-    from pipeline.ingest import reader, run
+    from pipeline import fit_record, schema
+    from pipeline.calibrate import params_file
+    from pipeline.ingest import run
     from pipeline.model import layout
 
-    assert holdout.select_holdout is campaign.select_holdout
-    assert runs_io.load_runs is reader.load_runs
     assert params_file.read_fit_record is fit_record.read_fit_record
     assert params_file.STATUS_NFEV == "stopped-at-nfev-limit" == schema.FIT_STATUS_NFEV
-    assert figures.plot_friction_map is friction_figure.plot_friction_map
     assert run.COLUMNS == schema.RUN_COLUMNS and layout.SIGNAL_NAMES == schema.RUN_COLUMNS[1:]
     assert set(schema.RUN_COLUMN_UNITS) == set(schema.RUN_COLUMNS)
 
@@ -178,3 +175,12 @@ def test_one_formatting_rule():
     assert fmt_num("text") == "text" and fmt_num(True) == "True"
     assert finite_or_none("2.5") == 2.5 and finite_or_none(float("inf")) is None
     assert finite_or_none(None) is None and finite_or_none("x") is None
+
+
+@pytest.mark.parametrize("module", ["holdout", "runs_io", "figures"])
+def test_the_calibration_keeps_no_re_export_modules(module):
+    """The split, the run loader and the friction figure have one home each
+    (pipeline.campaign, pipeline.ingest.reader, pipeline.friction_figure)."""
+    import importlib.util
+
+    assert importlib.util.find_spec(f"pipeline.calibrate.{module}") is None

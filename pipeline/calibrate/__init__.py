@@ -8,10 +8,9 @@ Modules: ``config`` (the ``fit:`` section of params.yaml: its schema and the typ
 for the fit, their simulation in worker processes, scaled residuals), ``objective``
 (residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
 joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags),
-``uncertainty`` (standard errors, flags), ``supply`` (the supply-line stage), ``holdout``
-(re-exports :mod:`pipeline.campaign`, the default split), ``params_file`` (the
-params.json writer), ``runs_io`` (re-exports
-``pipeline.ingest.reader.load_runs``), ``cli``.
+``uncertainty`` (standard errors, flags), ``supply`` (the supply-line stage),
+``params_file`` (the params.json writer), ``cli``. The default split is
+:mod:`pipeline.campaign`'s, the runs are loaded by ``pipeline.ingest.reader.load_runs``.
 """
 
 from pipeline.calibrate.config import FitConfig, load_fit_config

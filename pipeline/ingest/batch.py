@@ -19,6 +19,7 @@ from pipeline.ingest.profile import Profile, load_profile
 from pipeline.ingest.reader import read_run, run_files
 from pipeline.ingest.store import write_table
 from pipeline.parallel import map_runs
+from pipeline.paths import DEFAULT
 from pipeline.schema import RUN_FAILED, RUN_OK
 
 #: A folder's own bench profile (read when no --profile is given).
@@ -150,7 +151,7 @@ def _failed_row(res: IngestResult) -> dict:
 
 def ingest(
     paths,
-    out_dir: str | Path = "data/runs",
+    out_dir: str | Path = DEFAULT.runs,
     *,
     salvage: bool = False,
     workers: int | None = None,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline.paths import DEFAULT
 from pipeline.report.inputs import ReportInputs, load_inputs
 
 __all__ = ["ReportInputs", "build_context", "build_report", "load_inputs"]
@@ -118,12 +119,12 @@ def build_context(
 
 
 def build_report(
-    out_dir: str | Path = "reports",
+    out_dir: str | Path = DEFAULT.reports,
     *,
-    runs_dir: str | Path = "data/runs",
-    energy_dir: str | Path = "data/energy",
-    params_path: str | Path = "data/fit/params.json",
-    metrics_path: str | Path = "data/validate/metrics.csv",
+    runs_dir: str | Path = DEFAULT.runs,
+    energy_dir: str | Path = DEFAULT.energy,
+    params_path: str | Path = DEFAULT.params,
+    metrics_path: str | Path = DEFAULT.metrics_csv,
     sim_dir: str | Path | None = None,
     docs_dir: str | Path | None = None,
     workers: int | None = None,

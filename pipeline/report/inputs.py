@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.fit_record import FitRecordError, fit_record
+from pipeline.paths import DEFAULT
 
 #: The report's sections (anchors), in order; ``notes`` are keyed by these.
 SECTIONS = ("summary", "parameters", "energy", "validation", "runs", "methods")
@@ -144,10 +145,10 @@ def _read_params(inputs: ReportInputs, path: Path) -> dict | None:
 
 
 def load_inputs(
-    runs_dir: str | Path = "data/runs",
-    energy_dir: str | Path = "data/energy",
-    params_path: str | Path = "data/fit/params.json",
-    metrics_path: str | Path = "data/validate/metrics.csv",
+    runs_dir: str | Path = DEFAULT.runs,
+    energy_dir: str | Path = DEFAULT.energy,
+    params_path: str | Path = DEFAULT.params,
+    metrics_path: str | Path = DEFAULT.metrics_csv,
 ) -> ReportInputs:
     """Read every stored result the report uses; never raises for a missing one.
 
