@@ -42,6 +42,11 @@ FREE = {
 }
 #: solver tolerance jitter of the perturbed fit [-]
 JITTER = (1.04, 0.97)
+#: Floor on the free parameters the first fit identifies and the perturbed one lands in:
+#: a trust stage that flags every parameter would pass the interval check alone.
+#: Measured on 2026-12-25 (b1fe965): 1 of 6, h_t (both fits 52.261, in [44.5, 60.0]); the
+#: other five are flagged by the weight-sensitivity check (z 2.7-7.7) or at a bound (h_a).
+IDENTIFIED_INSIDE_MIN = 1
 
 
 class _Cut:
@@ -84,13 +89,17 @@ def two_fits():
 
 def test_perturbed_fit_lands_within_the_stated_intervals(two_fits):
     a, b = two_fits
-    outside = []
+    outside, trusted = [], []
     for name in FREE:
         pa, pb = a["parameters"][name], b["parameters"][name]
         lo, hi = pa["ci95"]
-        if pa["identified"] and not lo <= pb["value"] <= hi:
+        inside = lo <= pb["value"] <= hi
+        if pa["identified"] and not inside:
             outside.append((name, pa["value"], (lo, hi), pb["value"]))
+        if pa["identified"] and inside:
+            trusted.append(name)
     assert not outside, outside
+    assert len(trusted) >= IDENTIFIED_INSIDE_MIN, trusted
 
 
 def test_both_fits_state_every_interval(two_fits):

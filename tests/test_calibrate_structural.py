@@ -62,6 +62,13 @@ COMPARED = {
     "g_pb": GAIN["p_b"],
 }
 SPEEDS = (0.05, 0.1, 0.2)  # [m/s]
+#: Floor on the compared parameters that are identified *and* cover the generator. A
+#: trust stage that flags every parameter would pass the coverage check alone. Measured
+#: on 2026-12-25 (b1fe965): 2 of 9, h_t and A_ae; the other seven are flagged, by the
+#: weight-sensitivity check (A_sa, A_bo, d_v2, g_pa, g_pb: z 3.7-7.7), at a bound (h_a,
+#: h_b) or by the subset spread (h_b). Three of those seven miss the generator's value
+#: (A_sa, A_bo, d_v2), so the flags are earned.
+IDENTIFIED_COVERING_MIN = 2
 
 
 def _generator_runs(truth):
@@ -119,24 +126,31 @@ def structural(tmp_path_factory):
 
 def test_every_interval_covers_the_generator_or_is_flagged(structural):
     doc, _ = structural
-    misses = []
+    misses, trusted = [], []
     for name, true in COMPARED.items():
         p = doc["parameters"][name]
         lo, hi = p["ci95"]
         assert p["ci_method"].startswith("profile-likelihood"), (name, p["ci_method"])
         assert lo <= p["value"] <= hi, name
-        if not (lo <= true <= hi) and p["identified"]:
+        covers = lo <= true <= hi
+        if not covers and p["identified"]:
             misses.append((name, true, p["value"], lo, hi, p["reason"]))
+        if covers and p["identified"]:
+            trusted.append(name)
     assert not misses, misses
+    assert len(trusted) >= IDENTIFIED_COVERING_MIN, trusted
 
 
-def test_friction_force_band_covers_the_generator_or_is_flagged(structural):
+def test_friction_force_band_covers_the_generator(structural):
+    """The friction *force* means the same in both models, whatever f_s and f_c are
+    called: its band must cover the generator's force at every speed, flagged or not
+    (f_s and f_c are both flagged here). Measured on 2026-12-25 (b1fe965): the
+    generator's 73.0, 76.0, 76.5 N lie 0.68-0.69 half-widths inside bands of +-18 N."""
     from pipeline.model.physics import friction
 
     doc, truth = structural
     rows = {round(r["v_m_s"], 6): r for r in doc["friction_curve"]}
     tv = truth.values()
-    identified = all(doc["parameters"][n]["identified"] for n in ("f_s", "f_c"))
     for v in SPEEDS:
         f_true = friction(
             v, tv["f_s"], tv["f_c"], tv["beta"], tv["mu"], tv["u_s"], tv["delta"], tv["u_e"],
@@ -144,19 +158,32 @@ def test_friction_force_band_covers_the_generator_or_is_flagged(structural):
         )
         row = rows[v]
         assert row["lo_n"] <= row["force_n"] <= row["hi_n"], row
-        if identified:
-            assert row["lo_n"] <= f_true <= row["hi_n"], (v, f_true, row)
+        assert row["lo_n"] <= f_true <= row["hi_n"], (v, f_true, row)
 
 
 def test_structural_mismatch_shows_in_the_fit_record(structural):
     """The generator's offsets and lag leave a misfit the fit must not hide: the trust
     record holds the subset refits of both splits, with a p-value per parameter."""
     doc, _ = structural
+    p_min = load_fit_config().consistency.p_min
     splits = doc["fit"]["trust"]["subset_consistency"]
     assert {s["factor"] for s in splits} == {"supply_pressure_bar", "tank_volume_l"}
+    low = {}
     for s in splits:
         assert len(s["groups"]) == 2 and s["dof"] == 1
         assert set(s["p_value"]) == set(FREE)
+        for name, pv in s["p_value"].items():
+            assert 0.0 <= pv <= 1.0, (s["factor"], name, pv)
+            if pv < p_min:
+                low.setdefault(name, []).append(s["factor"])
+    # the mismatch shows: at least one parameter's subsets disagree (measured on
+    # 2026-12-25, b1fe965: h_b between the tank volumes, p = 0.0007; the next lowest
+    # p-value is 0.038, h_b between the supply pressures)
+    assert low, {s["factor"]: s["p_value"] for s in splits}
+    # and exactly those parameters have their interval widened by the subsets' spread
+    for name in FREE:
+        method = doc["parameters"][name]["ci_method"]
+        assert ("subset-spread" in method) == (name in low), (name, method, low.get(name))
 
 
 def test_end_stop_gains_cover_the_generator(structural):
@@ -166,10 +193,18 @@ def test_end_stop_gains_cover_the_generator(structural):
     fit over every stop sample read g_pa 0.94 % for 0.5 %, z 4.9)."""
     doc, _ = structural
     gains = doc["fit"]["trust"]["end_stop_gains"]["gains"]
+    contradicted = []
     for name, col in (("g_pa", "p_a"), ("g_pb", "p_b")):
         g = gains[name]
         assert abs(g["measured"] - GAIN[col]) <= 1.96 * g["se_measured"], (name, g)
-        # a fitted gain the measurement contradicts is flagged (widened to cover it)
+        # the stated interval covers the measurement, contradicted or not (widened to it
+        # where it is contradicted)
+        p = doc["parameters"][name]
+        assert p["ci95"][0] <= g["measured"] <= p["ci95"][1], (name, p["ci95"], g)
         if g["contradicted"]:
-            p = doc["parameters"][name]
-            assert not p["identified"] and p["ci95"][0] <= g["measured"] <= p["ci95"][1]
+            assert not p["identified"], name  # a contradicted gain is flagged
+            contradicted.append(name)
+    # the lag and offsets bias the fitted gains: measured on 2026-12-25 (b1fe965), g_pb
+    # fitted -0.99 % against -0.30 % at the stops (z = -6.2), g_pa 1.16 % against 0.50 %
+    # (z = 2.3, near the 1.96 threshold): g_pb at least must be contradicted
+    assert "g_pb" in contradicted, gains

@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
+import distributed  # a hard dependency (pyproject.toml): a missing one fails, never skips
 import pytest
 import yaml
 from conftest import one_parameter_fit
@@ -21,8 +22,6 @@ from conftest import one_parameter_fit
 from pipeline.model import ParameterSet
 from pipeline.workflow import steps as rs
 from pipeline.workflow.run import run_pipeline
-
-distributed = pytest.importorskip("distributed")
 
 RAW = Path(__file__).resolve().parents[1] / "raw_data"
 RUNS = ("ps5_pb0.5_vt3", "ps6_pb1.0_vt4", "ps7_pb1.5_vt2")

@@ -353,17 +353,16 @@ def test_an_unsure_choice_says_so():
     assert rec["alternatives"][0]["point_id"] == "b"
 
 
-CHROMIUM = chromium_path()
-
-
-@pytest.mark.skipif(CHROMIUM is None, reason="needs a headless Chromium")
 def test_html_renders_in_chromium_with_its_points(corners):
     """Plotly draws one marker per point in the Pareto scatter and in each of the six
-    objective-over-factor views, plus the ring of the recommended point."""
+    objective-over-factor views, plus the ring of the recommended point. Without
+    Chromium the test fails (``make test`` installs it), it does not skip."""
+    chromium = chromium_path()
+    assert chromium, "chromium is not installed (apt-get install -y chromium)"
     with tempfile.TemporaryDirectory() as profile:
         dom = subprocess.run(
             [
-                CHROMIUM,
+                chromium,
                 *HEADLESS_FLAGS,
                 f"--user-data-dir={profile}",
                 "--virtual-time-budget=10000",
