@@ -20,6 +20,13 @@ SAMPLE_FIT = ROOT / "tests" / "data" / "sample_fit.json"
 #: [kPa] and piston position [mm].
 P_KPA = 0.05
 X_MM = 0.01
+#: Bound on predict mode's three-cycle time error [%] with SAMPLE_FIT, the accuracy
+#: ``eer design`` rests on. Measured on 2026-12-25 (b1fe965): at most 0.70 % over the nine
+#: held-out runs of the default split (ps5_pb1.0_vt3) and over the fit runs but
+#: ps7_pb0.5_vt2 (-12.5 %, the stall docs/calibration.md describes); earlier default
+#: fits reached 1.08 % and 1.2 % (docs/calibration.md), so a re-fitted fixture of the
+#: same quality passes.
+PREDICT_T3_ERR_PCT = 1.5
 #: Fit settings for end-to-end tests of the pipeline (one free parameter, coarse
 #: decimation, few evaluations): quick and deterministic, not a calibration.
 FAST_FIT = {

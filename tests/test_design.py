@@ -21,13 +21,22 @@ import pytest
 from cdp import HEADLESS_FLAGS, chromium_path
 
 from pipeline.cli import main
-from tests.conftest import RAW
+from tests.conftest import PREDICT_T3_ERR_PCT, RAW, SAMPLE_FIT
 
 #: runs of the small campaign: the corners and the centre of p_s x p_b x V_t
 RUN_IDS = ("ps5_pb0.5_vt2", "ps7_pb1.5_vt5", "ps6_pb1.0_vt4", "ps5_pb1.5_vt5")
 #: CSV files are written with 6 significant digits (float_format %.6g): two values from
 #: the same computation, each rounded so, differ by at most one unit in the 6th digit
 CSV_RTOL = 1e-5
+#: the measured runs at corners of the 2 x 2 x 2 space (p_s [bar], p_b [bar], V_t [L]):
+#: t_3cycles [s], efficiency and its standard uncertainty [-], cycles the bench ran,
+#: cycle in which the tank reached its setting; ``eer energy`` on raw_data/, 2026-12-25
+MEASURED_CORNERS = {
+    (5.0, 0.5, 2.0): (6.492, 0.31446, 0.01340, 4, 3),  # ps5_pb0.5_vt2 (held out of the fit)
+    (7.0, 1.5, 5.0): (5.174, 0.42662, 0.01711, 7, 6),  # ps7_pb1.5_vt5
+    (5.0, 1.5, 5.0): (5.215, 0.42638, 0.01874, 6, 5),  # ps5_pb1.5_vt5
+}
+CORNERS = "supply_pressure_bar=5:7:2,critical_pressure_bar=0.5:1.5:1,tank_volume_l=2:5:3"
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +91,7 @@ def corners(campaign):
         campaign,
         out,
         "--space",
-        "supply_pressure_bar=5:7:2,critical_pressure_bar=0.5:1.5:1,tank_volume_l=2:5:3",
+        CORNERS,
         "--samples",
         "2",
         "--constraint",
@@ -135,6 +144,27 @@ def test_predictions_equal_eer_validate_predict_mode(campaign, corners, tmp_path
     ):
         np.testing.assert_allclose(both[d], both[v], rtol=CSV_RTOL, err_msg=d)
     assert both["efficiency"].between(0.05, 0.95).all()
+
+
+def test_design_on_the_real_fit_meets_the_measured_runs(campaign, tmp_path):
+    """``eer design`` with the committed fit of the sample campaign, at the corners where
+    the bench ran: the three-cycle time within predict mode's bound
+    (``PREDICT_T3_ERR_PCT``), the efficiency within one standard uncertainty of the
+    measured one (measured on 2026-12-25, b1fe965: the prediction 0.004-0.006 above it,
+    a third of that), the cycle counts exact."""
+    out = tmp_path / "real"
+    argv = ["design", "--quiet", "--params", str(SAMPLE_FIT), "--runs", str(campaign["runs"])]
+    argv += ["--out", str(out), "--workers", "1", "--space", CORNERS, "--samples", "0"]
+    assert main(argv) == 0
+    key = ["supply_pressure_bar", "critical_pressure_bar", "tank_volume_l"]
+    des = pd.read_csv(out / "design.csv").set_index(key)
+    assert len(des) == 8 and (des["status"] == "ok").all()
+    for point, (t3, eff, eff_u, n_cycles, setting) in MEASURED_CORNERS.items():
+        row = des.loc[point]
+        err = 100.0 * (row["t_3cycles_s"] - t3) / t3
+        assert abs(err) <= PREDICT_T3_ERR_PCT, (point, row["t_3cycles_s"], t3)
+        assert abs(row["efficiency"] - eff) <= eff_u, (point, row["efficiency"], eff)
+        assert (row["n_cycles"], row["setting_cycle"]) == (n_cycles, setting), point
 
 
 def test_design_table_bands_and_files(corners):
