@@ -103,6 +103,11 @@ def skipped(output: str) -> set[str]:
     return {s for s in STAGES if f"Stage '{s}' didn't change, skipping" in output}
 
 
+def max_nfev(entry: dict) -> int:
+    """``fit.local.max_nfev`` of params.yaml in one revision of ``dvc exp show --json``."""
+    return entry["data"]["params"]["params.yaml"]["data"]["fit"]["local"]["max_nfev"]
+
+
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory):
     repo = tmp_path_factory.mktemp("dvc") / "repo"
@@ -162,7 +167,12 @@ def test_fit_parameter_reruns_fit_validate_report_only(clone):
     out = exp.stdout + exp.stderr
     assert ran(out) == {"fit", "validate", "report", "summary"}
     assert skipped(out) == {"ingest", "energy"}
-    shown = sh(repo, DVC, "exp", "show", "--json").stdout
-    assert "max_nfev" in shown and "32" in shown
+    # dvc exp show --json: the workspace, then the commit with its experiments beneath it
+    workspace, commit = json.loads(sh(repo, DVC, "exp", "show", "--json").stdout)[:2]
+    (exp,) = [rev for e in commit["experiments"] for rev in e["revs"]]
+    assert workspace["rev"] == "workspace"
+    assert max_nfev(workspace) == max_nfev(exp) == 32
+    assert max_nfev(commit) == FAST_FIT["local"]["max_nfev"] == 30
+    # and the fit ran with it
     config = json.loads((repo / "data/fit/params.json").read_text("utf-8"))["config"]
-    assert "32" in json.dumps(config)
+    assert config["local"]["max_nfev"] == 32

@@ -24,6 +24,12 @@ SAMPLE_RUNS = ("ps5_pb0.5_vt2", "ps6_pb1.0_vt4", "ps7_pb1.5_vt5")
 ADDITIVITY_REL = 1e-3
 #: coverage factor for "E_rec is zero within its uncertainty"
 COVERAGE = 2.0
+#: the bench's sample period [s]; cycle edges lie on its 1 kHz clock
+DT_S = 1e-3
+#: measured t_3cycles [s] of ps5/ps6/ps7_pb1.0_vt4 (the paper's supply-pressure series),
+#: read off the run tables on 2026-12-25 (b1fe965); half a sample of tolerance, so a cycle
+#: edge that moves by one sample fails
+T3_SUPPLY_SERIES_S = (5.300, 5.247, 5.232)
 
 
 @pytest.fixture(scope="module")
@@ -251,7 +257,8 @@ def test_campaign_cli(ingested_campaign, sample_energy, tmp_path, capsys):
     table = pd.read_csv(out / "paper_tables.csv")
     assert {"paper", "ours", "difference", "where_ours_differ"} <= set(table.columns)
     t3 = table[table["group"] == "t_3cycles vs supply pressure"]
-    assert len(t3) == 3 and t3["ours"].between(4.0, 8.0).all()
+    assert t3["condition"].tolist() == [f"p_s {ps} bar, p_b 1.0 bar, V_t 4 L" for ps in (5, 6, 7)]
+    np.testing.assert_allclose(t3["ours"], T3_SUPPLY_SERIES_S, rtol=0, atol=0.5 * DT_S)
     zero_bar = table[table["condition"].str.contains("p_b 0 bar")]
     assert zero_bar["ours"].isna().all()
     assert "no run at this setting" in zero_bar["where_ours_differ"].iloc[0]

@@ -27,11 +27,11 @@ def test_flow_exergy_of_a_tank_by_hand():
 def test_eq12_with_v_amb_at_ambient_state_is_the_flow_exergy():
     # Eq. 12: p_amb V_amb ln(p_t/p_amb); V_amb of the tank's air at p_amb (isothermal):
     # V_amb = p_t V_t / p_amb = 5e5 * 0.004 / 1.01e5 = 0.0198020 m^3
+    # = 2000 J * ln(4.950495) = 2000 * 1.599488 = 3198.976 J, by either formula
     p_amb, p_t, v_t = 101_000.0, 500_000.0, 0.004
     v_amb = 0.0198019802
-    eq12 = p_amb * v_amb * math.log(p_t / p_amb)  # 2000 J * ln(4.950495) = 2000 * 1.599488
-    assert eq12 == pytest.approx(3198.976, rel=REL)
-    assert f.tank_flow_exergy(p_t, v_t, p_amb) == pytest.approx(eq12, rel=REL)
+    assert f.eq12_energy(p_t, v_amb, p_amb) == pytest.approx(3198.976, rel=REL)
+    assert f.tank_flow_exergy(p_t, v_t, p_amb) == pytest.approx(3198.976, rel=REL)
 
 
 def test_closed_tank_exergy_by_hand():

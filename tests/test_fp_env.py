@@ -43,8 +43,10 @@ def test_opt_out_leaves_the_environment_alone():
     assert rec["pinned"] is False and fp_env.NATIVE_ENV in rec["reason"]
 
 
-def _child(code: str, **extra) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != fp_env.NATIVE_ENV}
+def _child(code: str, drop=(), **extra) -> dict:
+    """Run ``code`` in a fresh interpreter with this environment, less NATIVE_ENV and the
+    names in ``drop``, plus ``extra``; return the JSON of its last output line."""
+    env = {k: v for k, v in os.environ.items() if k != fp_env.NATIVE_ENV and k not in drop}
     env.update(extra)
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
@@ -117,18 +119,27 @@ def test_the_numerics_extra_is_read_from_the_package_metadata():
         fp_env.extra_versions(requires("eer-pipeline")))
 
 
-def test_a_numpy_that_still_dispatches_is_not_called_pinned():
+def test_a_numpy_that_still_dispatches_is_not_called_pinned(monkeypatch):
     """With the opt-out numpy dispatches to the CPU's targets; had the pin's names not
     matched them, the record must say so instead of claiming the pin."""
+    # a pin() that claims success, and a numpy that still dispatches two targets
+    monkeypatch.setattr(fp_env, "_RECORD", {"pinned": True, "env": {}, "reason": ""})
+    monkeypatch.setattr(fp_env, "numpy_dispatched", lambda: ["X86_V3", "X86_V4"])
+    rec = fp_env.record()
+    assert rec["pinned"] is False
+    assert "numpy still dispatches X86_V3, X86_V4 (its target names differ)" in rec["reason"]
+    # numpy itself, with the opt-out: on a CPU with AVX2 and FMA it dispatches X86_V3
+    # (numpy's x86-64-v3 target), and the record of a claimed pin is corrected
     code = (
         "import json, pipeline, numpy\n"
         "from pipeline import fp_env\n"
         "fp_env._RECORD = {'pinned': True, 'env': {}, 'reason': ''}  # as if pin() had run\n"
         "print(json.dumps({'active': fp_env.numpy_dispatched(), 'record': fp_env.record()}))"
     )
-    got = _child(code, **{fp_env.NATIVE_ENV: "1"})
-    if got["active"]:  # a CPU with targets above numpy's baseline
+    # the child starts from the native environment: without the variables this process's
+    # pin set (inherited, they would switch numpy's dispatch off before it is loaded)
+    got = _child(code, drop=set(fp_env.pinned_values()), **{fp_env.NATIVE_ENV: "1"})
+    if {"avx2", "fma"} <= fp_env.cpu_flags():
+        assert "X86_V3" in got["active"], got["active"]
         assert got["record"]["pinned"] is False
-        assert "numpy still dispatches" in got["record"]["reason"]
-    else:
-        assert got["record"]["pinned"] is True
+        assert "numpy still dispatches X86_V3" in got["record"]["reason"]

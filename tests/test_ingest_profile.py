@@ -35,6 +35,7 @@ from bench_logs import (
 from conftest import RAW
 
 from pipeline import read_run
+from pipeline.errors import InputError
 from pipeline.ingest import ingest, load_table
 from pipeline.ingest.profile import load_profile
 
@@ -152,8 +153,10 @@ def test_tdms_time_channel_and_fixed_rate(tmp_path, mcap_runs):
         got = read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
         compare(got.data, run.data)
     doc["time"] = {"waveform": True}
-    with pytest.raises(Exception, match="have no waveform timing"):
-        read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
+    p = write_profile(tmp_path / "p.yaml", doc)
+    with pytest.raises(InputError, match="have no waveform timing") as info:
+        read_run(f, profile=p)
+    assert str(info.value).startswith(f"{f}: ") and "\n" not in str(info.value)
 
 
 def test_a_10_khz_log_is_put_on_the_1_khz_clock(tmp_path, mcap_runs):
@@ -177,8 +180,10 @@ def test_metadata_sources_later_wins(tmp_path, mcap_runs):
     assert got.meta.ambient_pressure_pa == 101000.0  # the root property beats meta:
     assert got.meta.notes == "from the profile"
     del doc["meta"]["recovery"]
-    with pytest.raises(Exception, match=r"lacks key.*recovery"):
-        read_run(f, profile=write_profile(tmp_path / "p.yaml", doc))
+    p = write_profile(tmp_path / "p.yaml", doc)
+    with pytest.raises(InputError, match=r"lacks key.*recovery") as info:
+        read_run(f, profile=p)
+    assert str(info.value).startswith(f"{f}: ") and "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize("fmt", ["tdms", "lvm", "csv"])

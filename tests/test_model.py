@@ -33,6 +33,8 @@ from pipeline.model.layout import SIGNAL_NAMES
 
 MASS_RTOL = 1e-4
 ENERGY_RTOL = 1e-4
+#: lagged flow readings' rectangle sum against the air mass (test_flow_sensors_lag_...)
+LAG_MASS_REL = 1e-4
 REPLAY_ATOL_P = 1e-6
 REPLAY_ATOL_X = 1e-9
 BAR = 1e5
@@ -145,12 +147,15 @@ def test_mechanical_energy_with_a_piston_mass(table1):
 
 def test_flow_sensors_lag_but_keep_the_mass(run_6_1_4, table1):
     # the lagged readings integrate to the same air mass as the flows themselves
-    # (the run ends at rest 0.2 s = 10 tau after the last flow); with tau = 0 they are the flows
+    # (the run ends at rest 0.2 s = 10 tau after the last flow); with tau = 0 they are the flows.
+    # LAG_MASS_REL: the 1 ms rectangle sum of a reading lagged by tau = 20 ms is off by
+    # about dt^2/12 |jump of dq/dt| / tau per valve switch, some 5e-6 of the mass each;
+    # measured 1.05e-5 (supply) and 3.2e-6 (tank) on 2026-12-25, the bound ten times that
     sim, res = run_6_1_4
     st = res.states
     dt = 1e-3
-    assert res.signals[:, 6].sum() * dt == pytest.approx(st[-1, 12], rel=1e-2)
-    assert res.signals[:, 7].sum() * dt == pytest.approx(st[-1, 19], rel=1e-2)
+    assert res.signals[:, 6].sum() * dt == pytest.approx(st[-1, 12], rel=LAG_MASS_REL)
+    assert res.signals[:, 7].sum() * dt == pytest.approx(st[-1, 19], rel=LAG_MASS_REL)
     ideal = Simulator(
         sim.op, table1.with_values({"tau_qs": 0.0, "tau_qt": 0.0}), record_states=True
     )
