@@ -133,7 +133,10 @@ def test_wrong_field_type(base, base_messages):
         col=st.sampled_from(sorted(FIELDS)),
         row=st.integers(0, N - 1),
         value=st.one_of(
-            st.text(max_size=5), st.booleans(), st.none(), st.lists(st.integers(), max_size=2)
+            st.text(max_size=5),
+            st.booleans(),
+            st.none(),
+            st.lists(st.integers(-(2**63), 2**63 - 1), max_size=2),  # JSON's (orjson's) range
         ),
     )
     def one(col, row, value):
