@@ -184,3 +184,22 @@ def test_the_calibration_keeps_no_re_export_modules(module):
     import importlib.util
 
     assert importlib.util.find_spec(f"pipeline.calibrate.{module}") is None
+
+
+def test_library_defaults_are_the_project_layout():
+    """The report's and the ingest's default folders are ``paths.DEFAULT``'s (one place)."""
+    import inspect
+
+    from pipeline.ingest.batch import ingest
+    from pipeline.paths import DEFAULT
+    from pipeline.report import build_report
+    from pipeline.report.inputs import load_inputs
+
+    layout = {"out_dir": DEFAULT.reports, "runs_dir": DEFAULT.runs,
+              "energy_dir": DEFAULT.energy, "params_path": DEFAULT.params,
+              "metrics_path": DEFAULT.metrics_csv}  # fmt: skip
+    for fn, names in ((build_report, layout), (load_inputs, list(layout)[1:])):
+        params = inspect.signature(fn).parameters
+        for name in names:
+            assert params[name].default == layout[name], (fn.__name__, name)
+    assert inspect.signature(ingest).parameters["out_dir"].default == DEFAULT.runs
