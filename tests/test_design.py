@@ -1,9 +1,10 @@
 """``eer design``: predictions equal validate's, Pareto flags, recommendation, bad input, HTML.
 
-The parameter file of these tests is fit-free: the packaged ``yu2021-table1`` set with
-a run list and a made-up uncertainty on three parameters (so the draws have something
-to draw), written as a params.json. That exercises every path of the design without
-a calibration; the fitted file of the sample campaign is the benchmark's business.
+The parameter file of most of these tests is fit-free: the packaged ``yu2021-table1`` set
+with a run list and a made-up uncertainty on three parameters (so the draws have
+something to draw), written as a params.json. That exercises every path of the design
+without a calibration. One test designs with the committed fit of the sample campaign
+(``tests/data/sample_fit.json``) and holds its predictions to the measured runs.
 Simulations with this set are short (about 2 s of rig time), so a handful of points
 with two draws each keep the module at about 20 s.
 """
