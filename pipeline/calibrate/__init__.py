@@ -9,10 +9,9 @@ for the fit, their simulation in worker processes, scaled residuals), ``objectiv
 (residual and Jacobian for lmfit, the Jacobian check), ``fitting`` (the stages of the
 joint fit), ``stage`` (one fit stage: start and bounds, fit, uncertainty, flags),
 ``trust`` (the trust stage: standard errors, profile likelihoods, subset
-refits, the verdicts on each parameter), ``supply`` (the supply-line stage), ``holdout``
-(re-exports :mod:`pipeline.campaign`, the default split), ``params_file`` (the
-params.json writer), ``runs_io`` (re-exports
-``pipeline.ingest.reader.load_runs``), ``cli``.
+refits, the verdicts on each parameter), ``supply`` (the supply-line stage),
+``params_file`` (the params.json writer), ``cli``. The default split is
+:mod:`pipeline.campaign`'s, the runs are loaded by ``pipeline.ingest.reader.load_runs``.
 """
 
 from pipeline.lazy import exports
