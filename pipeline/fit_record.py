@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -135,6 +136,52 @@ class FitRecord:
     def usable(self) -> bool:
         """True for a converged fit or one stopped at its evaluation limit."""
         return self.status in (FIT_STATUS_OK, FIT_STATUS_NFEV)
+
+    @property
+    def residual_model(self) -> dict:
+        """How the rig fit built its residuals: ``fit.residual_model`` (the writer's
+        :func:`pipeline.calibrate.params_file.residual_model`), or for a file written
+        before that key the same record assembled from ``fit.signal_scale``,
+        ``fit.decimate``, ``fit.autocorr_time``, ``fit.redchi`` and ``config`` ({} when
+        the file has no fit record).
+
+        Keys: ``signals`` (name to ``sigma``, ``scale`` [signal unit], ``weight`` [-]),
+        ``decimate`` [samples], ``tau`` (signal to median autocorrelation time
+        [decimated samples]), ``s2`` [-], ``fd`` (``rel_step``, ``abs_floor``),
+        ``steps`` (name to step [its unit]), ``solver``, ``supply``.
+        """
+        stats = self.stats
+        given = stats.get("residual_model")
+        if isinstance(given, dict):
+            return given
+        if not stats:
+            return {}
+        cfg = self.doc.get("config") if isinstance(self.doc.get("config"), dict) else {}
+        scales = stats.get("signal_scale") or {}
+        sig_cfg = cfg.get("signals") or {}
+        by_signal: dict[str, list[float]] = {}
+        for key, tau in (stats.get("autocorr_time") or {}).items():
+            by_signal.setdefault(str(key).rsplit(":", 1)[-1], []).append(float(tau))
+        check = stats.get("jacobian_check") or {}
+        steps = check.get("steps_used") or []
+        free = stats.get("free") or []
+        return {
+            "signals": {
+                n: {
+                    "sigma": None,
+                    "scale": float(v),
+                    "weight": float((sig_cfg.get(n) or {}).get("weight", 1.0)),
+                }
+                for n, v in scales.items()
+            },
+            "decimate": int(stats.get("decimate") or cfg.get("decimate") or 1),
+            "tau": {k: float(statistics.median(v)) for k, v in by_signal.items()},
+            "s2": float(stats.get("redchi") or 1.0),
+            "fd": dict(cfg.get("fd") or {}),
+            "steps": dict(zip(free, steps, strict=True)) if len(steps) == len(free) else {},
+            "solver": dict(cfg.get("solver") or {}),
+            "supply": str(cfg.get("supply") or "measured"),
+        }
 
     @property
     def free(self) -> list[str]:

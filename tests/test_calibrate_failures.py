@@ -61,6 +61,21 @@ def test_unsimulatable_run_is_left_out_and_named(runs, tmp_path):
     assert doc["failed_runs"][0]["run_id"] == "no_load"
     assert doc["runs"]["failed"] == doc["failed_runs"]
     assert "no_load" not in doc["runs"]["fit"]
+    # fit.residual_model: the residuals' scales, decimation and autocorrelation times,
+    # read back through the record; a file without the key gets the same from older keys
+    from pipeline.fit_record import fit_record
+
+    model = doc["fit"]["residual_model"]
+    assert model["decimate"] == cfg.decimate
+    assert model["s2"] == pytest.approx(doc["fit"]["redchi"], rel=1e-12)
+    assert {k: v["scale"] for k, v in model["signals"].items()} == doc["fit"]["signal_scale"]
+    taus = [v for k, v in doc["fit"]["autocorr_time"].items() if k.endswith(":p_a")]
+    assert min(taus) <= model["tau"]["p_a"] <= max(taus)
+    assert fit_record(doc).residual_model == model
+    del doc["fit"]["residual_model"]
+    old = fit_record(doc).residual_model
+    for key in ("decimate", "tau", "s2", "steps"):
+        assert old[key] == pytest.approx(model[key], rel=1e-12), key
 
 
 def test_a_screen_run_that_fails_leaves_the_screen_and_the_fit(runs):

@@ -105,6 +105,7 @@ def params_document(result, cfg) -> dict[str, Any]:
         "status": result.stats.get("status", STATUS_OK),
         "free": result.names,
         "signal_scale": result.scales,
+        "residual_model": residual_model(result, cfg),
         "tau_median": float(np.median(list(unc.tau.values()))) if unc.tau else None,
         "autocorr_time": unc.tau,
         "stderr_note": (
@@ -134,6 +135,44 @@ def params_document(result, cfg) -> dict[str, Any]:
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
     return _clean(doc)
+
+
+def residual_model(result, cfg) -> dict[str, Any]:
+    """``fit.residual_model``: how the rig fit's residuals were built, so that another
+    step can form the same information matrix (``eer next``).
+
+    ``signals``: per residual signal its sensor accuracy ``sigma`` and final ``scale``
+    [signal unit] and ``weight`` [-] (residual = weight (sim - meas) / scale);
+    ``decimate``: every that many 1 kHz samples entered; ``tau``: per signal the median
+    over the fit runs of the residuals' integrated autocorrelation time [decimated
+    samples]; ``s2``: the residual variance the covariance is scaled by (``redchi``)
+    [-]; ``fd``: the forward-difference ``rel_step`` and ``abs_floor``, ``steps`` the
+    steps the Jacobian check left per free parameter [its unit]; ``solver``: the
+    replay's tolerances; ``supply``: ``measured`` or ``model`` during the replay.
+    """
+    unc = result.unc
+    steps = [float(h) for h in (result.jacobian_check or {}).get("steps_used") or []]
+    by_signal: dict[str, list[float]] = {}
+    for key, tau in (unc.tau or {}).items():
+        by_signal.setdefault(key.rsplit(":", 1)[-1], []).append(float(tau))
+    return {
+        "signals": {
+            s.name: {
+                "sigma": float(s.sigma),
+                "scale": float(result.scales.get(s.name, s.sigma)),
+                "weight": float(s.weight),
+            }
+            for s in cfg.signals
+        },
+        "decimate": int(cfg.decimate),
+        "tau": {k: float(np.median(v)) for k, v in by_signal.items()},
+        "s2": float(result.stats.get("redchi", 1.0)),
+        "fd": {"rel_step": float(cfg.fd.rel_step), "abs_floor": float(cfg.fd.abs_floor)},
+        "steps": dict(zip(result.names, steps, strict=True)) if len(steps) == len(result.names)
+        else {},
+        "solver": dict(cfg.solver.kwargs()),
+        "supply": str(cfg.supply),
+    }
 
 
 def _trust_fields(result, name: str) -> dict[str, Any]:
