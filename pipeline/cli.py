@@ -41,6 +41,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fit": _step("fit"),
     "validate": _step("validate"),
     "design": ("pipeline.design.cli", "settings to run: Pareto front and recommendation from the model"),
+    "next": ("pipeline.design.next_cli", "runs to make next so that the unidentified parameters become identified"),
     "report": _step("report"),
     "run": _step("summary"),
 }

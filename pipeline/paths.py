@@ -73,6 +73,11 @@ class Layout:
         return self.data / "design"
 
     @property
+    def next(self) -> Path:
+        """Output folder of ``eer next``."""
+        return self.data / "next"
+
+    @property
     def reports(self) -> Path:
         """``reports/``: the HTML and PDF report."""
         return self.root / "reports"

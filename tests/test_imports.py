@@ -105,7 +105,7 @@ LAYERS = {
     0: (
         "pipeline", "errors", "constants", "schema", "bench_units", "formatting", "atomic",
         "progress", "paths", "config", "campaign", "fit_record", "sensors", "parallel",
-        "plotting", "friction_figure", "cycles", "fp_env",
+        "plotting", "friction_figure", "cycles", "fp_env", "information",
     ),
     1: ("ingest",),
     2: ("energy", "model"),

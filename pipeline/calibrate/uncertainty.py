@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.information import safe_inv
+
 
 def autocorrelation(r: np.ndarray) -> np.ndarray:
     """Normalised autocorrelation of a series (FFT, mean removed) [-]; rho[0] = 1."""
@@ -70,24 +72,6 @@ class Uncertainty:
     tau: dict[str, float]
     n_samples: int
     n_effective: float
-
-
-def safe_inv(a: np.ndarray) -> np.ndarray:
-    """Inverse of a normal matrix, equilibrated first.
-
-    Parameters in their own units span many decades (areas ~1e-5 m^2, forces ~1e2 N), so
-    J^T J is scaled by D = diag(1/sqrt(diag)) before inverting: the result does not
-    depend on the parameters' units (a plain pseudo-inverse would drop the directions of
-    the large-valued parameters as "singular").
-    """
-    d = np.diag(a).copy()
-    d = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
-    scaled = a * np.outer(d, d)
-    try:
-        inv = np.linalg.inv(scaled)
-    except np.linalg.LinAlgError:
-        inv = np.linalg.pinv(scaled)
-    return inv * np.outer(d, d)
 
 
 def _std_from_cov(cov: np.ndarray) -> np.ndarray:

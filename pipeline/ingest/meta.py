@@ -34,6 +34,8 @@ _NUMERIC = (
     ("ambient_pressure_pa", 50_000.0, 120_000.0),
     ("ambient_temperature_k", 200.0, 350.0),
 )
+#: the valid range of each numeric ``eer.run`` key, ``key -> (low, high)`` [bench units]
+VALID_RANGES = {key: (low, high) for key, low, high in _NUMERIC}
 
 
 class MetaError(ValueError):
