@@ -237,3 +237,13 @@ def test_a_real_small_run_writes_the_three_files(campaign, tmp_path):
     assert ((table["h_a_ci95_hi"] - table["h_a_ci95_lo"]) > both[1] - both[0]).all()
     page = (out / "next.html").read_text()
     assert "<svg" in page and "ps7_pb1_vt4_m30" in page and "Model error" in page
+    # eer report --next DIR: the section from next.json alone
+    from pipeline.report.next_section import next_section
+    from pipeline.report.render import render_html
+
+    section = next_section(out)
+    assert len(section["points"]) == 2 and len(section["targets"]) == 2
+    assert any(n.startswith("Not targeted: g_pa") for n in section["notes"])
+    html = render_html({"next": section, "runs": []})
+    assert 'id="next"' in html and doc["chosen"][0]["point_id"] in html
+    assert next_section(out / "nothing-here") is None

@@ -47,6 +47,7 @@ def build_context(
     scheduler: str | None = None,
     quiet: bool = True,
     design_dir: str | Path | None = None,
+    next_dir: str | Path | None = None,
 ) -> dict:
     """Build the template context of a report.
 
@@ -69,6 +70,8 @@ def build_context(
         No progress bar.
     design_dir : str or Path, optional
         Output folder of ``eer design``: a design section when it holds one.
+    next_dir : str or Path, optional
+        Output folder of ``eer next``: a section when it holds next.json.
     """
     from pipeline import __version__
     from pipeline.parallel import map_runs
@@ -76,6 +79,7 @@ def build_context(
     from pipeline.report import interactive as ia
     from pipeline.report import run_page
     from pipeline.report import sections as sec
+    from pipeline.report.next_section import next_section
     from pipeline.report.trust_section import trust_section
 
     metas = cmp.run_metas(inputs)
@@ -114,6 +118,7 @@ def build_context(
         "runs": runs,
         "methods": sec.methods_section(docs, Path(out_dir) if out_dir else None),
         "design": sec.design_section(design_dir),  # eer design hook (issue 15)
+        "next": next_section(next_dir),
     }
 
 
@@ -130,6 +135,7 @@ def build_report(
     scheduler: str | None = None,
     quiet: bool = True,
     design_dir: str | Path | None = None,
+    next_dir: str | Path | None = None,
     inputs=None,
 ) -> tuple[Path, Path]:
     """Read the stored results and write ``out_dir/index.html`` and ``out_dir/report.pdf``.
@@ -158,5 +164,6 @@ def build_report(
         scheduler=scheduler,
         quiet=quiet,
         design_dir=design_dir,
+        next_dir=next_dir,
     )
     return write_report(context, out_dir)

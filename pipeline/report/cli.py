@@ -69,6 +69,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: %(default)s)",
     )
     parser.add_argument(
+        "--next",
+        default=str(DEFAULT.next),
+        metavar="DIR",
+        help="output folder of `eer next`; a section when it holds next.json "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
         "--out",
         default=str(DEFAULT.reports),
         metavar="DIR",
@@ -94,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         scheduler=scheduler_address(args.scheduler),
         quiet=args.quiet,
         design_dir=args.design,
+        next_dir=getattr(args, "next", None),
     )
     if not args.quiet:
         print(
