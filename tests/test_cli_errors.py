@@ -112,6 +112,14 @@ BAD_VALUES = {
         ],
         "--samples -1: must be 0 or more",
     ),
+    "next-count": (
+        ["next", "--runs", "{runs}", "--params", str(PARAMS), "--out", "{tmp}/n", "--count", "0"],
+        "--count 0: must be 1 or more",
+    ),
+    "next-no-covariance": (
+        ["next", "--runs", "{runs}", "--params", str(PARAMS), "--out", "{tmp}/n"],
+        "sample_fit.json: no covariance",
+    ),
     "report-workers": (
         ["report", "--runs", "{runs}", "--out", "{tmp}/r", "--workers", "-2"],
         "--workers -2: must be 1 or more",
