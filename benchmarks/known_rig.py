@@ -51,34 +51,52 @@ SPEEDS = (0.05, 0.1, 0.2, 0.4)  # [m/s]
 SEED = 20261224
 
 
-def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
-    """Write the generator's campaign to ``out`` (one MCAP per run of ``raw``); returns
-    the generator's parameter values [SI] and gains [-]."""
-    from structural_rig import GAIN, OFFSET, TRUTH, sensed
+def write_generated(meta, path: Path, rng, note: str):
+    """The generator's run at ``meta``'s operating point (the bench controller, rtol
+    1e-8, then ``structural_rig.sensed``), written as a bench MCAP file to ``path``;
+    returns the simulated table."""
+    from structural_rig import TRUTH, sensed
 
-    from pipeline.ingest import read_run
     from pipeline.ingest.mcap_writer import write_run_mcap
     from pipeline.model import OperatingPoint, ParameterSet, simulate
 
     truth = ParameterSet.named().with_values(TRUTH)
+    sim = simulate(OperatingPoint.from_meta(meta), truth, rtol=1e-8, atol=1e-9)
+    sensed(sim, float(meta.ambient_pressure_pa), rng)
+    strings = {**meta.to_strings(), "notes": f"SIMULATION: {note} (tests/structural_rig.py), "
+               "bench controller"}
+    write_run_mcap(path, sim, strings, rig_meta=meta.rig_strings())
+    return sim
+
+
+def truth_values() -> dict:
+    """The generator's parameter values [SI] and sensor gains [-] and offsets [Pa], by the
+    fitted model's names."""
+    from structural_rig import GAIN, OFFSET, TRUTH
+
+    from pipeline.model import ParameterSet
+
+    values = dict(ParameterSet.named().with_values(TRUTH).values())
+    sensors = {f"{k}_{c.replace('_', '')}": table[c] for k, table in (("g", GAIN), ("o", OFFSET))
+               for c in ("p_a", "p_b", "p_t")}
+    return {**values, **sensors}
+
+
+def generate(raw: Path, out: Path, quiet: bool = False) -> dict:
+    """Write the generator's campaign to ``out`` (one MCAP per run of ``raw``); returns
+    the generator's parameter values [SI] and gains [-]."""
+    from pipeline.ingest import read_run
+
     rng = np.random.default_rng(SEED)
     out.mkdir(parents=True, exist_ok=True)
     files = sorted(raw.glob("*.mcap"))
     for k, path in enumerate(files, 1):
-        real = read_run(path)
-        meta = real.meta
-        sim = simulate(OperatingPoint.from_meta(meta), truth, rtol=1e-8, atol=1e-9)
-        sensed(sim, float(meta.ambient_pressure_pa), rng)
-        strings = {**meta.to_strings(), "notes": "SIMULATION: benchmarks/known_rig.py "
-                   "(tests/structural_rig.py), bench controller"}
-        write_run_mcap(out / path.name, sim, strings, rig_meta=meta.rig_strings())
+        meta = read_run(path).meta
+        sim = write_generated(meta, out / path.name, rng, "benchmarks/known_rig.py")
         if not quiet:
             print(f"  generated {path.stem}: {sim['t'].iloc[-1]:.2f} s ({k}/{len(files)})",
                   flush=True)
-    values = dict(truth.values())
-    sensors = {f"{k}_{c.replace('_', '')}": table[c] for k, table in (("g", GAIN), ("o", OFFSET))
-               for c in ("p_a", "p_b", "p_t")}
-    return {**values, **sensors}
+    return truth_values()
 
 
 def claims(doc: dict, truth: dict) -> tuple[list[list], list[list], list[str]]:
