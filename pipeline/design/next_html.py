@@ -25,7 +25,8 @@ def intervals_figure(frame, doc: dict) -> str:
     targets = list(doc["targets"])
     ok = frame[frame["status"] == "ok"].sort_values("rank")
     best = ok.head(5)
-    fig, (ax, bx) = new_figure(1, 2, width=10.0, height=0.8 + 0.6 * max(len(targets), 4))
+    fig, (ax, bx) = new_figure(1, 2, width=11.0, height=1.6 + 0.7 * max(len(targets), 3),
+                               layout="constrained", gridspec_kw={"width_ratios": [1.4, 1.0]})
     rows = []
     for k, t in enumerate(targets):
         now, after = doc["targets"][t]["ci95_now"], doc["targets"][t]["ci95_after"]
@@ -41,18 +42,19 @@ def intervals_figure(frame, doc: dict) -> str:
         ax.plot([-1, 1], [y, y], color="0.6", lw=6, solid_capstyle="butt",
                 label="now" if k == 0 else None)
         a, b = rel(*after)
-        ax.plot([a, b], [y + 0.25, y + 0.25], color="C0", lw=4, solid_capstyle="butt",
+        ax.plot([a, b], [y + 0.15, y + 0.15], color="C0", lw=6, solid_capstyle="butt",
                 label="after the chosen points" if k == 0 else None)
         for j, (_, r) in enumerate(best.iterrows()):
             a, b = rel(r[f"{t}_ci95_lo"], r[f"{t}_ci95_hi"])
-            ax.plot([a, b], [y - 0.12 - 0.06 * j] * 2, color=f"C{j + 1}", lw=1.5,
+            ax.plot([a, b], [y + 0.3 + 0.08 * j] * 2, color=f"C{j + 1}", lw=1.5,
                     label=f"{r['point_id']} alone" if k == 0 else None)
-        rows.append(y)
+        rows.append(y + 0.15)
     ax.set_yticks(rows, targets)
     ax.invert_yaxis()
     ax.set_xlabel("95 % interval about the value / current half-width [-]")
     ax.set_title("predicted 95 % intervals (linearised)")
-    ax.legend(loc="lower left", fontsize=7)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12 - 0.1 / max(len(targets), 1)),
+              ncol=3, fontsize=7)
     top = ok.head(TOP)
     colors = ["C0" if c else "0.6" for c in top["chosen"]]
     bx.barh(np.arange(len(top)), top["information_gain"], color=colors)
