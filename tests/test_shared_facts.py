@@ -36,6 +36,7 @@ def _imported(module: str) -> list[str]:
         "pipeline.report",
         "pipeline.report.sections",
         "pipeline.report.trust_section",
+        "pipeline.report.next_section",
         "pipeline.report.run_page",
         "pipeline.schema",
         "pipeline.fit_record",
