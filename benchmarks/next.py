@@ -95,7 +95,10 @@ def generate(metas, out: Path, rng, note: str) -> None:
 
 
 def fit(raw: Path, work: Path, config: str, workers: int) -> dict:
-    """``eer ingest`` and ``eer fit`` of the MCAP files in ``raw``; the params.json."""
+    """``eer ingest`` and ``eer fit`` of the MCAP files in ``raw``; the params.json (an
+    earlier one in ``work`` is taken as it is: a benchmark stopped half-way goes on)."""
+    if (work / "params.json").exists():
+        return json.loads((work / "params.json").read_text())
     eer("ingest", str(raw), "--out", str(work / "runs"), "--workers", str(workers))
     eer("fit", "--runs", str(work / "runs"), "--config", config, "--holdout", "none",
         "--workers", str(workers), "--out", str(work / "params.json"))
@@ -104,9 +107,12 @@ def fit(raw: Path, work: Path, config: str, workers: int) -> dict:
 
 def point_metas(points, base: dict, prefix: str):
     """RunMeta of operating points (``FACTOR_KEYS`` dicts), named ``<prefix><k>_...``."""
+    from dataclasses import replace
+
     from pipeline.design.evaluate import point_id, point_meta
 
-    return [point_meta(p, base, f"{prefix}{k}_{point_id(p)}") for k, p in enumerate(points, 1)]
+    return [replace(point_meta(p, base, f"{prefix}{k}_{point_id(p)}"),
+                    date="2026-12-25T12:00:00") for k, p in enumerate(points, 1)]
 
 
 def width(doc: dict, name: str) -> float:
@@ -160,15 +166,19 @@ def report(rows, holds, info: dict) -> str:
     return "\n".join(lines)
 
 
-def time_next(params: str, runs: str, workers: int) -> int:
-    """Time ``eer next`` (default space, 3 runs) in this process's child."""
+def time_next(params: str, runs: str, workers: int, out: str | None) -> int:
+    """Time ``eer next`` (default space, 3 runs) in this process's child; keep its files
+    in ``out`` when given."""
     with tempfile.TemporaryDirectory(prefix="eer-next-time-") as tmp:
+        folder = out or tmp
         t0, c0 = time.perf_counter(), _cpu()
-        eer("next", "--params", params, "--runs", runs, "--out", tmp, "--workers", str(workers))
+        eer("next", "--params", params, "--runs", runs, "--out", folder, "--workers",
+            str(workers))
         wall, cpu = time.perf_counter() - t0, _cpu() - c0
-        doc = json.loads((Path(tmp) / "next.json").read_text())
+        doc = json.loads((Path(folder) / "next.json").read_text())
     print(f"eer next: {doc['n_candidates']} candidates, {wall:.1f} s wall, {cpu:.1f} s CPU; "
-          f"on 2 free cores about {cpu / 2:.1f} s (target 180 s)")
+          f"on 2 free cores about {cpu / 2:.1f} s (target 180 s); chosen "
+          + ", ".join(c["point_id"] for c in doc["chosen"]))
     return 0
 
 
@@ -191,7 +201,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default=str(ROOT / "data" / "runs"))
     a = ap.parse_args(argv)
     if a.time:
-        return time_next(a.time, a.runs, a.workers)
+        return time_next(a.time, a.runs, a.workers, a.out)
     from known_rig import truth_values
 
     from pipeline.design.campaign import fit_campaign
@@ -200,17 +210,19 @@ def main(argv=None) -> int:
     tmp = None if a.out else tempfile.TemporaryDirectory(prefix="eer-next-bench-")
     work = Path(a.out or tmp.name)
     config = _config(a, work)
-    rng = np.random.default_rng(20261225)
+    rng = np.random.default_rng(20261225)  # the first campaign's sensor noise
     t0 = time.perf_counter()
     metas = spread([read_run(p).meta for p in sorted((ROOT / "raw_data").glob("*.mcap"))],
                    a.points)
-    generate(metas, work / "raw0", rng, "benchmarks/next.py: first campaign")
+    if not (work / "fit0" / "params.json").exists():
+        generate(metas, work / "raw0", rng, "benchmarks/next.py: first campaign")
     before = fit(work / "raw0", work / "fit0", config, a.workers)
     targets = _targets(before)
     nxt_args = ["next", "--params", str(work / "fit0" / "params.json"), "--runs",
                 str(work / "fit0" / "runs"), "--out", str(work / "next"), "--count",
                 str(a.count), "--workers", str(a.workers)]
-    eer(*nxt_args, *(["--target", ",".join(targets)] if targets else []))
+    if not (work / "next" / "next.json").exists():
+        eer(*nxt_args, *(["--target", ",".join(targets)] if targets else []))
     nxt = json.loads((work / "next" / "next.json").read_text())
     base = fit_campaign(before, work / "fit0" / "runs").base()
     import pandas as pd
@@ -226,7 +238,8 @@ def main(argv=None) -> int:
         raw.mkdir(parents=True, exist_ok=True)
         for f in (work / "raw0").glob("*.mcap"):
             shutil.copy(f, raw / f.name)
-        generate(point_metas(points, base, label), raw, rng, f"benchmarks/next.py: {label}")
+        generate(point_metas(points, base, label), raw, np.random.default_rng(len(label)),
+                 f"benchmarks/next.py: {label}")
         results[label] = fit(raw, work / f"fit_{label}", config, a.workers)
     rows, holds = compare(before, nxt, results["chosen"], results["random"], truth_values())
     info = {
