@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import os
 import resource
 import shutil
 import subprocess
@@ -147,10 +148,21 @@ def compare(before: dict, nxt: dict, chosen: dict, rand: dict, truth: dict) -> t
     return rows, holds
 
 
+def write_section(title: str, body: str) -> None:
+    """Put ``## title`` with ``body`` into benchmarks/results/next.md, replacing the
+    section of that title (the loop and the timing are measured apart)."""
+    head = "# `eer next`: measurements (benchmarks/next.py)\n"
+    text = RESULTS.read_text("utf-8") if RESULTS.exists() else head
+    parts = text.split("\n## ")
+    kept = [p for p in parts[1:] if not p.startswith(title + "\n")]
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text("\n## ".join([parts[0].rstrip("\n") + "\n", *kept,
+                                      f"{title}\n\n{body.strip()}\n"]), encoding="utf-8")
+
+
 def report(rows, holds, info: dict) -> str:
-    """The markdown of benchmarks/results/next.md."""
+    """The loop's section of benchmarks/results/next.md."""
     lines = [
-        "# `eer next` against the loop it promises (benchmarks/next.py)", "",
         f"{info['date']}, commit {info['commit']}; {info['setup']}", "",
         "| target | truth | width now | predicted | reached (chosen) | reached (random) "
         "| identified | covers truth |", "|---|---|---|---|---|---|---|---|",
@@ -176,9 +188,14 @@ def time_next(params: str, runs: str, workers: int, out: str | None) -> int:
             str(workers))
         wall, cpu = time.perf_counter() - t0, _cpu() - c0
         doc = json.loads((Path(folder) / "next.json").read_text())
-    print(f"eer next: {doc['n_candidates']} candidates, {wall:.1f} s wall, {cpu:.1f} s CPU; "
-          f"on 2 free cores about {cpu / 2:.1f} s (target 180 s); chosen "
-          + ", ".join(c["point_id"] for c in doc["chosen"]))
+    line = (f"eer next: {doc['n_candidates']} candidates, {wall:.1f} s wall, {cpu:.1f} s CPU "
+            f"(parent and workers); on 2 free cores about {cpu / 2:.1f} s (target 180 s); "
+            "chosen " + ", ".join(c["point_id"] for c in doc["chosen"]))
+    print(line)
+    load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+    write_section("Time of `eer next` (--time)",
+                  f"{datetime.date.today().isoformat()}, commit {_commit()}; {params}, "
+                  f"--workers {workers}, load average {load} (2 cores):\n\n{line}")
     return 0
 
 
@@ -255,8 +272,7 @@ def main(argv=None) -> int:
     }
     text = report(rows, holds, info)
     print(text)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(text, encoding="utf-8")
+    write_section("The loop on the structural rig", text)
     if tmp is not None:
         tmp.cleanup()
     return 0
