@@ -195,9 +195,12 @@ def _optimistic(record, name: str, v: float, se: float, lo: float, hi: float,
         max(below, above) > 1.3 * min(below, above) or not 0.77 < (below + above) / (2 * wald) < 1.3
     ):
         why.append("its profile is not the linearised (Wald) interval")
-    if "+" in method:
-        why.append(f"its interval was widened ({method.split('+', 1)[1]}), which more runs "
-                   "need not shrink")
+    # the Wald floor is the linearised interval itself (more runs shrink it); the other
+    # widenings (subset spread, weight sensitivity, direct checks) are model errors
+    widened = [m for m in method.split("+")[1:] if m != "wald-floor"]
+    if widened:
+        why.append(f"its interval was widened ({'+'.join(widened)}), which more runs need "
+                   "not shrink")
     return "; ".join(why)
 
 
