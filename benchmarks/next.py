@@ -224,6 +224,7 @@ def main(argv=None) -> int:
     from pipeline.design.campaign import fit_campaign
     from pipeline.ingest import read_run
 
+    commit = _commit()  # the code that runs (a resumed benchmark: the code of the resumption)
     tmp = None if a.out else tempfile.TemporaryDirectory(prefix="eer-next-bench-")
     work = Path(a.out or tmp.name)
     config = _config(a, work)
@@ -260,7 +261,7 @@ def main(argv=None) -> int:
         results[label] = fit(raw, work / f"fit_{label}", config, a.workers)
     rows, holds = compare(before, nxt, results["chosen"], results["random"], truth_values())
     info = {
-        "date": datetime.date.today().isoformat(), "commit": _commit(),
+        "date": datetime.date.today().isoformat(), "commit": commit,
         "setup": (f"{len(metas)} generated runs, then {a.count} chosen by `eer next` "
                   f"({', '.join(c['point_id'] for c in nxt['chosen'])}) or drawn at random "
                   f"(seed {a.seed}: {', '.join(str(d) for d in drawn)}); fits "
