@@ -60,21 +60,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDR",
         help="Dask scheduler for the per-run sections (default $EER_SCHEDULER; none: local)",
     )
-    # eer design hook (issue 15): a section when DIR holds a design
-    parser.add_argument(
-        "--design",
-        default=str(DEFAULT.design),
-        metavar="DIR",
-        help="output folder of `eer design`; a section when it holds design.csv "
-        "(default: %(default)s)",
-    )
-    parser.add_argument(
-        "--next",
-        default=str(DEFAULT.next),
-        metavar="DIR",
-        help="output folder of `eer next`; a section when it holds next.json "
-        "(default: %(default)s)",
-    )
+    # the sections of eer design and eer next: when DIR holds their output
+    for flag, folder, step, holds in (
+        ("--design", DEFAULT.design, "eer design", "design.csv"),
+        ("--next", DEFAULT.next, "eer next", "next.json"),
+    ):
+        parser.add_argument(
+            flag,
+            default=str(folder),
+            metavar="DIR",
+            help=f"output folder of `{step}`; a section when it holds {holds} "
+            "(default: %(default)s)",
+        )
     parser.add_argument(
         "--out",
         default=str(DEFAULT.reports),
