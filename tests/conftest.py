@@ -101,6 +101,21 @@ def replays_of(run_ids, params, cycles: int = 2, **solver) -> list:
     return out
 
 
+def small_campaign(root: Path, run_ids, doc: dict) -> dict:
+    """``run_ids`` of the sample campaign through ``eer ingest`` into ``root/runs``, and
+    ``doc`` written as ``root/params.json``: ``{"root", "runs", "params"}``."""
+    import json
+
+    from pipeline.ingest import ingest
+
+    runs = root / "runs"
+    _, results = ingest([RAW / f"{r}.mcap" for r in run_ids], runs, workers=1, quiet=True)
+    assert all(r.ok for r in results)
+    params = root / "params.json"
+    params.write_text(json.dumps(doc), encoding="utf-8")
+    return {"root": root, "runs": runs, "params": params}
+
+
 @pytest.fixture(scope="session")
 def fitted():
     """:data:`SAMPLE_FIT` as a ParameterSet."""

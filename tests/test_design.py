@@ -21,7 +21,7 @@ import pytest
 from cdp import HEADLESS_FLAGS, chromium_path
 
 from pipeline.cli import main
-from tests.conftest import RAW
+from tests.conftest import small_campaign
 
 #: runs of the small campaign: the corners and the centre of p_s x p_b x V_t
 RUN_IDS = ("ps5_pb0.5_vt2", "ps7_pb1.5_vt5", "ps6_pb1.0_vt4", "ps5_pb1.5_vt5")
@@ -33,13 +33,8 @@ CSV_RTOL = 1e-5
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """Four runs ingested, and a fit-free params.json that lists them as the fit's runs."""
-    from pipeline.ingest import ingest
     from pipeline.model import ParameterSet
 
-    root = tmp_path_factory.mktemp("design")
-    runs = root / "runs"
-    _, results = ingest([RAW / f"{r}.mcap" for r in RUN_IDS], runs, workers=1, quiet=True)
-    assert all(r.ok for r in results)
     doc = ParameterSet.named("yu2021-table1").to_dict()
     made_up = {"h_t": 0.1, "f_c": 0.1, "A_bo": 0.05}  # relative stderr
     for name, entry in doc["parameters"].items():
@@ -51,9 +46,7 @@ def campaign(tmp_path_factory):
         "matrix": [[1.0, 0.5, 0.0], [0.5, 1.0, -0.3], [0.0, -0.3, 1.0]],
     }
     doc["runs"] = {"fit": list(RUN_IDS), "holdout": []}
-    params = root / "params.json"
-    params.write_text(json.dumps(doc), encoding="utf-8")
-    return {"root": root, "runs": runs, "params": params}
+    return small_campaign(tmp_path_factory.mktemp("design"), RUN_IDS, doc)
 
 
 def design(campaign, out, *extra) -> int:

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pipeline.cli import main
-from tests.conftest import RAW, SAMPLE_FIT
+from tests.conftest import SAMPLE_FIT, small_campaign
 
 RUN_IDS = ("ps5_pb0.5_vt2", "ps7_pb1.5_vt5", "ps6_pb1.0_vt4", "ps5_pb1.5_vt5")
 TINY = "supply_pressure_bar=5:7:2,critical_pressure_bar=1,tank_volume_l=4"
@@ -63,15 +63,7 @@ def sample_params() -> dict:
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """Four runs ingested and the parameter file that lists them."""
-    from pipeline.ingest import ingest
-
-    root = tmp_path_factory.mktemp("next")
-    runs = root / "runs"
-    _, results = ingest([RAW / f"{r}.mcap" for r in RUN_IDS], runs, workers=1, quiet=True)
-    assert all(r.ok for r in results)
-    params = root / "params.json"
-    params.write_text(json.dumps(sample_params()), encoding="utf-8")
-    return {"root": root, "runs": runs, "params": params}
+    return small_campaign(tmp_path_factory.mktemp("next"), RUN_IDS, sample_params())
 
 
 def eer_next(campaign, out, *extra, params=None) -> int:
