@@ -27,6 +27,8 @@ refits (``QUICK``): minutes instead of tens of minutes, a rougher fit.
 
 ``--time PARAMS --runs DIR`` only times ``eer next`` (default space, 3 runs) on a fit,
 wall and CPU (parent and workers), and the wall time on 2 free cores (CPU / 2).
+``--scale PARAMS --runs DIR`` compares a predicted run's information with the
+campaign's per run (:func:`scale_check`).
 """
 
 from __future__ import annotations
@@ -199,6 +201,40 @@ def time_next(params: str, runs: str, workers: int, out: str | None) -> int:
     return 0
 
 
+def scale_check(params: str, runs: str, points: int = 5) -> int:
+    """A predicted run's information against the campaign's per run: for ``points`` of the
+    fit's operating points (spread), the diagonal of the mean predicted information
+    (before the inflation to the reported scale) over the diagonal of the fit's
+    ``acf-ess`` information (the inverse of ``corr * outer(stderr_ess, stderr_ess)``) per
+    fit run. About 1 where the two mean the same."""
+    from pipeline.design.campaign import fit_campaign
+    from pipeline.design.next_info import candidate_information
+    from pipeline.design.next_plan import next_problem
+    from pipeline.fit_record import read_fit_record
+    from pipeline.information import safe_inv
+
+    rec = read_fit_record(params)
+    pr = next_problem(rec)
+    camp = fit_campaign(rec, runs, params)
+    corr = np.array(rec.doc["correlation"]["matrix"])
+    per_run = np.diag(safe_inv(corr * np.outer(pr.stderr_ess, pr.stderr_ess))) / len(camp.metas)
+    infos = []
+    for m in spread(list(camp.metas), points):
+        p = {f: float(getattr(m, f)) for f in FACTOR_KEYS}
+        r = candidate_information((p, camp.base(), params, tuple(pr.names), pr.values,
+                                   pr.steps, pr.upper, pr.model, None, {}))
+        infos.append(r["info"])
+    ratio = np.diag(np.mean(infos, axis=0)) / per_run
+    body = (f"{datetime.date.today().isoformat()}, commit {_commit()}; {params}, "
+            f"{len(infos)} of its {len(camp.metas)} fit runs' operating points predicted:\n\n"
+            "| parameter | predicted / campaign per run |\n|---|---|\n"
+            + "".join(f"| {n} | {q:.3g} |\n" for n, q in zip(pr.names, ratio, strict=True))
+            + f"\nmedian {np.median(ratio):.3g}\n")
+    print(body)
+    write_section("A predicted run's information against the campaign's (--scale)", body)
+    return 0
+
+
 def _commit() -> str:
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
                          capture_output=True, text=True)
@@ -215,10 +251,13 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None)
     ap.add_argument("--time", default=None, metavar="PARAMS")
+    ap.add_argument("--scale", default=None, metavar="PARAMS")
     ap.add_argument("--runs", default=str(ROOT / "data" / "runs"))
     a = ap.parse_args(argv)
     if a.time:
         return time_next(a.time, a.runs, a.workers, a.out)
+    if a.scale:
+        return scale_check(a.scale, a.runs)
     from known_rig import truth_values
 
     from pipeline.design.campaign import fit_campaign
