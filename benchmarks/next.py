@@ -310,9 +310,15 @@ def main(argv=None) -> int:
                   "the fit flagged none; the three largest relative standard errors: "
                   + ", ".join(targets)) + "."),
     }
+    stored = work / "benchmark.json"  # a resumed benchmark reports the first run's setup
+    if stored.exists():
+        info = {**info, **json.loads(stored.read_text())}
+    else:
+        stored.write_text(json.dumps(info))
     text = report(rows, holds, info)
     print(text)
-    write_section("The loop on the structural rig", text)
+    fits = "--quick" if a.quick else "fit settings of " + Path(a.config).name
+    write_section(f"The loop on the structural rig ({fits}, {len(metas)} runs)", text)
     if tmp is not None:
         tmp.cleanup()
     return 0
