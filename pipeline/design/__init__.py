@@ -13,4 +13,9 @@ Modules: ``space`` (factors, SPEC, the fitted campaign's ranges), ``campaign``
 table and its bands), ``pareto``, ``recommend``, ``search`` (grid or NSGA-II),
 ``html`` and ``figures`` (outputs), ``report_section`` (for ``eer report``),
 ``cli``. Docs: ``docs/design.md``.
+
+``eer next`` (which runs would identify the parameters the fit left unidentified)
+lives here too: ``next_plan`` (the fit's covariance, residual model and targets),
+``next_info`` (a candidate's information), ``next_choice`` (greedy D-optimality),
+``next_outputs`` and ``next_html``, ``next_cli``. Docs: ``docs/next.md``.
 """
