@@ -261,6 +261,7 @@ def main(argv=None) -> int:
     from known_rig import truth_values
 
     from pipeline.design.campaign import fit_campaign
+    from pipeline.design.evaluate import point_id
     from pipeline.ingest import read_run
 
     commit = _commit()  # the code that runs (a resumed benchmark: the code of the resumption)
@@ -303,7 +304,7 @@ def main(argv=None) -> int:
         "date": datetime.date.today().isoformat(), "commit": commit,
         "setup": (f"{len(metas)} generated runs, then {a.count} chosen by `eer next` "
                   f"({', '.join(c['point_id'] for c in nxt['chosen'])}) or drawn at random "
-                  f"(seed {a.seed}: {', '.join(str(d) for d in drawn)}); fits "
+                  f"(seed {a.seed}: {', '.join(point_id(d) for d in drawn)}); fits "
                   f"{'--quick (QUICK)' if a.quick else 'with ' + Path(a.config).name}; "
                   f"{time.perf_counter() - t0:.0f} s in all"),
         "notes": ("Targets: " + ("eer next's defaults" if not targets else
