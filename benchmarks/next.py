@@ -195,7 +195,7 @@ def time_next(params: str, runs: str, workers: int, out: str | None) -> int:
             "chosen " + ", ".join(c["point_id"] for c in doc["chosen"]))
     print(line)
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
-    write_section("Time of `eer next` (--time)",
+    write_section(f"Time of `eer next` (--time at {_commit()})",
                   f"{datetime.date.today().isoformat()}, commit {_commit()}; {params}, "
                   f"--workers {workers}, load average {load} (2 cores):\n\n{line}")
     return 0
