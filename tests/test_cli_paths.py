@@ -45,6 +45,11 @@ CASES = {
     "profile-out-is-a-folder": (["profile", str(CSV_LOG), "--out", "{dir}"], WRONG_KIND, "{dir}"),
     "energy-runs-is-a-file": (["energy", "--runs", "{file}", "--out", "{t}/e"], WRONG_KIND, "{file}"),
     "energy-out-is-a-file": (["energy", "--runs", "{t}/r", "--out", "{file}"], WRONG_KIND, "{file}"),
+    "next-params-is-binary": (
+        ["next", "--params", "{binary}", "--out", "{t}/n"], UNREADABLE, "{binary}"),
+    "next-runs-is-a-file": (
+        ["next", "--runs", "{file}", "--out", "{t}/n"], WRONG_KIND, "{file}"),
+    "next-out-is-a-file": (["next", "--out", "{file}"], WRONG_KIND, "{file}"),
     "identify-runs-is-a-file": (
         ["identify", "--runs", "{file}", "--out", "{t}/i"], WRONG_KIND, "{file}"),
     "identify-out-is-a-file": (
