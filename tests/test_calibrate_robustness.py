@@ -42,11 +42,6 @@ FREE = {
 }
 #: solver tolerance jitter of the perturbed fit [-]
 JITTER = (1.04, 0.97)
-#: Floor on the free parameters the first fit identifies and the perturbed one lands in:
-#: a trust stage that flags every parameter would pass the interval check alone.
-#: Measured on 2026-12-25 (b1fe965): 1 of 6, h_t (both fits 52.261, in [44.5, 60.0]); the
-#: other five are flagged by the weight-sensitivity check (z 2.7-7.7) or at a bound (h_a).
-IDENTIFIED_INSIDE_MIN = 1
 
 
 class _Cut:
@@ -89,17 +84,21 @@ def two_fits():
 
 def test_perturbed_fit_lands_within_the_stated_intervals(two_fits):
     a, b = two_fits
-    outside, trusted = [], []
+    outside = []
     for name in FREE:
         pa, pb = a["parameters"][name], b["parameters"][name]
         lo, hi = pa["ci95"]
         inside = lo <= pb["value"] <= hi
         if pa["identified"] and not inside:
             outside.append((name, pa["value"], (lo, hi), pb["value"]))
-        if pa["identified"] and inside:
-            trusted.append(name)
     assert not outside, outside
-    assert len(trusted) >= IDENTIFIED_INSIDE_MIN, trusted
+    # identified or not, every interval of the reference fit holds the perturbed fit's
+    # value (measured 2026-12-25: 6 of 6; a trust stage that states too narrow intervals
+    # fails here, one that flags everything fails the structural test's floor)
+    missed = [n for n in FREE
+              if not a["parameters"][n]["ci95"][0] <= b["parameters"][n]["value"]
+              <= a["parameters"][n]["ci95"][1]]
+    assert not missed, missed
 
 
 def test_both_fits_state_every_interval(two_fits):

@@ -4,7 +4,7 @@ The parameter file is the committed fit of the sample campaign
 (``tests/data/sample_fit.json``: its values, bounds and standard errors) with what an
 ``eer fit`` params.json adds and that file lacks: a correlation matrix (seeded, positive
 definite), ``identified``/``reason`` flags (h_a and V_e not pinned down by the data,
-g_pa compensating a model error), a run list and ``fit.residual_model``. The real run
+A_sb compensating a model error), a run list and ``fit.residual_model``. The real run
 predicts two candidates of a tiny space (one predict and about 20 replays each).
 """
 
@@ -26,10 +26,16 @@ MODEL_REASON = ("profile rises on both sides; its optimum moves by 0.001 (z = 4)
                 "weight of p_a x4: widened by that; it compensates a model error")
 
 
+#: the regulator model's parameters (the supply stage's, never targets)
+SUPPLY_STAGE = ("A_reg", "p_band", "p_main", "A_main", "V_u", "V_s", "dp_reg")
+
+
 def sample_params() -> dict:
     """sample_fit.json with a covariance, flags, a run list and a residual model."""
     doc = json.loads(SAMPLE_FIT.read_text("utf-8"))
     params = doc["parameters"]
+    for n in SUPPLY_STAGE:  # the fixture is a plain parameter set: mark the regulator's
+        params[n]["stage"] = "supply"
     free = [n for n, e in params.items() if e.get("vary") and e.get("stage") != "supply"]
     a = np.random.default_rng(0).normal(size=(len(free), len(free))) * 0.3 + np.eye(len(free))
     c = a @ a.T
@@ -43,7 +49,7 @@ def sample_params() -> dict:
                                min(v + 1.96 * se, params[n]["max"])])
     params["h_a"].update(identified=False, reason=DATA_REASON)
     params["V_e"].update(identified=False, reason=DATA_REASON)
-    params["g_pa"].update(identified=False, reason=MODEL_REASON)
+    params["A_sb"].update(identified=False, reason=MODEL_REASON)
     doc["runs"] = {"fit": list(RUN_IDS), "holdout": [], "failed": []}
     signals = {"x": (5e-6, 1.5e-3, 1.0), "p_a": (1e4, 2e4, 1.0), "p_b": (1e4, 1.8e4, 1.0),
                "p_t": (1e4, 1.2e4, 1.0), "force": (1.5, 1.5, 0.0)}
@@ -116,8 +122,8 @@ def test_default_targets_leave_out_the_model_error(campaign):
 
     pr = next_problem(fit_record(sample_params()))
     assert sorted(pr.targets) == ["V_e", "h_a"]
-    assert list(pr.excluded) == ["g_pa"]
-    assert "model error" in pr.excluded["g_pa"]
+    assert list(pr.excluded) == ["A_sb"]
+    assert "model error" in pr.excluded["A_sb"]
     # the campaign's information is the inverse of the reported covariance (checked on
     # the parameters' standard-error scale, where both are of order 1)
     s = np.diag(pr.stderr)
@@ -213,7 +219,7 @@ def test_a_real_small_run_writes_the_three_files(campaign, tmp_path):
         (lo, hi), (alo, ahi) = v["ci95_now"], v["ci95_after"]
         assert lo <= alo <= ahi <= hi, t  # two more runs never widen an interval
         assert ahi - alo < hi - lo, t
-    assert list(doc["excluded"]) == ["g_pa"]
+    assert list(doc["excluded"]) == ["A_sb"]
     assert "linearised" in doc["why"] and "Model error is not in" in doc["why"]
     import pandas as pd
 
@@ -235,7 +241,7 @@ def test_a_real_small_run_writes_the_three_files(campaign, tmp_path):
 
     section = next_section(out)
     assert len(section["points"]) == 2 and len(section["targets"]) == 2
-    assert any(n.startswith("Not targeted: g_pa") for n in section["notes"])
+    assert any(n.startswith("Not targeted: A_sb") for n in section["notes"])
     html = render_html({"next": section, "runs": []})
     assert 'id="next"' in html and doc["chosen"][0]["point_id"] in html
     assert next_section(out / "nothing-here") is None
