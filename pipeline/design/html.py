@@ -82,43 +82,99 @@ def _hover(frame: pd.DataFrame) -> list[str]:
 
 def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommendation=None):
     """The plotly figure of design.html (see the module docstring)."""
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
     ok = frame[frame["status"] == "ok"].reset_index(drop=True)
     varied = [f for f in FACTORS if frame[f].nunique() > 1] or ["tank_volume_l"]
     (ycol, _), (xcol, _) = objectives[0], objectives[1]
-    n = len(varied)
-    fig = make_subplots(
+    fig = _design_subplots(len(varied))
+    custom = np.arange(len(ok)).reshape(-1, 1)
+    hover = _hover(ok)
+    color0 = varied[-1] if "tank_volume_l" not in varied else "tank_volume_l"
+    _add_scatter(fig, ok, xcol, ycol, color0, custom, hover)
+    _add_recommended(fig, ok, recommendation, xcol, ycol)
+    _add_factor_panels(fig, ok, varied, (ycol, xcol), color0, custom, hover)
+    _design_layout(fig, ok, varied, color0, xcol, ycol)
+    return fig
+
+
+def _design_subplots(n: int):
+    """The empty grid of :func:`design_figure`: the scatter on top, two rows of ``n`` panels.
+
+    Parameters
+    ----------
+    n : int
+        Number of varied factors (panels per lower row).
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    from plotly.subplots import make_subplots
+
+    return make_subplots(
         rows=3,
         cols=n,
         specs=[[{"colspan": n}, *([None] * (n - 1))], [{}] * n, [{}] * n],
         row_heights=[0.5, 0.25, 0.25],
         vertical_spacing=0.08,
     )
-    custom = np.arange(len(ok)).reshape(-1, 1)
-    hover = _hover(ok)
 
-    def vals(col):
-        k = _label(col)[1]
-        v = ok[col].to_numpy(dtype=float) * k
-        if f"{col}_lo" not in ok:
-            return v, None
-        lo = ok[f"{col}_lo"].to_numpy(dtype=float) * k
-        hi = ok[f"{col}_hi"].to_numpy(dtype=float) * k
-        err = {
-            "type": "data",
-            "array": np.nan_to_num(np.clip(hi - v, 0, None)).tolist(),
-            "arrayminus": np.nan_to_num(np.clip(v - lo, 0, None)).tolist(),
-            "color": "rgba(120,120,120,0.45)",
-            "thickness": 1,
-            "width": 0,
-        }
-        return v, err
 
-    x, xerr = vals(xcol)
-    y, yerr = vals(ycol)
-    color0 = varied[-1] if "tank_volume_l" not in varied else "tank_volume_l"
+def _values(ok: pd.DataFrame, col: str):
+    """A column of the design in display units and its 95 % error bars.
+
+    Parameters
+    ----------
+    ok : DataFrame
+        The design points that simulated (``status == "ok"``).
+    col : str
+        Column name (SI or as stored; scaled by :func:`_label`'s factor).
+
+    Returns
+    -------
+    values : ndarray
+        The column times its display factor.
+    error : dict or None
+        A plotly ``error_x``/``error_y`` spec from ``col_lo``/``col_hi``; None without them.
+    """
+    k = _label(col)[1]
+    v = ok[col].to_numpy(dtype=float) * k
+    if f"{col}_lo" not in ok:
+        return v, None
+    lo = ok[f"{col}_lo"].to_numpy(dtype=float) * k
+    hi = ok[f"{col}_hi"].to_numpy(dtype=float) * k
+    err = {
+        "type": "data",
+        "array": np.nan_to_num(np.clip(hi - v, 0, None)).tolist(),
+        "arrayminus": np.nan_to_num(np.clip(v - lo, 0, None)).tolist(),
+        "color": "rgba(120,120,120,0.45)",
+        "thickness": 1,
+        "width": 0,
+    }
+    return v, err
+
+
+def _add_scatter(fig, ok, xcol: str, ycol: str, color0: str, custom, hover) -> None:
+    """The top panel: the points of the two objectives with error bars, and the Pareto front.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        From :func:`_design_subplots`.
+    ok : DataFrame
+        The design points that simulated.
+    xcol, ycol : str
+        The objectives on the x and y axes.
+    color0 : str
+        The factor colouring the points at first.
+    custom : ndarray
+        Point numbers (``customdata``, for the linked selection).
+    hover : list of str
+        Hover text per point.
+    """
+    import plotly.graph_objects as go
+
+    x, xerr = _values(ok, xcol)
+    y, yerr = _values(ok, ycol)
     marker = {
         "color": ok[color0].to_numpy(dtype=float),
         "colorscale": "Viridis",
@@ -159,6 +215,26 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             row=1,
             col=1,
         )
+
+
+def _add_recommended(fig, ok, recommendation, xcol: str, ycol: str) -> None:
+    """The recommended point ringed and the constraints on the two axes as dashed lines.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        From :func:`_design_subplots`.
+    ok : DataFrame
+        The design points that simulated.
+    recommendation : dict or None
+        The recommendation (``point_id``, ``constraints``).
+    xcol, ycol : str
+        The objectives on the x and y axes.
+    """
+    import plotly.graph_objects as go
+
+    from pipeline.design.figures import axis_constraints
+
     if recommendation and recommendation.get("point_id") in set(ok["point_id"]):
         r = ok[ok["point_id"] == recommendation["point_id"]]
         fig.add_trace(
@@ -178,8 +254,6 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             row=1,
             col=1,
         )
-    from pipeline.design.figures import axis_constraints
-
     for c in axis_constraints(recommendation, (xcol, ycol)):
         where = (
             {"x": c.value * _label(xcol)[1]}
@@ -196,8 +270,32 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             annotation_text=f"constraint {c}",
             annotation_font_size=10,
         )
-    for i, col in enumerate((ycol, xcol)):
-        yv, ye = vals(col)
+
+
+def _add_factor_panels(fig, ok, varied, objectives, color0: str, custom, hover) -> None:
+    """The lower rows: each objective over each varied factor.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        From :func:`_design_subplots`.
+    ok : DataFrame
+        The design points that simulated.
+    varied : list of str
+        The varied factors (one column each).
+    objectives : tuple of str
+        ``(ycol, xcol)``: the objective of row 2, then of row 3.
+    color0 : str
+        The factor colouring the points at first.
+    custom : ndarray
+        Point numbers (``customdata``, for the linked selection).
+    hover : list of str
+        Hover text per point.
+    """
+    import plotly.graph_objects as go
+
+    for i, col in enumerate(objectives):
+        yv, ye = _values(ok, col)
         for j, f in enumerate(varied):
             fig.add_trace(
                 go.Scatter(
@@ -224,6 +322,24 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
             fig.update_xaxes(title_text=_label(f)[0], row=2 + i, col=1 + j)
             if j == 0:
                 fig.update_yaxes(title_text=_label(col)[0], row=2 + i, col=1)
+
+
+def _design_layout(fig, ok, varied, color0: str, xcol: str, ycol: str) -> None:
+    """The top panel's axis titles, the colour dropdown and the page layout.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        The filled figure.
+    ok : DataFrame
+        The design points that simulated.
+    varied : list of str
+        The varied factors (the dropdown's choices, ``color0`` first).
+    color0 : str
+        The factor colouring the points at first.
+    xcol, ycol : str
+        The objectives on the x and y axes.
+    """
     fig.update_xaxes(title_text=_label(xcol)[0], row=1, col=1)
     fig.update_yaxes(title_text=_label(ycol)[0], row=1, col=1)
     point_traces = [i for i, t in enumerate(fig.data) if t.meta == "points"]
@@ -259,7 +375,6 @@ def design_figure(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES, recommenda
         ],
         margin={"t": 110, "l": 70, "r": 30, "b": 50},
     )
-    return fig
 
 
 def _table(frame: pd.DataFrame, cols: list[str]) -> str:

@@ -182,92 +182,13 @@ def recommend(
         design can reach).
     """
     word = "maximize" if sense == "max" else "minimize"
-    ok = feasible(frame, constraints) & np.isfinite(frame[objective].to_numpy(dtype=float))
-    n_ok = int((frame["status"] == "ok").sum())
-    if not ok.any():
-        cons = " and ".join(map(str, constraints)) or "(none)"
-        reach = _closest_miss(frame, constraints)
-        raise NoFeasiblePoint(
-            f"no point of the {len(frame)} ({n_ok} simulated) meets {cons}"
-            + (f": {reach}" if reach else "")
-        )
-    idx = np.flatnonzero(ok)
-    y = frame[objective].to_numpy(dtype=float)
-    best = int(idx[np.argmax(y[idx]) if sense == "max" else np.argmin(y[idx])])
+    idx, best = _nominal_best(frame, objective, sense, constraints)
     row = frame.loc[best]
-    cons_text = " and ".join(map(str, constraints))
-    why = [
-        f"{'Highest' if sense == 'max' else 'Lowest'} predicted {objective} "
-        f"({_fmt(frame, best, objective)}) among the {len(idx)} of {len(frame)} points"
-        + (f" that meet {cons_text}" if constraints else "")
-        + "."
-    ]
-    # the runner-up at nominal, for scale
-    rest = idx[idx != best]
-    if rest.size:
-        second = int(rest[np.argmax(y[rest]) if sense == "max" else np.argmin(y[rest])])
-        why.append(
-            f"Next best: {frame.at[second, 'point_id']} ({objective} {_fmt(frame, second, objective)})."
-        )
+    why = _nominal_why(frame, idx, best, objective, sense, constraints)
     confidence: dict = {"n_draws": int(draws.shape[1])}
     alternatives = []
     if draws.shape[1]:
-        winners = draw_winners(frame, draws, objective, sense, constraints)
-        valid = [w for w in winners if w is not None]
-        n = len(winners)
-        wins = sum(1 for w in valid if w == best)
-        meets = np.ones(n, dtype=bool)
-        for c in constraints:
-            meets &= np.array(
-                [bool(c.holds(_values(frame, draws, c.column, k)[best])) for k in range(n)]
-            )
-        confidence.update(best_in_draws=wins, meets_constraints_in_draws=int(meets.sum()))
-        counts = pd.Series(valid, dtype=int).value_counts() if valid else pd.Series(dtype=int)
-        for i, k in counts.items():
-            if int(i) != best:
-                alternatives.append(
-                    {
-                        "point_id": str(frame.at[int(i), "point_id"]),
-                        "point": {f: float(frame.at[int(i), f]) for f in SETTINGS},
-                        "best_in_draws": int(k),
-                        objective: float(frame.at[int(i), objective]),
-                    }
-                )
-        share = wins / n if n else 0.0
-        if objective not in OUTCOMES:
-            why.append(
-                f"{objective} is the same in every parameter draw (a factor or a band), so "
-                "the draws do not test the choice."
-            )
-        elif share >= SURE_SHARE:
-            why.append(f"It stays the best feasible point in {wins} of {n} parameter draws.")
-        else:
-            others = ", ".join(f"{a['point_id']} ({a['best_in_draws']})" for a in alternatives[:4])
-            rival = "it is"
-            if alternatives:
-                alt = alternatives[0]["point_id"]
-                j = frame.index[frame["point_id"] == alt][0]
-                rival = (
-                    f"its {objective} band ({_fmt(frame, best, objective)}) overlaps that of "
-                    f"{alt} ({_fmt(frame, j, objective)}), and it is"
-                )
-            why.append(
-                f"The choice is unsure: {rival} the best feasible point in only {wins} of {n} "
-                f"parameter draws (best in the others: {others or 'no feasible point'}). "
-                "Choose among them by another criterion, or measure them"
-                + (
-                    f"; --maximize {objective}_lo picks the best worst case."
-                    if sense == "max" and f"{objective}_lo" in frame
-                    else "."
-                )
-            )
-        why += _discrete_changes(frame, draws, best, objective)
-        if constraints:
-            why.append(f"It meets {cons_text} in {int(meets.sum())} of {n} draws.")
-            if meets.sum() < n:
-                why.append(
-                    "Its prediction is close to a constraint: in the other draws it misses it."
-                )
+        why += _draw_check(frame, draws, best, objective, sense, constraints, confidence, alternatives)
     else:
         why.append(
             "No parameter draws (--samples 0, or a parameter file without stderr or ci95): "
@@ -295,6 +216,192 @@ def recommend(
         "alternatives": alternatives,
         "extrapolated": bool(row.get("extrapolated", False)),
     }
+
+
+def _nominal_best(frame, objective: str, sense: str, constraints) -> tuple[np.ndarray, int]:
+    """The feasible rows and the best of them at the nominal predictions.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The design table.
+    objective : str
+        Column to optimise.
+    sense : {"max", "min"}
+    constraints : sequence of Constraint
+
+    Returns
+    -------
+    idx : ndarray of int
+        Rows that simulated, meet the constraints and have a finite objective.
+    best : int
+        The best of them.
+
+    Raises
+    ------
+    NoFeasiblePoint
+        No such row (the message says what the design can reach).
+    """
+    ok = feasible(frame, constraints) & np.isfinite(frame[objective].to_numpy(dtype=float))
+    n_ok = int((frame["status"] == "ok").sum())
+    if not ok.any():
+        cons = " and ".join(map(str, constraints)) or "(none)"
+        reach = _closest_miss(frame, constraints)
+        raise NoFeasiblePoint(
+            f"no point of the {len(frame)} ({n_ok} simulated) meets {cons}"
+            + (f": {reach}" if reach else "")
+        )
+    idx = np.flatnonzero(ok)
+    y = frame[objective].to_numpy(dtype=float)
+    best = int(idx[np.argmax(y[idx]) if sense == "max" else np.argmin(y[idx])])
+    return idx, best
+
+
+def _nominal_why(frame, idx, best: int, objective: str, sense: str, constraints) -> list[str]:
+    """The first sentences of ``why``: the choice and the runner-up at nominal.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The design table.
+    idx : ndarray of int
+        The feasible rows.
+    best : int
+        The chosen row.
+    objective : str
+        Column optimised.
+    sense : {"max", "min"}
+    constraints : sequence of Constraint
+
+    Returns
+    -------
+    list of str
+    """
+    y = frame[objective].to_numpy(dtype=float)
+    cons_text = " and ".join(map(str, constraints))
+    why = [
+        f"{'Highest' if sense == 'max' else 'Lowest'} predicted {objective} "
+        f"({_fmt(frame, best, objective)}) among the {len(idx)} of {len(frame)} points"
+        + (f" that meet {cons_text}" if constraints else "")
+        + "."
+    ]
+    # the runner-up at nominal, for scale
+    rest = idx[idx != best]
+    if rest.size:
+        second = int(rest[np.argmax(y[rest]) if sense == "max" else np.argmin(y[rest])])
+        why.append(
+            f"Next best: {frame.at[second, 'point_id']} ({objective} {_fmt(frame, second, objective)})."
+        )
+    return why
+
+
+def _draw_check(
+    frame, draws, best: int, objective: str, sense: str, constraints, confidence, alternatives
+) -> list[str]:
+    """The choice checked in the parameter draws: ``why``'s sentences on it.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The design table.
+    draws : ndarray
+        ``(n_points, n_draws, len(OUTCOMES))`` predictions of the parameter draws (n_draws > 0).
+    best : int
+        The chosen row.
+    objective : str
+        Column optimised.
+    sense : {"max", "min"}
+    constraints : sequence of Constraint
+    confidence : dict
+        Updated in place with ``best_in_draws`` and ``meets_constraints_in_draws``.
+    alternatives : list
+        Filled in place with the other points that win in some draws, most wins first.
+
+    Returns
+    -------
+    list of str
+    """
+    why = []
+    winners = draw_winners(frame, draws, objective, sense, constraints)
+    valid = [w for w in winners if w is not None]
+    n = len(winners)
+    wins = sum(1 for w in valid if w == best)
+    meets = np.ones(n, dtype=bool)
+    for c in constraints:
+        meets &= np.array(
+            [bool(c.holds(_values(frame, draws, c.column, k)[best])) for k in range(n)]
+        )
+    confidence.update(best_in_draws=wins, meets_constraints_in_draws=int(meets.sum()))
+    counts = pd.Series(valid, dtype=int).value_counts() if valid else pd.Series(dtype=int)
+    for i, k in counts.items():
+        if int(i) != best:
+            alternatives.append(
+                {
+                    "point_id": str(frame.at[int(i), "point_id"]),
+                    "point": {f: float(frame.at[int(i), f]) for f in SETTINGS},
+                    "best_in_draws": int(k),
+                    objective: float(frame.at[int(i), objective]),
+                }
+            )
+    share = wins / n if n else 0.0
+    if objective not in OUTCOMES:
+        why.append(
+            f"{objective} is the same in every parameter draw (a factor or a band), so "
+            "the draws do not test the choice."
+        )
+    elif share >= SURE_SHARE:
+        why.append(f"It stays the best feasible point in {wins} of {n} parameter draws.")
+    else:
+        why.append(_unsure(frame, best, objective, sense, alternatives, wins, n))
+    why += _discrete_changes(frame, draws, best, objective)
+    if constraints:
+        cons_text = " and ".join(map(str, constraints))
+        why.append(f"It meets {cons_text} in {int(meets.sum())} of {n} draws.")
+        if meets.sum() < n:
+            why.append("Its prediction is close to a constraint: in the other draws it misses it.")
+    return why
+
+
+def _unsure(frame, best: int, objective: str, sense: str, alternatives, wins: int, n: int) -> str:
+    """The sentence of an unsure choice: its rivals and how to choose among them.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The design table.
+    best : int
+        The chosen row.
+    objective : str
+        Column optimised.
+    sense : {"max", "min"}
+    alternatives : list of dict
+        The other winners, most wins first.
+    wins, n : int
+        Draws in which ``best`` wins, and all draws.
+
+    Returns
+    -------
+    str
+    """
+    others = ", ".join(f"{a['point_id']} ({a['best_in_draws']})" for a in alternatives[:4])
+    rival = "it is"
+    if alternatives:
+        alt = alternatives[0]["point_id"]
+        j = frame.index[frame["point_id"] == alt][0]
+        rival = (
+            f"its {objective} band ({_fmt(frame, best, objective)}) overlaps that of "
+            f"{alt} ({_fmt(frame, j, objective)}), and it is"
+        )
+    return (
+        f"The choice is unsure: {rival} the best feasible point in only {wins} of {n} "
+        f"parameter draws (best in the others: {others or 'no feasible point'}). "
+        "Choose among them by another criterion, or measure them"
+        + (
+            f"; --maximize {objective}_lo picks the best worst case."
+            if sense == "max" and f"{objective}_lo" in frame
+            else "."
+        )
+    )
 
 
 def no_recommendation(message: str, objective: str, sense: str, constraints, n_points: int) -> dict:

@@ -208,13 +208,61 @@ def run_figure(
         Traces carry ``meta`` = ``{"base": source}`` (their sample grid) and the
         cycle-aligned ones ``{"source": i, "windows": [...]}``, used by :func:`page_spec`.
     """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
     simulated = simulated or {}
     rows = len(RUN_SIGNALS) + 1
+    fig = _run_subplots(rows)
+    t = data["t"].to_numpy(float)
+    add, index = _trace_adder(fig)
+    for mode_sim in [("measured", data), *simulated.items()]:
+        source, table = mode_sim
+        if "t" not in table:
+            continue
+        ts = table["t"].to_numpy(float)
+        legend = source if source == "measured" else f"simulated ({source})"
+        _add_signals(add, data, t, source, table, ts, legend, p_amb, n_points)
+        if source != "measured":
+            _add_aligned(add, fig, index, data, source, table, ts, legend, p_amb, n_points)
+        _add_valves(add, source, table, ts, legend, rows)
+    _run_layout(fig, rows, title)
+    return fig
+
+
+def _signal(sig: str, table: pd.DataFrame, p_amb: float) -> np.ndarray:
+    """One signal of a run table in display units (force as is, in N).
+
+    Parameters
+    ----------
+    sig : str
+        Column name (one of :data:`RUN_SIGNALS`).
+    table : DataFrame
+        Run table, SI units, pressures absolute [Pa].
+    p_amb : float
+        Ambient pressure, absolute [Pa].
+
+    Returns
+    -------
+    ndarray
+        The signal in :data:`UNITS` (pressures gauge).
+    """
+    return to_display(sig, table[sig], p_amb) if sig != "force" else table[sig].to_numpy(float)
+
+
+def _run_subplots(rows: int):
+    """The empty grid of :func:`run_figure`: signals and valves left, residuals right.
+
+    Parameters
+    ----------
+    rows : int
+        Rows: one per signal and one for the valves.
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+    """
+    from plotly.subplots import make_subplots
+
     specs = [[{}, {}] for _ in RUN_SIGNALS] + [[{}, None]]
-    fig = make_subplots(
+    return make_subplots(
         rows=rows,
         cols=2,
         shared_xaxes="all",
@@ -224,9 +272,27 @@ def run_figure(
         horizontal_spacing=0.07,
         specs=specs,
     )
-    t = data["t"].to_numpy(float)
-    shown: set[str] = set()
 
+
+def _trace_adder(fig):
+    """A function adding one line trace to ``fig``, and the index it fills.
+
+    Parameters
+    ----------
+    fig : plotly.graph_objects.Figure
+        The figure of :func:`run_figure`.
+
+    Returns
+    -------
+    add : callable
+        ``add(x, y, row, col, source, name, unit, *, base, ...)``; the first trace of
+        a legend group shows in the legend.
+    index : dict
+        ``(group, row, col)`` to the position of the trace in ``fig.data``.
+    """
+    import plotly.graph_objects as go
+
+    shown: set[str] = set()
     index: dict[tuple[str, int], int] = {}
 
     def add(
@@ -265,96 +331,151 @@ def run_figure(
         shown.add(group)
         index[(group, row, col)] = len(fig.data) - 1
 
-    for mode_sim in [("measured", data), *simulated.items()]:
-        source, table = mode_sim
-        if "t" not in table:
+    return add, index
+
+
+def _add_signals(add, data, t, source, table, ts, legend, p_amb, n_points) -> None:
+    """The signals of one source (left column) and their residuals (right column).
+
+    Parameters
+    ----------
+    add : callable
+        From :func:`_trace_adder`.
+    data : DataFrame
+        Measured run table (SI, pressures absolute [Pa]).
+    t : ndarray
+        Measured time [s].
+    source : str
+        ``measured`` or a simulation mode.
+    table : DataFrame
+        That source's run table.
+    ts : ndarray
+        That source's time [s].
+    legend : str
+        Legend name of the source.
+    p_amb : float
+        Ambient pressure, absolute [Pa].
+    n_points : int or None
+        Points per trace (MinMaxLTTB); None for every sample.
+    """
+    for row, sig in enumerate(RUN_SIGNALS, start=1):
+        if sig not in table:
             continue
-        ts = table["t"].to_numpy(float)
-        legend = source if source == "measured" else f"simulated ({source})"
-        for row, sig in enumerate(RUN_SIGNALS, start=1):
-            if sig not in table:
-                continue
-            y = to_display(sig, table[sig], p_amb) if sig != "force" else table[sig].to_numpy(float)
-            keep = decimate(ts, y, n_points)
+        y = _signal(sig, table, p_amb)
+        keep = decimate(ts, y, n_points)
+        add(
+            ts[keep],
+            y[keep],
+            row,
+            1,
+            source,
+            legend,
+            UNITS[sig],
+            base=source,
+            dash=DASH.get(source),
+        )
+        if source != "measured" and sig in data:
+            ym = _signal(sig, data, p_amb)
+            r = _residual_on(t, ym, ts, y)
+            keep_r = decimate(t, r, n_points)
             add(
-                ts[keep],
-                y[keep],
+                t[keep_r],
+                r[keep_r],
                 row,
-                1,
+                2,
                 source,
                 legend,
-                UNITS[sig],
-                base=source,
+                RESIDUAL_UNITS.get(sig, "bar"),
+                base="measured",
                 dash=DASH.get(source),
             )
-            if source != "measured" and sig in data:
-                ym = (
-                    to_display(sig, data[sig], p_amb)
-                    if sig != "force"
-                    else data[sig].to_numpy(float)
-                )
-                r = _residual_on(t, ym, ts, y)
-                keep_r = decimate(t, r, n_points)
-                add(
-                    t[keep_r],
-                    r[keep_r],
-                    row,
-                    2,
-                    source,
-                    legend,
-                    RESIDUAL_UNITS.get(sig, "bar"),
-                    base="measured",
-                    dash=DASH.get(source),
-                )
-        if source != "measured":
-            windows = cycle_windows(data, table)
-            for row, sig in enumerate(RUN_SIGNALS, start=1):
-                if sig not in table or not windows:
-                    continue
-                y = (
-                    to_display(sig, table[sig], p_amb)
-                    if sig != "force"
-                    else table[sig].to_numpy(float)
-                )
-                keep = decimate(ts, y, n_points)
-                xa, ya = align_cycles(ts[keep], y[keep], windows)
-                src = index[(source, row, 1)]
-                add(
-                    xa,
-                    ya,
-                    row,
-                    1,
-                    source,
-                    f"{legend}, cycle-aligned",
-                    UNITS[sig],
-                    base=source,
-                    group=f"{source}-cycles",
-                    dash="dot",
-                    visible="legendonly",
-                )
-                fig.data[-1].meta = {"base": source, "source": src, "windows": windows}
-        # valve commands: steps, val1 at 0-0.8, val2 at 1-1.8, val3 at 2-2.8
-        for k, v in enumerate(VALVES):
-            if v not in table or (source == "replay"):  # replay runs the logged valves
-                continue
-            vals = table[v].to_numpy(bool)
-            keep = _steps(vals)
-            add(
-                ts[keep],
-                k + 0.8 * vals[keep].astype(float),
-                rows,
-                1,
-                source,
-                legend,
-                "",
-                base=source,
-                dash=DASH.get(source),
-                shape="hv",
-                hover=f"{v} %{{customdata}}<extra>{legend}</extra>",
-                customdata=np.where(vals[keep], "on", "off"),
-            )
-    _run_layout(fig, rows, title)
-    return fig
+
+
+def _add_aligned(add, fig, index, data, source, table, ts, legend, p_amb, n_points) -> None:
+    """A simulation's cycle-aligned signals (hidden at first), left column.
+
+    Parameters
+    ----------
+    add, index : callable, dict
+        From :func:`_trace_adder`.
+    fig : plotly.graph_objects.Figure
+        The figure ``add`` fills.
+    data : DataFrame
+        Measured run table (SI, pressures absolute [Pa]).
+    source : str
+        Simulation mode.
+    table : DataFrame
+        Its run table.
+    ts : ndarray
+        Its time [s].
+    legend : str
+        Legend name of the source.
+    p_amb : float
+        Ambient pressure, absolute [Pa].
+    n_points : int or None
+        Points per trace (MinMaxLTTB); None for every sample.
+    """
+    windows = cycle_windows(data, table)
+    for row, sig in enumerate(RUN_SIGNALS, start=1):
+        if sig not in table or not windows:
+            continue
+        y = _signal(sig, table, p_amb)
+        keep = decimate(ts, y, n_points)
+        xa, ya = align_cycles(ts[keep], y[keep], windows)
+        src = index[(source, row, 1)]
+        add(
+            xa,
+            ya,
+            row,
+            1,
+            source,
+            f"{legend}, cycle-aligned",
+            UNITS[sig],
+            base=source,
+            group=f"{source}-cycles",
+            dash="dot",
+            visible="legendonly",
+        )
+        fig.data[-1].meta = {"base": source, "source": src, "windows": windows}
+
+
+def _add_valves(add, source, table, ts, legend, rows: int) -> None:
+    """The valve commands of one source as steps: val1 at 0-0.8, val2 at 1-1.8, val3 at 2-2.8.
+
+    Parameters
+    ----------
+    add : callable
+        From :func:`_trace_adder`.
+    source : str
+        ``measured`` or a simulation mode (``replay`` runs the logged valves: none drawn).
+    table : DataFrame
+        That source's run table, ``val1..3`` (bool).
+    ts : ndarray
+        That source's time [s].
+    legend : str
+        Legend name of the source.
+    rows : int
+        The valves' row (the last).
+    """
+    for k, v in enumerate(VALVES):
+        if v not in table or (source == "replay"):  # replay runs the logged valves
+            continue
+        vals = table[v].to_numpy(bool)
+        keep = _steps(vals)
+        add(
+            ts[keep],
+            k + 0.8 * vals[keep].astype(float),
+            rows,
+            1,
+            source,
+            legend,
+            "",
+            base=source,
+            dash=DASH.get(source),
+            shape="hv",
+            hover=f"{v} %{{customdata}}<extra>{legend}</extra>",
+            customdata=np.where(vals[keep], "on", "off"),
+        )
 
 
 def _run_layout(fig, rows: int, title: str) -> None:

@@ -241,42 +241,8 @@ def run_pipeline(
                 if not quiet:
                     log.info("eer run: [%d/%d] %s: up to date", i, len(work), step)
                 continue
-            spec = rs.by_name(step)
-            argv = spec.argv(lay)
-            if spec.workers and workers is not None:
-                argv += ["--workers", str(workers)]
-            if spec.workers and address:
-                argv += ["--scheduler", address]
-            if quiet:
-                argv.insert(1, "--quiet")
-            if not quiet:
-                log.info("eer run: [%d/%d] eer %s", i, len(work), " ".join(argv))
-            rs.clear_stamp(step, lay)
-            rs.remove_outputs(step, lay)
-            t0 = time.perf_counter()
-            try:
-                rc = _call_step(argv)
-            except EERError as exc:
-                _reraise_if_signalled()
-                rc, errors[step] = 1, str(exc)
-                log.error("eer %s: %s", step, exc)
-            except (KeyboardInterrupt, Terminated):
-                raise
-            except Exception as exc:  # a bug in one step must not lose the others' outputs
-                _reraise_if_signalled()
-                kind = "failed" if isinstance(exc, OSError) else "crashed"  # OSError: I/O, network
-                rc, errors[step] = 1, f"{kind}: {type(exc).__name__}: {exc}"
-                log.error("eer %s: %s", step, errors[step])
-            _reraise_if_signalled()  # a step that swallowed the interrupt is not finished
-            status = max(status, 1 if rc else 0)
-            if step not in errors and all(p.exists() for p in spec.outputs(lay)):
-                rs.write_stamp(step, lay, fp, rc)
-                done[step] = "ran"
-            else:
-                done[step] = "failed"
-                errors.setdefault(step, f"exit status {rc}, outputs incomplete")
-            if not quiet:
-                log.info("eer run: %s %s in %.1f s", step, done[step], time.perf_counter() - t0)
+            rc = _run_step(step, (i, len(work)), lay, fp, workers, address, quiet, errors, done)
+            status = max(status, rc)
         if "summary" in steps:
             from pipeline.workflow.summary import collect, write_outputs
 
@@ -291,6 +257,72 @@ def run_pipeline(
             stamp = rs.read_stamp(step, lay) or {}
             status = max(status, 1 if stamp.get("status") else 0)
     return status, done, outcome
+
+
+def _run_step(step, position, lay, fp, workers, address, quiet, errors, done) -> int:
+    """Run one step of :func:`run_pipeline` and stamp it when its outputs are complete.
+
+    Parameters
+    ----------
+    step : str
+        Step name.
+    position : tuple of int
+        ``(i, n)``: the step's number and the number of steps, for the log.
+    lay : Layout
+        Where the run reads and writes.
+    fp : dict
+        The step's fingerprint (written to its stamp).
+    workers : int or None
+        ``--workers`` for a step that takes it.
+    address : str or None
+        Dask scheduler address for a step that takes ``--scheduler``.
+    quiet : bool
+        No step log and ``--quiet`` to the step.
+    errors, done : dict
+        ``{step: message}`` and ``{step: state}`` of :func:`run_pipeline`, filled in place.
+
+    Returns
+    -------
+    int
+        1 when the step exited non-zero or raised, 0 otherwise.
+    """
+    i, n = position
+    spec = rs.by_name(step)
+    argv = spec.argv(lay)
+    if spec.workers and workers is not None:
+        argv += ["--workers", str(workers)]
+    if spec.workers and address:
+        argv += ["--scheduler", address]
+    if quiet:
+        argv.insert(1, "--quiet")
+    if not quiet:
+        log.info("eer run: [%d/%d] eer %s", i, n, " ".join(argv))
+    rs.clear_stamp(step, lay)
+    rs.remove_outputs(step, lay)
+    t0 = time.perf_counter()
+    try:
+        rc = _call_step(argv)
+    except EERError as exc:
+        _reraise_if_signalled()
+        rc, errors[step] = 1, str(exc)
+        log.error("eer %s: %s", step, exc)
+    except (KeyboardInterrupt, Terminated):
+        raise
+    except Exception as exc:  # a bug in one step must not lose the others' outputs
+        _reraise_if_signalled()
+        kind = "failed" if isinstance(exc, OSError) else "crashed"  # OSError: I/O, network
+        rc, errors[step] = 1, f"{kind}: {type(exc).__name__}: {exc}"
+        log.error("eer %s: %s", step, errors[step])
+    _reraise_if_signalled()  # a step that swallowed the interrupt is not finished
+    if step not in errors and all(p.exists() for p in spec.outputs(lay)):
+        rs.write_stamp(step, lay, fp, rc)
+        done[step] = "ran"
+    else:
+        done[step] = "failed"
+        errors.setdefault(step, f"exit status {rc}, outputs incomplete")
+    if not quiet:
+        log.info("eer run: %s %s in %.1f s", step, done[step], time.perf_counter() - t0)
+    return 1 if rc else 0
 
 
 def run(args: argparse.Namespace) -> int:

@@ -112,10 +112,71 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
     failures: list[Failure] = []
     for step, msg in (step_errors or {}).items():
         failures.append(Failure("(all)", step, msg))
-
-    # ---- ingest ---------------------------------------------------------------------------
-    runs = _read_csv(lay.runs_csv)
     status: dict[str, dict] = {}
+    n_inputs, n_read = _collect_ingest(lay, status, failures)
+    eff = _collect_energy(lay, status, failures)
+    fit = _collect_fit(lay, status, failures)
+    nrmse, n_validated = _collect_validate(lay, status, failures)
+    table = _status_table(status, failures)
+
+    n_failed_runs = len({f.run_id for f in failures if f.run_id != "(all)"})
+    doc = {
+        "schema": SCHEMA,
+        "runs": {
+            "inputs": n_inputs,
+            "read": n_read,
+            "failed": n_failed_runs,
+            "fitted": fit.get("n_runs_fit", 0),
+            "holdout": fit.get("n_runs_holdout", 0),
+            "validated": n_validated,
+        },
+        "efficiency": eff,
+        "nrmse": nrmse,
+        "fit": fit,
+        "failed": [f.as_dict() for f in failures],
+        "ok": not failures,
+    }
+    return Outcome(doc, table, failures)
+
+
+def _entry(status: dict[str, dict], rid: str) -> dict:
+    """The status row of run ``rid``, added empty when it is new.
+
+    Parameters
+    ----------
+    status : dict
+        ``{run_id: row}`` of the run status table (filled in place).
+    rid : str
+        Run id.
+
+    Returns
+    -------
+    dict
+    """
+    if rid not in status:
+        status[rid] = dict.fromkeys(STATUS_COLUMNS, "")
+        status[rid]["run_id"] = rid
+    return status[rid]
+
+
+def _collect_ingest(lay: Layout, status: dict, failures: list) -> tuple[int, int]:
+    """The ingest step from ``runs.csv``: a status row per input, its read failures.
+
+    Parameters
+    ----------
+    lay : Layout
+        Where the outputs are.
+    status : dict
+        ``{run_id: row}``, filled in place.
+    failures : list of Failure
+        Appended to in place.
+
+    Returns
+    -------
+    n_inputs, n_read : int
+        Input files, and those read.
+    """
+    runs = _read_csv(lay.runs_csv)
     n_inputs = n_read = 0
     if runs is not None and "run_id" in runs:
         for _, row in runs.iterrows():
@@ -136,20 +197,32 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
                         _text(row.get("source")),
                     )
                 )
+    return n_inputs, n_read
 
-    def entry(rid: str) -> dict:
-        if rid not in status:
-            status[rid] = dict.fromkeys(STATUS_COLUMNS, "")
-            status[rid]["run_id"] = rid
-        return status[rid]
 
-    # ---- energy ---------------------------------------------------------------------------
+def _collect_energy(lay: Layout, status: dict, failures: list) -> dict:
+    """The energy step from ``energy_runs.csv``: its failures and the efficiency range.
+
+    Parameters
+    ----------
+    lay : Layout
+        Where the outputs are.
+    status : dict
+        ``{run_id: row}``, filled in place.
+    failures : list of Failure
+        Appended to in place.
+
+    Returns
+    -------
+    dict
+        ``n_runs``, ``min``, ``max``, ``mean`` of the recovery runs' efficiency [-].
+    """
     energy = _read_csv(lay.energy / "energy_runs.csv")
     eff = {"n_runs": 0, "min": None, "max": None, "mean": None}
     if energy is not None and "run_id" in energy:
         for _, row in energy.iterrows():
             ok = _text(row.get("status", "ok")).lower() in ("ok", "")
-            e_row = entry(_text(row["run_id"]))
+            e_row = _entry(status, _text(row["run_id"]))
             e_row["energy"] = "ok" if ok else "failed"
             if not ok and e_row["read"] != "failed":  # a failed read is listed once, as such
                 failures.append(
@@ -164,19 +237,37 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
                 "max": _num(e.max()),
                 "mean": _num(e.mean()),
             }
+    return eff
 
-    # ---- fit --------------------------------------------------------------------------------
+
+def _collect_fit(lay: Layout, status: dict, failures: list) -> dict:
+    """The fit step from ``params.json``: each run's role, its failures, the fit's statistics.
+
+    Parameters
+    ----------
+    lay : Layout
+        Where the outputs are.
+    status : dict
+        ``{run_id: row}``, filled in place.
+    failures : list of Failure
+        Appended to in place.
+
+    Returns
+    -------
+    dict
+        The ``fit`` entry of metrics.json (``{"success": False}`` without a usable record).
+    """
     record = _read_fit_record(lay.params)
     fit: dict = {"success": False}
     if record is not None:
         stats = record.stats
         used, held = record.runs_fit, record.runs_holdout
         for rid in used:
-            entry(rid)["fit"] = "fit"
+            _entry(status, rid)["fit"] = "fit"
         for rid in held:
-            entry(rid)["fit"] = "holdout"
+            _entry(status, rid)["fit"] = "holdout"
         for failed in record.failed_runs:
-            entry(failed.run_id)["fit"] = "failed"
+            _entry(status, failed.run_id)["fit"] = "failed"
             failures.append(Failure(failed.run_id, "fit", failed.reason))
         fit = {
             "success": bool(stats.get("success", False)),
@@ -192,8 +283,28 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
             "n_effective": _num(stats.get("n_effective")),
             "message": _text(stats.get("message")),
         }
+    return fit
 
-    # ---- validate ---------------------------------------------------------------------------
+
+def _collect_validate(lay: Layout, status: dict, failures: list) -> tuple[dict, int]:
+    """The validate step from ``metrics.csv``: its failures and the mean NRMSE per mode.
+
+    Parameters
+    ----------
+    lay : Layout
+        Where the outputs are.
+    status : dict
+        ``{run_id: row}``, filled in place.
+    failures : list of Failure
+        Appended to in place.
+
+    Returns
+    -------
+    nrmse : dict
+        ``{mode: {signal: mean NRMSE [-], "<split>_n_runs": int}}``.
+    n_validated : int
+        Runs with at least one mode validated.
+    """
     metrics = _read_csv(lay.metrics_csv)
     nrmse: dict = {}
     n_validated = 0
@@ -202,7 +313,7 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
         n_validated = int(ok_rows["run_id"].nunique())
         for rid, g in metrics.groupby("run_id", sort=True):
             bad = g[g["status"].astype(str) != "ok"]
-            entry(str(rid))["validate"] = "ok" if bad.empty else "failed"
+            _entry(status, str(rid))["validate"] = "ok" if bad.empty else "failed"
             for _, row in bad.iterrows():
                 failures.append(
                     Failure(str(rid), f"validate ({row['mode']})", _text(row.get("error")))
@@ -214,8 +325,24 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
             }
             for split, gs in g.groupby("split", sort=True):
                 nrmse[str(mode)][f"{split}_n_runs"] = len(gs)
+    return nrmse, n_validated
 
-    # ---- status table -----------------------------------------------------------------------
+
+def _status_table(status: dict, failures: list) -> pd.DataFrame:
+    """The run status table: each run's first failed step and its reason.
+
+    Parameters
+    ----------
+    status : dict
+        ``{run_id: row}``; rows updated in place.
+    failures : list of Failure
+        Their missing ``source`` filled in place from the status rows.
+
+    Returns
+    -------
+    DataFrame
+        Columns :data:`STATUS_COLUMNS`, sorted by run id.
+    """
     for f in failures:
         if f.run_id in status and not status[f.run_id]["failed_step"]:
             status[f.run_id].update(status="failed", failed_step=f.step, error=f.reason)
@@ -223,28 +350,9 @@ def collect(lay: Layout, step_errors: dict[str, str] | None = None) -> Outcome:
                 f.source = status[f.run_id]["source"]
     for s in status.values():
         s["status"] = s["status"] or "ok"
-    table = pd.DataFrame(
+    return pd.DataFrame(
         sorted(status.values(), key=lambda s: s["run_id"]), columns=list(STATUS_COLUMNS)
     )
-
-    n_failed_runs = len({f.run_id for f in failures if f.run_id != "(all)"})
-    doc = {
-        "schema": SCHEMA,
-        "runs": {
-            "inputs": n_inputs,
-            "read": n_read,
-            "failed": n_failed_runs,
-            "fitted": fit.get("n_runs_fit", 0),
-            "holdout": fit.get("n_runs_holdout", 0),
-            "validated": n_validated,
-        },
-        "efficiency": eff,
-        "nrmse": nrmse,
-        "fit": fit,
-        "failed": [f.as_dict() for f in failures],
-        "ok": not failures,
-    }
-    return Outcome(doc, table, failures)
 
 
 def write_outputs(lay: Layout, outcome: Outcome) -> None:
