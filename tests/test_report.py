@@ -598,3 +598,27 @@ def test_fit_stopped_at_its_budget_is_not_a_failed_step_but_said_in_the_summary(
     assert failed_runs(inputs).rows == [["(all)", "fit", fit["message"]]]
     head = dict(summary_section(inputs, {}, op, "0.0")["headline"])
     assert "NOT successful" in head["Fit quality"]
+
+
+def test_the_parameter_groups_say_why_a_parameter_is_not_identified():
+    from pipeline.report.trust_section import parameter_groups, short_reason
+
+    why = ("profile rises on both sides; widened to its Wald interval; its optimum moves by "
+           "3 (z = 4) when the weight of signal x x4: widened by that; it compensates a model "
+           "error")
+    assert short_reason(why, True) == "profile rises on both sides"
+    assert short_reason(why, False).startswith("it compensates a model error")
+    assert short_reason("the 95 % interval reaches the lower bound (1); widened", False) == (
+        "the 95 % interval reaches the lower bound (1)")
+    params = {"fit": {"free": ["h_a"]}, "parameters": {
+        "h_a": {"value": 2.0, "ci95": [1.0, 3.0], "source": "fit", "identified": False,
+                "reason": why, "unit": "W/(m^2 K)"},
+        "g_pa": {"value": 0.006, "ci95": [0.004, 0.008], "source": "direct", "identified": True,
+                 "reason": "measured directly on 27 fit runs", "unit": "-"},
+        "R": {"value": 287.0, "ci95": [287.0, 287.0], "source": "held", "identified": False,
+              "reason": "held at the start set's value (not fitted, not measured)"},
+        "u_s": {"value": 0.01, "ci95": [0.01, 0.01], "source": "held", "identified": False,
+                "reason": "held at the start set's value (not fitted, not measured)"},
+    }}
+    groups = {g["title"].split(" ")[0]: g for g in parameter_groups(params)}
+    assert {k: g["n"] for k, g in groups.items()} == {"Measured": 1, "Fitted": 1, "Held": 1}

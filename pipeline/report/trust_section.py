@@ -132,10 +132,23 @@ GROUPS = (
 SHORT_REASON = 90
 
 
-def short_reason(reason: str) -> str:
-    """The first clause of a reason, cut to :data:`SHORT_REASON` characters."""
-    first = str(reason or "").split(";")[0].strip()
-    return first if len(first) <= SHORT_REASON else first[: SHORT_REASON - 1].rstrip() + "…"
+#: clauses of a reason that say how the interval was made, not why it is not identified
+_HOW = ("profile rises on both sides", "widened", "measured directly", "Wald interval")
+
+
+def short_reason(reason: str, identified: bool | None = True) -> str:
+    """The reason in one clause, cut to :data:`SHORT_REASON` characters: the first clause,
+    or for a parameter that is not identified the clause that says why (a model error it
+    compensates before the others)."""
+    clauses = [c.strip() for c in str(reason or "").split(";") if c.strip()]
+    pick = clauses[0] if clauses else ""
+    if identified is False and clauses:
+        why = [c for c in clauses if not c.startswith(_HOW)]
+        model = [c for c in clauses if "compensates a model error" in c]
+        pick = (model or why or clauses)[0]
+        if model:
+            pick = "it compensates a model error (its optimum moves with a signal's weight)"
+    return pick if len(pick) <= SHORT_REASON else pick[: SHORT_REASON - 1].rstrip() + "…"
 
 
 def parameter_groups(params: dict) -> list[dict]:
@@ -155,14 +168,14 @@ def parameter_groups(params: dict) -> list[dict]:
             src = p.get("source") or ("fit" if name in free or p.get("stage") == "supply"
                                       else "held")
             if src != source or (source == "held" and name not in HELD_SHOWN
-                                 and not p.get("reason")):
+                                 and "not measured directly" not in str(p.get("reason", ""))):
                 continue
             lo, hi = (p.get("ci95") or [None, None])[:2]
             ident = p.get("identified")
             table.add(
                 [name, num(p.get("value"), ".4g"), f"[{num(lo, '.4g')}, {num(hi, '.4g')}]",
                  str(p.get("unit") or ""), src, text(bool(ident)) if ident is not None else "",
-                 short_reason(p.get("reason", ""))],
+                 short_reason(p.get("reason", ""), ident)],
                 "" if ident or source == "held" else "flagged",
             )
         if len(table):
@@ -170,7 +183,9 @@ def parameter_groups(params: dict) -> list[dict]:
     return out
 
 
-#: held parameters the group table lists even without a reason (the rig's own)
+#: held parameters the group table lists (the rig's own; the start set's other constants,
+#: gas properties and geometry, are in the parameters section's table of fixed values),
+#: besides any direct parameter the data could not measure
 HELD_SHOWN = ("u_s", "delta", "u_e", "u_tanh", "d_v1", "k_St")
 
 
