@@ -154,6 +154,8 @@ def _timed_fit(
     own0, kids0 = _cpu()
     t0 = time.perf_counter()
     cfg, _ = prepare_config(cfg, runs, holdout)
+    print(f"  fit.direct held {len(cfg.held)} ({', '.join(sorted(cfg.held))}); "
+          f"{len(cfg.free)} free parameters fitted")
     log = _BatchLog() if batches else contextlib.nullcontext()
     with log:
         result = fit_campaign(runs, cfg, holdout=holdout)
@@ -240,7 +242,8 @@ def main(argv=None) -> int:
     fit_runs = [r for r in runs if r.meta.run_id not in holdout]
     print(
         f"machine: {os.cpu_count()} cores; {len(fit_runs)} fit runs; "
-        f"{len(cfg.free)} free parameters; config {config or 'packaged defaults'}"
+        f"{len(cfg.free)} free parameters before fit.direct; config "
+        f"{config or 'packaged defaults'}"
     )
 
     t_serial, _ = _campaign_eval(fit_runs, cfg, 1)
