@@ -68,3 +68,17 @@ def fmt_num(
     if not is_number(value):
         return missing if is_missing(value) else str(value)
     return format(float(value) * scale, fmt) + suffix
+
+
+def json_safe(x):
+    """A JSON-safe copy of ``x``: mappings with string keys, sequences and numpy arrays as
+    lists, numpy scalars as Python values, NaN and infinities as None."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if hasattr(x, "tolist") and not isinstance(x, str | bytes):  # numpy arrays and scalars
+        return json_safe(x.tolist())
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    return x

@@ -47,14 +47,11 @@ def apply_direct(cfg, doc: dict, fit_ids, log=None):
     held, values, missing = {}, {}, {}
     for name in cfg.direct:
         q = quantities.get(name)
-        if q is not None and q["stderr"] is not None and (name != "u_s" or q["stderr"] > 0):
+        if q is not None and q["stderr"] is not None:
             held[name] = float(q["value"])
             values[name] = dict(q)
         else:
-            reason = pool["not_measured"].get(name) or (
-                "the friction map starts above the Stribeck velocity" if name == "u_s"
-                else "not measured by the data")
-            missing[name] = reason
+            missing[name] = pool["not_measured"].get(name, "not measured by the data")
     # a free parameter that the identification measures starts there (the valves' dead
     # times: the model's delay is an effective one, so they stay free)
     free = [

@@ -40,22 +40,20 @@ def checks_correction(checks: dict) -> dict:
     sensor's accuracy relative to the median stop force and the pooled fit's standard
     error, in quadrature). For a fit whose gains or friction are not all held at
     identify.json's values (its direct checks measure the fit runs alone)."""
+    from pipeline.identify.identification import end_stop_correction
+
     s, pooled = checks["summary"], checks.get("pooled")
     src = pooled or {k: s[k]["median"] for k in ("g_pa", "g_pb", "stop_offset_n")}
+    gains = {k: float(src[k]) for k in ("g_pa", "g_pb", "stop_offset_n")}
+    gains.update({f"se_{g}": (pooled or {}).get(f"se_{g}", 0.0) for g in ("g_pa", "g_pb")})
     lag = checks.get("pressure_lag") or {}
-    rel_force = sensors.FORCE.accuracy / s["abs_force_n"]["median"]
-    se_pool = pooled or {}
-    return {
-        "g_pa": float(src["g_pa"]),
-        "g_pb": float(src["g_pb"]),
-        "stop_offset_n": float(src["stop_offset_n"]),
-        "m_p": float(s["m_p_kg"]["median"]),
-        "lag_s": float(lag.get("lag_s", 0.0)),
-        "se_g_pa": math.hypot(_half_spread(s, "g_pa"), rel_force, se_pool.get("se_g_pa", 0.0)),
-        "se_g_pb": math.hypot(_half_spread(s, "g_pb"), rel_force, se_pool.get("se_g_pb", 0.0)),
-        "se_m_p": _half_spread(s, "m_p_kg"),
-        "se_lag_s": float(lag.get("se_lag_s", 0.0)),
-    }
+    return end_stop_correction(
+        gains,
+        sensors.FORCE.accuracy / s["abs_force_n"]["median"],
+        {g: _half_spread(s, g) for g in ("g_pa", "g_pb")},
+        (float(s["m_p_kg"]["median"]), _half_spread(s, "m_p_kg")),
+        {"lag_s": float(lag.get("lag_s", 0.0)), "se_lag_s": float(lag.get("se_lag_s", 0.0))},
+    )
 
 
 def corrections(ident: dict, doc: dict, geo: Geometry | None = None) -> dict[str, dict]:

@@ -21,27 +21,10 @@ from pipeline import __version__, fp_env
 from pipeline.atomic import write_text
 from pipeline.errors import FitError
 from pipeline.fit_record import read_fit_record  # noqa: F401  (the reader: pipeline.fit_record)
+from pipeline.formatting import json_safe
 from pipeline.schema import FIT_STATUS_OK as STATUS_OK
 
 _log = logging.getLogger(__name__)
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe copy: numpy scalars to Python, NaN/inf to None."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    return x
 
 
 def params_document(result, cfg) -> dict[str, Any]:
@@ -155,7 +138,7 @@ def params_document(result, cfg) -> dict[str, Any]:
     doc["failed_runs"] = list(result.failed_runs)
     doc["config"] = cfg.raw
     doc["software_version"] = __version__
-    return _clean(doc)
+    return json_safe(doc)
 
 
 def _direct_fields(q: dict) -> dict[str, Any]:

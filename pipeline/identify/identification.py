@@ -110,14 +110,35 @@ def _first_pass(run, kappa: float, k_st: float) -> tuple[dict, dict[str, str]]:
     return rec, why
 
 
-def _correction(gains: Mapping, rel_force: float, spread: Mapping, m_p: Quantity | None,
-                lag: Mapping | None) -> dict:
-    """The end-stop correction of the friction map and the stall holds."""
+def end_stop_correction(gains: Mapping, rel_force: float, spread: Mapping,
+                        m_p: tuple[float, float] | None, lag: Mapping | None) -> dict:
+    """The end-stop correction of the friction map and the stall holds.
+
+    Parameters
+    ----------
+    gains : mapping
+        ``g_pa``, ``g_pb``, ``se_g_pa``, ``se_g_pb`` [-] and ``stop_offset_n`` [N] of the
+        pooled end-stop fit.
+    rel_force : float
+        The force sensor's accuracy over the median stop force [-].
+    spread : mapping
+        ``g_pa``, ``g_pb``: the half 16-84 % spread of the runs' own gains [-].
+    m_p : (float, float) or None
+        The piston mass and its standard uncertainty [kg] (None: 0).
+    lag : mapping or None
+        ``lag_s``, ``se_lag_s`` [s] (None: no lag).
+
+    Returns
+    -------
+    dict
+        Gains, offset, m_p and lag with their standard uncertainties; a gain's is its
+        runs' spread, ``rel_force`` and the fit's error in quadrature.
+    """
     return {
         "g_pa": gains["g_pa"], "g_pb": gains["g_pb"], "stop_offset_n": gains["stop_offset_n"],
         "se_g_pa": math.hypot(spread["g_pa"], rel_force, gains["se_g_pa"]),
         "se_g_pb": math.hypot(spread["g_pb"], rel_force, gains["se_g_pb"]),
-        "m_p": m_p.value if m_p else 0.0, "se_m_p": m_p.stderr if m_p else 0.0,
+        "m_p": m_p[0] if m_p else 0.0, "se_m_p": m_p[1] if m_p else 0.0,
         "lag_s": (lag or {}).get("lag_s", 0.0), "se_lag_s": (lag or {}).get("se_lag_s", 0.0),
     }
 
@@ -334,7 +355,8 @@ def pooled(doc: Mapping, run_ids: Sequence[str], stage: str = "all") -> dict:
         rel = sensors.FORCE.accuracy / float(np.median([r["stops"]["abs_force_n"]
                                                         for r in with_stops]))
         lag_d = {"lag_s": lag.value, "se_lag_s": lag.stderr} if lag else None
-        corr = _correction(solved, rel, spread, q.get("m_p"), lag_d)
+        m_p = (q["m_p"].value, q["m_p"].stderr) if "m_p" in q else None
+        corr = end_stop_correction(solved, rel, spread, m_p, lag_d)
     out = {"correction": corr, "pooled_over": list(run_ids)}
     if stage == "first":
         return out

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from pathlib import Path
 
 from pipeline.atomic import write_text
 from pipeline.errors import InputError, ParameterError
+from pipeline.formatting import json_safe
 from pipeline.schema import IDENTIFY_FILE
 
 #: run-file suffixes hashed, in order of preference (the ingest's tables first)
@@ -35,25 +35,12 @@ def run_file_hashes(runs_dir: str | Path) -> dict[str, dict]:
     return {}
 
 
-def _clean(obj):
-    """JSON-safe copy: non-finite floats as None, numpy scalars as Python ones."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, str):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_identify(out_dir: str | Path, doc: dict, runs_dir: str | Path) -> Path:
     """Write ``out_dir/identify.json`` (atomic) with the run files' hashes; its path."""
     path = Path(out_dir) / IDENTIFY_FILE
     hashes = run_file_hashes(runs_dir)
     full = {**doc, "files": {k: hashes[k] for k in doc["run_ids"] if k in hashes}}
-    write_text(path, json.dumps(_clean(full), indent=1, allow_nan=False) + "\n")
+    write_text(path, json.dumps(json_safe(full), indent=1, allow_nan=False) + "\n")
     return path
 
 
